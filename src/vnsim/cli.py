@@ -10,10 +10,10 @@ from typing import Optional
 import numpy as np
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from vnsim.config import ConfigError, bundled_dir, bundled_scenarios, read_config, resolve_scenario
+from vnsim import api
+from vnsim.config import ConfigError, bundled_dir, bundled_scenarios, read_config
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
@@ -28,10 +28,10 @@ def fail(msg: str, code: int = 2):
     raise typer.Exit(code)
 
 
-def _load(scenario: str, runs: Optional[int] = None):
+def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
+    """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
     try:
-        cfg = read_config(resolve_scenario(scenario))
-        return cfg, cfg.build(runs=runs)
+        return api.load_scenario(scenario, runs=runs, overrides=overrides)
     except ConfigError as exc:
         fail(str(exc))
 
@@ -46,48 +46,8 @@ def _check_out(out: Path):
         fail(f"--out {str(out)!r}: cannot write in {str(parent)!r}")
 
 
-def _engine(name: str):
-    """The engine module to use: ``fast`` when available and applicable, else ``reference``."""
-    from vnsim.engine import reference
-
-    if name == "reference":
-        return reference, "reference"
-    try:
-        from vnsim.engine import fast
-    except ImportError:
-        return reference, "reference"
-    return fast, "fast"
-
-
-def simulate(scn, engine_name: str = "fast", chunk: int | None = None, progress: bool = True):
-    """Run every trigger of ``scn``; Ctrl-C stops cleanly with what finished, marked partial.
-
-    Returns ``(stats by trigger name, engine used, partial)``.
-    """
-    from vnsim.engine import reference, run_in_chunks
-
-    mod, used = _engine(engine_name)
-    stats, partial = {}, False
-    show = progress and sys.stderr.isatty()
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TimeRemainingColumn(), console=err_console, transient=True, disable=not show) as bar:
-        tasks = {t.name: bar.add_task(t.name, total=scn.runs) for t in scn.triggers}
-        try:
-            for trig in scn.triggers:
-                m = mod if (mod is reference or mod.supports(scn, trig)) else reference
-                if m is not mod:
-                    used = f"{used}+reference"
-                def keep(so_far, part, name=trig.name):
-                    stats[name] = so_far
-                    bar.advance(tasks[name], part.runs)
-
-                run_in_chunks(m.run_chunk, scn, trig, chunk=chunk or (50 if m is reference else 2000),
-                              on_chunk=keep)
-        except KeyboardInterrupt:
-            partial = True
-            for s in stats.values():
-                s.partial = True
-    return stats, used, partial
+#: The library's simulate (a module attribute, so a test can wrap it with an ``on_chunk`` hook).
+simulate = api.simulate
 
 
 def _fmt(v, spec=".4g"):
@@ -113,21 +73,26 @@ def run(
     scenario: str = typer.Argument(..., help="Scenario TOML file, or a bundled name such as paper/states."),
     out: Path = typer.Option(..., "--out", help="Output directory (created)."),
     runs: Optional[int] = typer.Option(None, "--runs", min=1, help="Override [scenario] runs."),
-    engine: str = typer.Option("fast", "--engine", help="fast (compiled, default) or reference (readable)."),
+    engine: str = typer.Option("auto", "--engine",
+                               help="auto (fast where it runs the scenario, default), fast (compiled) or "
+                                    "reference (readable)."),
     chunk: Optional[int] = typer.Option(None, "--chunk", min=1, help="Paths per chunk (results do not depend on it)."),
 ):
     """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT."""
-    from vnsim.results import write_results
-
-    if engine not in ("fast", "reference"):
-        fail(f"--engine: unknown value {engine!r}; allowed: 'fast', 'reference'")
-    cfg, scn = _load(scenario, runs)
+    if engine not in api.ENGINES:
+        fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
+    scn = _load(scenario, runs)
     _check_out(out)
+    try:
+        api.choose_engine(scn, engine)
+    except api.EngineError as exc:
+        fail(f"--engine: {exc}")
     t0 = time.perf_counter()
-    stats, used, partial = simulate(scn, engine, chunk)
-    if not stats:
+    res = simulate(scn, engine, chunk, progress=True)
+    partial = res.partial
+    if not res:
         fail("interrupted before any run finished; nothing written", 130)
-    doc = write_results(out, scn, stats, cfg.model_dump(), used, partial)
+    doc = res.save(out)
     print_summary(doc)
     console.print(f"wrote {out}/summary.json, manifest.json, samples.parquet, transmissions.parquet, "
                   f"envelopes.parquet in {time.perf_counter() - t0:.1f} s", highlight=False)
@@ -162,7 +127,7 @@ def design(
     from vnsim.theory import check_sdebb, exact_G
     from vnsim.triggers import SelfTriggered
 
-    cfg, scn = _load(scenario)
+    scn = _load(scenario)
     m, ch = scn.model, scn.channel
     x0 = m.initial_state()[None, :]
     L0, a0 = (float(v[0]) for v in m.channel_state(x0))
@@ -208,15 +173,15 @@ def reproduce(
     out: Path = typer.Option(..., "--out", help="Output directory for figures and the report."),
     runs: Optional[int] = typer.Option(None, "--runs", min=1, help="Runs per scenario (default 100, as the paper)."),
     quick: bool = typer.Option(False, "--quick", help="Few runs, short sweeps (for CI)."),
-    engine: str = typer.Option("fast", "--engine", help="fast or reference."),
+    engine: str = typer.Option("auto", "--engine", help="auto (default), fast or reference."),
 ):
     """Regenerate every figure of the paper and the claims report (report.md, report.html)."""
     try:
         from vnsim.experiments.reproduce import reproduce as do_reproduce
     except ImportError as exc:  # pragma: no cover - during development only
         fail(f"reproduction is not available: {exc}")
-    if engine not in ("fast", "reference"):
-        fail(f"--engine: unknown value {engine!r}; allowed: 'fast', 'reference'")
+    if engine not in api.ENGINES:
+        fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
     _check_out(out)
     do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
 

@@ -262,7 +262,7 @@ class ScenarioConfig(_Strict):
         triggers = tuple(triggers)
         return Scenario(name=s.name, model=model, channel=ch, quantizer=q, triggers=triggers,
                         horizon=s.horizon, dt=s.dt, runs=runs if runs is not None else s.runs,
-                        seed=s.seed, lost_link_s=s.lost_link_s, sample_paths=s.sample_paths)
+                        seed=s.seed, lost_link_s=s.lost_link_s, sample_paths=s.sample_paths, config=self)
 
 
 _TAGS = {"self", "event", "periodic", "alpha-L", "unicycles", "linear", "gilbert-elliott", "iid-outage", "ideal"}
@@ -316,6 +316,11 @@ def parse_config(data: dict, source: str = "<scenario>") -> ScenarioConfig:
 
 def read_config(path: str | Path) -> ScenarioConfig:
     """Read and validate a scenario file; every problem raises :class:`ConfigError`."""
+    return parse_config(read_toml(path), str(Path(path)))
+
+
+def read_toml(path: str | Path) -> dict:
+    """The parsed TOML document of a scenario file, not yet validated (:class:`ConfigError` if unreadable)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -325,7 +330,7 @@ def read_config(path: str | Path) -> ScenarioConfig:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return parse_config(data, str(path))
+    return data
 
 
 def load_scenario(path: str | Path, runs: int | None = None) -> Scenario:

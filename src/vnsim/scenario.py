@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from vnsim.channel.base import Channel
 from vnsim.codec.quantizer import BoxQuantizer
@@ -25,6 +25,8 @@ class Scenario:
     runs : number of sample paths; seed : root of every random draw
     lost_link_s : a path fails after this long with ``|α| >= π/2`` (s)
     sample_paths : how many paths (the first indices) keep full trajectories
+    config : the validated :class:`vnsim.config.ScenarioConfig` it was built from, if any; the
+        manifest records it (its ``resolved_blocks`` record what actually ran)
     """
 
     name: str
@@ -38,6 +40,7 @@ class Scenario:
     seed: int = 0
     lost_link_s: float = 1.0
     sample_paths: int = 5
+    config: object = field(default=None, compare=False, repr=False)
 
     @property
     def n_steps(self) -> int:

@@ -93,12 +93,12 @@ def _config_key(cfg) -> str:
 
 
 def _simulate(scn, engine: str):
-    from vnsim.cli import simulate
+    from vnsim.api import simulate
 
-    stats, used, partial = simulate(scn, engine)
-    if partial:
+    res = simulate(scn, engine, progress=True)
+    if res.partial:
         raise KeyboardInterrupt
-    return stats, used
+    return res.stats, res.engine
 
 
 def _summaries(stats) -> dict:
@@ -138,7 +138,7 @@ def _tradeoff_scenario(scn, plan: Plan):
     return replace(scn, triggers=tuple(trigs), sample_paths=0), meta
 
 
-def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "fast", console=None) -> dict:
+def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "auto", console=None) -> dict:
     """Regenerate every figure and the claims report into ``out``; return the claims document.
 
     Parameters
@@ -146,11 +146,15 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     out : output folder (created); figures go to ``out/figures``, per-scenario summaries to ``out/data``
     runs : runs per scenario (default 100, 8 with ``quick``)
     quick : few runs and short sweeps (CI); the 10 s horizon and every α_d are kept
-    engine : ``"fast"`` (falls back to the reference engine where unavailable) or ``"reference"``
+    engine : ``"auto"`` (fast where it runs the scenario), ``"fast"`` or ``"reference"``
+    console : a :class:`rich.console.Console` for the step lines (default: stdout)
     """
-    from vnsim.cli import console as cli_console
+    if console is None:
+        from rich.console import Console
 
-    con = console or cli_console
+        # wide lines when output is piped (rich would fall back to 80 columns)
+        console = Console(width=None if sys.stdout.isatty() else 160)
+    con = console
     out = Path(out)
     figs, data = out / "figures", out / "data"
     figs.mkdir(parents=True, exist_ok=True)

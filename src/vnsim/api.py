@@ -1,0 +1,277 @@
+"""The library entry points: load a scenario, simulate it, read the results.
+
+::
+
+    import vnsim
+    scn = vnsim.load_scenario("paper/states", runs=200,
+                              overrides={"vehicle.alphad_deg": 30, "trigger.ET.sigma": 0.2})
+    res = vnsim.simulate(scn)            # engine="auto": fast where it runs the scenario
+    res.summary()                        # the dict written as summary.json
+    res.save("out/")                     # exactly the files `vnsim run` writes
+
+The command line (:mod:`vnsim.cli`) and ``vnsim reproduce`` go through these
+functions; the Python API keeps SI units and radians, the files and the
+summary show angles in degrees (keys ending ``_deg``) as ``vnsim run`` does.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+
+from vnsim.config import ConfigError, ScenarioConfig, parse_config, read_toml, resolve_scenario
+from vnsim.metrics import SchemeStats
+from vnsim.scenario import Scenario
+
+#: Values of ``engine``: ``auto`` picks ``fast`` when it runs every trigger of the scenario.
+ENGINES = ("auto", "fast", "reference")
+#: Paths per chunk when ``chunk`` is not given (results do not depend on it; Ctrl-C keeps whole chunks).
+DEFAULT_CHUNK = {"reference": 50, "fast": 2000}
+
+
+class EngineError(ValueError):
+    """The requested engine cannot run this scenario (never a silent fallback)."""
+
+
+# --- scenarios ------------------------------------------------------------------------------------
+def _plain(value):
+    """numpy scalars and arrays as the Python values a TOML file would give (strict validation)."""
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        return value.tolist()
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def apply_overrides(data: dict, overrides: Mapping[str, object] | None) -> dict:
+    """A copy of the parsed TOML document ``data`` with dotted keys set, before validation.
+
+    ``"vehicle.alphad_deg"`` sets ``alphad_deg`` in ``[vehicle]``; ``"trigger.NAME.key"``
+    sets ``key`` in the ``[[trigger]]`` whose ``name`` is ``NAME`` (a name may contain dots:
+    the key is the last part); a key of one part (``"channel"``) replaces the whole table.
+    An unknown table or trigger name is a :class:`ConfigError` naming the key; a wrong key or
+    value inside a known table is left to the validation, which reports it as it would in a file.
+    """
+    data = copy.deepcopy(dict(data))
+    tables = tuple(ScenarioConfig.model_fields)
+    for key, value in (overrides or {}).items():
+        parts = str(key).split(".")
+        table, value = parts[0], _plain(value)
+        if table not in tables or any(p == "" for p in parts):
+            raise ConfigError(f"override {key!r}: unknown table {table!r}; allowed: {', '.join(tables)}")
+        if len(parts) == 1:
+            data[table] = value
+            continue
+        if table == "trigger":
+            if len(parts) < 3:
+                raise ConfigError(f"override {key!r}: address a trigger as 'trigger.NAME.key'")
+            name, leaf = ".".join(parts[1:-1]), parts[-1]
+            triggers = data.get("trigger")
+            hits = [t for t in triggers if isinstance(t, dict) and t.get("name") == name] \
+                if isinstance(triggers, list) else []
+            if not hits:
+                known = [t.get("name") for t in triggers if isinstance(t, dict)] if isinstance(triggers, list) else []
+                raise ConfigError(f"override {key!r}: no trigger named {name!r}; triggers: {known}")
+            for t in hits:
+                t[leaf] = value
+            continue
+        node = data.setdefault(table, {})
+        for p in parts[1:-1]:
+            if not isinstance(node, dict):
+                break
+            node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"override {key!r}: {'.'.join(parts[:-1])} is not a table")
+        node[parts[-1]] = value
+    return data
+
+
+def load_scenario(source, runs: int | None = None, overrides: Mapping[str, object] | None = None) -> Scenario:
+    """A scenario from a TOML file, a bundled name (``"paper/states"``) or a parsed TOML dict.
+
+    Parameters
+    ----------
+    source : path, bundled name, or a dict shaped like the TOML file
+    runs : sample paths per trigger (sets ``scenario.runs``)
+    overrides : dotted keys into the scenario tables, applied before validation (see
+        :func:`apply_overrides`), e.g. ``{"vehicle.alphad_deg": 30, "trigger.ET.sigma": 0.2}``
+
+    Returns
+    -------
+    Scenario
+        with ``.config`` the validated :class:`~vnsim.config.ScenarioConfig` (recorded in the manifest).
+
+    Raises
+    ------
+    ConfigError
+        one line naming the key, as for a scenario file.
+    """
+    if isinstance(source, Mapping):
+        data, label = dict(source), "<scenario>"
+    else:
+        path = resolve_scenario(source)
+        data, label = read_toml(path), str(path)
+    overrides = dict(overrides or {})
+    if runs is not None:
+        overrides["scenario.runs"] = runs
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return parse_config(data, label).build()
+
+
+# --- engines --------------------------------------------------------------------------------------
+def choose_engine(scn: Scenario, engine: str = "auto"):
+    """The engine module and its name for ``scn``: ``(module, "fast" | "reference")``.
+
+    ``auto`` picks ``fast`` when ``vnsim.engine.fast.supports(scn, trigger)`` holds for every
+    trigger (a fast engine without ``supports`` runs everything), else ``reference``;
+    ``fast`` on a scenario it cannot run raises :class:`EngineError`.
+    """
+    from vnsim.engine import reference
+
+    if engine not in ENGINES:
+        raise EngineError(f"engine: unknown value {engine!r}; allowed: {', '.join(map(repr, ENGINES))}")
+    if engine == "reference":
+        return reference, "reference"
+    try:
+        from vnsim.engine import fast
+    except ImportError as exc:
+        if engine == "fast":
+            raise EngineError(f"the fast engine is not available: {exc}") from None
+        return reference, "reference"
+    supports = getattr(fast, "supports", None)
+    missing = [] if supports is None else [t.name for t in scn.triggers if not supports(scn, t)]
+    if not missing:
+        return fast, "fast"
+    if engine == "fast":
+        raise EngineError(f"the fast engine cannot run scheme(s) {', '.join(map(repr, missing))} of scenario "
+                          f"{scn.name!r} (model {type(scn.model).__name__}, channel {type(scn.channel).__name__}); "
+                          "use engine='auto' or 'reference'")
+    return reference, "reference"
+
+
+def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, progress: bool = False,
+             on_chunk=None) -> "SimulationResult":
+    """Run every trigger of ``scn``; Ctrl-C stops cleanly with the chunks that finished, marked partial.
+
+    Parameters
+    ----------
+    scn : from :func:`load_scenario` (or built directly)
+    engine : ``"auto"`` (fast where it runs the scenario), ``"fast"`` or ``"reference"``
+    chunk : paths per chunk (default 50 for the reference engine, 2000 for the fast one);
+        results do not depend on it
+    progress : show a progress bar on stderr (only when it is a terminal)
+    on_chunk : ``on_chunk(name, stats_so_far, chunk_stats)`` after every chunk of scheme
+        ``name``, once the chunk is kept; raising ``KeyboardInterrupt`` there stops like Ctrl-C
+
+    Returns
+    -------
+    SimulationResult
+        ``.engine`` is exactly one engine name; ``.partial`` is true after an interrupt
+        (schemes not started are absent).
+    """
+    from rich.console import Console
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
+
+    from vnsim.engine import run_in_chunks
+
+    mod, used = choose_engine(scn, engine)
+    chunk = chunk or DEFAULT_CHUNK[used]
+    stats: dict[str, SchemeStats] = {}
+    partial = False
+    show = progress and sys.stderr.isatty()
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TimeRemainingColumn(), console=Console(stderr=True), transient=True, disable=not show) as bar:
+        tasks = {t.name: bar.add_task(t.name, total=scn.runs) for t in scn.triggers}
+        try:
+            for trig in scn.triggers:
+                def keep(so_far, part, name=trig.name):
+                    stats[name] = so_far
+                    bar.advance(tasks[name], part.runs)
+                    if on_chunk is not None:
+                        on_chunk(name, so_far, part)
+
+                run_in_chunks(mod.run_chunk, scn, trig, chunk=chunk, on_chunk=keep)
+        except KeyboardInterrupt:
+            partial = True
+            for s in stats.values():
+                s.partial = True
+    return SimulationResult(scn, stats, used, partial)
+
+
+# --- results --------------------------------------------------------------------------------------
+class SchemeResult:
+    """The results of one scheme (trigger) of a simulation.
+
+    Attributes
+    ----------
+    name : the trigger's name
+    stats : :class:`~vnsim.metrics.SchemeStats`, pooled over runs (SI units, radians)
+    """
+
+    def __init__(self, name: str, stats: SchemeStats, scenario: Scenario):
+        self.name, self.stats, self._scn = name, stats, scenario
+
+    def summary(self) -> dict:
+        """``summary.json["schemes"][name]``."""
+        from vnsim.results import scheme_summary
+
+        return scheme_summary(self.stats)
+
+    def __repr__(self) -> str:
+        s = self.stats
+        return f"SchemeResult({self.name!r}, runs={s.runs}, failed={s.failed_runs}, partial={s.partial})"
+
+
+class SimulationResult(Mapping):
+    """Every scheme's results, by trigger name (a read-only mapping of :class:`SchemeResult`).
+
+    Attributes
+    ----------
+    scenario : the :class:`~vnsim.scenario.Scenario` simulated
+    engine : ``"fast"`` or ``"reference"``
+    partial : true when interrupted (only whole chunks are kept)
+    """
+
+    def __init__(self, scenario: Scenario, stats: Mapping[str, SchemeStats], engine: str, partial: bool):
+        self.scenario, self.engine, self.partial = scenario, engine, bool(partial)
+        self._schemes = {n: SchemeResult(n, s, scenario) for n, s in stats.items()}
+
+    def __getitem__(self, name: str) -> SchemeResult:
+        return self._schemes[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._schemes)
+
+    def __len__(self) -> int:
+        return len(self._schemes)
+
+    def __repr__(self) -> str:
+        return (f"SimulationResult({self.scenario.name!r}, engine={self.engine!r}, partial={self.partial}, "
+                f"schemes={list(self._schemes)})")
+
+    @property
+    def stats(self) -> dict[str, SchemeStats]:
+        """:class:`~vnsim.metrics.SchemeStats` by scheme name."""
+        return {n: r.stats for n, r in self._schemes.items()}
+
+    def summary(self) -> dict:
+        """The document written as ``summary.json``."""
+        from vnsim.results import summary
+
+        return summary(self.scenario, self.stats, self.engine, self.partial)
+
+    def save(self, out) -> dict:
+        """Write exactly the files ``vnsim run`` writes into ``out`` (created); return the summary."""
+        from vnsim.results import write_results
+
+        cfg = self.scenario.config
+        dump = cfg.model_dump() if cfg is not None else None
+        return write_results(Path(out), self.scenario, self.stats, dump, self.engine, self.partial)
