@@ -159,6 +159,7 @@ def test_runs_override_and_determinism(tmp_path):
         assert res.exit_code == 0, res.output
         docs.append(json.loads((tmp_path / name / "summary.json").read_text()))
     assert docs[0]["schemes"]["ST"]["runs"] == 2
+    assert docs[0].pop("run_id") != docs[1].pop("run_id")  # each run has its own id (the completion record's)
     assert docs[0] == docs[1]
 
 

@@ -27,8 +27,6 @@ from vnsim.scenario import Scenario
 
 #: Values of ``engine``: ``auto`` picks ``fast`` when it runs every trigger of the scenario.
 ENGINES = ("auto", "fast", "reference")
-#: Paths per chunk when ``chunk`` is not given (results do not depend on it; Ctrl-C keeps whole chunks).
-DEFAULT_CHUNK = {"reference": 50, "fast": 2000}
 
 
 class EngineError(ValueError):
@@ -164,8 +162,9 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     ----------
     scn : from :func:`load_scenario` (or built directly)
     engine : ``"auto"`` (fast where it runs the scenario), ``"fast"`` or ``"reference"``
-    chunk : paths per chunk (default 50 for the reference engine, 2000 for the fast one);
-        results do not depend on it
+    chunk : paths per chunk; by default chunks are sized to take about a second of wall time
+        (:func:`vnsim.engine.run_in_chunks`), so Ctrl-C is answered within about a second and
+        keeps every finished path; results do not depend on it
     progress : show a progress bar on stderr (only when it is a terminal)
     on_chunk : ``on_chunk(name, stats_so_far, chunk_stats)`` after every chunk of scheme
         ``name``, once the chunk is kept; raising ``KeyboardInterrupt`` there stops like Ctrl-C
@@ -183,7 +182,6 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     from vnsim.engine import run_in_chunks
 
     mod, used = choose_engine(scn, engine)
-    chunk = chunk or DEFAULT_CHUNK[used]
     stats: dict[str, SchemeStats] = {}
     partial = False
     show = progress and sys.stderr.isatty()
@@ -207,6 +205,31 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
 
 
 # --- results --------------------------------------------------------------------------------------
+def _flat_row(doc: dict) -> dict:
+    """One scheme's summary as flat scalar columns (see :meth:`SimulationResult.to_pandas`)."""
+    row: dict = {}
+
+    def walk(prefix, v):
+        if isinstance(v, Mapping):
+            for k, x in v.items():
+                walk(f"{prefix}_{k}" if prefix else str(k), x)
+        elif not isinstance(v, (list, tuple)):
+            row[prefix] = float("nan") if v is None else v
+
+    for key, v in doc.items():
+        if key == "final":
+            for out, (lo, hi) in v.items():
+                row[f"final_{out}_min"] = float("nan") if lo is None else lo
+                row[f"final_{out}_max"] = float("nan") if hi is None else hi
+        elif key == "R_distribution":
+            row.update({f"R_{r}": int(c) for r, c in enumerate(v)})
+        elif key == "interval":
+            walk(key, {k: x for k, x in v.items() if k != "histogram"})
+        elif key not in ("failure_times",):
+            walk(key, v)
+    return row
+
+
 class SchemeResult:
     """The results of one scheme (trigger) of a simulation.
 
@@ -224,6 +247,20 @@ class SchemeResult:
         from vnsim.results import scheme_summary
 
         return scheme_summary(self.stats)
+
+    @property
+    def samples(self):
+        """The sample paths' trajectories, a :class:`~vnsim.records.SamplePaths` (``.to_xarray()``)."""
+        from vnsim.records import SamplePaths
+
+        return SamplePaths.from_stats(self.stats, model=self._scn.model)
+
+    @property
+    def transmissions(self):
+        """The sample paths' transmissions, a :class:`~vnsim.records.Transmissions` (``.to_pandas()``)."""
+        from vnsim.records import Transmissions
+
+        return Transmissions.from_stats(self.stats)
 
     def __repr__(self) -> str:
         s = self.stats
@@ -268,10 +305,38 @@ class SimulationResult(Mapping):
 
         return summary(self.scenario, self.stats, self.engine, self.partial)
 
-    def save(self, out) -> dict:
-        """Write exactly the files ``vnsim run`` writes into ``out`` (created); return the summary."""
+    def to_pandas(self):
+        """A :class:`pandas.DataFrame`, one row per scheme (index ``scheme``), flat metric columns.
+
+        The numbers of :meth:`summary` (so angles in degrees, keys ending ``_deg``): nested keys
+        joined by ``_`` (``interval_mean``, ``tracking_error_alpha_deg``), final ranges as
+        ``final_<output>_min`` / ``_max``, the R distribution as ``R_<r>`` counts; the interval
+        histogram and the list of failure times are left to :meth:`summary`.
+        """
+        import pandas as pd
+
+        rows = {name: _flat_row(doc) for name, doc in self.summary()["schemes"].items()}
+        df = pd.DataFrame.from_dict(rows, orient="index")
+        df.index.name = "scheme"
+        return df
+
+    def plot(self, schemes=None):
+        """A :class:`matplotlib.figure.Figure`: per output, the max/min envelopes over runs of every
+        scheme with the set-point (top row), and the distribution of the intervals T_k (bottom).
+        """
+        from vnsim.plotting.paper import fig_overview
+
+        return fig_overview(self.stats, self.scenario.model.setpoint, schemes)
+
+    def save(self, out, force: bool = False) -> dict:
+        """Write exactly the files ``vnsim run`` writes into ``out`` (created); return the summary.
+
+        The set is written as one transaction (:mod:`vnsim.resultdir`): a directory that already
+        holds results is refused (:class:`~vnsim.resultdir.OutDirError`) unless ``force``; a
+        write error (:class:`~vnsim.resultdir.ResultWriteError`) leaves ``out`` as it was.
+        """
         from vnsim.results import write_results
 
         cfg = self.scenario.config
         dump = cfg.model_dump() if cfg is not None else None
-        return write_results(Path(out), self.scenario, self.stats, dump, self.engine, self.partial)
+        return write_results(out, self.scenario, self.stats, dump, self.engine, self.partial, force=force)

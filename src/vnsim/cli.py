@@ -10,10 +10,11 @@ from typing import Optional
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from vnsim import api
-from vnsim.config import ConfigError, bundled_dir, bundled_scenarios, read_config
+from vnsim.config import MAX_RUNS, ConfigError, bundled_dir, bundled_scenarios, read_config
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
@@ -24,16 +25,25 @@ err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
 
 def fail(msg: str, code: int = 2):
     """One clear line on stderr and exit status 2 (SPEC 9: bad input)."""
-    err_console.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
+    # escaped: a message quoting a key or a file name in brackets ("[robots]") is not markup
+    err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
+
+
+def warn(msg: str):
+    """One line on stderr for a valid input that is almost surely a mistake, or a result to notice."""
+    err_console.print(f"[bold yellow]warning:[/] {escape(msg)}", highlight=False, soft_wrap=True)
 
 
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
     try:
-        return api.load_scenario(scenario, runs=runs, overrides=overrides)
+        scn = api.load_scenario(scenario, runs=runs, overrides=overrides)
     except ConfigError as exc:
         fail(str(exc))
+    for msg in scn.config.likely_mistakes() if scn.config is not None else ():
+        warn(msg)
+    return scn
 
 
 def _check_out(out: Path):
@@ -71,33 +81,66 @@ def print_summary(doc: dict):
 @app.command()
 def run(
     scenario: str = typer.Argument(..., help="Scenario TOML file, or a bundled name such as paper/states."),
-    out: Path = typer.Option(..., "--out", help="Output directory (created)."),
-    runs: Optional[int] = typer.Option(None, "--runs", min=1, help="Override [scenario] runs."),
+    out: str = typer.Option(..., "--out", help="Output directory (created; refused if it holds results)."),
+    runs: Optional[int] = typer.Option(None, "--runs", min=1, max=MAX_RUNS, help="Override [scenario] runs."),
     engine: str = typer.Option("auto", "--engine",
                                help="auto (fast where it runs the scenario, default), fast (compiled) or "
                                     "reference (readable)."),
-    chunk: Optional[int] = typer.Option(None, "--chunk", min=1, help="Paths per chunk (results do not depend on it)."),
+    chunk: Optional[int] = typer.Option(None, "--chunk", min=1,
+                                        help="Paths per chunk (default: about 1 s of work; results do not depend on it)."),
+    force: bool = typer.Option(False, "--force", help="Replace the results already in OUT."),
 ):
-    """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT."""
+    """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT.
+
+    Exit status: 0 done; 2 bad input; 3 done, but the quantizer saturated (a warning names the
+    scheme and the count); 130 interrupted by Ctrl-C, 143 by SIGTERM (what finished is
+    written, marked partial); 1 writing failed (OUT is left as it was).
+    """
+    from vnsim import interrupts
+    from vnsim.resultdir import OutDirError, ResultDir, ResultWriteError
+    from vnsim.results import RESULT_FILES
+
     if engine not in api.ENGINES:
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
     scn = _load(scenario, runs)
-    _check_out(out)
     try:
         api.choose_engine(scn, engine)
     except api.EngineError as exc:
         fail(f"--engine: {exc}")
+    # the result directory is a transaction opened before any work: a bad, busy or occupied
+    # --out is refused now, not after the simulation (see vnsim.resultdir)
+    try:
+        tx = ResultDir(out, RESULT_FILES, force=force)
+        tx.open()
+    except OutDirError as exc:
+        fail(str(exc))
     t0 = time.perf_counter()
-    res = simulate(scn, engine, chunk, progress=True)
-    partial = res.partial
-    if not res:
-        fail("interrupted before any run finished; nothing written", 130)
-    doc = res.save(out)
+    try:
+        with interrupts.graceful_stop():  # SIGTERM = Ctrl-C: stop between chunks, keep what finished
+            res = simulate(scn, engine, chunk, progress=True)
+            partial = res.partial
+            if not res:
+                fail("interrupted before any run finished; nothing written", interrupts.exit_status())
+            try:
+                doc = res.save(tx)
+            except ResultWriteError as exc:
+                fail(str(exc), 1)
+            except KeyboardInterrupt:  # a second signal while writing: abandon the set
+                fail(f"interrupted while writing; nothing written to {out!r}", interrupts.exit_status())
+    finally:
+        tx.close()
     print_summary(doc)
-    console.print(f"wrote {out}/summary.json, manifest.json, samples.parquet, transmissions.parquet, "
-                  f"envelopes.parquet in {time.perf_counter() - t0:.1f} s", highlight=False)
-    if partial:
-        raise typer.Exit(130)
+    console.print(f"wrote {tx.path}/summary.json, manifest.json, samples.parquet, transmissions.parquet, "
+                  f"envelopes.parquet, _complete.json ({'partial' if partial else 'complete'}, run "
+                  f"{doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
+    saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
+    for name, n in saturated.items():  # SPEC 3.2: must never happen with an honest bound; scripts must notice
+        warn(f"scheme {name!r}: the quantizer saturated {n} time{'s' if n != 1 else ''} "
+             f"(state outside the box; see 'saturations' in summary.json)")
+    if partial or interrupts.requested() is not None:
+        raise typer.Exit(interrupts.exit_status())
+    if saturated:
+        raise typer.Exit(3)
 
 
 @app.command()
@@ -111,7 +154,9 @@ def scenarios():
         try:
             desc = read_config(p).scenario.description
         except ConfigError as exc:
-            desc = f"[red]invalid: {exc}[/]"
+            desc = f"[red]invalid: {escape(str(exc))}[/]"
+        else:
+            desc = escape(desc)
         t.add_row(name, desc)
     console.print(t)
 
@@ -171,7 +216,8 @@ def design(
 @app.command()
 def reproduce(
     out: Path = typer.Option(..., "--out", help="Output directory for figures and the report."),
-    runs: Optional[int] = typer.Option(None, "--runs", min=1, help="Runs per scenario (default 100, as the paper)."),
+    runs: Optional[int] = typer.Option(None, "--runs", min=1, max=MAX_RUNS,
+                                       help="Runs per scenario (default 100, as the paper)."),
     quick: bool = typer.Option(False, "--quick", help="Few runs, short sweeps (for CI)."),
     engine: str = typer.Option("auto", "--engine", help="auto (default), fast or reference."),
 ):
@@ -197,4 +243,6 @@ def _register_robots():
 _register_robots()
 
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    from vnsim.__main__ import main
+
+    sys.exit(main())

@@ -19,8 +19,19 @@
     the sample paths' transmissions: ``scheme, path, t, R, U_before, saturated``.
 ``DIR/envelopes.parquet``
     ``scheme, t`` and per output ``<name>_min, <name>_max`` over runs.
-Every file is written to a temporary name and renamed, so a crash never leaves
-a half-written file.
+``DIR/stability.parquet``
+    the curve ``E|x̄(t)|`` of each scheme on the stability grid: ``scheme, t, mean,
+    ci_low, ci_high, n`` (pointwise 95% interval over ``n`` surviving runs; the
+    norm's units, see :mod:`vnsim.theory.stability`); summary.json's ``"stability"``
+    holds E1/E2 (sup, final), P1 and P2 with their intervals (``null``: not measured).
+``DIR/_complete.json``
+    the completion record (:mod:`vnsim.resultdir`): ``run_id``, ``status``
+    (``"complete"`` or ``"partial"``), ``runs_requested``, ``runs_done`` per scheme,
+    and every file with its size and SHA-256. Every file carries the same ``run_id``
+    (JSON key; parquet schema metadata ``vnsim_run_id``).
+The set is written as one transaction (:class:`vnsim.resultdir.ResultDir`): into a
+staging directory, then moved into place, so a directory holds one complete set
+or its earlier contents, never a mix.
 """
 
 from __future__ import annotations
@@ -94,8 +105,33 @@ def scheme_summary(s: SchemeStats) -> dict:
         "time_outside_omega": s.time_outside_omega / n,
         "failure_reasons": s.failure_reasons,
         "failure_times": sorted(s.failure_times),
+        "stability": _stability_block(s),
         "partial": s.partial,
     })
+
+
+def _stability_block(s: SchemeStats):
+    from vnsim.theory.stability import estimate
+
+    est = estimate(s)
+    return None if est is None else est.to_dict()
+
+
+def stability_table(stats: dict[str, SchemeStats]) -> dict:
+    """Columns of ``stability.parquet``: ``scheme, t, mean, ci_low, ci_high, n``."""
+    from vnsim.theory.stability import estimate
+
+    cols = {k: [] for k in ("scheme", "t", "mean", "ci_low", "ci_high", "n")}
+    for name, s in stats.items():
+        est = estimate(s)
+        if est is None:
+            continue
+        c = est.curve()
+        cols["scheme"] += [name] * len(c["t"])
+        for k in ("t", "mean", "ci_low", "ci_high", "n"):
+            cols[k] += list(c[k])
+    cols["n"] = np.asarray(cols["n"], dtype=np.int64)
+    return cols
 
 
 def summary(scn: Scenario, stats: dict[str, SchemeStats], engine: str, partial: bool) -> dict:
@@ -122,8 +158,17 @@ def versions() -> dict:
     return out
 
 
-def manifest(scn: Scenario, config_dump: dict, engine: str, argv=None) -> dict:
-    """Resolved config, seed, engine, command and package versions."""
+def runs_done(scn: Scenario, stats: dict[str, SchemeStats]) -> dict:
+    """Paths actually simulated per trigger (0 for a scheme an interrupt kept from starting)."""
+    return {t.name: (stats[t.name].runs if t.name in stats else 0) for t in scn.triggers}
+
+
+def manifest(scn: Scenario, config_dump: dict, engine: str, argv=None, stats=None) -> dict:
+    """Resolved config, seed, engine, command and package versions.
+
+    ``runs`` is the number of paths every scheme completed (``stats`` given: the runs actually
+    done, fewer than ``runs_requested`` after an interrupt); ``runs_done`` has it per scheme.
+    """
     blocks = {
         "model": {"class": type(scn.model).__name__, **_clean(_asdict(scn.model)),
                   "error_bound": _clean(asdict(scn.model.error_bound()))},
@@ -131,12 +176,15 @@ def manifest(scn: Scenario, config_dump: dict, engine: str, argv=None) -> dict:
         "quantizer": _clean(_asdict(scn.quantizer)),
         "triggers": [{"class": type(t).__name__, **_clean(_asdict(t))} for t in scn.triggers],
     }
+    done = runs_done(scn, stats) if stats is not None else {}
     return {
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "command": list(argv if argv is not None else sys.argv),
         "engine": engine,
         "seed": scn.seed,
-        "runs": scn.runs,
+        "runs": min(done.values()) if done else scn.runs,
+        "runs_requested": scn.runs,
+        "runs_done": done if done else None,
         "config": _clean(config_dump),
         "resolved_blocks": blocks,
         "versions": versions(),
@@ -148,32 +196,37 @@ def _asdict(obj):
 
 
 def _atomic_write(path: Path, write):
+    """``write(tmp)`` then rename onto ``path``; the temporary file never outlives a failure."""
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    write(tmp)
-    os.replace(tmp, path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_json(path: Path, doc: dict):
     _atomic_write(path, lambda p: p.write_text(json.dumps(_clean(doc), indent=2) + "\n"))
 
 
-def _write_parquet(path: Path, columns: dict):
+def _write_parquet(path: Path, columns: dict, metadata: dict | None = None):
+    """A parquet file of ``columns``; ``metadata`` (str → str) goes into the schema (the run id)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.table({k: np.asarray(v) for k, v in columns.items()})
+    if metadata:
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
     _atomic_write(path, lambda p: pq.write_table(table, p))
 
 
 def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
     """Columns of ``samples.parquet``, ``transmissions.parquet`` and ``envelopes.parquet``."""
+    from vnsim.records import SamplePaths, Transmissions, sample_columns
+
     m = scn.model
-    names = list(m.state_names)
-    units = list(m.state_units)
-    tx_names = [f"{n}_hat" for n in m.tx_names]
-    tx_units = list(m.tx_units)
-    cols = names + tx_names + ["U"]
-    col_units = units + tx_units + [tx_units[0] if tx_units else ""]
+    cols, col_units = sample_columns(m)
     grid = np.arange(scn.n_steps + 1) * scn.dt
     samp = {k: [] for k in ["scheme", "path", "t"]}
     for c, u in zip(cols, col_units):
@@ -184,20 +237,21 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
         for side in ("min", "max"):
             env[f"{n}{'_deg' if u == 'rad' else ''}_{side}"] = []
     for name, s in stats.items():
-        for sp in s.samples:
-            st = sp["state"]
-            samp["scheme"] += [name] * len(grid)
-            samp["path"] += [sp["path"]] * len(grid)
-            samp["t"] += list(grid)
-            for j, (c, u) in enumerate(zip(cols, col_units)):
-                samp[f"{c}_deg" if u == "rad" else c] += list(np.degrees(st[:, j]) if u == "rad" else st[:, j])
-            t = sp["tx"]
-            tx["scheme"] += [name] * len(t)
-            tx["path"] += [sp["path"]] * len(t)
-            tx["t"] += list(t[:, 0])
-            tx["R"] += list(t[:, 1].astype(int))
-            tx["U_before"] += list(t[:, 2])
-            tx["saturated"] += list(t[:, 3].astype(bool))
+        sp = SamplePaths.from_stats(s, model=m)
+        for i, p in enumerate(sp.path):
+            samp["scheme"] += [name] * len(sp.t)
+            samp["path"] += [int(p)] * len(sp.t)
+            samp["t"] += list(sp.t)
+            for c in cols:
+                v = sp[c][i]
+                samp[f"{c}_deg" if sp.units[c] == "rad" else c] += list(np.degrees(v) if sp.units[c] == "rad" else v)
+        t = Transmissions.from_stats(s)
+        tx["scheme"] += [name] * len(t)
+        tx["path"] += list(t.path)
+        tx["t"] += list(t.t)
+        tx["R"] += list(t.R)
+        tx["U_before"] += list(t.U_before)
+        tx["saturated"] += list(t.saturated)
         if s.env_min is not None:
             env["scheme"] += [name] * len(grid)
             env["t"] += list(grid)
@@ -210,15 +264,62 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
     return samp, tx, env
 
 
-def write_results(out: Path, scn: Scenario, stats: dict[str, SchemeStats], config_dump: dict,
-                  engine: str, partial: bool = False) -> dict:
-    """Write every result file into ``out`` (created if needed); return the summary."""
-    out.mkdir(parents=True, exist_ok=True)
-    doc = summary(scn, stats, engine, partial)
-    write_json(out / "summary.json", doc)
-    write_json(out / "manifest.json", manifest(scn, config_dump, engine))
-    samp, tx, env = sample_tables(scn, stats)
-    _write_parquet(out / "samples.parquet", samp)
-    _write_parquet(out / "transmissions.parquet", tx)
-    _write_parquet(out / "envelopes.parquet", env)
+#: The files of one ``vnsim run`` result set (besides the completion record).
+RESULT_FILES = ("summary.json", "manifest.json", "samples.parquet", "transmissions.parquet", "envelopes.parquet",
+                "stability.parquet")
+
+
+def write_results(out, scn: Scenario, stats: dict[str, SchemeStats], config_dump: dict,
+                  engine: str, partial: bool = False, force: bool = False, argv=None) -> dict:
+    """Write every result file into ``out`` as one transaction; return the summary.
+
+    Parameters
+    ----------
+    out : a path (validated, locked and written here; see :mod:`vnsim.resultdir`), or a
+        :class:`~vnsim.resultdir.ResultDir` the caller opened before simulating, so that a bad
+        or busy directory is refused before any work
+    force : replace results already in ``out`` (only when ``out`` is a path)
+
+    Raises
+    ------
+    vnsim.resultdir.OutDirError
+        ``out`` cannot take results (bad path, busy, holds results and not ``force``).
+    vnsim.resultdir.ResultWriteError
+        writing failed (disk full, I/O error): nothing was changed in ``out``.
+    """
+    from vnsim.resultdir import ResultDir
+
+    if not isinstance(out, ResultDir):
+        with ResultDir(out, RESULT_FILES, force=force, option="out") as tx:
+            return write_results(tx, scn, stats, config_dump, engine, partial, argv=argv)
+    return _write_set(out, scn, stats, config_dump, engine, partial, argv)
+
+
+def _write_set(tx, scn, stats, config_dump, engine, partial, argv) -> dict:
+    import pyarrow as pa
+
+    from vnsim.resultdir import ResultWriteError
+
+    rid = tx.run_id
+    doc = {**summary(scn, stats, engine, partial), "run_id": rid}
+    man = {**manifest(scn, config_dump, engine, argv, stats=stats), "run_id": rid, "partial": partial}
+    meta = {"vnsim_run_id": rid, "vnsim_partial": json.dumps(bool(partial))}
+    try:
+        d = tx.stage()
+        write_json(d / "summary.json", doc)
+        write_json(d / "manifest.json", man)
+        samp, txs, env = sample_tables(scn, stats)
+        _write_parquet(d / "samples.parquet", samp, meta)
+        _write_parquet(d / "transmissions.parquet", txs, meta)
+        _write_parquet(d / "envelopes.parquet", env, meta)
+        _write_parquet(d / "stability.parquet", stability_table(stats), meta)
+        tx.commit({"status": "partial" if partial else "complete", "partial": bool(partial),
+                   "runs_requested": scn.runs, "runs_done": runs_done(scn, stats)})
+    except (OSError, pa.ArrowException) as exc:
+        tx.abort()
+        why = getattr(exc, "strerror", None) or (str(exc).splitlines() or [type(exc).__name__])[0]
+        where = getattr(exc, "filename", None)
+        raise ResultWriteError(f"writing results to {tx.given!r} failed: {why}"
+                               + (f" ({Path(where).name})" if where else "")
+                               + "; nothing was changed there") from None
     return doc

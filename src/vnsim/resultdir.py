@@ -1,0 +1,328 @@
+"""Result directories as transactions (SPEC 10): complete or marked partial, never a mix.
+
+A :class:`ResultDir` is opened *before* any simulation, so that a bad ``--out`` or a
+directory that is busy or already holds results is refused (exit 2) before any work:
+
+1. :func:`check_out` validates the path: not empty; no component is a file; not inside
+   ``/proc``, ``/sys`` or ``/dev``; the directory (or the nearest one to be created) is
+   writable; no directory has the name of a result file; a directory that already holds
+   results is refused unless ``force``.
+2. Opening takes an exclusive ``fcntl`` lock on ``.NAME.vnsim-lock`` next to the directory
+   (inside it when its parent is not writable), so a second run into the same directory is
+   refused, naming the process that holds it. Staging directories left by a killed run are
+   removed then (the lock proves their writer is gone).
+3. Files are written into a staging directory: ``.NAME.staging-RUNID`` next to the
+   directory when it does not exist yet, ``DIR/.vnsim-staging-RUNID`` when it does.
+4. :meth:`ResultDir.commit` writes the completion record ``_complete.json`` (run id,
+   ``"complete"`` or ``"partial"``, runs done, every file with its size and SHA-256) and
+   moves the set into place: one ``rename`` of the staging directory when ``DIR`` did not
+   exist; otherwise the old record is removed first, the files are renamed in, and the new
+   record is renamed in last. Every file carries the run id (JSON key ``run_id``, parquet
+   schema metadata ``vnsim_run_id``), so a set is valid exactly when ``_complete.json``
+   exists and every file's run id and hash match it (:func:`read_record`).
+5. Any error while writing (disk full included) removes the staging directory and leaves
+   ``DIR`` as it was; leaving the ``with`` block without a commit does the same.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import glob
+import hashlib
+import json
+import os
+import shutil
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+
+#: The completion record of a result set; written last.
+RECORD = "_complete.json"
+LOCK_SUFFIX = ".vnsim-lock"
+_VIRTUAL = ("/proc", "/sys", "/dev")
+
+
+class OutDirError(ValueError):
+    """The output directory cannot take results; found before any work (bad input, exit 2)."""
+
+
+class OutDirBusy(OutDirError):
+    """Another process holds the lock of the output directory (exit 2)."""
+
+
+class ResultWriteError(RuntimeError):
+    """Writing the result set failed (disk full, I/O error); nothing was changed (exit 1)."""
+
+
+def new_run_id() -> str:
+    """A unique, sortable id of one run: UTC time and 8 random hex digits."""
+    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + "-" + uuid.uuid4().hex[:8]
+
+
+def check_out(out, names, force: bool = False, option: str = "--out", extra_dirs=()) -> Path:
+    """Validate an output directory before any work; return it as an absolute path.
+
+    Parameters
+    ----------
+    out : the path as given
+    names : the file names a result set of this kind writes (their presence means results)
+    force : accept a directory that already holds results (they are replaced)
+    option : how the path is named in messages (``--out``, ``save(out)``)
+    extra_dirs : directory names that also mark results (a sweep's ``fragments``)
+
+    Raises
+    ------
+    OutDirError
+        one line naming the path and what is wrong.
+    """
+    s = os.fspath(out) if out is not None else ""
+    if not str(s).strip():
+        raise OutDirError(f"{option}: empty path; give a directory, e.g. {option} out/")
+    s = str(s)
+    label = f"{option} {s!r}"
+    p = Path(os.path.abspath(os.path.expanduser(s)))
+    if p.parent == p:
+        raise OutDirError(f"{label}: the root directory cannot hold results; give a directory below it")
+    real = os.path.realpath(p)
+    for v in _VIRTUAL:
+        if real == v or real.startswith(v + "/"):
+            raise OutDirError(f"{label}: {v} is a virtual file system, not a place for results")
+    cur = Path(p.anchor)
+    for part in p.parts[1:]:
+        cur = cur / part
+        if os.path.lexists(cur) and not os.path.exists(cur):
+            raise OutDirError(f"{label}: {cur} is a broken symbolic link")
+        if not os.path.exists(cur):
+            if not os.access(cur.parent, os.W_OK | os.X_OK):
+                raise OutDirError(f"{label}: cannot create {cur}: {cur.parent} is not writable")
+            return p
+        if not os.path.isdir(cur):
+            what = "is a file" if os.path.isfile(cur) else "is not a directory"
+            raise OutDirError(f"{label}: {cur} {what}" + (", not a directory" if what == "is a file" else ""))
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise OutDirError(f"{label}: directory {p} is not writable")
+    for name in names:
+        q = p / name
+        if os.path.lexists(q) and not os.path.isfile(q):
+            raise OutDirError(f"{label}: {q} is a directory (or not a regular file); results write a file "
+                              "of that name there: move it away or choose another directory")
+    held = [n for n in (*names, RECORD) if os.path.isfile(p / n)] + [d + "/" for d in extra_dirs if (p / d).is_dir()]
+    if held and not force:
+        raise OutDirError(f"{label} already holds results ({', '.join(held)}); pass --force to replace them, "
+                          "or choose another directory")
+    return p
+
+
+class ResultDir:
+    """One write of a result set into a directory, as a transaction (see the module docstring).
+
+    Parameters
+    ----------
+    out : the directory as given (validated here with :func:`check_out`)
+    names : the file names of this kind of result set
+    force : replace results already there
+    option : how the path is named in messages
+
+    Use as a context manager: ``with ResultDir(out, names) as tx:`` locks;
+    ``tx.stage()`` gives the staging directory to write into; ``tx.commit(record)`` moves the
+    set into place; leaving the block without a commit removes what was staged.
+    """
+
+    def __init__(self, out, names, force: bool = False, option: str = "--out", extra_dirs=()):
+        self.given = str(os.fspath(out)) if out is not None else ""
+        self.option = option
+        self.names = tuple(names)
+        self.path = check_out(out, self.names, force, option, extra_dirs)
+        self.run_id = new_run_id()
+        self.committed = False
+        self._fd = None
+        self._lock_path: Path | None = None
+        self._staging: Path | None = None
+        self._created: list[Path] = []
+
+    # --- lock ---------------------------------------------------------------------------------
+    def __enter__(self) -> "ResultDir":
+        self.open()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def _label(self) -> str:
+        return f"{self.option} {self.given!r}"
+
+    def open(self) -> None:
+        """Create missing parent directories and take the lock (:class:`OutDirBusy` if held)."""
+        p = self.path
+        missing = []
+        for a in [p.parent, *p.parent.parents]:
+            if a.exists():
+                break
+            missing.append(a)
+        try:
+            for a in reversed(missing):
+                a.mkdir()
+                self._created.append(a)
+            if os.access(p.parent, os.W_OK | os.X_OK):
+                self._lock_path = p.parent / f".{p.name}{LOCK_SUFFIX}"
+            else:
+                self._lock_path = p / LOCK_SUFFIX
+            self._fd = self._acquire(self._lock_path)
+        except OSError as exc:
+            self._remove_created()
+            raise OutDirError(f"{self._label()}: cannot write there: {exc.strerror or exc}") from None
+        self._clean_stale()
+
+    def _acquire(self, path: Path) -> int:
+        for _ in range(10):
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+                os.close(fd)
+                self._remove_created()
+                raise OutDirBusy(f"{self._label()}: another vnsim process (pid {holder}) is writing there "
+                                 f"(lock {path}); wait for it to finish or choose another directory") from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:  # not a lock file its previous holder unlinked while we opened it
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode())
+                return fd
+            os.close(fd)
+        raise OSError(errno.EAGAIN, "could not take the lock")
+
+    def _clean_stale(self) -> None:
+        """Staging directories and temporary files of killed writers (we hold the lock: they are gone)."""
+        p = self.path
+        stale = list(p.parent.glob(glob.escape(f".{p.name}") + ".staging-*"))
+        if p.is_dir():
+            stale += list(p.glob(".vnsim-staging-*"))
+            stale += [q for q in p.glob(".*.tmp*") if q.name.split(".tmp")[0].lstrip(".") in (*self.names, RECORD)]
+        for q in stale:
+            shutil.rmtree(q, ignore_errors=True) if q.is_dir() else q.unlink(missing_ok=True)
+
+    def close(self) -> None:
+        """Remove what was staged if not committed, and release the lock."""
+        if not self.committed:
+            self.abort()
+        if self._fd is not None:
+            try:
+                self._lock_path.unlink(missing_ok=True)
+            except OSError:
+                pass
+            os.close(self._fd)
+            self._fd = None
+        if not self.committed:
+            self._remove_created()
+
+    def _remove_created(self) -> None:
+        for a in reversed(self._created):
+            try:
+                a.rmdir()
+            except OSError:
+                break
+        self._created = []
+
+    # --- staging and commit -------------------------------------------------------------------
+    def stage(self) -> Path:
+        """The staging directory to write the set into (created on first call)."""
+        if self._staging is None:
+            p = self.path
+            self._staging = (p / f".vnsim-staging-{self.run_id}" if p.exists()
+                             else p.parent / f".{p.name}.staging-{self.run_id}")
+            self._staging.mkdir()
+        return self._staging
+
+    def abort(self) -> None:
+        """Remove the staging directory; the result directory is left as it was."""
+        if self._staging is not None and self._staging.exists():
+            shutil.rmtree(self._staging, ignore_errors=True)
+        self._staging = None
+
+    def commit(self, record: dict) -> dict:
+        """Write the completion record (``record`` plus run id and file hashes) and move the set into place.
+
+        Returns the record written. An ``OSError`` leaves the result directory unchanged
+        except in the instant of the final renames (then no record matches: not a valid set).
+        """
+        st = self.stage()
+        files = sorted(q.name for q in st.iterdir() if q.is_file())
+        doc = {"run_id": self.run_id, **record,
+               "files": {n: {"bytes": (st / n).stat().st_size, "sha256": _sha256(st / n)} for n in files},
+               "committed": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        (st / RECORD).write_text(json.dumps(doc, indent=2) + "\n")
+        for n in (*files, RECORD):
+            _fsync_file(st / n)
+        _fsync_dir(st)
+        p = self.path
+        if not p.exists():
+            os.rename(st, p)
+        else:
+            (p / RECORD).unlink(missing_ok=True)  # from here on no record: not a valid set
+            for n in self.names:
+                if n not in files and (p / n).is_file():
+                    (p / n).unlink()
+            for n in files:
+                os.replace(st / n, p / n)
+            os.replace(st / RECORD, p / RECORD)
+            os.rmdir(st)
+            _fsync_dir(p)
+        _fsync_dir(p.parent)
+        self._staging = None
+        self.committed = True
+        return doc
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def read_record(out) -> dict:
+    """The completion record of a result directory, after checking that every file matches it.
+
+    Raises ``ValueError`` naming the problem when there is no record, a file is missing or
+    its size or SHA-256 differs (a set mixed from two runs, or damaged).
+    """
+    p = Path(out)
+    try:
+        doc = json.loads((p / RECORD).read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{p}: no valid completion record {RECORD} ({exc}); not a complete result set") from None
+    for n, meta in doc.get("files", {}).items():
+        q = p / n
+        if not q.is_file():
+            raise ValueError(f"{p}: {n} listed in {RECORD} is missing")
+        if q.stat().st_size != meta["bytes"] or _sha256(q) != meta["sha256"]:
+            raise ValueError(f"{p}: {n} does not match {RECORD} (another run's file, or damaged)")
+    return doc
