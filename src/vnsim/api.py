@@ -262,6 +262,15 @@ class SchemeResult:
 
         return Transmissions.from_stats(self.stats)
 
+    @property
+    def stability(self):
+        """E1/E2/P1/P2 (paper Definition 1), a :class:`~vnsim.theory.stability.StabilityEstimate`
+        (``.to_dict()`` is summary.json's ``"stability"``, ``.to_pandas()`` the curve); ``None``
+        where the engine did not measure them."""
+        from vnsim.theory.stability import estimate
+
+        return estimate(self.stats)
+
     def __repr__(self) -> str:
         s = self.stats
         return f"SchemeResult({self.name!r}, runs={s.runs}, failed={s.failed_runs}, partial={s.partial})"

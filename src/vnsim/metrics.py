@@ -120,6 +120,10 @@ class SchemeStats:
     packets: int
     output_names: tuple
     output_units: tuple
+    #: column names and units of each sample path's ``state`` array (states, estimates ``*_hat``, ``U``),
+    #: so that :mod:`vnsim.records` can read the samples by name
+    sample_names: tuple = ()
+    sample_units: tuple = ()
     runs: int = 0
     failed_runs: int = 0
     failure_times: list = field(default_factory=list)
@@ -198,6 +202,7 @@ class SchemeStats:
         return SchemeStats(
             name=self.name, kind=self.kind, horizon=self.horizon, dt=self.dt, packets=self.packets,
             output_names=self.output_names, output_units=self.output_units,
+            sample_names=self.sample_names, sample_units=self.sample_units,
             runs=self.runs + other.runs,
             failed_runs=self.failed_runs + other.failed_runs,
             failure_times=self.failure_times + other.failure_times,

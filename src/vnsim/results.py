@@ -106,6 +106,7 @@ def scheme_summary(s: SchemeStats) -> dict:
         "failure_reasons": s.failure_reasons,
         "failure_times": sorted(s.failure_times),
         "stability": _stability_block(s),
+        "ci_target": s.ci_target,
         "partial": s.partial,
     })
 

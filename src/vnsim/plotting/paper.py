@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 from vnsim.metrics import INTERVAL_EDGES, SchemeStats
 from vnsim.plotting.style import COLUMN_W, FULL_W, new_figure, rc_context, scheme_style
+from vnsim.records import SamplePaths, Transmissions
 
 BIN_LABELS = [f"{int(round(a * 1000))}–{int(round(b * 1000))}" for a, b in zip(INTERVAL_EDGES[:-1], INTERVAL_EDGES[1:])] + ["≥100"]
 
@@ -72,22 +73,72 @@ def fig_states(stats: dict[str, SchemeStats], setpoint, schemes=("ST-sdebb", "ST
     for i, name in enumerate(schemes, start=1):
         s = stats[name]
         st = scheme_style(name, s.kind)
-        sp = s.samples[0]
-        tx = sp["tx"]
-        t, R = tx[:, 0], tx[:, 1]
-        T = np.diff(t)
-        ax[i, 0].step(t[:-1], T, where="post", color=st["color"], label=f"{name}, run {sp['path']}")
+        path = int(SamplePaths.from_stats(s).path[0])
+        tx = Transmissions.from_stats(s).of(path)
+        t, R, T = tx.t, tx.R, tx.intervals
+        ax[i, 0].step(t[:-1], T, where="post", color=st["color"], label=f"{name}, run {path}")
         ax[i, 0].set(xlabel="t_k (s)", ylabel="T_k (s)",
-                     title=f"{name}: inter-transmission interval T_k (one sample path, run {sp['path']})",
+                     title=f"{name}: inter-transmission interval T_k (one sample path, run {path})",
                      ylim=(0, max(T.max() * 1.15, 0.01) if T.size else 1))
-        ml, sl, bl = ax[i, 1].stem(t, R, linefmt="-", markerfmt="o", basefmt=" ", label=f"{name}, run {sp['path']}")
+        ml, sl, bl = ax[i, 1].stem(t, R, linefmt="-", markerfmt="o", basefmt=" ", label=f"{name}, run {path}")
         for art in (ml, sl):
             art.set_color(st["color"])
         ml.set_markersize(2)
         sl.set_linewidth(0.5)
         ax[i, 1].set(xlabel="t_k (s)", ylabel="R_k (packets)",
-                     title=f"{name}: packets received R_k (run {sp['path']})",
+                     title=f"{name}: packets received R_k (run {path})",
                      ylim=(-0.2, s.packets + 0.4), yticks=range(s.packets + 1))
+    return fig
+
+
+@_styled
+def fig_overview(stats: dict[str, SchemeStats], setpoint, schemes=None) -> Figure:
+    """Any scenario at a glance: envelopes of every output over the runs, and the intervals T_k.
+
+    Top row: per output, the max and min over runs of each scheme and the set-point
+    (angles in degrees). Bottom row: the fractions of T_k in 10 ms bins per scheme, and
+    T_k along the first sample path of each scheme (when sample paths were kept).
+
+    Parameters
+    ----------
+    stats : by scheme name (e.g. ``SimulationResult.stats``)
+    setpoint : desired outputs, in the units of the outputs (radians for angles)
+    schemes : which schemes to draw (default: all)
+    """
+    names = [n for n in (schemes or stats) if n in stats]
+    first = stats[names[0]] if names else None
+    outs = list(zip(first.output_names, first.output_units)) if first is not None else []
+    cols = max(len(outs), 2)
+    fig, ax = new_figure(FULL_W, 4.2, 2, cols)
+    for j, (out, unit) in enumerate(outs):
+        conv = np.degrees if unit == "rad" else (lambda v: v)
+        shown = "deg" if unit == "rad" else unit
+        for name in names:
+            _envelope(ax[0, j], stats[name], j, conv, name, **scheme_style(name, stats[name].kind))
+        _setpoint_line(ax[0, j], float(conv(setpoint[j])), f"{out}_d = {float(conv(setpoint[j])):.4g} {shown}")
+        ax[0, j].set(xlabel="t (s)", ylabel=f"{out} ({shown})" if shown else out,
+                     title=f"{out}: max and min over {max(stats[n].runs for n in names)} runs")
+        ax[0, j].legend(loc="best", ncols=2, fontsize=5)
+    for j in range(len(outs), cols):
+        ax[0, j].set_axis_off()
+    x = np.arange(11)
+    w = 0.8 / max(len(names), 1)
+    for k, name in enumerate(names):
+        s = stats[name]
+        st = scheme_style(name, s.kind)
+        ax[1, 0].bar(x - 0.4 + (k + 0.5) * w, _fractions(s), width=w, color=st["color"], label=name)
+        if s.samples:
+            path = int(SamplePaths.from_stats(s).path[0])
+            tx = Transmissions.from_stats(s).of(path)
+            ax[1, 1].step(tx.t[:-1], tx.intervals, where="post", color=st["color"], label=f"{name}, run {path}")
+    ax[1, 0].set_xticks(x, BIN_LABELS, rotation=45)
+    ax[1, 0].set(xlabel="T_k (ms)", ylabel="fraction of T_k", title="distribution of the intervals T_k")
+    ax[1, 0].legend(loc="best", fontsize=5)
+    ax[1, 1].set(xlabel="t_k (s)", ylabel="T_k (s)", yscale="log", title="T_k along one sample path")
+    if ax[1, 1].lines:
+        ax[1, 1].legend(loc="best", fontsize=5)
+    for j in range(2, cols):
+        ax[1, j].set_axis_off()
     return fig
 
 
@@ -189,8 +240,9 @@ def fig_comp_alpha_L(stats: dict[str, SchemeStats], setpoint, fades=((3.0, 0.6),
                      schemes=("ST-sdebb", "ST-markov", "ET")) -> Figure:
     """fig:comp_alpha_L — α and L of every stored run under a deep fade (shaded), with max/min envelopes.
 
-    A run that fails (SPEC 4: the link is lost, |α| ≥ 90°) is drawn until it leaves the antenna range and
-    marked there with ✕; α beyond ±90° is not drawn (the angle then winds up without bound).
+    A run that fails (SPEC 4; the sample record's ``failed`` and ``fail_time``) is drawn until it fails
+    and marked there with ✕ (at the horizon if the engine gave no time); α beyond ±90° (outside the
+    antenna range, where the angle winds up without bound) is not drawn.
     """
     schemes = [s for s in schemes if s in stats]
     fig, ax = new_figure(FULL_W, 1.9 * len(schemes) + 0.3, len(schemes), 2, sharex=True, sharey="col")
@@ -200,17 +252,17 @@ def fig_comp_alpha_L(stats: dict[str, SchemeStats], setpoint, fades=((3.0, 0.6),
     for i, name in enumerate(schemes):
         s = stats[name]
         st = scheme_style(name, s.kind)
-        n_failed = 0
-        for sp in s.samples:
-            x = sp["state"]
-            t = _time(s, len(x))
-            alpha, L = x[:, 1].copy(), x[:, 0].copy()
-            out = np.flatnonzero(~(np.abs(alpha) < lim))
-            if out.size:  # left the antenna range: stop drawing there, mark it
-                k = out[0]
-                alpha[k:], L[k + 1:] = np.nan, np.nan
-                n_failed += 1
-                exits.append((i, t[k], np.sign(x[k, 1])))
+        rec = SamplePaths.from_stats(s)
+        t = rec.t
+        n_failed = int(rec.failed.sum())
+        for j in range(len(rec)):
+            raw = rec["alpha"][j]
+            alpha, L = np.where(np.abs(raw) < lim, raw, np.nan), rec["L"][j].copy()
+            if rec.failed[j]:  # stop drawing where the record says it failed, mark it
+                t_fail = rec.fail_time[j] if np.isfinite(rec.fail_time[j]) else t[-1]
+                k = min(int(np.searchsorted(t, t_fail - 1e-9)), len(t) - 1)
+                alpha[k + 1:], L[k + 1:] = np.nan, np.nan
+                exits.append((i, t[k], np.sign(raw[k])))
             ax[i, 0].plot(t, np.degrees(alpha), color=st["color"], lw=0.5, alpha=0.5)
             ax[i, 1].plot(t, L, color=st["color"], lw=0.5, alpha=0.5)
             if np.isfinite(alpha).any():
@@ -228,19 +280,19 @@ def fig_comp_alpha_L(stats: dict[str, SchemeStats], setpoint, fades=((3.0, 0.6),
                           label=f"deep fade {start:g}–{start + dur:g} s" if k == 0 else None)
         _setpoint_line(ax[i, 0], np.degrees(setpoint[1]), f"α_d = {np.degrees(setpoint[1]):g}°")
         _setpoint_line(ax[i, 1], setpoint[0], f"L_d = {setpoint[0]:g} m")
-        n = len(s.samples)
+        n = len(rec)
         fails = f", {n_failed} failed" if n_failed else ""
         ax[i, 0].set_title(f"{name}: α, {n} runs overlaid{fails}")
         ax[i, 1].set_title(f"{name}: L, {n} runs overlaid{fails}")
     if np.isfinite(a_lo):
         pad = 0.08 * (a_hi - a_lo)
         ax[0, 0].set_ylim(max(np.degrees(a_lo - pad), -92.0), min(np.degrees(a_hi + pad), 92.0))
-    # a run that leaves |α| < 90° jumps off the plot: mark where, on the top or bottom edge
+    # mark where a run fails, on the top or bottom edge (its α is then outside ±90°, or not finite)
     lo_y, hi_y = ax[0, 0].get_ylim()
     for n, (i, t_exit, sign) in enumerate(exits):
         first = all(e[0] != i for e in exits[:n])
         ax[i, 0].plot([t_exit], [hi_y if sign > 0 else lo_y], marker="x", color="k", ms=6, mew=1.2, ls="none",
-                      clip_on=False, label="run leaves |α| < 90° (link lost, fails)" if first else None)
+                      clip_on=False, label="run fails (SPEC 4)" if first else None)
     for i in sorted({e[0] for e in exits}):
         ax[i, 0].legend(loc="lower right")
     ax[0, 0].legend(loc="lower right")

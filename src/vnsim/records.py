@@ -1,0 +1,212 @@
+"""Typed records of the sample paths: trajectories on the grid and transmission logs.
+
+The engines store, per sample path, a dict ``{"path", "state", "tx", "failed",
+"fail_time", "fail_reason"}`` (:attr:`vnsim.metrics.SchemeStats.samples`):
+``state`` is an array ``(n_grid, n_state + n_tx + 1)`` with columns
+:func:`sample_columns` and ``tx`` an array ``(k, 4)`` with columns
+:data:`TX_COLUMNS`. Readers go through :class:`SamplePaths` and
+:class:`Transmissions`, which select by name, so no reader depends on column
+positions. Values stay in SI units and radians (unit ``"rad"``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Columns of an engine's transmission log: time t_k (s), packets usable R_k, the box
+#: half-width U(t_k^-) before the decoder's jump, and whether the measurement saturated the box.
+TX_COLUMNS = ("t", "R", "U_before", "saturated")
+
+
+def sample_columns(model) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Names and units of the columns of a sample path's ``state`` array for ``model``.
+
+    The model's states, the decoder's estimates of the transmitted quantities
+    (``<name>_hat``) and the box half-width ``U`` (in the unit of the first
+    transmitted quantity).
+    """
+    tx_units = tuple(model.tx_units)
+    names = tuple(model.state_names) + tuple(f"{n}_hat" for n in model.tx_names) + ("U",)
+    units = tuple(model.state_units) + tx_units + ((tx_units[0] if tx_units else ""),)
+    return names, units
+
+
+def grid_times(horizon: float, dt: float, n_rows: int) -> np.ndarray:
+    """Times (s) of ``n_rows`` grid rows over ``[0, horizon]`` with step ``dt``, or every k-th step of it.
+
+    Rows thinned by a whole stride (``state[::k]``) keep their exact grid times ``i·k·dt``.
+    """
+    n_steps = int(round(horizon / dt))
+    if n_rows <= 1:
+        return np.zeros(max(n_rows, 0))
+    stride, rem = divmod(n_steps, n_rows - 1)
+    if rem == 0:
+        return np.arange(n_rows) * stride * dt
+    return np.linspace(0.0, horizon, n_rows)
+
+
+@dataclass(frozen=True)
+class SamplePaths:
+    """Trajectories of the sample paths of one scheme on the time grid.
+
+    Attributes
+    ----------
+    path : global path indices, shape ``(P,)``
+    t : time grid (s), shape ``(n_t,)``
+    data : variable name -> values, shape ``(P, n_t)``, in column order: the model's
+        states, the estimates ``<name>_hat``, ``U``
+    units : variable name -> unit (``"rad"`` for angles)
+    failed : whether the path failed (SPEC 4), shape ``(P,)``
+    fail_time : when it failed (s), NaN when it did not (or the engine did not say)
+    fail_reason : why (``""`` when it did not)
+    scheme : the scheme's name
+    """
+
+    path: np.ndarray
+    t: np.ndarray
+    data: dict
+    units: dict
+    failed: np.ndarray
+    fail_time: np.ndarray
+    fail_reason: tuple = ()
+    scheme: str = ""
+
+    @classmethod
+    def from_samples(cls, samples, names, units, t, scheme: str = "") -> "SamplePaths":
+        """From an engine's sample dicts (module docstring), whose ``state`` columns are ``names``."""
+        names, units = tuple(names), tuple(units)
+        t = np.asarray(t, float)
+        if samples:
+            st = np.stack([np.asarray(sp["state"], float) for sp in samples])
+        else:
+            st = np.zeros((0, len(t), len(names)))
+        if st.shape[1:] != (len(t), len(names)):
+            raise ValueError(f"sample paths of {scheme!r}: state arrays of shape {st.shape[1:]}, expected "
+                             f"({len(t)}, {len(names)}) for columns {names}")
+        return cls(
+            path=np.array([int(sp["path"]) for sp in samples], np.int64),
+            t=t,
+            data={n: st[:, :, j] for j, n in enumerate(names)},
+            units=dict(zip(names, units)),
+            failed=np.array([bool(sp.get("failed", False)) for sp in samples], bool),
+            fail_time=np.array([float(sp.get("fail_time", np.nan)) for sp in samples], float),
+            fail_reason=tuple(str(sp.get("fail_reason", "")) for sp in samples),
+            scheme=scheme,
+        )
+
+    @classmethod
+    def from_stats(cls, stats, model=None) -> "SamplePaths":
+        """The sample paths kept in :class:`~vnsim.metrics.SchemeStats` ``stats``.
+
+        Column names come from ``stats.sample_names`` (set by the engines), or from ``model``.
+        """
+        if model is not None:
+            names, units = sample_columns(model)
+        elif stats.sample_names:
+            names, units = stats.sample_names, stats.sample_units
+        else:
+            raise ValueError(f"scheme {stats.name!r}: the statistics do not name the sample columns; pass model=")
+        n_rows = len(stats.samples[0]["state"]) if stats.samples else int(round(stats.horizon / stats.dt)) + 1
+        return cls.from_samples(stats.samples, names, units, grid_times(stats.horizon, stats.dt, n_rows),
+                                scheme=stats.name)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every variable, in column order."""
+        return tuple(self.data)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Values of variable ``name``, shape ``(P, n_t)``."""
+        try:
+            return self.data[name]
+        except KeyError:
+            raise KeyError(f"{name!r}: no such variable; variables: {list(self.data)}") from None
+
+    def __len__(self) -> int:
+        return len(self.path)
+
+    def row(self, path: int) -> int:
+        """Position of global path index ``path`` in this record."""
+        hit = np.flatnonzero(self.path == path)
+        if not hit.size:
+            raise KeyError(f"path {path} is not a sample path; sample paths: {self.path.tolist()}")
+        return int(hit[0])
+
+    def to_xarray(self):
+        """An :class:`xarray.Dataset` with dims ``("path", "t")``; units in each variable's ``attrs``.
+
+        Variables: the model's states, the estimates ``<name>_hat`` and ``U``; per path
+        ``failed``, ``fail_time`` (s) and ``fail_reason``. Radians stay radians (unit ``"rad"``).
+        """
+        import xarray as xr
+
+        coords = {"path": ("path", self.path), "t": ("t", self.t, {"units": "s"})}
+        data_vars = {n: (("path", "t"), v, {"units": self.units[n]}) for n, v in self.data.items()}
+        data_vars["failed"] = ("path", self.failed)
+        data_vars["fail_time"] = ("path", self.fail_time, {"units": "s"})
+        data_vars["fail_reason"] = ("path", np.array(self.fail_reason, dtype=object).reshape(len(self.path)))
+        return xr.Dataset(data_vars, coords=coords, attrs={"scheme": self.scheme})
+
+
+@dataclass(frozen=True)
+class Transmissions:
+    """Transmission logs of the sample paths of one scheme, one entry per transmission (long format).
+
+    Attributes
+    ----------
+    path : global path index of each transmission
+    t : transmission time t_k (s)
+    R : packets usable R_k
+    U_before : box half-width ``U(t_k^-)`` before the decoder's jump (unit of the transmitted quantity)
+    saturated : the measurement was outside the box (clipped)
+    scheme : the scheme's name
+    """
+
+    path: np.ndarray
+    t: np.ndarray
+    R: np.ndarray
+    U_before: np.ndarray
+    saturated: np.ndarray
+    scheme: str = ""
+
+    @classmethod
+    def from_samples(cls, samples, scheme: str = "") -> "Transmissions":
+        """From an engine's sample dicts (``tx`` arrays with columns :data:`TX_COLUMNS`)."""
+        logs = [np.asarray(sp["tx"], float).reshape(-1, len(TX_COLUMNS)) for sp in samples]
+        tx = np.concatenate(logs) if logs else np.zeros((0, len(TX_COLUMNS)))
+        col = {c: tx[:, j] for j, c in enumerate(TX_COLUMNS)}
+        return cls(
+            path=np.concatenate([np.full(len(g), int(sp["path"]), np.int64) for g, sp in zip(logs, samples)])
+            if logs else np.zeros(0, np.int64),
+            t=col["t"], R=col["R"].astype(np.int64), U_before=col["U_before"],
+            saturated=col["saturated"].astype(bool), scheme=scheme,
+        )
+
+    @classmethod
+    def from_stats(cls, stats) -> "Transmissions":
+        """The transmissions of the sample paths kept in :class:`~vnsim.metrics.SchemeStats` ``stats``."""
+        return cls.from_samples(stats.samples, scheme=stats.name)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def of(self, path: int) -> "Transmissions":
+        """The transmissions of one path (global index), in time order."""
+        m = self.path == path
+        return Transmissions(self.path[m], self.t[m], self.R[m], self.U_before[m], self.saturated[m], self.scheme)
+
+    @property
+    def intervals(self) -> np.ndarray:
+        """Inter-transmission intervals ``T_k = t_{k+1} - t_k`` (s) of one path's log (use :meth:`of` first)."""
+        if np.unique(self.path).size > 1:
+            raise ValueError("intervals of several paths: select one with .of(path)")
+        return np.diff(self.t)
+
+    def to_pandas(self):
+        """A :class:`pandas.DataFrame` with columns ``path, t, R, U_before, saturated``."""
+        import pandas as pd
+
+        return pd.DataFrame({"path": self.path, "t": self.t, "R": self.R, "U_before": self.U_before,
+                             "saturated": self.saturated})
