@@ -8,9 +8,25 @@ The library API (:mod:`vnsim.api`)::
     res.summary(); res.save("out/")
 """
 
-from vnsim.api import EngineError, SchemeResult, SimulationResult, load_scenario, simulate
-from vnsim.config import ConfigError
-from vnsim.scenario import Scenario
-
 __all__ = ["ConfigError", "EngineError", "Scenario", "SchemeResult", "SimulationResult", "load_scenario",
            "simulate"]
+
+#: Where each public name lives. Imported on first use (PEP 562): ``import vnsim`` stays instant,
+#: so the ``vnsim`` command (:mod:`vnsim.__main__`) catches a Ctrl-C during its heavy imports.
+_LAZY = {"ConfigError": "vnsim.config", "EngineError": "vnsim.api", "Scenario": "vnsim.scenario",
+         "SchemeResult": "vnsim.api", "SimulationResult": "vnsim.api", "load_scenario": "vnsim.api",
+         "simulate": "vnsim.api"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'vnsim' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)

@@ -17,7 +17,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
-from vnsim.metrics import StabilitySpec
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
@@ -35,6 +34,8 @@ Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 #: The grid is stored per step (envelopes, sample paths): refuse absurd lengths early.
 MAX_STEPS = 10**8
+#: Paths per trigger: 1e9 is days of compute on a cluster; more is a typo (e.g. ``--runs 10**30``).
+MAX_RUNS = 10**9
 
 
 class ScenarioSection(_Strict):
@@ -42,7 +43,7 @@ class ScenarioSection(_Strict):
     description: str = ""
     horizon: Pos = 10.0
     dt: Pos = 0.001
-    runs: Annotated[int, Field(ge=1)] = 100
+    runs: Annotated[int, Field(ge=1, le=MAX_RUNS)] = 100
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     lost_link_s: NonNeg = 1.0
     sample_paths: Annotated[int, Field(ge=0, le=1000)] = 5
@@ -52,6 +53,8 @@ class ScenarioSection(_Strict):
         n = self.horizon / self.dt
         if n > MAX_STEPS:
             raise ValueError(f"horizon / dt = {n:.3g} steps; at most {MAX_STEPS:.0e} allowed")
+        if round(n) < 1:
+            raise ValueError(f"horizon ({self.horizon}) must be at least one dt ({self.dt})")
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
             raise ValueError(f"horizon ({self.horizon}) must be a whole number of dt ({self.dt})")
         return self
@@ -99,13 +102,33 @@ class LinearVehicle(_Strict):
     disturbance: NonNeg = 0.0
     distance0: Pos = 4.0
 
+    def shape_problem(self) -> str | None:
+        """What is wrong with the shapes of ``A`` (n×n), ``B`` (n×m), ``K`` (m×n), ``x0`` (n), naming the key."""
+        n = len(self.x0)
+        if n == 0:
+            return "vehicle.x0: needs at least one entry"
+        for key, rows in (("A", self.A), ("B", self.B), ("K", self.K)):
+            widths = [len(r) for r in rows]
+            if not rows or not widths[0]:
+                return f"vehicle.{key}: needs at least one row and one column"
+            if any(w != widths[0] for w in widths):
+                return f"vehicle.{key}: rows of unequal length {widths} (a matrix is a list of equal rows)"
+        m = len(self.B[0])
+        for key, rows, want in (("A", self.A, (n, n)), ("B", self.B, (n, m)), ("K", self.K, (m, n))):
+            got = (len(rows), len(rows[0]))
+            if got != want:
+                return (f"vehicle.{key}: is {got[0]}×{got[1]}, must be {want[0]}×{want[1]} (n = {n} entries of x0, "
+                        f"m = {m} columns of B: A is n×n, B n×m, K m×n)")
+        return None
+
     def build(self):
+        problem = self.shape_problem()
+        if problem:
+            raise ConfigError(problem)
         t = lambda m: tuple(tuple(r) for r in m)  # noqa: E731
-        try:
-            return Linear(A=t(self.A), B=t(self.B), K=t(self.K), x0=tuple(self.x0), M=self.disturbance,
-                          distance0=self.distance0)
-        except ValueError as exc:
-            raise ConfigError(f"vehicle: {exc}") from None
+        return Linear(A=t(self.A), B=t(self.B), K=t(self.K), x0=tuple(self.x0), M=self.disturbance,
+                      distance0=self.distance0)
+
 
 
 class DeepFade(_Strict):
@@ -150,34 +173,16 @@ class IdealChannel(_ChannelKeys):
 
 
 class QuantizerSection(_Strict):
-    U0: Pos = math.pi / 2
+    U0: Pos | None = None  # None: the model's default_U0 (α–L: π/2, the antenna half-range)
     U_min: Pos = 1e-9
+    on_saturation: Literal["count", "zoom-out"] = "count"
+    zoom_factor: Annotated[float, Field(gt=1, le=1000, allow_inf_nan=False)] = 2.0
 
 
 class SDEBBSection(_Strict):
     h_gain: Pos = 0.8
     h_decay: Pos = 0.25
     gamma_gain: Pos = 8.0
-
-
-class StabilitySection(_Strict):
-    """``[stability]``: settings of the E1/E2/P1/P2 estimates (:class:`vnsim.metrics.StabilitySpec`)."""
-
-    step: Pos | None = None
-    tau: Annotated[list[NonNeg], Field(min_length=1)] | None = None
-    eps: Annotated[list[Pos], Field(min_length=1)] = [0.05, 0.1, 0.5]
-    delta: NonNeg = 0.0
-    weights: Annotated[list[NonNeg], Field(min_length=1)] | None = None
-
-    def build(self, model, horizon: float, dt: float) -> StabilitySpec:
-        """The spec, checked against the scenario's grid and the model's outputs (``ConfigError`` names the key)."""
-        try:
-            spec = StabilitySpec(step=self.step, tau=self.tau, eps=tuple(self.eps), delta=self.delta,
-                                 weights=self.weights)
-            spec.resolve(horizon, dt, model.output_names)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-        return spec
 
 
 class SelfTrigger(_Strict):
@@ -218,6 +223,9 @@ class SelfTrigger(_Strict):
         else:
             L_x = self.L_x if self.L_x is not None else b.L_x
             c = L_x * (self.chi1 or 0.0) / (L_e * w1)
+        for key, v, how in (("rho", rho, "w2 / w1"), ("c", c, "L_x chi1 / (L_e w1)")):
+            if not math.isfinite(v):  # huge and tiny inputs whose ratio leaves the float range
+                raise ValueError(f"{key}: {how} = {v} is not finite; give {key} explicitly")
         return SelfTriggered(name=self.name, G=self.G, L_e=L_e, rho=rho, c=c,
                              T_floor=self.T_floor if self.T_floor is not None else dt, sdebb=sdebb)
 
@@ -253,28 +261,84 @@ class ScenarioConfig(_Strict):
     channel: ChannelCfg
     quantizer: QuantizerSection = QuantizerSection()
     sdebb: SDEBBSection = SDEBBSection()
-    stability: StabilitySection = StabilitySection()
     trigger: Annotated[list[TriggerCfg], Field(min_length=1)]
 
     @model_validator(mode="after")
     def _names(self):
         names = [t.name for t in self.trigger]
+        for i, name in enumerate(names):
+            if not name.strip():  # names key summary.json and label every table and figure
+                raise ValueError(f"trigger[{i}].name: must not be empty")
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ValueError(f"trigger.name: names must be unique; repeated: {sorted(dup)}")
         for i, t in enumerate(self.trigger):
             if isinstance(t, SelfTrigger) and t.T_floor is not None and t.T_floor < self.scenario.dt:
                 raise ValueError(f"trigger[{i}].T_floor: must be >= scenario.dt ({self.scenario.dt}), got {t.T_floor}")
+            if isinstance(t, PeriodicTrigger) and t.period < self.scenario.dt:
+                # a period below float resolution of t would never advance the clock
+                raise ValueError(f"trigger[{i}].period: must be >= scenario.dt ({self.scenario.dt}), got {t.period}")
         return self
+
+    @model_validator(mode="after")
+    def _buildable(self):
+        # what only the built blocks tell (matrix shapes, certified bounds, the initial box) is
+        # checked while validating, so its message carries the file name like every other one
+        self.build()
+        return self
+
+    def _initial_box(self, model) -> float:
+        """``U(0)``: ``[quantizer] U0`` or the model's default; the box must hold ``x(0)`` and respect ``U_min``."""
+        qs = self.quantizer
+        U0 = qs.U0 if qs.U0 is not None else model.default_U0()
+        given = "" if qs.U0 is not None else f" (the {self.vehicle.model!r} model's default)"
+        need = model.initial_error()
+        if U0 < qs.U_min:
+            raise ConfigError(f"quantizer.U0: {U0:.6g}{given} is below quantizer.U_min = {qs.U_min:.6g}; "
+                              "U_min is the floor U never shrinks below, so U0 >= U_min")
+        if need > U0:
+            raise ConfigError(f"quantizer.U0: the initial box x̂(0) ± {U0:.6g}{given} does not contain x(0) "
+                              f"(|y(x(0)) − x̂(0)|∞ = {need!r}), so the first transmission saturates; "
+                              f"the smallest U0 that works is {max(need, qs.U_min)!r}")
+        return float(U0)
+
+    def likely_mistakes(self) -> list[str]:
+        """Valid settings that are almost surely not meant: one line each, naming the key (shown as warnings).
+
+        README, scenario reference: which mistakes are errors and which warnings.
+        """
+        h = self.scenario.horizon
+        out = []
+        for i, f in enumerate(self.channel.deep_fade):
+            if f.start >= h:
+                out.append(f"channel.deep_fade[{i}].start: {f.start} s is not before the horizon ({h} s); "
+                           "the fade has no effect")
+        for i, t in enumerate(self.trigger):
+            if isinstance(t, PeriodicTrigger) and t.period >= h:
+                out.append(f"trigger[{i}].period: {t.period} s is not shorter than the horizon ({h} s); "
+                           f"{t.name!r} transmits only at t = 0")
+            if isinstance(t, SelfTrigger) and t.T_floor is not None and t.T_floor >= h:
+                out.append(f"trigger[{i}].T_floor: {t.T_floor} s is not shorter than the horizon ({h} s); "
+                           f"{t.name!r} transmits only at t = 0")
+        if "zoom_factor" in self.quantizer.model_fields_set and self.quantizer.on_saturation != "zoom-out":
+            out.append("quantizer.zoom_factor: has no effect unless quantizer.on_saturation = \"zoom-out\"")
+        return out
 
     def build(self, runs: int | None = None) -> Scenario:
         """The :class:`Scenario` of this config (``runs`` overrides ``[scenario] runs``)."""
         s = self.scenario
+        if runs is not None and not 1 <= runs <= MAX_RUNS:
+            raise ConfigError(f"runs: must be in 1..{MAX_RUNS:.0e}, got {runs}")
         model = self.vehicle.build()
+        bad = {k: v for k, v in vars(model.error_bound()).items() if not math.isfinite(v)}
+        if bad:  # the box growth (Prop. 2) and (TI) use these constants
+            raise ConfigError(f"vehicle: the certified error bound is not finite ({bad}); the gains or the "
+                              "disturbance are too large")
         ch = self.channel.build()
         sd = SDEBB(power=ch.power, packets=ch.packets, h_gain=self.sdebb.h_gain,
                    h_decay=self.sdebb.h_decay, gamma_gain=self.sdebb.gamma_gain)
-        q = BoxQuantizer(packets=ch.packets, U0=self.quantizer.U0, U_min=self.quantizer.U_min)
+        q = BoxQuantizer(packets=ch.packets, U0=self._initial_box(model), U_min=self.quantizer.U_min,
+                         on_saturation=self.quantizer.on_saturation, zoom_factor=self.quantizer.zoom_factor)
         triggers = []
         for i, t in enumerate(self.trigger):
             try:
@@ -284,8 +348,7 @@ class ScenarioConfig(_Strict):
         triggers = tuple(triggers)
         return Scenario(name=s.name, model=model, channel=ch, quantizer=q, triggers=triggers,
                         horizon=s.horizon, dt=s.dt, runs=runs if runs is not None else s.runs,
-                        seed=s.seed, lost_link_s=s.lost_link_s, sample_paths=s.sample_paths,
-                        stability=self.stability.build(model, s.horizon, s.dt), config=self)
+                        seed=s.seed, lost_link_s=s.lost_link_s, sample_paths=s.sample_paths, config=self)
 
 
 _TAGS = {"self", "event", "periodic", "alpha-L", "unicycles", "linear", "gilbert-elliott", "iid-outage", "ideal"}
@@ -346,7 +409,7 @@ def read_toml(path: str | Path) -> dict:
     """The parsed TOML document of a scenario file, not yet validated (:class:`ConfigError` if unreadable)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not TOML
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read scenario file {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
     try:

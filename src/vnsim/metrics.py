@@ -28,16 +28,35 @@ _EPS = 1e-9
 FIXED_BITS = 60
 
 
+#: Above this magnitude ``v * 2**FIXED_BITS`` overflows a float; such floats are whole numbers.
+_FIXED_BIG = 2.0 ** (1023 - FIXED_BITS)
+
+
+def _to_fixed(v: float) -> int:
+    if abs(v) < _FIXED_BIG:
+        return int(round(v * 2.0**FIXED_BITS))  # exact scaling by a power of two, then round
+    if not np.isfinite(v):
+        raise ValueError(f"exact_sum: non-finite value {v}")
+    return int(v) << FIXED_BITS  # a float this large is an integer: exact
+
+
 def exact_sum(values) -> int:
-    """Order-independent sum of finite floats as a fixed-point integer (see ``FIXED_BITS``)."""
-    return sum(int(round(float(v) * 2.0**FIXED_BITS)) for v in np.ravel(values))
+    """Order-independent sum of finite floats as a fixed-point integer (see ``FIXED_BITS``).
+
+    Exact for every finite float, however large; a non-finite value raises
+    ``ValueError`` (:meth:`SchemeStats.from_paths` fails such paths first).
+    """
+    return sum(_to_fixed(float(v)) for v in np.ravel(values))
 
 
 def from_fixed(total) -> float:
-    """Float value of a fixed-point sum (or a tuple of them, returned as an array)."""
+    """Float value of a fixed-point sum (or a tuple of them, returned as an array); ±inf beyond the float range."""
     if isinstance(total, tuple):
         return np.array([from_fixed(t) for t in total])
-    return float(total) / 2.0**FIXED_BITS
+    try:
+        return total / 2**FIXED_BITS  # int / int: correctly rounded
+    except OverflowError:
+        return float("inf") if total > 0 else float("-inf")
 
 
 def interval_bin(T):
@@ -120,10 +139,6 @@ class SchemeStats:
     packets: int
     output_names: tuple
     output_units: tuple
-    #: column names and units of each sample path's ``state`` array (states, estimates ``*_hat``, ``U``),
-    #: so that :mod:`vnsim.records` can read the samples by name
-    sample_names: tuple = ()
-    sample_units: tuple = ()
     runs: int = 0
     failed_runs: int = 0
     failure_times: list = field(default_factory=list)
@@ -153,10 +168,25 @@ class SchemeStats:
     @classmethod
     def from_paths(cls, meta: dict, acc: PathAccumulators, failed, fail_time, fail_reason,
                    final_out, samples) -> "SchemeStats":
-        """Reduce one chunk's per-path accumulators (survivors only, see module docstring)."""
-        ok = ~failed
+        """Reduce one chunk's per-path accumulators (survivors only, see module docstring).
+
+        A path that the engine let finish but whose accumulated values are not
+        finite (e.g. a tracking error of 1e200 whose square overflows) fails
+        here, at the horizon, with reason ``"non-finite"``: its numbers cannot
+        enter a mean, and the run must not crash.
+        """
         horizon = meta["horizon"]
-        err = acc.abs_error_integral[ok] / horizon
+        with np.errstate(over="ignore", invalid="ignore"):
+            err_all = acc.abs_error_integral / horizon
+            finite = (np.isfinite(acc.interval_sum) & np.isfinite(acc.time_outside_omega)
+                      & np.all(np.isfinite(err_all**2), axis=1) & np.all(np.isfinite(final_out), axis=1))
+        bad = ~np.asarray(failed, bool) & ~finite
+        if bad.any():
+            failed = np.asarray(failed, bool) | bad
+            fail_time = np.where(bad, horizon, fail_time)
+            fail_reason = np.where(bad, "non-finite", fail_reason).astype(object)
+        ok = ~failed
+        err = err_all[ok]
         reasons: dict = {}
         for r in fail_reason[failed]:
             reasons[str(r)] = reasons.get(str(r), 0) + 1
@@ -202,7 +232,6 @@ class SchemeStats:
         return SchemeStats(
             name=self.name, kind=self.kind, horizon=self.horizon, dt=self.dt, packets=self.packets,
             output_names=self.output_names, output_units=self.output_units,
-            sample_names=self.sample_names, sample_units=self.sample_units,
             runs=self.runs + other.runs,
             failed_runs=self.failed_runs + other.failed_runs,
             failure_times=self.failure_times + other.failure_times,
@@ -250,11 +279,14 @@ class SchemeStats:
     def tracking_error(self):
         """Mean of ``(1/T)∫|x_i − x_i^d| dt`` over survivors and its 95% CI half-width, per output."""
         n = self.survivors
+        nan = np.full(len(self.output_names), np.nan)
         if n == 0 or self.err_sum is None:
-            nan = np.full(len(self.output_names), np.nan)
             return nan, nan
         mean = self.err_sum / n
-        var = np.maximum(self.err_sumsq / n - mean**2, 0.0) * (n / max(n - 1, 1))
+        if n < 2:  # one run has no spread to estimate: the half-width is undefined, not 0
+            return mean, nan
+        with np.errstate(over="ignore", invalid="ignore"):
+            var = np.maximum(self.err_sumsq / n - mean**2, 0.0) * (n / (n - 1))
         return mean, 1.96 * np.sqrt(var / n)
 
     @property

@@ -25,13 +25,26 @@ class BoxQuantizer:
     Parameters
     ----------
     packets : R̄, packets per transmission (bits per component)
-    U0 : initial half-width ``U(0)`` (state unit; default π/2, the antenna half-range)
+    U0 : initial half-width ``U(0)`` (state unit; default π/2, the α–L antenna half-range;
+        scenario files default to the model's :meth:`~vnsim.dynamics.VehicleModel.default_U0`)
     U_min : floor on ``U`` so round-off alone cannot cause saturation (SPEC 3.2)
+    on_saturation : ``"count"`` (count saturations and clamp to the nearest cell, the
+        paper's quantizer) or ``"zoom-out"`` (grow the box by ``zoom_factor`` until the
+        state is inside, as the dynamic quantizers of Brockett and Liberzon)
+    zoom_factor : growth of ``U`` per zoom-out step, ``> 1``
     """
 
     packets: int = 4
     U0: float = float(np.pi / 2)
     U_min: float = 1e-9
+    on_saturation: str = "count"
+    zoom_factor: float = 2.0
+
+    def __post_init__(self):
+        if self.on_saturation not in ("count", "zoom-out"):
+            raise ValueError(f"on_saturation: unknown value {self.on_saturation!r}; allowed: 'count', 'zoom-out'")
+        if not self.zoom_factor > 1.0:
+            raise ValueError(f"zoom_factor: must be > 1, got {self.zoom_factor}")
 
 
 def cell_index(y, center, U, packets):

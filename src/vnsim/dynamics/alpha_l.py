@@ -94,6 +94,10 @@ class AlphaLFormation(VehicleModel):
     def initial_estimate(self):
         return np.zeros(1)
 
+    def default_U0(self) -> float:
+        """π/2: the antenna half-range, so the initial box holds every α the link allows."""
+        return float(np.pi / 2)
+
     def predictor(self, x, xhat):
         return alpha_predictor(xhat, self.alphad, self.K_alpha)
 

@@ -21,6 +21,10 @@ Rules for implementing a new model
    in degrees at the user-facing edge.
 6. ``channel_state`` gives ``(L, alpha)`` that the channel sees.
 7. ``broken`` flags states where the model is undefined (e.g. ``L <= 0``).
+8. ``default_U0`` is the initial box half-width ``U(0)`` a scenario file gets
+   when it gives no ``[quantizer] U0``; the box ``x̂(0) ± U0`` must contain
+   ``y(x(0))``. The base rule (twice the initial estimation error) suits any
+   model; override it where the model has a natural range (α–L: the antenna).
 Nothing in the engine depends on a particular model.
 """
 
@@ -102,6 +106,21 @@ class VehicleModel(abc.ABC):
     @abc.abstractmethod
     def channel_state(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(L, alpha)`` seen by the channel, each shape ``(P,)``."""
+
+    def initial_error(self) -> float:
+        """``|y(x(0)) − x̂(0^-)|_∞``: the half-width the initial box needs at least."""
+        y0 = self.measured(self.initial_state()[None, :])[0]
+        return float(np.max(np.abs(y0 - self.initial_estimate()), initial=0.0))
+
+    def default_U0(self) -> float:
+        """Initial box half-width ``U(0)`` when the scenario gives none (rule 8).
+
+        Twice :meth:`initial_error`, so ``y(x(0))`` lies in the inner half of the
+        box, not on its edge where round-off could flag a saturation (the margin
+        costs one bit of the first transmission); at least 1 state unit, so a
+        start at the estimate still gets a box; at most the largest float.
+        """
+        return float(min(max(2.0 * self.initial_error(), 1.0), np.finfo(float).max))
 
     def broken(self, x: np.ndarray) -> np.ndarray:
         """States where the model is undefined (besides non-finite values)."""

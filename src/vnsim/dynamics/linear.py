@@ -7,6 +7,9 @@ bound is ``L_e = ‖A‖_∞`` (induced infinity norm), ``L_x = 0``, ``L_w = 1``
 
 The channel sees ``L = distance0 + |x|_∞`` and ``α = 0``: a vehicle that
 drifts from its set-point moves away from its partner (a documented toy choice).
+
+The initial box is centred at ``x̂(0) = 0``; its default half-width is the base
+rule :meth:`VehicleModel.default_U0`, ``max(2 |x0|_∞, 1)``, so it contains ``x0``.
 """
 
 from __future__ import annotations

@@ -52,7 +52,8 @@ def calibrate_c(G0: float, L_e: float, rho: float, T_target: float) -> float:
     """
     if rho * G0 >= 1.0:
         raise ValueError(f"state is outside Omega_x (rho*G = {rho * G0:.4g} >= 1): no interval to calibrate")
-    c = (1.0 - rho * G0) / np.expm1(L_e * T_target) - rho * G0
+    with np.errstate(over="ignore"):  # e^{L_e T} beyond the float range: c → −ρG < 0, refused below
+        c = (1.0 - rho * G0) / np.expm1(L_e * T_target) - rho * G0
     if c < 0:
         T_max = np.log1p((1.0 - rho * G0) / (rho * G0)) / L_e if G0 > 0 else np.inf
         raise ValueError(f"T = {T_target} s needs c < 0; the largest interval at this state is {T_max:.4g} s (c = 0)")

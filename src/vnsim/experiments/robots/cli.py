@@ -27,7 +27,7 @@ def robots_command(
     seed: int = typer.Option(0, "--seed", help="root of every random draw"),
 ) -> None:
     """Leader-follower Pioneer 3-DX robots in MuJoCo (paper's MobileSim experiment, claim C8)."""
-    err = Console(stderr=True)
+    err = Console(stderr=True, markup=False, highlight=False)  # plain text: "[robots]" is not a style tag
     if trigger not in TRIGGERS:
         err.print(f"error: --trigger must be one of self|event|both, got {trigger!r}")
         raise typer.Exit(2)
