@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
+from vnsim.metrics import StabilitySpec
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
@@ -185,6 +186,26 @@ class SDEBBSection(_Strict):
     gamma_gain: Pos = 8.0
 
 
+class StabilitySection(_Strict):
+    """``[stability]``: settings of the E1/E2/P1/P2 estimates (:class:`vnsim.metrics.StabilitySpec`)."""
+
+    step: Pos | None = None
+    tau: Annotated[list[NonNeg], Field(min_length=1)] | None = None
+    eps: Annotated[list[Pos], Field(min_length=1)] = [0.05, 0.1, 0.5]
+    delta: NonNeg = 0.0
+    weights: Annotated[list[NonNeg], Field(min_length=1)] | None = None
+
+    def build(self, model, horizon: float, dt: float) -> StabilitySpec:
+        """The spec, checked against the scenario's grid and the model's outputs (``ConfigError`` names the key)."""
+        try:
+            spec = StabilitySpec(step=self.step, tau=self.tau, eps=tuple(self.eps), delta=self.delta,
+                                 weights=self.weights)
+            spec.resolve(horizon, dt, model.output_names)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        return spec
+
+
 class SelfTrigger(_Strict):
     name: str
     kind: Literal["self"]
@@ -261,6 +282,7 @@ class ScenarioConfig(_Strict):
     channel: ChannelCfg
     quantizer: QuantizerSection = QuantizerSection()
     sdebb: SDEBBSection = SDEBBSection()
+    stability: StabilitySection = StabilitySection()
     trigger: Annotated[list[TriggerCfg], Field(min_length=1)]
 
     @model_validator(mode="after")
@@ -348,7 +370,8 @@ class ScenarioConfig(_Strict):
         triggers = tuple(triggers)
         return Scenario(name=s.name, model=model, channel=ch, quantizer=q, triggers=triggers,
                         horizon=s.horizon, dt=s.dt, runs=runs if runs is not None else s.runs,
-                        seed=s.seed, lost_link_s=s.lost_link_s, sample_paths=s.sample_paths, config=self)
+                        seed=s.seed, lost_link_s=s.lost_link_s, sample_paths=s.sample_paths,
+                        stability=self.stability.build(model, s.horizon, s.dt), config=self)
 
 
 _TAGS = {"self", "event", "periodic", "alpha-L", "unicycles", "linear", "gilbert-elliott", "iid-outage", "ideal"}

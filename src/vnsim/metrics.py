@@ -70,13 +70,19 @@ def interval_bin(T):
 
 @dataclass
 class PathAccumulators:
-    """Per-path running sums of one chunk (arrays with leading axis = paths)."""
+    """Per-path running sums of one chunk (arrays with leading axis = paths).
+
+    ``n_stab`` is the number of stability points (:attr:`StabilitySetup.n_pts`; 0:
+    none are booked): ``stab_at`` (P, n_stab) and ``stab_sup`` (P, n_stab − 1),
+    NaN until :func:`book_norm` writes them.
+    """
 
     n_paths: int
     n_out: int
     packets: int
     n_grid: int
     n_rate_bins: int
+    n_stab: int = 0
     transmissions: np.ndarray = field(init=False)
     n_intervals: np.ndarray = field(init=False)
     interval_sum: np.ndarray = field(init=False)
@@ -89,6 +95,8 @@ class PathAccumulators:
     rate_counts: np.ndarray = field(init=False)
     env_min: np.ndarray = field(init=False)
     env_max: np.ndarray = field(init=False)
+    stab_at: np.ndarray = field(init=False)
+    stab_sup: np.ndarray = field(init=False)
 
     def __post_init__(self):
         P = self.n_paths
@@ -104,6 +112,8 @@ class PathAccumulators:
         self.rate_counts = np.zeros((P, self.n_rate_bins), np.int64)
         self.env_min = np.full((self.n_grid, self.n_out), np.inf)
         self.env_max = np.full((self.n_grid, self.n_out), -np.inf)
+        self.stab_at = np.full((P, self.n_stab), np.nan)
+        self.stab_sup = np.full((P, max(self.n_stab - 1, 0)), np.nan)
 
     def record_transmissions(self, idx, t, R, interval, has_interval, saturated, outside_T):
         """Book transmissions of paths ``idx`` at times ``t`` with ``R`` packets usable."""
@@ -139,6 +149,10 @@ class SchemeStats:
     packets: int
     output_names: tuple
     output_units: tuple
+    #: column names and units of each sample path's ``state`` array (states, estimates ``*_hat``, ``U``),
+    #: so that :mod:`vnsim.records` can read the samples by name
+    sample_names: tuple = ()
+    sample_units: tuple = ()
     runs: int = 0
     failed_runs: int = 0
     failure_times: list = field(default_factory=list)
@@ -160,6 +174,18 @@ class SchemeStats:
     env_max: np.ndarray | None = None
     samples: list = field(default_factory=list)
     partial: bool = False
+    #: stability estimates (Definition 1): the resolved settings (from ``meta``; None: not
+    #: measured), exact sums over survivors of ``k = |x̄(t_b)|_w`` and ``k²`` in fixed point per
+    #: stability point (:func:`exact_moments`), and exceedance counts over ALL runs, a failed
+    #: run counted as one: ``p1_counts[q, e]`` for ``(tau[q], eps[e])``, ``p2_counts[e]``
+    stability: StabilitySetup | None = None
+    stab_sum_fx: tuple | None = None
+    stab_sumsq_fx: tuple | None = None
+    p1_counts: np.ndarray | None = None
+    p2_counts: np.ndarray | None = None
+    #: set by :func:`vnsim.ci_target.run_to_target` on its result (targets, half-widths, runs used);
+    #: describes a finished run, so :meth:`merge` does not carry it
+    ci_target: dict | None = None
 
     @property
     def survivors(self) -> int:
@@ -179,7 +205,8 @@ class SchemeStats:
         with np.errstate(over="ignore", invalid="ignore"):
             err_all = acc.abs_error_integral / horizon
             finite = (np.isfinite(acc.interval_sum) & np.isfinite(acc.time_outside_omega)
-                      & np.all(np.isfinite(err_all**2), axis=1) & np.all(np.isfinite(final_out), axis=1))
+                      & np.all(np.isfinite(err_all**2), axis=1) & np.all(np.isfinite(final_out), axis=1)
+                      & ~np.any(acc.stab_at >= 2.0**900, axis=1))  # beyond exact_moments' range
         bad = ~np.asarray(failed, bool) & ~finite
         if bad.any():
             failed = np.asarray(failed, bool) | bad
@@ -213,6 +240,7 @@ class SchemeStats:
             env_min=acc.env_min,
             env_max=acc.env_max,
             samples=samples,
+            **_stability_fields(meta.get("stability"), acc, failed),
         )
 
     def merge(self, other: "SchemeStats") -> "SchemeStats":
@@ -232,6 +260,7 @@ class SchemeStats:
         return SchemeStats(
             name=self.name, kind=self.kind, horizon=self.horizon, dt=self.dt, packets=self.packets,
             output_names=self.output_names, output_units=self.output_units,
+            sample_names=self.sample_names, sample_units=self.sample_units,
             runs=self.runs + other.runs,
             failed_runs=self.failed_runs + other.failed_runs,
             failure_times=self.failure_times + other.failure_times,
@@ -253,6 +282,7 @@ class SchemeStats:
             env_max=fmax(self.env_max, other.env_max),
             samples=sorted(self.samples + other.samples, key=lambda s: s["path"]),
             partial=self.partial or other.partial,
+            **_merge_stability(self, other),
         )
 
     # --- derived quantities -------------------------------------------------
@@ -310,6 +340,33 @@ class SchemeStats:
         return np.arange(len(rc)) * RATE_BIN, rc / (n * RATE_BIN)
 
 
+def _stability_fields(setup, acc: PathAccumulators, failed) -> dict:
+    """The stability sums of :meth:`SchemeStats.from_paths` (none where not measured; ``meta`` holds ``setup``)."""
+    if setup is None or acc.n_stab == 0:  # an engine that does not book norms yet
+        return {}
+    if acc.n_stab != setup.n_pts:
+        raise ValueError(f"stability: the engine booked {acc.n_stab} points, the settings have {setup.n_pts}")
+    ok = ~np.asarray(failed, bool)
+    at = acc.stab_at[ok]
+    if np.isnan(at).any():
+        raise ValueError("stability: a surviving path has a stability point the engine did not book")
+    s1, s2 = exact_moments(at)
+    p1, p2 = stability_counts(setup, acc.stab_at, acc.stab_sup, failed)
+    return dict(stab_sum_fx=s1, stab_sumsq_fx=s2, p1_counts=p1, p2_counts=p2)
+
+
+def _merge_stability(a: SchemeStats, b: SchemeStats) -> dict:
+    """The stability fields of :meth:`SchemeStats.merge`: exact sums add; not measured in one part = not measured."""
+    if a.stab_sum_fx is None or b.stab_sum_fx is None:
+        return dict(stability=a.stability if a.stability is not None else b.stability)
+    if a.stability != b.stability:
+        raise ValueError("stability: cannot merge statistics with different stability settings")
+    return dict(stability=a.stability,
+                stab_sum_fx=tuple(x + y for x, y in zip(a.stab_sum_fx, b.stab_sum_fx)),
+                stab_sumsq_fx=tuple(x + y for x, y in zip(a.stab_sumsq_fx, b.stab_sumsq_fx)),
+                p1_counts=a.p1_counts + b.p1_counts, p2_counts=a.p2_counts + b.p2_counts)
+
+
 def wilson_interval(k, n, z=1.96):
     """Wilson score interval for a binomial proportion ``k / n`` (SPEC 5)."""
     if n == 0:
@@ -319,3 +376,257 @@ def wilson_interval(k, n, z=1.96):
     centre = (p + z**2 / (2 * n)) / den
     half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / den
     return (float(max(0.0, centre - half)), float(min(1.0, centre + half)))
+
+
+# --- stochastic stability (paper Definition 1, SPEC 5) ------------------------
+#: Default spacing of the stability grid (s): the largest whole number of dt up to this that divides the horizon.
+STABILITY_STEP = 0.1
+#: Default P1 times τ as fractions of the horizon (2, 5 and 8 s for the paper's 10 s).
+STABILITY_TAU_FRACTIONS = (0.2, 0.5, 0.8)
+
+
+def _floats(key, v):
+    try:
+        out = tuple(float(x) for x in (v if isinstance(v, (list, tuple, np.ndarray)) else [v]))
+    except (TypeError, ValueError):
+        raise ValueError(f"{key}: must be a list of numbers (got {v!r})") from None
+    if not all(np.isfinite(out)):
+        raise ValueError(f"{key}: must be finite (got {list(out)})")
+    return out
+
+
+@dataclass(frozen=True)
+class StabilitySpec:
+    """What the stochastic-stability estimates measure (paper Definition 1, SPEC 5).
+
+    The norm is ``|x̄|_w = max_c w_c |x̄_c|`` over the model's outputs minus their
+    set-point (``outputs − setpoint``) in SI units (metres, radians), so ``eps``
+    and ``delta`` are in those units; ``weights`` make the components comparable
+    (e.g. ``(1, 180/π)`` measures α in degrees). All-ones weights are the
+    paper's unweighted infinity norm.
+
+    Parameters
+    ----------
+    step : spacing (s) of the grid on which ``E|x̄(t)|`` is reported; a whole number
+        of ``dt`` that divides the horizon. ``None``: the largest such step up to
+        :data:`STABILITY_STEP` (0.1 s for the paper's scenarios).
+    tau : the times τ (s) of P1, on that grid and within the horizon. ``None``:
+        0.2, 0.5 and 0.8 of the horizon rounded to the grid (2, 5, 8 s for 10 s).
+    eps : the thresholds ε' (> 0) of P1 and P2, in the norm's units.
+    delta : Δ (>= 0) of P2, in the norm's units.
+    weights : one weight (>= 0, not all 0) per output; ``None``: all 1.
+    """
+
+    step: float | None = None
+    tau: tuple | None = None
+    eps: tuple = (0.05, 0.1, 0.5)
+    delta: float = 0.0
+    weights: tuple | None = None
+
+    def __post_init__(self):
+        if self.step is not None and not (np.isfinite(self.step) and self.step > 0):
+            raise ValueError(f"stability.step: must be a positive number of seconds (got {self.step!r})")
+        if self.tau is not None:
+            tau = _floats("stability.tau", self.tau)
+            if not tau or min(tau) < 0:
+                raise ValueError(f"stability.tau: must be a non-empty list of times >= 0 (got {list(tau)})")
+            object.__setattr__(self, "tau", tau)
+        eps = _floats("stability.eps", self.eps)
+        if not eps or min(eps) <= 0:
+            raise ValueError(f"stability.eps: must be a non-empty list of numbers > 0 (got {list(eps)})")
+        object.__setattr__(self, "eps", eps)
+        if not (np.isfinite(self.delta) and self.delta >= 0):
+            raise ValueError(f"stability.delta: must be a number >= 0 (got {self.delta!r})")
+        if self.weights is not None:
+            w = _floats("stability.weights", self.weights)
+            if min(w, default=-1.0) < 0 or max(w) <= 0:
+                raise ValueError(f"stability.weights: must be >= 0 and not all 0 (got {list(w)})")
+            object.__setattr__(self, "weights", w)
+
+    def resolve(self, horizon: float, dt: float, output_names, M: float = 0.0) -> "StabilitySetup":
+        """The concrete grid, times and weights for a run of ``horizon`` seconds on the ``dt`` grid.
+
+        Raises ``ValueError`` naming the key (``stability.step``, ``stability.tau``,
+        ``stability.weights``) when the settings do not fit the scenario.
+        """
+        N = int(round(horizon / dt))
+        if self.step is None:
+            m = max(d for d in range(1, max(1, int(STABILITY_STEP / dt + 1e-9)) + 1) if N % d == 0)
+        else:
+            m = int(round(self.step / dt))
+            if m < 1 or abs(m * dt - self.step) > 1e-9 * max(1.0, self.step) or N % m:
+                raise ValueError(f"stability.step: must be a whole number of dt ({dt}) that divides the "
+                                 f"horizon ({horizon}) (got {self.step})")
+        step = m * dt
+        last = N // m
+        if self.tau is None:
+            idx = tuple(sorted({int(round(f * last)) for f in STABILITY_TAU_FRACTIONS}))
+        else:
+            idx = []
+            for t in self.tau:
+                b = int(round(t / step))
+                if abs(b * step - t) > 1e-9 * max(1.0, t) or b > last:
+                    raise ValueError(f"stability.tau: every τ must be a multiple of the step ({step:g} s) "
+                                     f"within the horizon ({horizon}) (got {t})")
+                idx.append(b)
+            idx = tuple(idx)
+        n_out = len(output_names)
+        w = self.weights if self.weights is not None else (1.0,) * n_out
+        if len(w) != n_out:
+            raise ValueError(f"stability.weights: needs one weight per output {list(output_names)} "
+                             f"(got {len(w)})")
+        return StabilitySetup(step=step, m=m, n_pts=last + 1, tau=tuple(round(b * step, 12) for b in idx), tau_index=idx,
+                              eps=self.eps, delta=float(self.delta), weights=tuple(w),
+                              output_names=tuple(output_names), M=float(M))
+
+
+@dataclass(frozen=True)
+class StabilitySetup:
+    """A :class:`StabilitySpec` resolved for one scenario (what the engines and estimators use).
+
+    ``m`` fine steps of ``dt`` per stability step; ``n_pts = horizon / step + 1``
+    points ``t = b * step``; ``tau_index[q]`` is the point of ``tau[q]``; ``M`` the
+    disturbance bound (E1/P1 are the paper's notions for ``M = 0``, E2/P2 for ``M > 0``).
+    """
+
+    step: float
+    m: int
+    n_pts: int
+    tau: tuple
+    tau_index: tuple
+    eps: tuple
+    delta: float
+    weights: tuple
+    output_names: tuple
+    M: float = 0.0
+
+    @property
+    def times(self) -> np.ndarray:
+        """The stability grid ``t_b = b * step`` (s; rounded to 1e-12 s so that 0.3 reads 0.3)."""
+        return np.round(np.arange(self.n_pts) * self.step, 12)
+
+    @property
+    def weights_array(self) -> np.ndarray:
+        return np.array(self.weights, dtype=np.float64)
+
+
+def stability_setup(scn) -> StabilitySetup:
+    """The resolved stability settings of a :class:`~vnsim.scenario.Scenario` (its ``stability`` field)."""
+    spec = getattr(scn, "stability", None) or StabilitySpec()
+    return spec.resolve(scn.horizon, scn.dt, scn.model.output_names, scn.model.error_bound().M)
+
+
+def weighted_norm(xbar, weights):
+    """``|x̄|_w = max_c weights[c] * |x̄[c]|`` of a component-major ``xbar`` (NaN propagates).
+
+    ``xbar[c]`` is component ``c``: a float in compiled code, an array over paths
+    in NumPy. Written so that numba compiles it as is (no ``axis=``, no Python max).
+    """
+    r = weights[0] * np.abs(xbar[0])
+    for c in range(1, len(weights)):
+        r = np.maximum(r, weights[c] * np.abs(xbar[c]))
+    return r
+
+
+def book_norm(stab_at, stab_sup, j, i, v, m):
+    """Book the norm ``v`` of row(s) ``j`` at fine grid point ``i`` (``t = i * dt``).
+
+    ``stab_at[j, b]`` is the value at ``t = b * step`` (``i = b * m``);
+    ``stab_sup[j, b]`` the supremum over the fine points in ``(b * step, (b + 1) * step]``.
+    Together they give ``sup_{t >= τ}`` on the fine grid for any τ on the stability grid.
+    """
+    if i % m == 0:
+        stab_at[j, i // m] = v
+    if i > 0:
+        b = (i - 1) // m
+        stab_sup[j, b] = np.fmax(stab_sup[j, b], v)
+
+
+#: Limb width (bits) of :func:`exact_moments`: limb products stay below 2**40, so int64
+#: sums of up to 2**23 rows cannot overflow.
+_LIMB = 20
+_LIMB_ROWS = 1 << 20
+
+
+def _limbs(k):
+    """Non-negative whole-number floats ``k`` as int64 limbs: ``k = Σ_a d_a 2**(_LIMB a)`` (exact)."""
+    out = []
+    while True:
+        hi = np.floor(k / 2.0**_LIMB)
+        out.append((k - hi * 2.0**_LIMB).astype(np.int64))  # the low bits: representable, so exact
+        if not hi.any():
+            return out
+        k = hi
+
+
+def exact_moments(values):
+    """Per column of ``values`` (rows = paths), exact ``Σ k`` and ``Σ k²`` with ``k = round(v · 2**FIXED_BITS)``.
+
+    Vectorised fixed point (the same ``k`` as :func:`exact_sum`), so the sums are
+    Python ints that merge exactly in any order; ``Σ k²`` is in units of
+    ``2**(-2 FIXED_BITS)``. Values must be finite and >= 0 (norms).
+    """
+    v = np.asarray(values, dtype=np.float64)
+    K = v.shape[1]
+    if v.size and not (np.all(np.isfinite(v)) and v.min() >= 0 and v.max() < 2.0 ** (1023 - FIXED_BITS)):
+        raise ValueError("exact_moments: values must be finite, >= 0 and below 2**963")
+    s1, s2 = [0] * K, [0] * K
+    for r0 in range(0, v.shape[0], _LIMB_ROWS):
+        d = _limbs(np.round(v[r0:r0 + _LIMB_ROWS] * 2.0**FIXED_BITS))
+        for a in range(len(d)):
+            col = d[a].sum(axis=0)
+            for c in range(K):
+                s1[c] += int(col[c]) << (_LIMB * a)
+            for b in range(a, len(d)):
+                col = (d[a] * d[b]).sum(axis=0)
+                for c in range(K):
+                    s2[c] += (int(col[c]) * (1 if a == b else 2)) << (_LIMB * (a + b))
+    return tuple(s1), tuple(s2)
+
+
+def stability_counts(setup: StabilitySetup, stab_at, stab_sup, failed):
+    """Exceedance counts of one chunk over ALL its paths, a failed path counting as an exceedance.
+
+    Returns ``(p1, p2)``: ``p1[q, e]`` counts paths with ``failed`` or
+    ``sup_{t >= tau[q]} |x̄(t)| >= eps[e]`` (on the fine grid, to the horizon);
+    ``p2[e]`` counts paths with ``failed`` or ``|x̄(T)| >= delta + eps[e]``.
+    """
+    failed = np.asarray(failed, bool)
+    with np.errstate(invalid="ignore"):
+        # sup over blocks b..end, then with the point value at the block's left end
+        tail = np.fmax.accumulate(stab_sup[:, ::-1], axis=1)[:, ::-1] if stab_sup.shape[1] else stab_sup
+        eps = np.array(setup.eps)
+        p1 = np.zeros((len(setup.tau_index), len(eps)), np.int64)
+        for q, b in enumerate(setup.tau_index):
+            sup = stab_at[:, b] if b >= tail.shape[1] else np.fmax(stab_at[:, b], tail[:, b])
+            p1[q] = (failed[:, None] | (sup[:, None] >= eps[None, :])).sum(axis=0)
+        p2 = (failed[:, None] | (stab_at[:, -1][:, None] >= setup.delta + eps[None, :])).sum(axis=0)
+    return p1, p2.astype(np.int64)
+
+
+# --- booking one transmission (both engines, one path at a time) -----------------------------------
+def interval_bin_of(T):
+    """:func:`interval_bin` of one interval (a float), for one path."""
+    return min(int(np.floor(T / 0.01 + _EPS)), 10)
+
+
+def book_transmission(acc, j, t, R, interval, has_interval, saturated, outside_T):
+    """Book a transmission of path row ``j`` at ``t`` with ``R`` packets usable (SPEC 6).
+
+    ``acc`` is a :class:`PathAccumulators` (reference engine) or the tuple of the same
+    arrays with the same names (compiled engine); ``interval`` is ``t_k − t_{k−1}``,
+    counted when ``has_interval`` (not for the first transmission); ``outside_T`` is the
+    time until the next transmission spent outside ``Ω_x`` (0 inside).
+    """
+    acc.transmissions[j] += 1
+    acc.R_counts[j, R] += 1
+    if saturated:
+        acc.saturations[j] += 1
+    acc.time_outside_omega[j] += outside_T
+    rb = min(int(t / RATE_BIN + _EPS), acc.rate_counts.shape[1] - 1)
+    acc.rate_counts[j, rb] += 1
+    if has_interval:
+        acc.n_intervals[j] += 1
+        acc.interval_sum[j] += interval
+        acc.interval_min[j] = min(acc.interval_min[j], interval)
+        acc.interval_hist[j, interval_bin_of(interval)] += 1

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from vnsim.channel.base import Channel
 from vnsim.codec.quantizer import BoxQuantizer
 from vnsim.dynamics.base import VehicleModel
+from vnsim.metrics import StabilitySpec
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,7 @@ class Scenario:
     runs : number of sample paths; seed : root of every random draw
     lost_link_s : a path fails after this long with ``|α| >= π/2`` (s)
     sample_paths : how many paths (the first indices) keep full trajectories
+    stability : what the stochastic-stability estimates measure (:class:`vnsim.metrics.StabilitySpec`)
     config : the validated :class:`vnsim.config.ScenarioConfig` it was built from, if any; the
         manifest records it (its ``resolved_blocks`` record what actually ran)
     """
@@ -40,6 +42,7 @@ class Scenario:
     seed: int = 0
     lost_link_s: float = 1.0
     sample_paths: int = 5
+    stability: StabilitySpec = StabilitySpec()
     config: object = field(default=None, compare=False, repr=False)
 
     @property

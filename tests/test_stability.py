@@ -1,0 +1,306 @@
+"""Stochastic-stability estimates (issue 10, items 1-2): E1/E2/P1/P2 and runs until a confidence target.
+
+Known answers: a deterministic path (every path the same, so the curve is that
+path's own norm and the intervals have width 0), a channel that always or never
+delivers, binomial proportions of known p against the Wilson / Clopper–Pearson
+coverage; exact merging; ``ci_target`` stops where the fixed-runs prefix says and
+equals a fixed-runs run with the same runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numba
+import numpy as np
+import pytest
+from helpers import make_scenario, make_trigger, run, stats_differences
+from scipy.stats import binom
+
+from vnsim.channel import GilbertElliott, IIDOutage, Ideal
+from vnsim.ci_target import check_targets, half_width, parse_cli, run_to_target
+from vnsim.config import ConfigError, parse_config, read_toml, resolve_scenario
+from vnsim.engine import reference, run_in_chunks
+from vnsim.metrics import (PathAccumulators, SchemeStats, StabilitySpec, book_norm, exact_moments, exact_sum,
+                           weighted_norm)
+from vnsim.theory.stability import estimate, proportion
+
+SPEC = StabilitySpec(step=0.05, tau=(0.1, 0.25), eps=(0.05, 9.5, 20.0), delta=0.0)
+
+
+def _scn(channel, trigger=None, runs=3, horizon=0.3, spec=SPEC, **kw):
+    scn = make_scenario(channel=channel, trigger=trigger or make_trigger("periodic", period=0.001), runs=runs,
+                        horizon=horizon, **kw)
+    return dataclasses.replace(scn, stability=spec)
+
+
+def _path_norms(scn, sample):
+    """``|x̄(t_i)|_w`` of one sample path on the fine grid, from its stored trajectory."""
+    m = scn.model
+    out = m.outputs(sample["state"][:, : m.n_state])
+    return weighted_norm((out - m.setpoint).T, np.array(scn.stability.weights or (1.0,) * out.shape[1]))
+
+
+# --- the two kernel functions --------------------------------------------------------------------
+def test_weighted_norm_numpy_numba_and_nan():
+    rng = np.random.default_rng(1)
+    xbar = rng.normal(size=(3, 50))
+    w = np.array([1.0, 0.5, 2.0])
+    want = np.max(w[:, None] * np.abs(xbar), axis=0)
+    assert np.array_equal(weighted_norm(xbar, w), want)
+    xbar[1, 7] = np.nan
+    assert np.isnan(weighted_norm(xbar, w)[7]) and np.isfinite(np.delete(weighted_norm(xbar, w), 7)).all()
+    jit = numba.njit(weighted_norm)  # compiles as written, on one path's floats
+    got = np.array([jit(xbar[:, p].copy(), w) for p in range(50)])
+    assert np.array_equal(np.isnan(got), np.isnan(want) | np.isnan(xbar).any(axis=0))
+    assert np.array_equal(got[~np.isnan(got)], weighted_norm(xbar, w)[~np.isnan(got)])
+
+
+def test_book_norm_numpy_numba_agree_with_definition():
+    rng = np.random.default_rng(2)
+    N, m, P = 20, 5, 4
+    n_pts = N // m + 1
+    v = rng.random((N + 1, P))
+    a = PathAccumulators(P, 1, 1, 1, 1, n_stab=n_pts)
+    for i in range(N + 1):
+        book_norm(a.stab_at, a.stab_sup, np.arange(P), i, v[i], m)
+    at_j, sup_j = np.full((P, n_pts), np.nan), np.full((P, n_pts - 1), np.nan)
+    jit = numba.njit(book_norm)
+    for p in range(P):
+        for i in range(N + 1):
+            jit(at_j, sup_j, p, i, v[i, p], m)
+    want_at = v[::m].T
+    want_sup = np.stack([v[b * m + 1:(b + 1) * m + 1].max(axis=0) for b in range(n_pts - 1)], axis=1)
+    for got_at, got_sup in ((a.stab_at, a.stab_sup), (at_j, sup_j)):
+        assert np.array_equal(got_at, want_at) and np.array_equal(got_sup, want_sup)
+
+
+def test_exact_moments_are_python_integer_sums():
+    rng = np.random.default_rng(3)
+    v = rng.random((300, 5)) * np.array([1e-12, 1e-3, 1.0, 1e4, 1e9])
+    s1, s2 = exact_moments(v)
+    for c in range(5):
+        k = [int(round(x * 2.0**60)) for x in v[:, c]]
+        assert s1[c] == sum(k) == exact_sum(v[:, c])
+        assert s2[c] == sum(x * x for x in k)
+    with pytest.raises(ValueError):
+        exact_moments(np.array([[np.nan]]))
+
+
+# --- known answers through the reference engine ---------------------------------------------------
+@pytest.mark.parametrize("channel", [Ideal(), IIDOutage(threshold=1e-300), IIDOutage(threshold=1e6)],
+                         ids=["ideal", "always-delivers", "never-delivers"])
+def test_deterministic_paths_give_the_paths_own_norm(channel):
+    """Every path is the same path: E|x̄(t)| is that path's norm exactly, every interval has width 0,
+    and P1/P2 are 0 or 1 with the closed-form Clopper–Pearson ends ``(α/2)^(1/n)``."""
+    if isinstance(channel, IIDOutage):  # ϖ(x) is exactly 1 resp. 0 on the whole path
+        from vnsim.channel.outage import reception_probability
+        w = reception_probability(np.array([15.0, 4.0]), np.radians([-30.0, 20.0]), channel.power,
+                                  channel.threshold, channel.nu)
+        assert np.all(w == (1.0 if channel.threshold < 1 else 0.0))
+    scn = _scn(channel)
+    st = run(scn, chunk=2)
+    assert st.failed_runs == 0 and st.runs == 3
+    est = estimate(st)
+    norms = [_path_norms(scn, s) for s in st.samples]
+    assert all(np.array_equal(norms[0], x) for x in norms)  # the paths are identical
+    v = norms[0]
+    m = st.stability.m
+    assert m == 50 and st.stability.n_pts == 7
+    assert np.array_equal(est.mean, v[::m])  # exact, not approximately
+    assert np.all(est.half == 0.0) and np.array_equal(est.ci_low, est.ci_high)
+    assert est.sup.value == v[::m].max() and est.final.value == v[-1]
+    n = st.runs
+    cp_hi_at_0 = 1 - 0.025 ** (1 / n)
+    for (tau, eps), p in est.P1.items():
+        i0 = int(round(tau / scn.dt))
+        k = n if v[i0:].max() >= eps else 0
+        assert p.count == k and p.runs == n
+        assert p.clopper_pearson == pytest.approx((0.0, cp_hi_at_0) if k == 0 else (1 - cp_hi_at_0, 1.0))
+    assert {p.count for p in est.P1.values()} == {0, n}  # the eps straddle the path: both outcomes occur
+    for eps, p in est.P2.items():
+        assert p.count == (n if v[-1] >= SPEC.delta + eps else 0)
+
+
+def test_weights_select_components():
+    """Weights (0, 1): the norm is |α − α_d| in radians, whatever L does."""
+    spec = StabilitySpec(step=0.1, tau=(0.1,), eps=(0.1,), weights=(0.0, 1.0))
+    scn = _scn(Ideal(), runs=2, horizon=0.2, spec=spec)
+    st = run(scn)
+    x = st.samples[0]["state"]
+    alpha = scn.model.outputs(x[:, : scn.model.n_state])[:, 1]
+    assert np.array_equal(estimate(st).mean, np.abs(alpha - scn.model.setpoint[1])[::100])
+
+
+def test_failed_runs_count_as_exceedances_and_stay_out_of_the_curve():
+    """Synthetic chunk: one failed path with small booked norms still exceeds; E over survivors only."""
+    setup = StabilitySpec(step=0.1, tau=(0.0, 0.1), eps=(0.5, 2.0)).resolve(0.2, 0.1, ("y",))
+    acc = PathAccumulators(3, 1, 1, 3, 1, n_stab=setup.n_pts)
+    vals = np.array([[1.0, 0.2, 0.1], [3.0, 0.4, 0.3], [0.1, 0.1, np.nan]])  # path 2 fails after t = 0.1
+    for i in range(3):
+        alive = np.flatnonzero(~np.isnan(vals[:, i]))
+        book_norm(acc.stab_at, acc.stab_sup, alive, i, vals[alive, i], setup.m)
+    failed = np.array([False, False, True])
+    meta = dict(name="s", kind="event", horizon=0.2, dt=0.1, packets=1, output_names=("y",),
+                output_units=("m",), stability=setup)
+    st = SchemeStats.from_paths(meta, acc, failed, np.array([np.nan, np.nan, 0.2]),
+                                np.array(["", "", "lost link"], dtype=object), np.zeros((3, 1)), [])
+    est = estimate(st)
+    assert est.mean == pytest.approx([2.0, 0.3, 0.2], rel=1e-15)  # paths 0 and 1 only
+    assert est.failed_runs == 1 and est.runs == 3
+    # sup_{t>=0}: 1.0, 3.0 (+ failed); sup_{t>=0.1}: 0.2, 0.4 (+ failed)
+    assert st.p1_counts.tolist() == [[3, 2], [1, 1]]
+    assert st.p2_counts.tolist() == [1, 1]  # |x̄(T)| = 0.1, 0.3: below both, the failed run exceeds
+
+
+# --- intervals: binomial proportions of known p ---------------------------------------------------
+def test_interval_coverage_exact_over_the_binomial_law():
+    """Coverage of the 95% intervals, computed exactly: Clopper–Pearson never below 95%, Wilson near it."""
+    n = 40
+    ks = np.arange(n + 1)
+    cis = {k: proportion(k, n) for k in ks}
+    cov_cp, cov_w = [], []
+    for p in np.linspace(0.02, 0.98, 49):
+        pmf = binom.pmf(ks, n, p)
+        cov_cp.append(sum(pmf[k] for k in ks if cis[k].clopper_pearson[0] <= p <= cis[k].clopper_pearson[1]))
+        cov_w.append(sum(pmf[k] for k in ks if cis[k].wilson[0] <= p <= cis[k].wilson[1]))
+    assert min(cov_cp) >= 0.95
+    assert 0.93 <= np.mean(cov_w) <= 0.97 and np.mean(cov_cp) > np.mean(cov_w)
+
+
+def test_binomial_simulation_through_the_accumulators():
+    """Paths whose final norm is 1 with probability p, booked like an engine does: P2 recovers p and
+    its intervals cover p as often as they promise."""
+    rng = np.random.default_rng(4)
+    p_true, n, reps = 0.3, 60, 300
+    setup = StabilitySpec(step=0.1, tau=(0.0,), eps=(0.5,)).resolve(0.1, 0.1, ("y",))
+    meta = dict(name="s", kind="event", horizon=0.1, dt=0.1, packets=1, output_names=("y",),
+                output_units=("m",), stability=setup)
+    hits = {"wilson": 0, "clopper_pearson": 0}
+    total = 0
+    for _ in range(reps):
+        acc = PathAccumulators(n, 1, 1, 2, 1, n_stab=setup.n_pts)
+        x = (rng.random(n) < p_true).astype(float)
+        book_norm(acc.stab_at, acc.stab_sup, np.arange(n), 0, np.zeros(n), 1)
+        book_norm(acc.stab_at, acc.stab_sup, np.arange(n), 1, x, 1)
+        st = SchemeStats.from_paths(meta, acc, np.zeros(n, bool), np.full(n, np.nan),
+                                    np.full(n, "", dtype=object), np.zeros((n, 1)), [])
+        pr = estimate(st).P2[0.5]
+        assert pr.count == int(x.sum())
+        total += pr.count
+        for k in hits:
+            lo, hi = getattr(pr, k)
+            hits[k] += lo <= p_true <= hi
+    assert total / (n * reps) == pytest.approx(p_true, abs=0.02)
+    assert hits["clopper_pearson"] / reps >= 0.93  # nominal >= 0.95; 300 reps: sd ~ 0.013
+    assert 0.90 <= hits["wilson"] / reps <= 0.99
+
+
+# --- merging ---------------------------------------------------------------------------------------
+STAB_FIELDS = ("stab_sum_fx", "stab_sumsq_fx", "p1_counts", "p2_counts", "stability")
+
+
+def test_merge_is_associative_and_chunk_independent():
+    scn = _scn(GilbertElliott(), trigger=make_trigger("event"), runs=6, horizon=0.2,
+               spec=StabilitySpec(step=0.05, eps=(0.05, 9.9, 20.0)))
+    trig = scn.triggers[0]
+    a, b, c = (reference.run_chunk(scn, trig, np.array(p)) for p in ([0, 1], [2, 3, 4], [5]))
+    left, right = a.merge(b).merge(c), a.merge(b.merge(c))
+    whole = reference.run_chunk(scn, trig, np.arange(6))
+    assert stats_differences(left, right) == []
+    assert stats_differences(left, whole, skip=("samples",)) == []
+    assert all(getattr(left, f) is not None for f in STAB_FIELDS)
+    assert left.p1_counts.sum() > 0 and left.runs == 6
+
+
+# --- settings: [stability] in a scenario file -----------------------------------------------------
+def test_config_stability_table_and_errors():
+    data = read_toml(resolve_scenario("paper/states"))
+    ok = parse_config({**data, "stability": {"tau": [2, 5, 8], "eps": [0.1], "delta": 0.2, "weights": [1, 2]}})
+    spec = ok.build().stability
+    assert spec == StabilitySpec(tau=(2.0, 5.0, 8.0), eps=(0.1,), delta=0.2, weights=(1.0, 2.0))
+    bad = {"step": 0.15, "tau": [11], "weights": [1], "eps": [], "delta": -1, "nope": 1}
+    for key, value in bad.items():
+        with pytest.raises(ConfigError) as exc:
+            parse_config({**data, "stability": {key: value}}, "s.toml")
+        msg = str(exc.value)
+        assert f"stability.{key}" in msg and "\n" not in msg
+
+
+def test_default_grid_fits_any_horizon():
+    """No settings: step 0.1 s when it divides the horizon, τ at 0.2/0.5/0.8 of it (2, 5, 8 s for 10 s)."""
+    s = StabilitySpec().resolve(10.0, 0.001, ("L", "alpha"))
+    assert (s.step, s.n_pts, s.tau) == (0.1, 101, (2.0, 5.0, 8.0))
+    s = StabilitySpec().resolve(0.05, 0.001, ("L",))
+    assert (s.m, s.n_pts) == (50, 2)
+    s = StabilitySpec().resolve(0.35, 0.001, ("L",))
+    assert s.m == 70 and s.n_pts == 6  # 0.1 does not divide 0.35: the largest step <= 0.1 s that does
+
+
+# --- summary.json, stability.parquet, the API ------------------------------------------------------
+def test_summary_parquet_and_api(tmp_path):
+    import pandas as pd
+
+    import vnsim
+
+    scn = _scn(GilbertElliott(), trigger=make_trigger("event"), runs=4, horizon=0.2,
+               spec=StabilitySpec(step=0.1, eps=(0.05, 9.9)))
+    res = vnsim.simulate(scn, engine="reference")
+    st = res["ET"].stability
+    assert st is not None and st.runs == 4
+    doc = res.save(tmp_path / "out")
+    blk = doc["schemes"]["ET"]["stability"]
+    assert blk["E1"]["applies"] is True and blk["P2"]["applies"] is False
+    assert blk["E1"]["final"]["value"] == pytest.approx(st.final.value)
+    assert len(blk["P1"]["table"]) == len(st.setup.tau) * 2
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["schemes"]["ET"]["stability"] == blk
+    curve = pd.read_parquet(tmp_path / "out" / "stability.parquet")
+    assert list(curve.columns) == ["scheme", "t", "mean", "ci_low", "ci_high", "n"]
+    assert np.array_equal(curve["mean"].to_numpy(), st.mean) and set(curve["n"]) == {4}
+
+
+# --- run until a confidence target ----------------------------------------------------------------
+def test_ci_target_names_are_checked():
+    scn = _scn(GilbertElliott(), trigger=make_trigger("event"), runs=4, horizon=0.2,
+               spec=StabilitySpec(step=0.1, tau=(0.1,), eps=(0.05, 9.9)))
+    ok = check_targets(scn, {"tracking_error.alpha_deg": 1, "stability.P1[0.1, 9.9]": 0.1, "stability.P2": 0.2,
+                             "stability.E1.sup": 0.5, "interval.frac_below_10ms": 0.1})
+    assert len(ok) == 5
+    for bad in ({"tracking_error.beta": 1}, {"stability.P1[0.2,9.9]": 1}, {"foo": 1},
+                {"stability.P2[1]": 1}, {"tracking_error.L": 0}, {}):
+        with pytest.raises(ValueError, match="ci_target"):
+            check_targets(scn, bad)
+    assert parse_cli(["a.b=0.5", "stability.P1[2,0.1]=0.01"]) == {"a.b": 0.5, "stability.P1[2,0.1]": 0.01}
+    with pytest.raises(ValueError, match="--ci-target"):
+        parse_cli(["nohalfwidth"])
+
+
+def test_ci_target_stops_where_the_prefix_says_and_equals_fixed_runs():
+    block, cap = 3, 12
+    scn = _scn(GilbertElliott(), trigger=make_trigger("event"), runs=block, horizon=0.2, sample_paths=1,
+               spec=StabilitySpec(step=0.1, tau=(0.1,), eps=(0.05, 9.9)))
+    trig = scn.triggers[0]
+    metric = "tracking_error.alpha_deg"
+    # half-widths of the prefixes 0..3k-1, from one fixed-runs pass
+    fixed = run_in_chunks(reference.run_chunk, scn, trig, runs=cap, chunk=block)
+    prefixes, acc = [], None
+    for k in range(cap // block):
+        part = reference.run_chunk(scn, trig, np.arange(k * block, (k + 1) * block))
+        acc = part if acc is None else acc.merge(part)
+        prefixes.append(half_width(acc, metric))
+    assert stats_differences(acc, fixed) == []
+    # a target first met at the second block or later
+    k_stop = next(k for k in range(1, len(prefixes)) if prefixes[k] < min(prefixes[:k]))
+    target = 0.5 * (prefixes[k_stop] + min(prefixes[:k_stop]))
+    got = run_to_target(reference.run_chunk, scn, trig, {metric: target}, max_runs=cap, chunk=2)
+    n_stop = block * (k_stop + 1)
+    assert got.runs == n_stop and got.ci_target["runs_used"] == n_stop
+    assert got.ci_target["all_met"] is True and got.ci_target["met"] == {metric: True}
+    same_runs = run_in_chunks(reference.run_chunk, scn, trig, runs=n_stop, chunk=5)
+    assert stats_differences(got, same_runs, skip=("ci_target",)) == []
+    # unreachable target: stops at max_runs (not a multiple of the block), target not met
+    capped = run_to_target(reference.run_chunk, scn, trig, {metric: 1e-9, "stability.P1": 1e-9}, max_runs=7)
+    assert capped.runs == 7 and capped.ci_target["all_met"] is False
+    assert stats_differences(capped, run_in_chunks(reference.run_chunk, scn, trig, runs=7),
+                             skip=("ci_target",)) == []
