@@ -143,9 +143,26 @@ def run(
         raise typer.Exit(3)
 
 
+def _kinds_table() -> Table:
+    """Every model, channel and trigger kind a scenario file can name (from :mod:`vnsim.registry`)."""
+    from vnsim import registry
+
+    t = Table(title="kinds a scenario file can name")
+    for col in ("table", "tag", "block", "keys", "description"):
+        t.add_column(col)
+    for k in registry.kinds():
+        tag_key = registry.FAMILIES[k.family][1]
+        t.add_row(escape(f"[{k.table}]" if k.family != "trigger" else "[[trigger]]"), f'{tag_key} = "{k.tag}"',
+                  k.block.__name__, escape(", ".join(k.keys)), escape(k.description))
+    return t
+
+
 @app.command()
-def scenarios():
-    """List the bundled scenarios."""
+def scenarios(
+    kinds: bool = typer.Option(False, "--kinds", help="Also list the model, channel and trigger kinds "
+                                                      "(TOML tag, block, keys)."),
+):
+    """List the bundled scenarios (and, with --kinds, every kind a scenario file can name)."""
     t = Table(title=f"bundled scenarios ({bundled_dir()})")
     t.add_column("name")
     t.add_column("description")
@@ -159,6 +176,8 @@ def scenarios():
             desc = escape(desc)
         t.add_row(name, desc)
     console.print(t)
+    if kinds:
+        console.print(_kinds_table())
 
 
 @app.command()

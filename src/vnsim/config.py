@@ -14,6 +14,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from vnsim import registry
 from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
@@ -269,9 +270,23 @@ class PeriodicTrigger(_Strict):
         return Periodic(name=self.name, period=self.period)
 
 
-Vehicle = Annotated[Union[AlphaLVehicle, UnicyclesVehicle, LinearVehicle], Field(discriminator="model")]
-ChannelCfg = Annotated[Union[GEChannel, OutageChannel, IdealChannel], Field(discriminator="model")]
-TriggerCfg = Annotated[Union[SelfTrigger, EventTrigger, PeriodicTrigger], Field(discriminator="kind")]
+# the shipped kinds (vnsim.registry): the tag is each schema's Literal; the unions below read the registry
+for _family, _schema, _block, _what in (
+    ("model", AlphaLVehicle, AlphaL, "reduced α–L model of the leader–follower pair, state (L, α)"),
+    ("model", UnicyclesVehicle, TwoUnicycles, "two unicycles (leader and follower poses), α–L controller"),
+    ("model", LinearVehicle, Linear, "linear plant dx/dt = Ax − BKx̂ + w (every state transmitted)"),
+    ("channel", GEChannel, GilbertElliott, "the paper's state-dependent Gilbert–Elliott channel (bursty fading)"),
+    ("channel", OutageChannel, IIDOutage, "memoryless: packets i.i.d., lost with the outage probability ϖ(x)"),
+    ("channel", IdealChannel, Ideal, "every packet received at every transmission"),
+    ("trigger", SelfTrigger, SelfTriggered, "self-triggered, interval (TI) of Theorem 1 with G = sdebb | markov"),
+    ("trigger", EventTrigger, EventTriggered, "event-triggered, |e| > σ|x̄| checked on the dt grid"),
+    ("trigger", PeriodicTrigger, Periodic, "transmit every period seconds from t = 0"),
+):
+    registry.register(_family, _schema, _block, _what)
+
+Vehicle = registry.union("model")
+ChannelCfg = registry.union("channel")
+TriggerCfg = registry.union("trigger")
 
 
 class ScenarioConfig(_Strict):
@@ -374,15 +389,12 @@ class ScenarioConfig(_Strict):
                         stability=self.stability.build(model, s.horizon, s.dt), config=self)
 
 
-_TAGS = {"self", "event", "periodic", "alpha-L", "unicycles", "linear", "gilbert-elliott", "iid-outage", "ideal"}
-
-
 def _loc(loc) -> str:
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in _TAGS or part.startswith(("function-", "constrained-", "literal[")) or part in ("float", "int"):
+        elif part in registry.all_tags() or part.startswith(("function-", "constrained-", "literal[")) or part in ("float", "int"):
             continue
         else:
             out += ("." if out else "") + part
@@ -401,9 +413,9 @@ def format_validation_error(exc: ValidationError) -> str:
             msg = f"unknown value {err['input'].get(err['ctx']['discriminator'].strip(chr(39)), '?')!r}; allowed: {err['ctx']['expected_tags']}"
         elif err["type"] == "union_tag_not_found":
             tag = err["ctx"]["discriminator"].strip("'")
-            allowed = {"model": "'alpha-L', 'unicycles', 'linear'" if key == "vehicle"
-                       else "'gilbert-elliott', 'iid-outage', 'ideal'", "kind": "'self', 'event', 'periodic'"}
-            msg = f"missing key {key}.{tag} (allowed: {allowed.get(tag, '?')})"
+            family = registry.family_of_table(key.split("[")[0].split(".")[0])
+            allowed = ", ".join(map(repr, registry.tags(family))) if family else "?"
+            msg = f"missing key {key}.{tag} (allowed: {allowed})"
         got = err.get("input")
         show = "" if err["type"] in ("extra_forbidden", "missing", "union_tag_invalid") or isinstance(got, dict) else f" (got {got!r})"
         msgs = by_key.setdefault(key, [])
