@@ -35,9 +35,10 @@ class ChunkSizer:
 
     The time of a chunk of ``n`` paths is modelled as ``a + b n`` (``a``: per-chunk cost, the
     reference engine's Python loop over the grid; ``b``: per path), fitted by least squares to
-    the last chunks, leaving out the first (it pays for compilation and caches). Where the
-    per-chunk cost alone exceeds ``target`` a chunk may take twice that cost, so at least half
-    of its time is useful work. A chunk grows at most ``grow`` times over the previous one.
+    the last chunks, leaving out the first (it pays for compilation and caches, so the chunk
+    after it is never smaller) and only once their sizes differ by 2x or more (else ``a = 0``).
+    Where the per-chunk cost alone exceeds ``target`` a chunk may take twice that cost, so at
+    least half of its time is useful work. A chunk grows at most ``grow`` times over the previous one.
     """
 
     def __init__(self, target: float = CHUNK_SECONDS, first: int = FIRST_CHUNK, grow: float = 4.0):
@@ -47,13 +48,15 @@ class ChunkSizer:
 
     def observe(self, n: int, seconds: float) -> int:
         """Record that ``n`` paths took ``seconds``; return the size of the next chunk."""
-        if self._seen_first:
-            self._obs = (self._obs + [(n, max(seconds, 1e-9))])[-6:]
-        self._seen_first = True
         a, b = 0.0, max(seconds, 1e-9) / n
+        if not self._seen_first:  # its time may be mostly compilation: never shrink after it
+            self._seen_first = True
+            self.size = int(max(n, min(self.target / b, self.grow * n)))
+            return self.size
+        self._obs = (self._obs + [(n, max(seconds, 1e-9))])[-6:]
         ns = np.array([o[0] for o in self._obs], float)
         ts = np.array([o[1] for o in self._obs], float)
-        if len(set(ns)) >= 2:
+        if ns.max() >= 2 * ns.min():  # sizes spread enough to tell a per-chunk cost from noise
             slope, icept = np.polyfit(ns, ts, 1)
             if slope > 0:
                 a, b = min(max(icept, 0.0), ts.min()), slope
