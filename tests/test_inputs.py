@@ -167,7 +167,6 @@ def test_non_finite_accumulators_fail_the_path():
     assert mean.tolist() == [0.5, 1.0]  # the one survivor, divided by the horizon
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("new", ["x0 = [1e160, -1.0]", "x0 = [2.0, -1.0]\ndisturbance = 1e300"])
 def test_overflowing_run_is_written_with_failed_paths(tmp_path, new):
     text = _edit(_edit(LINEAR, "x0 = [2.0, -1.0]", new), "horizon = 0.2", "horizon = 2.0")
@@ -251,7 +250,6 @@ def test_ci_half_width_undefined_with_one_run():
     assert ci[0] == pytest.approx(1.96 * math.sqrt(0.5) / math.sqrt(2)) and ci[1] == 0.0  # sample sd / √n
 
 
-@pytest.mark.slow
 def test_one_run_writes_null_ci(tmp_path):
     out = tmp_path / "out"
     res = runner.invoke(app, ["run", str(_file(tmp_path, ALPHA_L)), "--out", str(out), "--runs", "1",
@@ -263,7 +261,6 @@ def test_one_run_writes_null_ci(tmp_path):
 
 
 # --- case 8: saturations end with a warning and exit status 3 -------------------------------------
-@pytest.mark.slow
 def test_saturation_warns_and_exits_3(tmp_path, monkeypatch):
     real = cli.simulate
 
@@ -344,7 +341,6 @@ def test_initial_state_outside_the_box_is_refused(tmp_path):
     assert ok.quantizer.U0 == 2.0
 
 
-@pytest.mark.slow
 def test_linear_default_box_does_not_saturate(tmp_path):
     # the audit's case: x0 = [2, -1] with U0 = π/2 saturated on every transmission
     out = tmp_path / "out"
