@@ -304,3 +304,50 @@ def test_ci_target_stops_where_the_prefix_says_and_equals_fixed_runs():
     assert capped.runs == 7 and capped.ci_target["all_met"] is False
     assert stats_differences(capped, run_in_chunks(reference.run_chunk, scn, trig, runs=7),
                              skip=("ci_target",)) == []
+
+
+# --- the command line ------------------------------------------------------------------------------
+TINY = """
+[scenario]
+name = "tiny"
+horizon = 0.2
+runs = 2
+sample_paths = 1
+[vehicle]
+model = "alpha-L"
+[channel]
+model = "gilbert-elliott"
+[stability]
+step = 0.1
+tau = [0.1]
+eps = [0.05, 9.9]
+[[trigger]]
+name = "ET"
+kind = "event"
+"""
+
+
+def test_cli_ci_target_and_stability_block(tmp_path):
+    from typer.testing import CliRunner
+
+    from vnsim.cli import app
+
+    scn_file = tmp_path / "tiny.toml"
+    scn_file.write_text(TINY)
+    runner = CliRunner()
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["run", str(scn_file), "--out", str(out), "--engine", "reference",
+                            "--ci-target", "stability.P1[0.1,9.9]=1e-9", "--max-runs", "5"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((out / "summary.json").read_text())["schemes"]["ET"]
+    assert doc["runs"] == 5 and doc["ci_target"]["runs_used"] == 5 and doc["ci_target"]["all_met"] is False
+    assert doc["stability"]["P1"]["table"][0]["runs"] == 5 and (out / "stability.parquet").exists()
+    for args, key in ((["--ci-target", "stability.P1[0.3,9.9]=0.1"], "--ci-target"),
+                      (["--ci-target", "tracking_error.alpha=0.1"], "--ci-target"),
+                      (["--ci-target", "nohalfwidth"], "--ci-target"),
+                      (["--max-runs", "10"], "--max-runs")):
+        bad = runner.invoke(app, ["run", str(scn_file), "--out", str(tmp_path / "bad"), "--engine", "reference",
+                                  *args])
+        assert bad.exit_code == 2, bad.output
+        assert key in bad.output and "Traceback" not in bad.output
+        assert not (tmp_path / "bad" / "summary.json").exists()

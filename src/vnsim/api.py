@@ -155,7 +155,8 @@ def choose_engine(scn: Scenario, engine: str = "auto"):
 
 
 def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, progress: bool = False,
-             on_chunk=None) -> "SimulationResult":
+             on_chunk=None, ci_target: Mapping[str, float] | None = None, max_runs: int | None = None,
+             block: int | None = None) -> "SimulationResult":
     """Run every trigger of ``scn``; Ctrl-C stops cleanly with the chunks that finished, marked partial.
 
     Parameters
@@ -168,6 +169,12 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     progress : show a progress bar on stderr (only when it is a terminal)
     on_chunk : ``on_chunk(name, stats_so_far, chunk_stats)`` after every chunk of scheme
         ``name``, once the chunk is kept; raising ``KeyboardInterrupt`` there stops like Ctrl-C
+    ci_target : ``{metric: 95% CI half-width}``, e.g. ``{"tracking_error.alpha_deg": 0.05}``: run each
+        scheme in blocks of ``block`` paths (default ``scn.runs``) until every half-width is at most its
+        target, or ``max_runs`` paths (default :data:`vnsim.ci_target.DEFAULT_MAX_RUNS`); the metrics and
+        the stopping rule are in :mod:`vnsim.ci_target`. Each scheme's summary gets ``"ci_target"``
+        (runs used, half-widths, which targets were met); the result equals a fixed-runs run with
+        the same runs. A bad metric name raises ``ValueError`` before anything runs.
 
     Returns
     -------
@@ -181,13 +188,19 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
 
     from vnsim.engine import run_in_chunks
 
+    from vnsim.ci_target import DEFAULT_MAX_RUNS, check_targets, run_to_target
+
     mod, used = choose_engine(scn, engine)
+    targets = check_targets(scn, ci_target) if ci_target is not None else None
+    if targets is None and (max_runs is not None or block is not None):
+        raise ValueError("max_runs, block: only with ci_target (without it every scheme runs scn.runs paths)")
     stats: dict[str, SchemeStats] = {}
     partial = False
     show = progress and sys.stderr.isatty()
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=Console(stderr=True), transient=True, disable=not show) as bar:
-        tasks = {t.name: bar.add_task(t.name, total=scn.runs) for t in scn.triggers}
+        total = scn.runs if targets is None else (max_runs or DEFAULT_MAX_RUNS)
+        tasks = {t.name: bar.add_task(t.name, total=total) for t in scn.triggers}
         try:
             for trig in scn.triggers:
                 def keep(so_far, part, name=trig.name):
@@ -196,7 +209,11 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
                     if on_chunk is not None:
                         on_chunk(name, so_far, part)
 
-                run_in_chunks(mod.run_chunk, scn, trig, chunk=chunk, on_chunk=keep)
+                if targets is None:
+                    run_in_chunks(mod.run_chunk, scn, trig, chunk=chunk, on_chunk=keep)
+                else:
+                    stats[trig.name] = run_to_target(mod.run_chunk, scn, trig, targets, max_runs, block, chunk,
+                                                     keep)
         except KeyboardInterrupt:
             partial = True
             for s in stats.values():

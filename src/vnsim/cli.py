@@ -89,6 +89,12 @@ def run(
     chunk: Optional[int] = typer.Option(None, "--chunk", min=1,
                                         help="Paths per chunk (default: about 1 s of work; results do not depend on it)."),
     force: bool = typer.Option(False, "--force", help="Replace the results already in OUT."),
+    ci_target: Optional[list[str]] = typer.Option(
+        None, "--ci-target", help="METRIC=HALFWIDTH (repeatable), e.g. tracking_error.alpha_deg=0.05: run each "
+        "scheme in blocks of --runs paths until every 95% CI half-width is at most its target (README).",
+        show_default=False),
+    max_runs: Optional[int] = typer.Option(None, "--max-runs", min=1, max=MAX_RUNS,
+                                           help="With --ci-target: the most runs per scheme (default 100000)."),
 ):
     """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT.
 
@@ -107,6 +113,16 @@ def run(
         api.choose_engine(scn, engine)
     except api.EngineError as exc:
         fail(f"--engine: {exc}")
+    targets = None
+    if ci_target:
+        from vnsim.ci_target import check_targets, parse_cli
+
+        try:
+            targets = check_targets(scn, parse_cli(ci_target))
+        except ValueError as exc:
+            fail(str(exc).replace("ci_target:", "--ci-target:", 1))
+    elif max_runs is not None:
+        fail("--max-runs: only with --ci-target (without it every scheme runs --runs paths)")
     # the result directory is a transaction opened before any work: a bad, busy or occupied
     # --out is refused now, not after the simulation (see vnsim.resultdir)
     try:
@@ -117,7 +133,7 @@ def run(
     t0 = time.perf_counter()
     try:
         with interrupts.graceful_stop():  # SIGTERM = Ctrl-C: stop between chunks, keep what finished
-            res = simulate(scn, engine, chunk, progress=True)
+            res = simulate(scn, engine, chunk, progress=True, ci_target=targets, max_runs=max_runs)
             partial = res.partial
             if not res:
                 fail("interrupted before any run finished; nothing written", interrupts.exit_status())
@@ -130,8 +146,14 @@ def run(
     finally:
         tx.close()
     print_summary(doc)
+    for name, s in doc["schemes"].items():
+        ct = s.get("ci_target")
+        if ct:
+            console.print(f"{name}: {ct['runs_used']} runs; " + ", ".join(
+                f"{k} ±{_fmt(ct['half_width'][k])} ({'met' if ct['met'][k] else 'NOT met'}, target {v:g})"
+                for k, v in ct["targets"].items()), highlight=False)
     console.print(f"wrote {tx.path}/summary.json, manifest.json, samples.parquet, transmissions.parquet, "
-                  f"envelopes.parquet, _complete.json ({'partial' if partial else 'complete'}, run "
+                  f"envelopes.parquet, stability.parquet, _complete.json ({'partial' if partial else 'complete'}, run "
                   f"{doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
     saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
     for name, n in saturated.items():  # SPEC 3.2: must never happen with an honest bound; scripts must notice
