@@ -169,7 +169,7 @@ def test_non_finite_accumulators_fail_the_path():
 
 @pytest.mark.parametrize("new", ["x0 = [1e160, -1.0]", "x0 = [2.0, -1.0]\ndisturbance = 1e300"])
 def test_overflowing_run_is_written_with_failed_paths(tmp_path, new):
-    text = _edit(_edit(LINEAR, "x0 = [2.0, -1.0]", new), "horizon = 0.2", "horizon = 2.0")
+    text = _edit(LINEAR, "x0 = [2.0, -1.0]", new)
     out = tmp_path / "out"
     res = runner.invoke(app, ["run", str(_file(tmp_path, text)), "--out", str(out), "--engine", "reference"])
     assert res.exit_code in (0, 3), res.output  # finished (3: it saturated on the way)
