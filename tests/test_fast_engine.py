@@ -292,7 +292,8 @@ def test_vector_step_is_the_scalar_step():
         assert row(ls._OK)[lane] == (1.0 if ok else 0.0)
         got = (row(ls._L)[lane], row(ls._A)[lane], row(ls._AH)[lane])
         if lane == 1 or not ok:  # not stepped
-            assert got == tuple(args[:3]) or lane == 7
+            # bit for bit, NaN included (lane 7 holds a NaN angle: left as it was, not stepped)
+            assert np.array_equal(np.array(got), np.array(args[:3]), equal_nan=True), (lane, got, args[:3])
         else:
             assert got == ls._rk4_any(cfg, *args)
 
