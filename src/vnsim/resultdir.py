@@ -114,6 +114,85 @@ def check_out(out, names, force: bool = False, option: str = "--out", extra_dirs
     return p
 
 
+class DirLock:
+    """An exclusive lock on a directory that may not exist yet, held by one process at a time.
+
+    The lock is ``fcntl.flock`` on ``.NAME.vnsim-lock`` next to the directory (inside it when
+    its parent is not writable); the kernel releases it when the holder dies, even by SIGKILL.
+    Opening creates missing parent directories (removed again by :meth:`close` with
+    ``keep_created=False`` if still empty) and raises :class:`OutDirBusy` naming the pid of the
+    holder. The lock file is removed on release (a waiter re-checks the inode it locked).
+    """
+
+    def __init__(self, path: Path, label: str):
+        self.path, self.label = Path(path), label
+        self._fd = None
+        self._lock_path: Path | None = None
+        self._created: list[Path] = []
+
+    def open(self) -> None:
+        p = self.path
+        missing = []
+        for a in [p.parent, *p.parent.parents]:
+            if a.exists():
+                break
+            missing.append(a)
+        try:
+            for a in reversed(missing):
+                a.mkdir()
+                self._created.append(a)
+            if os.access(p.parent, os.W_OK | os.X_OK):
+                self._lock_path = p.parent / f".{p.name}{LOCK_SUFFIX}"
+            else:
+                self._lock_path = p / LOCK_SUFFIX
+            self._fd = self._acquire(self._lock_path)
+        except OSError as exc:
+            self.remove_created()
+            raise OutDirError(f"{self.label}: cannot write there: {exc.strerror or exc}") from None
+
+    def _acquire(self, path: Path) -> int:
+        for _ in range(10):
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+                os.close(fd)
+                self.remove_created()
+                raise OutDirBusy(f"{self.label}: another vnsim process (pid {holder}) is writing there "
+                                 f"(lock {path}); wait for it to finish or choose another directory") from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:  # not a lock file its previous holder unlinked while we opened it
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode())
+                return fd
+            os.close(fd)
+        raise OSError(errno.EAGAIN, "could not take the lock")
+
+    def close(self, keep_created: bool = True) -> None:
+        """Release the lock (and remove its file); without ``keep_created``, the parents it made."""
+        if self._fd is not None:
+            try:
+                self._lock_path.unlink(missing_ok=True)
+            except OSError:
+                pass
+            os.close(self._fd)
+            self._fd = None
+        if not keep_created:
+            self.remove_created()
+
+    def remove_created(self) -> None:
+        for a in reversed(self._created):
+            try:
+                a.rmdir()
+            except OSError:
+                break
+        self._created = []
+
+
 class ResultDir:
     """One write of a result set into a directory, as a transaction (see the module docstring).
 
@@ -136,12 +215,9 @@ class ResultDir:
         self.path = check_out(out, self.names, force, option, extra_dirs)
         self.run_id = new_run_id()
         self.committed = False
-        self._fd = None
-        self._lock_path: Path | None = None
+        self._lock = DirLock(self.path, f"{option} {self.given!r}")
         self._staging: Path | None = None
-        self._created: list[Path] = []
 
-    # --- lock ---------------------------------------------------------------------------------
     def __enter__(self) -> "ResultDir":
         self.open()
         return self
@@ -150,84 +226,16 @@ class ResultDir:
         self.close()
         return False
 
-    def _label(self) -> str:
-        return f"{self.option} {self.given!r}"
-
     def open(self) -> None:
         """Create missing parent directories and take the lock (:class:`OutDirBusy` if held)."""
-        p = self.path
-        missing = []
-        for a in [p.parent, *p.parent.parents]:
-            if a.exists():
-                break
-            missing.append(a)
-        try:
-            for a in reversed(missing):
-                a.mkdir()
-                self._created.append(a)
-            if os.access(p.parent, os.W_OK | os.X_OK):
-                self._lock_path = p.parent / f".{p.name}{LOCK_SUFFIX}"
-            else:
-                self._lock_path = p / LOCK_SUFFIX
-            self._fd = self._acquire(self._lock_path)
-        except OSError as exc:
-            self._remove_created()
-            raise OutDirError(f"{self._label()}: cannot write there: {exc.strerror or exc}") from None
-        self._clean_stale()
-
-    def _acquire(self, path: Path) -> int:
-        for _ in range(10):
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
-                os.close(fd)
-                self._remove_created()
-                raise OutDirBusy(f"{self._label()}: another vnsim process (pid {holder}) is writing there "
-                                 f"(lock {path}); wait for it to finish or choose another directory") from None
-            try:
-                same = os.fstat(fd).st_ino == os.stat(path).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:  # not a lock file its previous holder unlinked while we opened it
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())
-                return fd
-            os.close(fd)
-        raise OSError(errno.EAGAIN, "could not take the lock")
-
-    def _clean_stale(self) -> None:
-        """Staging directories and temporary files of killed writers (we hold the lock: they are gone)."""
-        p = self.path
-        stale = list(p.parent.glob(glob.escape(f".{p.name}") + ".staging-*"))
-        if p.is_dir():
-            stale += list(p.glob(".vnsim-staging-*"))
-            stale += [q for q in p.glob(".*.tmp*") if q.name.split(".tmp")[0].lstrip(".") in (*self.names, RECORD)]
-        for q in stale:
-            shutil.rmtree(q, ignore_errors=True) if q.is_dir() else q.unlink(missing_ok=True)
+        self._lock.open()
+        clean_stale(self.path, self.names)
 
     def close(self) -> None:
         """Remove what was staged if not committed, and release the lock."""
         if not self.committed:
             self.abort()
-        if self._fd is not None:
-            try:
-                self._lock_path.unlink(missing_ok=True)
-            except OSError:
-                pass
-            os.close(self._fd)
-            self._fd = None
-        if not self.committed:
-            self._remove_created()
-
-    def _remove_created(self) -> None:
-        for a in reversed(self._created):
-            try:
-                a.rmdir()
-            except OSError:
-                break
-        self._created = []
+        self._lock.close(keep_created=self.committed)
 
     # --- staging and commit -------------------------------------------------------------------
     def stage(self) -> Path:
@@ -277,6 +285,16 @@ class ResultDir:
         self._staging = None
         self.committed = True
         return doc
+
+
+def clean_stale(p: Path, names) -> None:
+    """Remove staging directories and temporary files of killed writers of ``p`` (call holding its lock)."""
+    stale = list(p.parent.glob(glob.escape(f".{p.name}") + ".staging-*"))
+    if p.is_dir():
+        stale += list(p.glob(".vnsim-staging-*"))
+        stale += [q for q in p.glob(".*.tmp*") if q.name.split(".tmp")[0].lstrip(".") in (*names, RECORD)]
+    for q in stale:
+        shutil.rmtree(q, ignore_errors=True) if q.is_dir() else q.unlink(missing_ok=True)
 
 
 def _sha256(path: Path) -> str:
