@@ -1,0 +1,263 @@
+"""The library API (vnsim.load_scenario, vnsim.simulate, the result objects) and its agreement with ``vnsim run``."""
+
+from __future__ import annotations
+
+import ast
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import vnsim
+from vnsim import api
+from vnsim.config import ConfigError, read_config
+
+ROOT = Path(__file__).resolve().parents[1]
+STATES = ROOT / "scenarios" / "paper" / "states.toml"
+RUNS = 3
+
+
+# --- load_scenario and overrides -----------------------------------------------------------------
+def test_overrides_set_the_keys_before_validation():
+    scn = vnsim.load_scenario("paper/states", runs=RUNS, overrides={
+        "vehicle.alphad_deg": 30, "scenario.horizon": 0.5, "channel.power": 6.0, "quantizer.U0": 1.0,
+        "trigger.ET.sigma": 0.2, "trigger.ST-markov.c": np.float64(2.5)})
+    assert scn.model.alphad == pytest.approx(math.radians(30))
+    assert (scn.horizon, scn.runs, scn.channel.power, scn.quantizer.U0) == (0.5, RUNS, 6.0, 1.0)
+    trig = {t.name: t for t in scn.triggers}
+    assert trig["ET"].sigma == 0.2 and trig["ST-markov"].c == 2.5
+    plain = vnsim.load_scenario("paper/states")
+    assert trig["periodic-40ms"] == {t.name: t for t in plain.triggers}["periodic-40ms"]  # the others as in the file
+    # the scenario remembers the validated config it came from (the manifest records it)
+    assert scn.config.vehicle.alphad_deg == 30 and scn.config.scenario.runs == RUNS
+    assert plain.config.vehicle.alphad_deg == 20 and plain.runs == 100
+
+
+def test_overrides_of_a_dict_source_leave_it_alone():
+    import tomllib
+
+    data = tomllib.loads(STATES.read_text())
+    scn = vnsim.load_scenario(data, overrides={"vehicle.alphad_deg": 10, "trigger.ET.sigma": 0.3})
+    assert scn.model.alphad == pytest.approx(math.radians(10))
+    assert data["vehicle"]["alphad_deg"] == 20 and data["trigger"][2]["sigma"] == 0.1591
+
+
+@pytest.mark.parametrize("key, words", [
+    ("vehicl.alphad_deg", ["'vehicl.alphad_deg'", "unknown table 'vehicl'", "vehicle"]),
+    ("trigger.EX.sigma", ["'trigger.EX.sigma'", "no trigger named 'EX'", "'ET'"]),
+    ("trigger.sigma", ["'trigger.sigma'", "trigger.NAME.key"]),
+    ("", ["unknown table"]),
+])
+def test_unknown_table_or_trigger_names_the_key(key, words):
+    with pytest.raises(ConfigError) as err:
+        vnsim.load_scenario("paper/states", overrides={key: 1.0})
+    for w in words:
+        assert w in str(err.value)
+
+
+@pytest.mark.parametrize("key, value, edit", [
+    ("vehicle.alphad_deg", 95, ("alphad_deg = 20.0", "alphad_deg = 95")),
+    ("vehicle.L00", 3.0, ('model = "alpha-L"', 'model = "alpha-L"\nL00 = 3.0')),
+    ("scenario.runs", 0, ("runs = 100", "runs = 0")),
+    ("trigger.ET.sigma", "big", ("\nsigma = 0.1591", '\nsigma = "big"')),  # not the comment's
+])
+def test_bad_override_gives_the_message_of_the_file(tmp_path, key, value, edit):
+    text = STATES.read_text()
+    assert edit[0] in text
+    bad = tmp_path / "states.toml"
+    bad.write_text(text.replace(edit[0], edit[1], 1))
+    with pytest.raises(ConfigError) as from_file:
+        read_config(bad)
+    good = tmp_path / "good.toml"
+    good.write_text(text)
+    with pytest.raises(ConfigError) as from_override:
+        vnsim.load_scenario(good, overrides={key: value})
+    strip = lambda e: str(e.value).split(": ", 1)[1]  # noqa: E731  (drop the file name)
+    assert strip(from_override) == strip(from_file)
+    assert key.replace(".ET.", "[2].") in str(from_override.value)
+
+
+# --- engine choice -----------------------------------------------------------------------------------
+def test_engine_choice(monkeypatch):
+    from vnsim.engine import fast, reference
+
+    scn = vnsim.load_scenario("paper/states", runs=2)
+    monkeypatch.setattr(fast, "supports", lambda s, t: t.name != "ET", raising=False)
+    assert api.choose_engine(scn, "auto") == (reference, "reference")  # one engine for every scheme
+    assert api.choose_engine(scn, "reference") == (reference, "reference")
+    with pytest.raises(ValueError, match=r"fast engine cannot run scheme\(s\) 'ET'"):
+        api.choose_engine(scn, "fast")
+    monkeypatch.setattr(fast, "supports", lambda s, t: True, raising=False)
+    assert api.choose_engine(scn, "auto") == (fast, "fast")
+    assert api.choose_engine(scn, "fast") == (fast, "fast")
+    with pytest.raises(ValueError, match="unknown value 'quick'"):
+        api.choose_engine(scn, "quick")
+
+
+def test_no_module_imports_the_cli():
+    """The CLI is a client of the API: nothing in the package imports ``vnsim.cli``."""
+    offenders = []
+    for p in (ROOT / "src" / "vnsim").rglob("*.py"):
+        if p.name == "__main__.py" and p.parent.name == "vnsim":
+            continue  # the console entry point runs the CLI
+        for node in ast.walk(ast.parse(p.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            if any(n == "vnsim.cli" or n.startswith("vnsim.cli.") for n in names):
+                offenders.append(str(p.relative_to(ROOT)))
+    assert offenders == []
+
+
+# --- results ----------------------------------------------------------------------------------------
+def _short_file(tmp_path) -> Path:
+    text = STATES.read_text()
+    assert "horizon = 10.0" in text and "sample_paths = 5" in text
+    p = tmp_path / "short.toml"
+    p.write_text(text.replace("horizon = 10.0", "horizon = 1.0").replace("sample_paths = 5", "sample_paths = 2"))
+    return p
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    """paper/states over 1 s, 3 runs, 2 sample paths, reference engine: the file and the API's result."""
+    path = _short_file(tmp_path_factory.mktemp("api"))
+    scn = vnsim.load_scenario(path, runs=RUNS)
+    return path, scn, vnsim.simulate(scn, engine="reference")
+
+
+def test_summary_equals_what_vnsim_run_writes(short, tmp_path):
+    from vnsim.cli import app
+
+    path, scn, res = short
+    out = tmp_path / "cli"
+    r = CliRunner().invoke(app, ["run", str(path), "--out", str(out), "--runs", str(RUNS), "--engine", "reference"])
+    assert r.exit_code == 0, r.output
+    written = json.loads((out / "summary.json").read_text())
+    written.pop("run_id")  # the id of the written set, not of the simulation
+    assert json.loads(json.dumps(res.summary())) == written
+    assert res.engine == written["engine"] == "reference" and res.partial is False
+    for name in res:
+        assert res[name].summary() == written["schemes"][name]
+    # save() writes the same set of files with the same tables
+    res.save(tmp_path / "api")
+    assert sorted(p.name for p in (tmp_path / "api").iterdir()) == sorted(p.name for p in out.iterdir())
+    import pyarrow.parquet as pq
+
+    for f in out.glob("*.parquet"):
+        assert pq.read_table(tmp_path / "api" / f.name).equals(pq.read_table(f)), f.name
+    man_cli = json.loads((out / "manifest.json").read_text())
+    man_api = json.loads((tmp_path / "api" / "manifest.json").read_text())
+    assert man_api["config"] == man_cli["config"] and man_api["config"]["scenario"]["runs"] == RUNS
+
+
+def test_results_writer_round_trip(short, tmp_path):
+    _, scn, res = short
+    doc = res.save(tmp_path / "out")
+    written = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert written == json.loads(json.dumps(doc))
+    written.pop("run_id")
+    assert written == json.loads(json.dumps(res.summary()))
+    man = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert man["config"] == json.loads(json.dumps(scn.config.model_dump()))
+    with pytest.raises(Exception, match="results"):  # a second save into the same folder is refused
+        res.save(tmp_path / "out")
+
+
+def test_result_mapping_and_summary(short):
+    _, scn, res = short
+    assert list(res) == [t.name for t in scn.triggers] and len(res) == 4
+    assert res.engine == "reference" and res.partial is False
+    s = res["ST-markov"]
+    assert s.stats.runs == RUNS and s.summary()["runs"] == RUNS
+    doc = res.summary()
+    assert doc["schemes"]["ST-markov"] == s.summary() and doc["engine"] == "reference"
+    with pytest.raises(KeyError):
+        res["nope"]
+
+
+def test_samples_to_xarray(short):
+    _, scn, res = short
+    ds = res["ET"].samples.to_xarray()
+    assert ds["L"].dims == ("path", "t") and ds.sizes == {"path": 2, "t": 1001}
+    names = {"L", "alpha", "alpha_hat", "U"}
+    assert names <= set(ds.data_vars)
+    assert {n: ds[n].attrs["units"] for n in names} == {"L": "m", "alpha": "rad", "alpha_hat": "rad", "U": "rad"}
+    assert ds["t"].attrs["units"] == "s" and ds["fail_time"].attrs["units"] == "s"
+    np.testing.assert_array_equal(ds["path"], [0, 1])
+    np.testing.assert_array_equal(ds["t"], np.arange(1001) * scn.dt)
+    # radians stay radians: α(0) = −30°
+    assert float(ds["alpha"].sel(path=0, t=0.0)) == pytest.approx(math.radians(-30))
+    # the same numbers as the engine's sample arrays, by name
+    raw = res["ET"].stats.samples[1]
+    cols = res["ET"].stats.sample_names
+    for n in names:
+        np.testing.assert_array_equal(ds[n].sel(path=1).values, raw["state"][:, cols.index(n)])
+    assert ds["failed"].dtype == bool and not ds["failed"].any()
+
+
+def test_transmissions_to_pandas(short):
+    _, scn, res = short
+    df = res["ST-markov"].transmissions.to_pandas()
+    assert list(df.columns) == ["path", "t", "R", "U_before", "saturated"]
+    assert df["R"].dtype.kind == "i" and df["saturated"].dtype == bool
+    assert set(df["path"]) == {0, 1}
+    assert df.groupby("path")["t"].min().tolist() == [0.0, 0.0]  # every scheme transmits at t = 0
+    assert df["R"].between(0, scn.quantizer.packets).all() and (df["U_before"] > 0).all()
+    raw = res["ST-markov"].stats.samples[0]["tx"]
+    first = df[df["path"] == 0]
+    np.testing.assert_array_equal(first[["t", "R", "U_before", "saturated"]].to_numpy(float), raw)
+    # the intervals of one path are those the statistics pooled (here: both sample paths are all runs' first two)
+    tx = res["ST-markov"].transmissions.of(0)
+    assert tx.intervals.min() >= res["ST-markov"].stats.interval_min
+
+
+def test_to_pandas_one_row_per_scheme(short):
+    _, _, res = short
+    df = res.to_pandas()
+    assert list(df.index) == list(res) and df.index.name == "scheme"
+    doc = res.summary()["schemes"]
+    for name in res:
+        row, s = df.loc[name], doc[name]
+        assert row["runs"] == s["runs"] and row["interval_mean"] == s["interval"]["mean"]
+        assert row["tracking_error_alpha_deg"] == s["tracking_error"]["alpha_deg"]
+        assert row["final_L_min"] == s["final"]["L"][0]
+        assert [row[f"R_{r}"] for r in range(5)] == s["R_distribution"]
+    assert all(np.issubdtype(df[c].dtype, np.number) for c in ("runs", "interval_min", "tracking_error_L"))
+
+
+def test_plot_returns_a_figure(short):
+    from matplotlib.figure import Figure
+
+    _, scn, res = short
+    fig = res.plot()
+    assert isinstance(fig, Figure)
+    top_L, top_alpha, bars, steps = fig.axes[:4]
+    assert len(top_L.lines) == 2 * len(res) + 1  # max, min per scheme + set-point
+    assert top_alpha.get_ylabel() == "alpha (deg)"
+    assert len(bars.patches) == 11 * len(res)  # 10 bins of 10 ms + overflow, per scheme
+    assert len(steps.lines) == len(res)  # T_k along sample path 0 of each scheme
+    lo = np.degrees(np.nanmin(res["ET"].stats.env_min[:, 1]))
+    et_min = next(l for l in top_alpha.lines if l.get_label() == "ET min")
+    assert np.nanmin(et_min.get_ydata()) == pytest.approx(lo)
+
+
+@pytest.mark.slow  # the README snippet, as written but with 4 runs (auto engine: compiles the fast one)
+def test_readme_python_section_runs(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"## From Python.*?```python\n(.*?)```", text, re.S)
+    assert block, "README has a '## From Python' section with a python block"
+    code = block.group(1)
+    assert "runs=200" in code
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    exec(compile(code.replace("runs=200", "runs=4"), "README.md", "exec"), ns)
+    res = ns["res"]
+    assert isinstance(res, vnsim.SimulationResult) and res.engine in ("fast", "reference")
+    assert (tmp_path / "out" / "summary.json").exists()
