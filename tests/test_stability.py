@@ -84,6 +84,9 @@ def test_exact_moments_are_python_integer_sums():
         k = [int(round(x * 2.0**60)) for x in v[:, c]]
         assert s1[c] == sum(k) == exact_sum(v[:, c])
         assert s2[c] == sum(x * x for x in k)
+    big = rng.random((40000, 1)) * 5000.0  # more rows than one int64 block, four limbs
+    k = [int(round(x * 2.0**60)) for x in big[:, 0]]
+    assert exact_moments(big) == ((sum(k),), (sum(x * x for x in k),))
     with pytest.raises(ValueError):
         exact_moments(np.array([[np.nan]]))
 

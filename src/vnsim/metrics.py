@@ -542,17 +542,17 @@ def book_norm(stab_at, stab_sup, j, i, v, m):
         stab_sup[j, b] = np.fmax(stab_sup[j, b], v)
 
 
-#: Limb width (bits) of :func:`exact_moments`: limb products stay below 2**40, so int64
-#: sums of up to 2**23 rows cannot overflow.
-_LIMB = 20
-_LIMB_ROWS = 1 << 20
+#: Limb width (bits) of :func:`exact_moments`: limb products stay below 2**48, so int64
+#: sums of up to 2**15 rows cannot overflow (three limbs hold any norm below 4096).
+_LIMB = 24
+_LIMB_ROWS = 1 << 15
 
 
 def _limbs(k):
     """Non-negative whole-number floats ``k`` as int64 limbs: ``k = Σ_a d_a 2**(_LIMB a)`` (exact)."""
     out = []
     while True:
-        hi = np.floor(k / 2.0**_LIMB)
+        hi = np.floor(k * 2.0**-_LIMB)  # scaling by a power of two is exact
         out.append((k - hi * 2.0**_LIMB).astype(np.int64))  # the low bits: representable, so exact
         if not hi.any():
             return out
@@ -574,13 +574,12 @@ def exact_moments(values):
     for r0 in range(0, v.shape[0], _LIMB_ROWS):
         d = _limbs(np.round(v[r0:r0 + _LIMB_ROWS] * 2.0**FIXED_BITS))
         for a in range(len(d)):
-            col = d[a].sum(axis=0)
-            for c in range(K):
-                s1[c] += int(col[c]) << (_LIMB * a)
+            for c, x in enumerate(d[a].sum(axis=0).tolist()):
+                s1[c] += x << (_LIMB * a)
             for b in range(a, len(d)):
-                col = (d[a] * d[b]).sum(axis=0)
-                for c in range(K):
-                    s2[c] += (int(col[c]) * (1 if a == b else 2)) << (_LIMB * (a + b))
+                f = 1 if a == b else 2
+                for c, x in enumerate((d[a] * d[b]).sum(axis=0).tolist()):
+                    s2[c] += (x * f) << (_LIMB * (a + b))
     return tuple(s1), tuple(s2)
 
 
