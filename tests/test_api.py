@@ -202,6 +202,20 @@ def test_samples_to_xarray(short):
     assert ds["failed"].dtype == bool and not ds["failed"].any()
 
 
+def test_samples_of_a_model_whose_outputs_are_not_states():
+    scn = vnsim.load_scenario("paper/states", runs=1, overrides={
+        "vehicle.model": "unicycles", "scenario.horizon": 0.05, "scenario.sample_paths": 1})
+    ds = vnsim.simulate(scn, engine="reference")["ET"].samples.to_xarray()
+    states = ["px1", "py1", "theta1", "px2", "py2", "theta2"]
+    assert [n for n in ds.data_vars][:10] == states + ["L", "alpha", "alpha_hat", "U"]
+    assert ds["theta1"].attrs["units"] == "rad" and ds["L"].attrs["units"] == "m"
+    # L and α are the model's outputs of the stored poses
+    x = np.stack([ds[n].values[0] for n in states], axis=-1)
+    np.testing.assert_array_equal(np.stack([ds["L"].values[0], ds["alpha"].values[0]], axis=-1),
+                                  scn.model.outputs(x))
+    assert float(ds["L"][0, 0]) == pytest.approx(15.0) and float(ds["alpha"][0, 0]) == pytest.approx(math.radians(-30))
+
+
 def test_transmissions_to_pandas(short):
     _, scn, res = short
     df = res["ST-markov"].transmissions.to_pandas()

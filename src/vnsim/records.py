@@ -11,7 +11,7 @@ positions. Values stay in SI units and radians (unit ``"rad"``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -56,7 +56,8 @@ class SamplePaths:
     path : global path indices, shape ``(P,)``
     t : time grid (s), shape ``(n_t,)``
     data : variable name -> values, shape ``(P, n_t)``, in column order: the model's
-        states, the estimates ``<name>_hat``, ``U``
+        states, its outputs that are not states (when built with the model, e.g. ``L``,
+        ``alpha`` of the two unicycles), the estimates ``<name>_hat``, ``U``
     units : variable name -> unit (``"rad"`` for angles)
     failed : whether the path failed (SPEC 4), shape ``(P,)``
     fail_time : when it failed (s), NaN when it did not (or the engine did not say)
@@ -100,7 +101,8 @@ class SamplePaths:
     def from_stats(cls, stats, model=None) -> "SamplePaths":
         """The sample paths kept in :class:`~vnsim.metrics.SchemeStats` ``stats``.
 
-        Column names come from ``stats.sample_names`` (set by the engines), or from ``model``.
+        Column names come from ``stats.sample_names`` (set by the engines), or from ``model``;
+        with ``model`` the outputs that are not states are added (:meth:`with_outputs`).
         """
         if model is not None:
             names, units = sample_columns(model)
@@ -109,8 +111,28 @@ class SamplePaths:
         else:
             raise ValueError(f"scheme {stats.name!r}: the statistics do not name the sample columns; pass model=")
         n_rows = len(stats.samples[0]["state"]) if stats.samples else int(round(stats.horizon / stats.dt)) + 1
-        return cls.from_samples(stats.samples, names, units, grid_times(stats.horizon, stats.dt, n_rows),
-                                scheme=stats.name)
+        rec = cls.from_samples(stats.samples, names, units, grid_times(stats.horizon, stats.dt, n_rows),
+                               scheme=stats.name)
+        return rec.with_outputs(model) if model is not None else rec
+
+    def with_outputs(self, model) -> "SamplePaths":
+        """This record plus the model's outputs that are not among its variables, after the states."""
+        new = [(n, u) for n, u in zip(model.output_names, model.output_units) if n not in self.data]
+        if not new:
+            return self
+        P, n_t = len(self.path), len(self.t)
+        if P:
+            x = np.stack([self.data[n] for n in model.state_names], axis=-1).reshape(P * n_t, -1)
+            out = np.asarray(model.outputs(x)).reshape(P, n_t, -1)
+        else:
+            out = np.zeros((0, n_t, len(model.output_names)))
+        computed = {n: out[:, :, j] for j, n in enumerate(model.output_names)}
+        k = len(model.state_names)
+        items = list(self.data.items())
+        data = dict(items[:k] + [(n, computed[n]) for n, _ in new] + items[k:])
+        units = {**self.units, **dict(new)}
+        units = {n: units[n] for n in data}
+        return replace(self, data=data, units=units)
 
     @property
     def names(self) -> tuple[str, ...]:
