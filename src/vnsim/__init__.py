@@ -9,13 +9,13 @@ The library API (:mod:`vnsim.api`)::
 """
 
 __all__ = ["ConfigError", "EngineError", "Scenario", "SchemeResult", "SimulationResult", "load_scenario",
-           "simulate"]
+           "load_sweep", "simulate"]
 
 #: Where each public name lives. Imported on first use (PEP 562): ``import vnsim`` stays instant,
 #: so the ``vnsim`` command (:mod:`vnsim.__main__`) catches a Ctrl-C during its heavy imports.
 _LAZY = {"ConfigError": "vnsim.config", "EngineError": "vnsim.api", "Scenario": "vnsim.scenario",
          "SchemeResult": "vnsim.api", "SimulationResult": "vnsim.api", "load_scenario": "vnsim.api",
-         "simulate": "vnsim.api"}
+         "simulate": "vnsim.api", "load_sweep": "vnsim.experiments.sweep"}
 
 
 def __getattr__(name):

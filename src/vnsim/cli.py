@@ -1,4 +1,4 @@
-"""Command line: ``vnsim run | scenarios | design | reproduce | robots`` (SPEC 9)."""
+"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots`` (SPEC 9, 10)."""
 
 from __future__ import annotations
 
@@ -271,6 +271,67 @@ def reproduce(
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
     _check_out(out)
     do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
+
+
+@app.command()
+def sweep(
+    sweep_file: str = typer.Argument(..., help="Sweep TOML file ([sweep] base, runs, block, mode; [[axis]] key, values)."),
+    out: str = typer.Option(..., "--out", help="Sweep directory (created; rerun the same command to continue)."),
+    executor: str = typer.Option("local", "--executor", help="local (process pool, default) or dask."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes (default: the cores)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running dask scheduler."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the sweep in OUT (an error if there is none)."),
+    force: bool = typer.Option(False, "--force", help="Replace a different sweep in OUT."),
+    engine: str = typer.Option("auto", "--engine", help="auto (default), fast or reference."),
+):
+    """Run a parameter sweep: every point x trigger x block of paths is one task; results.parquet, sweep.json.
+
+    Exit status: 0 done; 2 bad input; 1 some tasks failed (the failed points are named) or
+    writing failed; 130 interrupted by Ctrl-C, 143 by SIGTERM (finished tasks are kept: rerun
+    the same command to continue).
+    """
+    from vnsim import interrupts
+    from vnsim.experiments import sweep as sw
+    from vnsim.resultdir import OutDirError
+
+    if executor not in sw.EXECUTORS:
+        fail(f"--executor: unknown value {executor!r}; allowed: {', '.join(map(repr, sw.EXECUTORS))}")
+    if scheduler and executor != "dask":
+        fail("--scheduler: only with --executor dask")
+    if engine not in api.ENGINES:
+        fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
+    try:
+        spec = sw.read_sweep(sweep_file, engine=engine)
+    except ConfigError as exc:
+        fail(str(exc))
+    if executor == "dask":
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            fail("--executor dask: needs the extra: pip install 'vnsim[dist]'")
+    n_tasks = len(spec.tasks)
+    console.print(f"sweep {spec.file.sweep.name!r}: {len(spec.points)} points, {n_tasks} tasks "
+                  f"({executor} executor)", highlight=False)
+    try:
+        with interrupts.graceful_stop():
+            res = sw.run_sweep(spec, out, executor=executor, workers=workers, scheduler=scheduler, resume=resume,
+                               force=force, progress=True)
+    except OutDirError as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(f"sweep into {out!r}: writing failed: {exc.strerror or exc}; finished tasks are kept, "
+             "rerun the same command to continue", 1)
+    console.print(f"{res.status}: {res.reused} tasks reused, {res.computed} computed, {len(res.failed)} failed, "
+                  f"of {res.tasks}; {res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks; wrote {res.out}/sweep.json, "
+                  f"results.parquet", highlight=False)
+    if res.status == "interrupted":
+        err_console.print(f"interrupted: {len(res.incomplete_points)} points not complete; rerun the same command "
+                          "to continue", highlight=False)
+        raise typer.Exit(interrupts.exit_status())
+    if res.failed:
+        pts = sorted({f["point"] for f in res.failed})
+        labels = "; ".join(f"point {i} ({spec.points[i].label()})" for i in pts)
+        fail(f"{len(res.failed)} task(s) failed, at {len(pts)} point(s): {labels} (see sweep.json)", 1)
 
 
 def _register_robots():
