@@ -46,7 +46,8 @@ def verdicts(inputs) -> dict:
 
 def test_every_claim_holds_on_holding_statistics():
     v = verdicts(holding_inputs())
-    assert len(v) == 14
+    assert len(v) == 15  # C1–C7 for both ST variants, and C6's ET part
+    assert v[("C6", "ET")] == C.HOLDS
     assert set(v.values()) == {C.HOLDS}, v
 
 
@@ -89,6 +90,18 @@ def c2_partly(inp):
     inp["states"]["ST-sdebb"]["interval_ratio"] = [1.1] * RUNS
 
 
+def c2_partly_just_above_min(inp):
+    inp["states"]["ST-sdebb"]["interval_ratio"] = [C.C2_MIN_GROWTH + 0.001] * RUNS
+
+
+def c2_fail_just_below_min(inp):  # grows, but by less than the stated minimum
+    inp["states"]["ST-sdebb"]["interval_ratio"] = [C.C2_MIN_GROWTH - 0.001] * RUNS
+
+
+def c2_fail_tiny_growth(inp):  # ST-sdebb's measured 0.1%: "partly" under the old rule
+    inp["states"]["ST-sdebb"]["interval_ratio"] = [1.001] * RUNS
+
+
 def c3_fail(inp):
     _set_st(inp, "interval_min", lambda a, v: 0.002, ("ST-sdebb",))
 
@@ -125,10 +138,10 @@ def c6_fail(inp):
     _set_st(inp, "run_below_10ms", lambda a, v: [15] * RUNS, ("ST-sdebb",))
 
 
-def c6_partly_et_far(inp):
-    for a in ALPHAS:
-        d = inp["alphad"][a]["ET"]
-        d["below_10ms"], d["run_below_10ms"] = 16 * RUNS, [16] * RUNS  # 80%, not ≈30%
+def c6_partly_only_at_0_counted(inp):
+    for a in ALPHAS[1:]:
+        d = inp["alphad"][a]["ST-sdebb"]
+        d["below_10ms"] = 3
 
 
 def c6_partly_only_at_0(inp):
@@ -151,11 +164,13 @@ def c7_failures_count_as_large(inp):
 
 CASES = [
     (c1_fail, "C1", C.FAILS), (c1_partly, "C1", C.PARTLY), (c1_failed_runs, "C1", C.FAILS),
-    (c2_fail, "C2", C.FAILS), (c2_partly, "C2", C.PARTLY),
+    (c2_fail, "C2", C.FAILS), (c2_partly, "C2", C.PARTLY), (c2_partly_just_above_min, "C2", C.PARTLY),
+    (c2_fail_just_below_min, "C2", C.FAILS), (c2_fail_tiny_growth, "C2", C.FAILS),
     (c3_fail, "C3", C.FAILS), (c3_partly, "C3", C.PARTLY),
     (c4_fail, "C4", C.FAILS), (c4_partly, "C4", C.PARTLY),
     (c5_fail, "C5", C.FAILS), (c5_partly, "C5", C.PARTLY),
-    (c6_fail, "C6", C.FAILS), (c6_partly_et_far, "C6", C.PARTLY), (c6_partly_only_at_0, "C6", C.PARTLY),
+    (c6_fail, "C6", C.FAILS), (c6_partly_only_at_0_counted, "C6", C.PARTLY),
+    (c6_partly_only_at_0, "C6", C.PARTLY),
     (c7_fail, "C7", C.FAILS), (c7_partly, "C7", C.PARTLY), (c7_failures_count_as_large, "C7", C.HOLDS),
 ]
 
@@ -167,11 +182,12 @@ def test_claim_verdict_follows_the_rule(mutate, cid, expected):
     v = verdicts(inp)
     assert v[(cid, "ST-sdebb")] == expected
     # the other variant's statistics were not touched: its verdict still holds (except shared ET changes)
-    if not mutate.__name__.startswith(("c6_partly_et", "c7")):
+    if not mutate.__name__.startswith("c7"):
         assert v[(cid, "ST-markov")] == C.HOLDS
-    # and no other claim of ST-sdebb changed
+    # and no other claim of ST-sdebb changed, nor ET's part of C6
     others = {k: x for k, x in v.items() if k[0] != cid and k[1] == "ST-sdebb"}
     assert set(others.values()) == {C.HOLDS}, others
+    assert v[("C6", "ET")] == C.HOLDS
 
 
 def test_missing_data_is_not_run():
@@ -189,9 +205,10 @@ def test_claim_rows_carry_rule_statement_and_ci():
         d = r.to_dict()
         assert d["rule"] == C.RULES[r.id] and d["statement"] == C.STATEMENTS[r.id]
         assert d["measured"] and d["why"]
-    c6 = next(r for r in rows if r.id == "C6")
+    c6 = next(r for r in rows if r.id == "C6" and r.scheme == "ET")
     assert c6.ci[0] <= c6.value <= c6.ci[1]
     assert c6.value == pytest.approx(0.3)
+    assert all(r.verdict in C.VERDICTS for r in rows)
 
 
 def test_c8_from_the_robots_summary():
@@ -231,3 +248,198 @@ def test_mean_ci():
     assert m == 2.0 and lo < 2.0 < hi
     m, ci = C.mean_ci([])
     assert np.isnan(m)
+
+
+# --- by construction (C3, ST's part of C6) ---------------------------------------------------------
+DESIGN = {"dt": 0.001, "T_x0": {"ST-sdebb": 0.04, "ST-markov": 0.04}}
+
+
+def test_calibrated_minima_are_by_construction():
+    inp = holding_inputs()  # ST T_min = 0.04 s at every α_d, ET T_min = 1 ms
+    inp["design"] = copy.deepcopy(DESIGN)
+    v = verdicts(inp)
+    for st in ST:
+        assert v[("C3", st)] == C.BY_CONSTRUCTION
+        assert v[("C6", st)] == C.BY_CONSTRUCTION
+    assert v[("C6", "ET")] == C.HOLDS  # ET's part is judged, never by construction
+    row = next(c for c in C.evaluate_claims(inp, ST) if c.id == "C3")
+    assert "calibrated" in row.why and row.value == pytest.approx(40.0)
+
+
+@pytest.mark.parametrize("T_x0, expected", [(0.0403, C.BY_CONSTRUCTION),  # within 1% of T_min = 0.04 s
+                                            (0.0397, C.BY_CONSTRUCTION),
+                                            (0.0405, C.HOLDS), (0.0395, C.HOLDS),  # not the calibrated interval
+                                            (0.05, C.HOLDS)])
+def test_by_construction_needs_the_designed_interval(T_x0, expected):
+    inp = holding_inputs()
+    inp["design"] = {"dt": 0.001, "T_x0": {"ST-sdebb": T_x0, "ST-markov": 0.04}}
+    v = verdicts(inp)
+    assert v[("C3", "ST-sdebb")] == expected
+    assert v[("C6", "ST-sdebb")] == expected
+    assert v[("C3", "ST-markov")] == C.BY_CONSTRUCTION
+
+
+def test_c3_not_by_construction_when_et_minimum_is_off_the_grid():
+    inp = holding_inputs()
+    inp["design"] = copy.deepcopy(DESIGN)
+    for a in ALPHAS:
+        inp["alphad"][a]["ET"]["interval_min"] = 0.003  # ET's minimum is not dt: the ratio is measured
+    v = verdicts(inp)
+    assert v[("C3", "ST-sdebb")] == C.PARTLY  # 0.04 / 0.003 = 13.3
+    assert v[("C6", "ST-sdebb")] == C.BY_CONSTRUCTION  # ST's part does not depend on ET
+
+
+def test_c6_st_short_intervals_are_never_by_construction():
+    inp = holding_inputs()
+    inp["design"] = copy.deepcopy(DESIGN)
+    _set_st(inp, "below_10ms", lambda a, v: 5, ("ST-sdebb",))
+    assert verdicts(inp)[("C6", "ST-sdebb")] == C.FAILS
+
+
+# --- C6, ET's part: the CI must meet [25%, 35%] -----------------------------------------------------
+def _et_fraction(inp, frac_by_alpha, n=1000):
+    """ET fractions with zero spread between runs (the clustered CI is the point itself)."""
+    for a, f in frac_by_alpha.items():
+        d = inp["alphad"][a]["ET"]
+        k = int(round(f * n))
+        d["run_n_intervals"], d["run_below_10ms"] = [n] * RUNS, [k] * RUNS
+        d["n_intervals"], d["below_10ms"] = n * RUNS, k * RUNS
+
+
+@pytest.mark.parametrize("frac, expected", [(0.349, C.HOLDS), (0.251, C.HOLDS), (0.351, C.FAILS),
+                                            (0.249, C.FAILS), (0.389, C.FAILS), (0.30, C.HOLDS)])
+def test_c6_et_ci_against_the_band(frac, expected):
+    inp = holding_inputs()
+    _et_fraction(inp, dict.fromkeys(ALPHAS, frac))
+    assert verdicts(inp)[("C6", "ET")] == expected
+
+
+def test_c6_et_reported_interval_excluding_30_percent_does_not_pass():
+    """The issue's case: 38.9% [36.9, 40.8] met the old band [0.2, 0.4]; it must not meet ±5 points of 30%."""
+    assert not C._near_target((0.369, 0.408))
+    assert C._near_target((0.34, 0.37))
+
+
+def test_c6_et_partly_when_only_some_alphad_consistent():
+    inp = holding_inputs()
+    _et_fraction(inp, {"0": 0.389, "10": 0.36, "20": 0.34, "30": 0.37, "40": 0.36, "50": 0.38})
+    row = next(c for c in C.evaluate_claims(inp, ST) if c.id == "C6" and c.scheme == "ET")
+    assert row.verdict == C.PARTLY
+    assert "20°" in row.why and "not at 0°" in row.why
+
+
+# --- failures beside survivor statistics; all-runs statistics ----------------------------------------
+def test_failures_are_shown_beside_survivor_statistics():
+    inp = holding_inputs()
+    inp["states"]["ST-sdebb"]["failed"] = 2
+    inp["alphad"]["20"]["ET"]["failed"] = 3
+    rows = {(c.id, c.scheme): c for c in C.evaluate_claims(inp, ST)}
+    assert "2 of 100 runs failed" in rows[("C2", "ST-sdebb")].measured
+    assert "ET 3 at α_d = 20°" in rows[("C4", "ST-sdebb")].measured
+    assert "3/100 runs failed" in rows[("C6", "ET")].measured
+    assert "α_d = 20° ET: 3 of 100 runs failed" in rows[("C3", "ST-sdebb")].measured
+    assert "failed" not in rows[("C2", "ST-markov")].measured
+
+
+def test_c4_all_runs_verdict_is_stated_when_it_differs():
+    inp = holding_inputs()
+    d = inp["alphad"]["20"]["ET"]
+    d["failed"] = 10
+    for a in ALPHAS:
+        for x in (*ST, "ET"):
+            e = inp["alphad"][a][x]
+            e["err_L_all"], e["err_L_all_ci"] = e["err_L"], e["err_L_ci"]
+            e["err_alpha_deg_all"], e["err_alpha_deg_all_ci"] = e["err_alpha_deg"], e["err_alpha_deg_ci"]
+    d["err_alpha_deg_all"] = 30.0  # the failed ET runs held at their last (large) error
+    row = next(c for c in C.evaluate_claims(inp, ST) if c.id == "C4")
+    assert row.verdict == C.HOLDS  # on survivors, the paper's statistic
+    assert "on all runs" in row.why and row.why.endswith(C.PARTLY)  # ST better than ET at 20° on all runs
+    d["err_alpha_deg_all"] = d["err_alpha_deg"]
+    row = next(c for c in C.evaluate_claims(inp, ST) if c.id == "C4")
+    assert row.why.endswith("the same verdict")
+
+
+# --- findings: A1 (floor), A2 (c = 0), T1 (relatively close) ------------------------------------------
+def _floor(r_x0, r_sp, r_star=2.825):
+    pts = {"x(0)": {"L": 15.0, "alpha_deg": -30.0, "r": r_x0, "G_sdebb": 0.008, "G_exact": 0.51},
+           "set-point": {"L": 4.0, "alpha_deg": 20.0, "r": r_sp, "G_sdebb": 2e-17, "G_exact": 0.22}}
+    return {"arguments": {"floor": {"Rbar": 4, "floor": 0.0625, "r_star": r_star, "grid_points": 100,
+                                    "grid_fraction_below": 0.75, "points": pts}}}
+
+
+@pytest.mark.parametrize("r_x0, r_sp, expected", [(2.165, 0.532, C.FAILS), (2.9, 0.532, C.PARTLY),
+                                                  (2.9, 3.0, C.HOLDS), (2.824, 2.826, C.PARTLY)])
+def test_a1_floor_verdict(r_x0, r_sp, expected):
+    row = C.claim_a1(_floor(r_x0, r_sp))
+    assert row.verdict == expected
+    assert "2.825" in row.measured and "75%" in row.measured
+    if expected == C.FAILS:
+        assert "any" in row.why or "every channel" in row.why
+
+
+def _c0(T, c=0.0):
+    return {"arguments": {"c0": {"L_x": 0.0 if c is not None else 1.0, "c": c, "x0": {},
+                                 "schemes": {"ST-markov": {"G": "markov", "G_x0": 0.5096, "L_e": 3.0, "rho": 1.0,
+                                                           "T_x0": T}}}}}
+
+
+@pytest.mark.parametrize("T, expected", [(0.2247, C.FAILS), (1.606, C.FAILS), (0.0419, C.HOLDS),
+                                         (0.0381, C.HOLDS), (0.0421, C.FAILS)])
+def test_a2_paper_constants_verdict(T, expected):
+    assert C.claim_a2(_c0(T), "ST-markov").verdict == expected
+
+
+def test_a2_not_run_without_the_constants():
+    assert C.claim_a2(_c0(float("nan"), c=None), "ST-markov").verdict == C.NOT_RUN
+    assert C.claim_a2({}, "ST-markov").verdict == C.NOT_RUN
+
+
+@pytest.mark.parametrize("et_mean, expected", [(0.7, C.FAILS), (0.13, C.HOLDS), (0.131, C.FAILS),
+                                               (0.0326, C.HOLDS), (0.0324, C.FAILS)])
+def test_t1_relatively_close(et_mean, expected):
+    inp = holding_inputs()  # ST mean interval 0.065 s at 0°..20°
+    for a in C.T1_ALPHAD:
+        inp["alphad"][a]["ET"]["interval_mean"] = et_mean
+    row = C.claim_t1(inp, "ST-sdebb")
+    assert row.verdict == expected
+    if et_mean == 0.7:  # 10.8× apart
+        assert "order of magnitude" in row.why
+
+
+def test_t1_partly():
+    inp = holding_inputs()
+    for a in C.T1_ALPHAD:
+        inp["alphad"][a]["ET"]["interval_mean"] = 0.1
+    inp["alphad"]["0"]["ET"]["interval_mean"] = 0.5
+    row = C.claim_t1(inp, "ST-sdebb")
+    assert row.verdict == C.PARTLY and "at 2 of 3" in row.why
+
+
+def test_findings_rows():
+    inp = {**holding_inputs(), **_floor(2.165, 0.532)}
+    inp["arguments"].update(_c0(0.2247)["arguments"])
+    rows = C.evaluate_findings(inp, ST)
+    assert [(r.id, r.scheme) for r in rows] == [("A1", "ST-sdebb"), ("A2", "ST-sdebb"), ("A2", "ST-markov"),
+                                                ("T1", "ST-sdebb"), ("T1", "ST-markov")]
+    assert {r.id: r.rule for r in rows} == {k: C.FINDING_RULES[k] for k in ("A1", "A2", "T1")}
+    assert rows[2].verdict == C.FAILS and rows[1].verdict == C.NOT_RUN  # no c0 numbers for ST-sdebb given
+
+
+# --- trade-off notes ---------------------------------------------------------------------------------
+def _pt(sigma, rate, err, ci, bound="none", failed=0, err_all=None):
+    return {"family": "ET", "sigma": sigma, "bound": bound, "rate": rate, "err": err, "ci": ci, "failed": failed,
+            "runs": 100, "saturations": 0, "interval_mean": 1 / rate, "err_all": err_all,
+            "ci_all": None if err_all is None else 1.0}
+
+
+def test_tradeoff_notes_sigma_and_bound():
+    pts = [_pt(0.04, 2.1, 3.0, 0.2), _pt(0.1591, 2.0, 5.0, 0.3), _pt(0.64, 1.0, 12.3, 2.0, failed=41, err_all=40.0),
+           _pt(0.64, 1.2, 6.0, 0.5, bound="antenna")]
+    notes = C.tradeoff_notes(pts)
+    assert len(notes) == 2
+    assert "about the same" in notes[0] and "smaller, disjoint" in notes[0] and "1.05×" in notes[0]
+    assert "41/100 runs failed" in notes[1] and "40 ± 1° over all runs" in notes[1]
+    assert "0/100 runs failed" in notes[1] and "antenna" in notes[1]
+    pts[0] = _pt(0.04, 3.0, 4.9, 0.3)  # 1.5× the rate, overlapping errors
+    notes = C.tradeoff_notes(pts)
+    assert "not the same" in notes[0] and "not clearly smaller" in notes[0]

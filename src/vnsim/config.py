@@ -132,7 +132,6 @@ class LinearVehicle(_Strict):
                       distance0=self.distance0)
 
 
-
 class DeepFade(_Strict):
     start: NonNeg
     duration: Pos
@@ -179,6 +178,7 @@ class QuantizerSection(_Strict):
     U_min: Pos = 1e-9
     on_saturation: Literal["count", "zoom-out"] = "count"
     zoom_factor: Annotated[float, Field(gt=1, le=1000, allow_inf_nan=False)] = 2.0
+    bound: Literal["none", "antenna"] = "none"  # SPEC 8.8; why it is sound: BoxQuantizer's Notes
 
 
 class SDEBBSection(_Strict):
@@ -375,7 +375,12 @@ class ScenarioConfig(_Strict):
         sd = SDEBB(power=ch.power, packets=ch.packets, h_gain=self.sdebb.h_gain,
                    h_decay=self.sdebb.h_decay, gamma_gain=self.sdebb.gamma_gain)
         q = BoxQuantizer(packets=ch.packets, U0=self._initial_box(model), U_min=self.quantizer.U_min,
-                         on_saturation=self.quantizer.on_saturation, zoom_factor=self.quantizer.zoom_factor)
+                         on_saturation=self.quantizer.on_saturation, zoom_factor=self.quantizer.zoom_factor,
+                         bound=self.quantizer.bound)
+        if q.bound == "antenna" and not (ch.directional and tuple(model.tx_names) == ("alpha",)):
+            # a reception says α is in (−π/2, π/2) only when the antenna limits reception and α is sent
+            raise ConfigError("quantizer.bound: 'antenna' needs a directional channel and a model that transmits "
+                              f"alpha; got channel {self.channel.model!r}, model {self.vehicle.model!r}")
         triggers = []
         for i, t in enumerate(self.trigger):
             try:

@@ -32,6 +32,26 @@ class BoxQuantizer:
         paper's quantizer) or ``"zoom-out"`` (grow the box by ``zoom_factor`` until the
         state is inside, as the dynamic quantizers of Brockett and Liberzon)
     zoom_factor : growth of ``U`` per zoom-out step, ``> 1``
+    bound : ``"none"`` (the paper's quantizer, default) or ``"antenna"``: at every
+        reception (``R_k >= 1``) both ends intersect the α box ``α̂ ± U`` with the
+        antenna range ``(−π/2, π/2)`` before the refinement (SPEC 8.8).
+
+    Notes
+    -----
+    Why ``bound = "antenna"`` is sound. With a directional channel a packet is
+    received only while ``|α| < π/2``, so a reception (``R_k >= 1``, which the
+    encoder learns from the ACK) tells both ends that ``α(t_k)`` lies in
+    ``(−π/2, π/2)``. Both hold the same ``(α̂, U)`` and see the same ``R_k``, so
+    both compute the same intersection of ``α̂ ± U`` with that range: encoder
+    and decoder stay in step. If ``α`` was in the box, it is in the
+    intersection too, so the state stays in the box (no saturation is added),
+    and the ``2^R`` cells are cut from a box no wider than the antenna range:
+    after a long silence, when ``e^{L_e τ}`` has grown ``U`` far beyond π/2,
+    one coarse reception can no longer move α̂ outside the range (without the
+    bound it can: issue 10 records α̂ = −42,806° after a 3 s silence). With
+    ``R_k = 0`` nothing is learnt and nothing is intersected. The argument
+    needs the antenna: on a non-directional channel (``Ideal``) a reception
+    says nothing about α, so the bound is refused there.
     """
 
     packets: int = 4
@@ -39,12 +59,85 @@ class BoxQuantizer:
     U_min: float = 1e-9
     on_saturation: str = "count"
     zoom_factor: float = 2.0
+    bound: str = "none"
 
     def __post_init__(self):
+        if self.bound not in ("none", "antenna"):
+            raise ValueError(f"bound: unknown value {self.bound!r}; allowed: 'none', 'antenna'")
         if self.on_saturation not in ("count", "zoom-out"):
             raise ValueError(f"on_saturation: unknown value {self.on_saturation!r}; allowed: 'count', 'zoom-out'")
         if not self.zoom_factor > 1.0:
             raise ValueError(f"zoom_factor: must be > 1, got {self.zoom_factor}")
+
+
+#: indices into :func:`quantizer_params`
+Q_PACKETS, Q_UMIN, Q_ZOOM, Q_BOUND = range(4)
+#: zoom-out steps allowed at one transmission (a factor of 2**2000 exceeds every float)
+MAX_ZOOM_STEPS = 2000
+
+
+def quantizer_params(q: BoxQuantizer) -> np.ndarray:
+    """The constants ``qp`` that :func:`box_update` reads (``zoom = 0``: count saturations only)."""
+    return np.array([q.packets, q.U_min, q.zoom_factor if q.on_saturation == "zoom-out" else 0.0,
+                     1.0 if q.bound == "antenna" else 0.0], dtype=np.float64)
+
+
+def box_update(y, xh, U, R, qp, bounds):
+    """Encoder and decoder jump at ``t_k`` for one path (eq: quantizer-1..3, Prop. 2).
+
+    The box is ``xh ± U`` in every transmitted component. In order:
+
+    1. ``bound = "antenna"`` and ``R >= 1``: both ends know that ``y`` lies in
+       ``bounds[c] = [lo, hi]`` (a reception proves it), so the box becomes the
+       smallest common box around its intersection with that range (the range itself
+       if the intersection is empty);
+    2. saturation: ``y`` outside the box in some component (or not finite). With
+       ``zoom-out`` and ``R >= 1`` the box grows by the zoom factor until ``y`` is inside;
+       the number of steps reaches the decoder with the first packet (our protocol
+       assumption, as in Brockett & Liberzon's zoom-out); with ``R = 0`` nothing changes;
+    3. ``R >= 1``: the cell of ``y`` at resolution ``2^R`` (the first ``R`` bits, MSB
+       first, of its index among ``2^R̄`` cells) becomes the new centre and
+       ``U⁺ = max(2^{−R} U, U_min)``.
+
+    ``xh`` is updated in place; returns ``(U⁺, saturated)``.
+    """
+    packets = int(qp[Q_PACKETS])
+    n = xh.shape[0]
+    if R > 0 and qp[Q_BOUND] != 0.0:
+        half = 0.0
+        for c in range(n):
+            lo = max(xh[c] - U, bounds[c, 0])
+            hi = min(xh[c] + U, bounds[c, 1])
+            if not lo <= hi:  # the box missed the range: all that is known is the range
+                lo, hi = bounds[c, 0], bounds[c, 1]
+            xh[c] = 0.5 * (lo + hi)
+            half = max(half, 0.5 * (hi - lo))
+        U = half
+    saturated = False
+    for c in range(n):
+        s = (y[c] - xh[c] + U) / (2.0 * U)
+        if not (s >= 0.0 and s <= 1.0):
+            saturated = True
+    if saturated and R > 0 and qp[Q_ZOOM] > 0.0:
+        for _ in range(MAX_ZOOM_STEPS):
+            inside = True
+            for c in range(n):
+                if not abs(y[c] - xh[c]) <= U:
+                    inside = False
+            if inside or not U < np.inf:
+                break
+            U = U * qp[Q_ZOOM]
+    if R == 0:
+        return U, saturated
+    n_cells = 2 ** packets
+    width = 2.0 * U * 2.0 ** -R  # cell width at resolution 2^R
+    for c in range(n):
+        s = (y[c] - xh[c] + U) / (2.0 * U)
+        f = np.floor(s * n_cells) if np.isfinite(s) else 0.0
+        idx = int(min(max(f, 0.0), n_cells - 1.0))
+        coarse = idx >> (packets - R)
+        xh[c] = xh[c] - U + width * (coarse + 0.5)
+    return max(U * 2.0 ** -R, qp[Q_UMIN]), saturated
 
 
 def cell_index(y, center, U, packets):

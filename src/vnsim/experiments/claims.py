@@ -1,4 +1,4 @@
-"""The paper's claims C1–C7 (SPEC 7) as verdicts computed from statistics.
+"""The paper's claims C1–C7 (SPEC 7) as verdicts computed from statistics, and the findings A1, A2, T1.
 
 Everything here is a pure function of plain numbers (a JSON-able dict built by
 :func:`vnsim.experiments.reproduce.data.claim_inputs`), so it can be tested on
@@ -20,6 +20,13 @@ second, the ratio is ``T_late / T_early`` (module constants below).
 "err_alpha_deg_ci"`` (``*_ci`` are 95% half-widths).
 ``deep_fade``: ``{scheme: {"runs", "failed", "excursion_deg": [per surviving run]}}``.
 Per-run lists may be empty (then pooled estimates are used where possible).
+Optional, over all runs (:data:`ALL_RUNS`; ``None`` where not every run's path was kept): per α_d
+and scheme ``"err_L_all", "err_L_all_ci", "err_alpha_deg_all", "err_alpha_deg_all_ci",
+"interval_mean_all", "run_n_intervals_all", "run_below_10ms_all"``.
+``design`` (optional): ``{"dt": s, "T_x0": {scheme: s}}`` — the event-check grid and each ST
+scheme's designed first interval; with it C3 and ST's part of C6 can be "by construction".
+``arguments`` (optional): ``{"floor": …, "c0": …}`` from
+:mod:`vnsim.experiments.reproduce.arguments`, for the findings A1 and A2.
 """
 
 from __future__ import annotations
@@ -32,14 +39,34 @@ import numpy as np
 from vnsim.metrics import wilson_interval
 
 HOLDS, PARTLY, FAILS, NOT_RUN = "holds", "partly", "does not hold", "not run"
+#: The measured value is fixed by how the scenario was set up (a calibration, a grid), not by the system.
+BY_CONSTRUCTION = "by construction"
+VERDICTS = (HOLDS, PARTLY, FAILS, BY_CONSTRUCTION, NOT_RUN)
 
 #: C1: a run has converged if over the last second it stays within these bands of the set-point.
 C1_TOL_L, C1_TOL_ALPHA_DEG, C1_WINDOW_S = 0.1, 1.0, 1.0
 #: C2: intervals that start in [0, EARLY) s vs those that start in [LATE, horizon) s.
 C2_EARLY_S, C2_LATE_S = 1.0, 8.0
+#: C2: below this late/early growth (CI lower bound) the intervals do not grow.
+C2_MIN_GROWTH = 1.05
+#: C3, C6: a measured T_min within this relative distance of the designed T(x(0)) is the calibrated one.
+CONSTRUCTION_RTOL = 0.01
+#: C6: the paper's "nearly 30%" and the distance (fraction) a value may be from it and still be "nearly".
+C6_TARGET, C6_TOL = 0.30, 0.05
 #: C7: the fade window (s) and what counts as a large excursion (deg).
 C7_WINDOW = (3.0, 5.0)
 C7_LARGE_DEG = 5.0
+#: The paper's reported ST T_min (s), the number c was calibrated to (SPEC 8.1); A2 asks where it can come from.
+PAPER_T_MIN = 0.04
+#: A2: T(x(0)) "gives" the paper's T_min if within this relative distance.
+A2_RTOL = 0.05
+#: T1: the α_d (deg) where the text calls ST's mean interval "relatively close" to ET's, and what factor is close.
+T1_ALPHAD, T1_FACTOR = ("0", "10", "20"), 2.0
+
+#: How a statistic over all runs counts a failed run (SPEC 4 keeps statistics over survivors; we show both).
+ALL_RUNS = ("all runs: a failed run counts with what it did up to its failure time (its intervals, its "
+            "error integral), and its |x − x^d| held at the value it had when it failed until the end of "
+            "the horizon — the last measured cost of a run that lost the link, not a bound on it")
 
 RULES = {
     "C1": (f"Per run, converged = max |L − L_d| ≤ {C1_TOL_L} m and max |α − α_d| ≤ {C1_TOL_ALPHA_DEG}° over the "
@@ -47,31 +74,66 @@ RULES = {
            "holds: every run converged (the max/min envelopes reach the set-point); partly: ≥ 90%; "
            "does not hold: < 90%."),
     "C2": (f"Per run, ratio = mean T_k of intervals starting in [{C2_LATE_S:g} s, end) / mean T_k of intervals "
-           f"starting in [0, {C2_EARLY_S:g} s). Measured: mean ratio over runs, normal 95% CI. "
-           "holds: CI lower bound ≥ 1.25 (intervals grow by ≥ 25%); partly: lower bound > 1; "
-           "does not hold: otherwise."),
+           f"starting in [0, {C2_EARLY_S:g} s). Measured: mean ratio over surviving runs, normal 95% CI (a run "
+           "that failed has no late intervals: it is counted beside the ratio). "
+           f"holds: CI lower bound ≥ 1.25 (intervals grow by ≥ 25%); partly: lower bound ≥ {C2_MIN_GROWTH:g} "
+           f"(≥ {C2_MIN_GROWTH - 1:.0%} growth); does not hold: otherwise (growth under {C2_MIN_GROWTH - 1:.0%} is "
+           "not growth)."),
     "C3": ("Ratio = min over α_d = 0°..50° of (ST T_min / ET T_min) at that α_d (minima have no CI; the number "
-           "of pooled intervals is given). holds: ratio ≥ 20; partly: ≥ 5; does not hold: < 5."),
+           "of pooled intervals is given). by construction: at every α_d ST's T_min is within "
+           f"{CONSTRUCTION_RTOL:.0%} of T(x(0)) of the design (the interval c was calibrated to give, SPEC 8.1) "
+           "and ET's T_min is the event-check grid dt — the ratio is then T(x(0))/dt, fixed before any run. "
+           "Otherwise holds: ratio ≥ 20; partly: ≥ 5; does not hold: < 5."),
     "C4": ("For each α_d = 0°..50° and each of L and α: similar = ST/ET tracking-error ratio in [0.8, 1.25] or "
            "the two 95% CIs overlap; ST-better = ratio < 0.8 with disjoint CIs; ST-worse = ratio > 1.25 with "
            "disjoint CIs. holds: all 12 pairs similar; partly: no pair ST-worse (some ST-better); "
            "does not hold: any pair ST-worse. Measured: the ratio (delta-method 95% CI) of the pair farthest "
-           "from 1."),
+           "from 1. Errors are over surviving runs (the paper's footnote); where a scheme has failed runs the "
+           "same rule is also applied to the all-runs errors and a different outcome is stated."),
     "C5": ("ST mean interval T̄ at α_d = 20°, 30°, 40°, 50° (95% CI over runs). drop = 1 − T̄(50°)/T̄(20°), "
            "significant if the CIs of T̄(50°) and T̄(20°) are disjoint. holds: T̄ strictly decreasing over "
            "20°→30°→40°→50° and a significant drop ≥ 5%; partly: a significant drop ≥ 5% but not monotone; "
            "does not hold: otherwise."),
-    "C6": ("Fraction of intervals < 10 ms (95% CI clustered by run; Wilson on pooled intervals when no "
-           "short interval or no per-run data). Per α_d: ok = ET's CI overlaps [0.2, 0.4] and ST has no "
-           "interval < 10 ms. holds: ok at every α_d = 0°..50°; partly: ok at α_d = 0° only, or ST has none "
-           "< 10 ms at every α_d and ET's CI lower bound > 0.05 at every α_d; does not hold: otherwise. "
-           "Measured: ST and ET fractions at α_d = 0°."),
+    "C6": ("Fraction of intervals < 10 ms over surviving runs (95% CI clustered by run; Wilson on pooled "
+           "intervals when no short interval or no per-run data). Two parts, one row each. ET (row 'ET'): "
+           f"consistent with the paper's 'nearly 30%' at an α_d if its 95% CI contains a value within "
+           f"±{C6_TOL * 100:.0f} points of {C6_TARGET:.0%}, i.e. meets [{C6_TARGET - C6_TOL:.0%}, "
+           f"{C6_TARGET + C6_TOL:.0%}]; holds: consistent at every α_d = 0°..50°; partly: at some α_d; "
+           "does not hold: at none. ST (one row per variant): by construction if at every α_d it has no "
+           f"interval < 10 ms and its T_min is within {CONSTRUCTION_RTOL:.0%} of the designed T(x(0)) ≥ 10 ms "
+           "(its shortest interval is the calibrated one, SPEC 8.1); holds: no interval < 10 ms at every α_d "
+           "(not by construction); partly: none at α_d = 0° only; does not hold: otherwise."),
     "C7": (f"Per run, excursion = max |α − α_d| over t ∈ [{C7_WINDOW[0]:g}, {C7_WINDOW[1]:g}] s minus "
            f"|α(3 s) − α_d| (clipped at 0); large if > {C7_LARGE_DEG:g}° (a failed run counts as large). "
            "Measured: fraction of runs with a large excursion, Wilson 95% CI, for ET and ST. "
            "holds: ET ≥ 0.5, ST ≤ 0.05 and the CIs are disjoint; partly: ET's mean excursion exceeds ST's "
            "with disjoint 95% CIs; does not hold: otherwise."),
 }
+
+#: Rules of the findings that are not claims of the paper: two arguments computed from the scenario (A1, A2)
+#: and one sentence of the text (T1). Same discipline as RULES.
+FINDING_RULES = {
+    "A1": ("R ≤ R̄ packets, so E[2^−R] ≥ 2^−R̄ for any channel; Lemma 1's G_sdebb can bound E[2^−R] at a state "
+           "only if G_sdebb ≥ 2^−R̄ there. G_sdebb = e^(−hγ)(1 + hγ) is increasing in r = L/(p cos α) for the "
+           "paper's h, γ (hγ falls with r), so G_sdebb < 2^−R̄ exactly where r < r*, r* solving "
+           "G_sdebb(r*) = 2^−R̄ (computed from the scenario's h, γ and R̄). Measured: r*, the fraction of the "
+           "SD-EBB-check grid with r < r*, and whether x(0) and the set-point have r < r*. holds (Lemma 1 can "
+           "bound at both): neither is in r < r*; partly: one is; does not hold: both are."),
+    "A2": ("The paper's constants give c = L_x χ̄1 / (L_e w1) (Theorem 1); for α–L its own L_x = 0 gives c = 0 "
+           "whatever χ̄1 is, and c = 0 gives the longest interval any c ≥ 0 can give. T(x(0)) from (TI) at that c "
+           "with this scheme's G. holds (the paper's T_min = 0.04 s can come from its constants): T(x(0)) within "
+           f"{A2_RTOL:.0%} of {PAPER_T_MIN:g} s; does not hold: otherwise; not run: L_x > 0 (c needs χ̄1, not given)."),
+    "T1": (f"The text: ST's average interval is 'relatively close' to ET's at α_d = "
+           f"{', '.join(a + '°' for a in T1_ALPHAD)}. close at an α_d = the pooled mean intervals (surviving "
+           f"runs) are within a factor {T1_FACTOR:g} of each other. holds: close at all of them; partly: at some; "
+           "does not hold: at none."),
+}
+FINDING_STATEMENTS = {
+    "A1": "Lemma 1's G_sdebb can bound E[2^−R] at x(0) and at the set-point (for some channel)",
+    "A2": f"the paper's T_min = {PAPER_T_MIN:g} s follows from the paper's constants",
+    "T1": "ST's average interval is relatively close to ET's in good channel regions (α_d = 0°, 10°, 20°)",
+}
+FINDING_FIGURES = {"A1": "SD-EBB check (SPEC 8.7)", "A2": "eq. (TI), SPEC 8.1", "T1": "fig:min-ave-tracking-error"}
 
 STATEMENTS = {
     "C1": "ST: max and min over 100 runs of L and α converge to (4 m, 20°)",
@@ -168,7 +230,29 @@ def _ci_str(ci, fmt="{:.3g}"):
 
 
 def _mk(cid, scheme, measured, value, ci, verdict, why):
+    if cid in FINDING_RULES:
+        return Claim(cid, scheme, FINDING_STATEMENTS[cid], measured, value, ci, verdict, why, FINDING_RULES[cid],
+                     FINDING_FIGURES[cid])
     return Claim(cid, scheme, STATEMENTS[cid], measured, value, ci, verdict, why, RULES[cid], FIGURES[cid])
+
+
+def _failed_note(d) -> str:
+    """``"; k of n runs failed (not in this statistic)"`` or ``""``: every survivor statistic shows its failures."""
+    k = int(d.get("failed", 0))
+    return f"; {k} of {int(d['runs'])} runs failed (not in this statistic)" if k else ""
+
+
+def _by_construction(d_st, d_et, design, st) -> tuple[bool, bool]:
+    """Whether ST's T_min is its designed T(x(0)) and ET's T_min is the check grid dt (SPEC 8.1).
+
+    ``design`` is ``inputs["design"]`` (``{"dt": s, "T_x0": {scheme: s}}``); absent → ``(False, False)``.
+    """
+    if not design or st not in design.get("T_x0", {}):
+        return False, False
+    T0 = float(design["T_x0"][st])
+    st_ok = T0 > 0 and math.isfinite(T0) and abs(d_st["interval_min"] - T0) <= CONSTRUCTION_RTOL * T0
+    et_ok = d_et is not None and abs(d_et["interval_min"] - float(design["dt"])) <= 1e-9
+    return bool(st_ok), bool(et_ok)
 
 
 def _alphads(inputs) -> list[str]:
@@ -199,34 +283,48 @@ def claim_c1(inputs: dict, st: str) -> Claim:
 
 
 def claim_c2(inputs: dict, st: str) -> Claim:
-    ratios = [r for r in inputs["states"][st].get("interval_ratio", []) if r is not None and np.isfinite(r)]
+    s = inputs["states"][st]
+    ratios = [r for r in s.get("interval_ratio", []) if r is not None and np.isfinite(r)]
     if not ratios:
         return _mk("C2", st, "no per-run intervals", None, None, NOT_RUN, "no sample paths")
     m, ci = mean_ci(ratios)
     lo = ci[0] if np.isfinite(ci[0]) else m
     if lo >= 1.25:
         v, why = HOLDS, f"late intervals are {m:.3f}× the early ones"
-    elif lo > 1.0:
+    elif lo >= C2_MIN_GROWTH:
         v, why = PARTLY, f"intervals grow, but only by {m - 1:.1%} on average"
     else:
-        v, why = FAILS, f"late/early interval ratio {m:.3g} (CI lower bound {lo:.3g} ≤ 1): no growth"
-    return _mk("C2", st, f"T_late/T_early = {m:.4g}, CI {_ci_str(ci, '{:.4g}')} over {len(ratios)} runs", m, ci, v, why)
+        v, why = FAILS, (f"late/early interval ratio {m:.4g} (CI lower bound {lo:.4g} < {C2_MIN_GROWTH:g}): "
+                         + ("no growth" if lo <= 1 else f"growth under {C2_MIN_GROWTH - 1:.0%}"))
+    return _mk("C2", st, f"T_late/T_early = {m:.4g}, CI {_ci_str(ci, '{:.4g}')} over {len(ratios)} surviving runs"
+               + _failed_note(s), m, ci, v, why)
 
 
 def claim_c3(inputs: dict, st: str, et: str = "ET") -> Claim:
     worst = None
+    design = inputs.get("design")
+    built = []
     for a in _alphads(inputs):
         d = inputs["alphad"][a]
+        built.append(_by_construction(d[st], d[et], design, st))
         r = d[st]["interval_min"] / d[et]["interval_min"] if d[et]["interval_min"] > 0 else float("inf")
         if worst is None or r < worst[0]:
             worst = (r, a, d[st]["interval_min"], d[et]["interval_min"], d[st]["n_intervals"], d[et]["n_intervals"])
     if worst is None:
         return _mk("C3", st, "no α_d sweep", None, None, NOT_RUN, "α_d sweep not run")
     r, a, ts, te, ns, ne = worst
-    v = HOLDS if r >= 20 else PARTLY if r >= 5 else FAILS
-    why = (f"at α_d = {a}°: ST T_min = {ts:.3g} s, ET T_min = {te:.3g} s"
-           + ("" if v == HOLDS else " — the gap is smaller than the paper's"))
-    return _mk("C3", st, f"min ratio {r:.3g}× (α_d = {a}°; {ns} ST / {ne} ET intervals)", r, None, v, why)
+    if all(b[0] and b[1] for b in built):
+        v = BY_CONSTRUCTION
+        why = (f"ST T_min = T(x(0)) = {design['T_x0'][st]:.4g} s, the interval c was calibrated to give "
+               f"(SPEC 8.1), and ET T_min = dt = {design['dt']:g} s, its check grid: the ratio is fixed before "
+               "any run")
+    else:
+        v = HOLDS if r >= 20 else PARTLY if r >= 5 else FAILS
+        why = (f"at α_d = {a}°: ST T_min = {ts:.3g} s, ET T_min = {te:.3g} s"
+               + ("" if v == HOLDS else " — the gap is smaller than the paper's"))
+    fails = "".join(_failed_note(inputs["alphad"][b][x]).replace("; ", f"; α_d = {b}° {x}: ")
+                    for b in _alphads(inputs) for x in (st, et))
+    return _mk("C3", st, f"min ratio {r:.3g}× (α_d = {a}°; {ns} ST / {ne} ET intervals){fails}", r, None, v, why)
 
 
 def _ratio_ci(a, ha, b, hb):
@@ -238,13 +336,17 @@ def _ratio_ci(a, ha, b, hb):
     return r, (r * (1 - rel), r * (1 + rel))
 
 
-def claim_c4(inputs: dict, st: str, et: str = "ET") -> Claim:
+def _c4_pairs(inputs, st, et, suffix=""):
+    """Classified (α_d, output) pairs of C4 from the errors ``err_*{suffix}`` (``""``: survivors, ``"_all"``)."""
     pairs = []
     for a in _alphads(inputs):
         d = inputs["alphad"][a]
-        for key, unit in (("err_L", "m"), ("err_alpha_deg", "°")):
-            es, hs = d[st][key], d[st][key + "_ci"]
-            ee, he = d[et][key], d[et][key + "_ci"]
+        for key in ("err_L", "err_alpha_deg"):
+            k = key + suffix
+            if d[st].get(k) is None or d[et].get(k) is None:
+                return None
+            es, hs = d[st][k], d[st][k + "_ci"]
+            ee, he = d[et][k], d[et][k + "_ci"]
             r, rci = _ratio_ci(es, hs, ee, he)
             overlap = _overlap((es - hs, es + hs), (ee - he, ee + he))
             if 0.8 <= r <= 1.25 or overlap:
@@ -254,21 +356,37 @@ def claim_c4(inputs: dict, st: str, et: str = "ET") -> Claim:
             else:
                 cls = "ST-worse"
             pairs.append((cls, r, rci, a, key))
+    return pairs
+
+
+def _c4_verdict(pairs):
+    counts = {c: sum(p[0] == c for p in pairs) for c in ("similar", "ST-better", "ST-worse")}
+    if counts["similar"] == len(pairs):
+        return HOLDS, counts
+    return (PARTLY if counts["ST-worse"] == 0 else FAILS), counts
+
+
+def claim_c4(inputs: dict, st: str, et: str = "ET") -> Claim:
+    pairs = _c4_pairs(inputs, st, et)
     if not pairs:
         return _mk("C4", st, "no α_d sweep", None, None, NOT_RUN, "α_d sweep not run")
     far = max(pairs, key=lambda p: abs(math.log(p[1])) if p[1] > 0 and np.isfinite(p[1]) else float("inf"))
-    counts = {c: sum(p[0] == c for p in pairs) for c in ("similar", "ST-better", "ST-worse")}
-    if counts["similar"] == len(pairs):
-        v = HOLDS
-    elif counts["ST-worse"] == 0:
-        v = PARTLY
-    else:
-        v = FAILS
+    v, counts = _c4_verdict(pairs)
     what = "L" if far[4] == "err_L" else "α"
     why = (f"{counts['similar']} similar, {counts['ST-better']} ST better, {counts['ST-worse']} ST worse "
            f"of {len(pairs)} (α_d, output) pairs")
-    return _mk("C4", st, f"farthest: {what} at α_d = {far[3]}°, ST/ET = {far[1]:.3g}, CI {_ci_str(far[2])}",
-               far[1], far[2], v, why)
+    failed = {(a, x): inputs["alphad"][a][x].get("failed", 0) for a in _alphads(inputs) for x in (st, et)}
+    fails = ", ".join(f"{x} {k} at α_d = {a}°" for (a, x), k in failed.items() if k)
+    measured = f"farthest: {what} at α_d = {far[3]}°, ST/ET = {far[1]:.3g}, CI {_ci_str(far[2])}"
+    if fails:
+        measured += f"; failed runs (not in the errors): {fails}"
+        every = _c4_pairs(inputs, st, et, "_all")
+        if every:
+            v_all, c_all = _c4_verdict(every)
+            why += (f"; on all runs (failed runs held at their last value): {c_all['similar']} similar, "
+                    f"{c_all['ST-better']} ST better, {c_all['ST-worse']} ST worse → "
+                    + ("the same verdict" if v_all == v else v_all))
+    return _mk("C4", st, measured, far[1], far[2], v, why)
 
 
 def claim_c5(inputs: dict, st: str) -> Claim:
@@ -299,42 +417,81 @@ def claim_c5(inputs: dict, st: str) -> Claim:
         v, why = FAILS, (f"drop {drop:.1%}" + ("" if significant else " (not significant)")
                          + ("" if monotone else ", not monotone"))
     seq = ", ".join(f"{a}°: {t:.4g}" for a, t in zip(need, T))
-    return _mk("C5", st, f"T̄ (s) {seq}; drop 20°→50° = {drop:.1%}", drop, None, v, why)
+    fails = "".join(_failed_note(inputs["alphad"][a][st]).replace("; ", f"; α_d = {a}°: ") for a in need)
+    return _mk("C5", st, f"T̄ (s) {seq}; drop 20°→50° = {drop:.1%}{fails}", drop, None, v, why)
 
 
-def _frac_below(d):
-    kr, nr = d.get("run_below_10ms", []), d.get("run_n_intervals", [])
+def _frac_below(d, suffix=""):
+    """Fraction of intervals < 10 ms with its CI; ``suffix="_all"`` uses every run (``None`` if absent)."""
+    kr, nr = d.get("run_below_10ms" + suffix), d.get("run_n_intervals" + suffix)
+    if suffix and (kr is None or nr is None):
+        return None
+    kr, nr = kr or [], nr or []
     if len(nr) >= 2 and len(kr) == len(nr):
         return cluster_fraction_ci(kr, nr)
     return cluster_fraction_ci([d["below_10ms"]], [d["n_intervals"]])
 
 
+def _near_target(ci) -> bool:
+    """C6's rule: the CI contains a value within ±C6_TOL of C6_TARGET."""
+    return _overlap(ci, (C6_TARGET - C6_TOL, C6_TARGET + C6_TOL))
+
+
+def claim_c6_et(inputs: dict, et: str = "ET") -> Claim:
+    """C6, ET's part: is the fraction of ET intervals < 10 ms consistent with the paper's "nearly 30%"?"""
+    alphas = _alphads(inputs)
+    if not alphas:
+        return _mk("C6", et, "no α_d sweep", None, None, NOT_RUN, "α_d sweep not run")
+    fr = {a: _frac_below(inputs["alphad"][a][et]) for a in alphas}
+    near = {a: _near_target(fr[a][1]) for a in alphas}
+    band = f"[{C6_TARGET - C6_TOL:.0%}, {C6_TARGET + C6_TOL:.0%}]"
+    if all(near.values()):
+        v, why = HOLDS, f"ET's CI meets {band} at every α_d"
+    elif any(near.values()):
+        v, why = PARTLY, (f"ET's CI meets {band} at α_d = {', '.join(a + '°' for a in alphas if near[a])}, "
+                          f"not at {', '.join(a + '°' for a in alphas if not near[a])}")
+    else:
+        v, why = FAILS, f"ET's CI misses {band} at every α_d"
+    parts = []
+    for a in alphas:
+        d = inputs["alphad"][a][et]
+        p, ci = fr[a]
+        txt = f"{a}°: {p:.1%} {_ci_str(ci, '{:.1%}')}"
+        if d.get("failed"):
+            allr = _frac_below(d, "_all")
+            txt += f" ({d['failed']}/{d['runs']} runs failed" + (
+                f"; all runs {allr[0]:.1%} {_ci_str(allr[1], '{:.1%}')}" if allr else "") + ")"
+        parts.append(txt)
+    a0 = "0" if "0" in alphas else alphas[0]
+    return _mk("C6", et, "ET fraction < 10 ms by α_d: " + ", ".join(parts), fr[a0][0], fr[a0][1], v, why)
+
+
 def claim_c6(inputs: dict, st: str, et: str = "ET") -> Claim:
+    """C6, ST's part: ST has no interval below 10 ms (ET's part is :func:`claim_c6_et`)."""
     alphas = _alphads(inputs)
     if not alphas:
         return _mk("C6", st, "no α_d sweep", None, None, NOT_RUN, "α_d sweep not run")
-    ok, st_zero, et_many = {}, {}, {}
-    for a in alphas:
-        d = inputs["alphad"][a]
-        pe, cie = _frac_below(d[et])
-        st_zero[a] = d[st]["below_10ms"] == 0
-        ok[a] = _overlap(cie, (0.2, 0.4)) and st_zero[a]
-        et_many[a] = cie[0] > 0.05
+    design = inputs.get("design")
+    zero = {a: inputs["alphad"][a][st]["below_10ms"] == 0 for a in alphas}
+    built = all(zero[a] and _by_construction(inputs["alphad"][a][st], None, design, st)[0] for a in alphas)
+    built = built and float(design["T_x0"][st]) >= 0.01
     a0 = "0" if "0" in alphas else alphas[0]
-    pe0, cie0 = _frac_below(inputs["alphad"][a0][et])
-    ps0, cis0 = _frac_below(inputs["alphad"][a0][st])
-    if all(ok.values()):
-        v, why = HOLDS, f"at every α_d ET's CI meets [0.2, 0.4] and {st} has no interval < 10 ms"
-    elif ok[a0] or (all(st_zero.values()) and all(et_many.values())):
-        bad = [a for a in alphas if not ok[a]]
-        v, why = PARTLY, f"not at α_d = {', '.join(b + '°' for b in bad)}"
+    if built:
+        v, why = BY_CONSTRUCTION, (f"{st}'s shortest interval is T(x(0)) = {design['T_x0'][st]:.4g} s at every α_d, "
+                                   "the interval c was calibrated to give (SPEC 8.1): none can be < 10 ms")
+    elif all(zero.values()):
+        v, why = HOLDS, f"{st} has no interval < 10 ms at any α_d"
+    elif zero[a0]:
+        v, why = PARTLY, (f"{st} has intervals < 10 ms at α_d = "
+                          f"{', '.join(a + '°' for a in alphas if not zero[a])}")
     else:
-        bad = [a for a in alphas if not st_zero[a]]
-        v, why = FAILS, (f"{st} has intervals < 10 ms at α_d = {', '.join(b + '°' for b in bad)}" if bad
-                         else "ET's fraction is far from 30%")
-    rng = ", ".join(f"{a}°: {_frac_below(inputs['alphad'][a][et])[0]:.0%}" for a in alphas)
-    return _mk("C6", st, f"α_d = {a0}°: ET {pe0:.1%} CI {_ci_str(cie0, '{:.1%}')}, {st} {ps0:.1%} "
-                         f"CI {_ci_str(cis0, '{:.1%}')}; ET by α_d: {rng}", pe0, cie0, v, why)
+        v, why = FAILS, (f"{st} has intervals < 10 ms at α_d = "
+                         f"{', '.join(a + '°' for a in alphas if not zero[a])}")
+    ps0, cis0 = _frac_below(inputs["alphad"][a0][st])
+    tmin = ", ".join(f"{a}°: {inputs['alphad'][a][st]['interval_min']:.4g}" for a in alphas)
+    fails = "".join(_failed_note(inputs["alphad"][a][st]).replace("; ", f"; α_d = {a}°: ") for a in alphas)
+    return _mk("C6", st, f"α_d = {a0}°: {st} {ps0:.1%} CI {_ci_str(cis0, '{:.1%}')} below 10 ms; T_min (s) {tmin}"
+               + fails, ps0, cis0, v, why)
 
 
 def claim_c7(inputs: dict, st: str, et: str = "ET") -> Claim:
@@ -374,12 +531,124 @@ CLAIMS = {"C1": claim_c1, "C2": claim_c2, "C3": claim_c3, "C4": claim_c4, "C5": 
 
 
 def evaluate_claims(inputs: dict, st_schemes=("ST-sdebb", "ST-markov"), et: str = "ET") -> list[Claim]:
-    """Every claim C1–C7 for every self-triggered variant, in order (pure: statistics in, verdicts out)."""
+    """Every claim C1–C7 for every self-triggered variant, in order (pure: statistics in, verdicts out).
+
+    C6 has one more row, ET's part (scheme ``et``), before the ST rows.
+    """
     out = []
     for cid, fn in CLAIMS.items():
+        if cid == "C6":
+            out.append(claim_c6_et(inputs, et))
         for st in st_schemes:
             out.append(fn(inputs, st) if cid in ("C1", "C2", "C5") else fn(inputs, st, et))
     return out
+
+
+# --- findings that are not claims of the paper (FINDING_RULES) ---------------------------------------
+def claim_a1(inputs: dict) -> Claim:
+    """A1: the 2^−R̄ floor against Lemma 1's G_sdebb (SPEC 8.7); ``inputs["arguments"]["floor"]``."""
+    f = inputs.get("arguments", {}).get("floor")
+    if not f:
+        return _mk("A1", "ST-sdebb", "—", None, None, NOT_RUN, "not computed")
+    pts = f["points"]
+    below = {k: bool(p["r"] < f["r_star"]) for k, p in pts.items()}
+    n_in = sum(below.values())
+    v = HOLDS if n_in == 0 else PARTLY if n_in < len(below) else FAILS
+    where = ", ".join(f"{k} (r = {p['r']:.3g}: G_sdebb = {p['G_sdebb']:.3g}, exact E[2^−R] = {p['G_exact']:.3g})"
+                      for k, p in pts.items())
+    measured = (f"floor 2^−R̄ = 2^−{f['Rbar']} = {f['floor']:.4g}; G_sdebb < floor where r < r* = "
+                f"{f['r_star']:.4g}: {f['grid_fraction_below']:.0%} of the {f['grid_points']} grid states; {where}")
+    inside = [k for k in pts if below[k]]
+    why = ((f"{' and '.join(inside)} {'lies' if len(inside) == 1 else 'lie'} where G_sdebb < 2^−R̄ ≤ E[2^−R] for "
+            "every channel: no channel can satisfy Lemma 1 there, not only this Markov chain") if inside
+           else "G_sdebb ≥ 2^−R̄ at both: the floor does not rule Lemma 1 out there")
+    return _mk("A1", "ST-sdebb", measured, f["r_star"], None, v, why)
+
+
+def claim_a2(inputs: dict, st: str) -> Claim:
+    """A2: T(x(0)) at the paper's own c (c = 0 for α–L) against its T_min = 0.04 s; ``inputs["arguments"]["c0"]``."""
+    a = inputs.get("arguments", {}).get("c0")
+    if not a or st not in a.get("schemes", {}):
+        return _mk("A2", st, "—", None, None, NOT_RUN, "not computed")
+    d = a["schemes"][st]
+    if a.get("c") is None:
+        return _mk("A2", st, f"L_x = {a['L_x']:g} > 0", None, None, NOT_RUN,
+                   "c = L_x χ̄1/(L_e w1) needs χ̄1, which the paper does not give")
+    T = float(d["T_x0"])
+    ok = math.isfinite(T) and abs(T - PAPER_T_MIN) <= A2_RTOL * PAPER_T_MIN
+    measured = (f"L_x = {a['L_x']:g} → c = {a['c']:g}; G = {d['G']}: G(x(0)) = {d['G_x0']:.4g}, "
+                f"T(x(0)) = (1/L_e) ln(1 + (1 − ρG)/(ρG + c)) = {T:.4g} s with L_e = {d['L_e']:g}, ρ = {d['rho']:g}"
+                f" ({T / PAPER_T_MIN:.3g}× {PAPER_T_MIN:g} s)")
+    why = (f"T(x(0)) = {T:.4g} s ≈ {PAPER_T_MIN:g} s" if ok else
+           f"with the paper's constants the first interval is {T:.4g} s, not {PAPER_T_MIN:g} s; c = 0 is the "
+           "longest any c ≥ 0 gives, so the 0.04 s needs a c the paper does not state (SPEC 8.1 calibrates it)")
+    return _mk("A2", st, measured, T, None, HOLDS if ok else FAILS, why)
+
+
+def claim_t1(inputs: dict, st: str, et: str = "ET") -> Claim:
+    """T1: ST's mean interval "relatively close" to ET's at α_d = 0°, 10°, 20° (the text)."""
+    need = [a for a in T1_ALPHAD if a in inputs.get("alphad", {})]
+    if not need:
+        return _mk("T1", st, "no α_d sweep", None, None, NOT_RUN, "α_d sweep not run")
+    factor, parts = {}, []
+    for a in need:
+        ds, de = inputs["alphad"][a][st], inputs["alphad"][a][et]
+        r = de["interval_mean"] / ds["interval_mean"] if ds["interval_mean"] > 0 else float("inf")
+        factor[a] = max(r, 1 / r) if r > 0 else float("inf")  # how far apart, ≥ 1 either way
+        parts.append(f"{a}°: ET {de['interval_mean']:.3g} s / {st} {ds['interval_mean']:.3g} s = {r:.3g}×"
+                     + "".join(f" ({x} {d['failed']}/{d['runs']} failed)" for x, d in ((et, de), (st, ds))
+                               if d.get("failed")))
+    n = sum(f <= T1_FACTOR for f in factor.values())
+    v = HOLDS if n == len(need) else PARTLY if n else FAILS
+    lo, hi = min(factor.values()), max(factor.values())
+    why = (f"within a factor {T1_FACTOR:g} at {n} of {len(need)} α_d" if n else
+           f"the mean intervals are {lo:.3g}–{hi:.3g}× apart"
+           + (": an order of magnitude, not 'relatively close'" if lo >= 10 else f", more than {T1_FACTOR:g}×"))
+    return _mk("T1", st, "; ".join(parts), hi, None, v, why)
+
+
+def evaluate_findings(inputs: dict, st_schemes=("ST-sdebb", "ST-markov"), et: str = "ET") -> list[Claim]:
+    """A1, A2 (per ST variant) and T1 (per ST variant), in order; same contract as :func:`evaluate_claims`."""
+    return ([claim_a1(inputs)] + [claim_a2(inputs, st) for st in st_schemes]
+            + [claim_t1(inputs, st, et) for st in st_schemes])
+
+
+#: Trade-off notes: two rates are "about the same" within this relative distance.
+SAME_RATE_RTOL = 0.25
+
+
+def tradeoff_notes(points: list[dict], et: str = "ET", sigma_small: float = 0.04, sigma_paper: float = 0.1591) -> list[str]:
+    """Sentences about the trade-off sweep, computed from its points (rules stated in each sentence).
+
+    ``points``: dicts as ``tradeoff.json`` (``family``, ``sigma`` for ET points, ``bound``, ``rate``, ``err``,
+    ``ci``, ``err_all``, ``ci_all``, ``failed``, ``runs``, ``saturations``, ``interval_mean``).
+    """
+    notes = []
+    et_pts = {(p.get("sigma"), p.get("bound", "none")): p for p in points if p["family"] == et}
+    a, b = et_pts.get((sigma_small, "none")), et_pts.get((sigma_paper, "none"))
+    if a and b:
+        rr = a["rate"] / b["rate"] if b["rate"] > 0 else float("inf")
+        same = abs(rr - 1) <= SAME_RATE_RTOL
+        lower = a["err"] + a["ci"] < b["err"] - b["ci"]
+        notes.append(
+            f"ET at σ = {sigma_small:g} transmits {a['rate']:.3g}/s, {rr:.2f}× the {b['rate']:.3g}/s of the paper's "
+            f"σ = {sigma_paper:g} (" + ("about the same" if same else "not the same") + f" rate: within "
+            f"±{SAME_RATE_RTOL:.0%} counts as the same), with α error {a['err']:.3g} ± {a['ci']:.2g}° vs "
+            f"{b['err']:.3g} ± {b['ci']:.2g}° (" + ("smaller, disjoint 95% CIs" if lower else "not clearly smaller")
+            + f"); failed runs {a['failed']}/{a['runs']} vs {b['failed']}/{b['runs']}.")
+    for (sig, bound), p in sorted(et_pts.items(), key=lambda kv: (kv[0][0] or 0, kv[0][1])):
+        if bound != "antenna" or (sig, "none") not in et_pts:
+            continue
+        q = et_pts[(sig, "none")]
+
+        def show(x):
+            e = f"α error {x['err']:.3g} ± {x['ci']:.2g}° over {x['runs'] - x['failed']} survivors"
+            if x["failed"] and x.get("err_all") is not None:
+                e += f", {x['err_all']:.3g} ± {x['ci_all']:.2g}° over all runs"
+            return (f"{x['failed']}/{x['runs']} runs failed, {x['saturations']} saturations, {e}, "
+                    f"mean interval {x.get('interval_mean', float('nan')):.3g} s")
+        notes.append(f"ET σ = {sig:g}: without the antenna bound {show(q)}; with `bound = \"antenna\"` {show(p)}.")
+    return notes
 
 
 def _c8_from_robots(summary: dict) -> Claim:

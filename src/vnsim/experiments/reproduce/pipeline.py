@@ -8,7 +8,8 @@ Steps (one rich console line each, with its wall time):
    is not simulated twice: same seed, same system, bit-identical results);
 3. fig:comp_alpha_L — ``paper/deep-fade``, all runs overlaid;
 4. the SD-EBB check on a grid of (L, α) (no simulation of the loop);
-5. the trade-off sweep: the states scenario with the margin c (ST), σ (ET) and the period varied;
+5. the trade-off sweep: the states scenario with the margin c (ST), σ (ET) and the period varied,
+   and ET's σ values once more with ``[quantizer] bound = "antenna"`` (SPEC 8.8);
 6. claims C1–C7 (:mod:`vnsim.experiments.claims`), C8 from ``DIR/robots/robots_summary.json`` if present;
 7. ``report.md``, ``report.html`` (self-contained), ``claims.json``.
 
@@ -29,6 +30,7 @@ import numpy as np
 
 from vnsim.config import read_config, resolve_scenario
 from vnsim.experiments import claims as C
+from vnsim.experiments.reproduce import arguments as A
 from vnsim.experiments.reproduce import data as D
 from vnsim.experiments.reproduce import sdebb_check as SC
 from vnsim.plotting import paper as P
@@ -124,18 +126,52 @@ def _tradeoff_scenario(scn, plan: Plan):
             for f in plan.c_factors:
                 n = f"{t.name} c={t.c * f:.4g}"
                 trigs.append(replace(t, name=n, c=t.c * f))
-                meta[n] = (t.name, f"c={t.c * f:.3g}", t.kind)
+                meta[n] = (t.name, f"c={t.c * f:.3g}", t.kind, None)
         elif isinstance(t, EventTriggered):
             for s in plan.sigmas:
                 n = f"{t.name} sigma={s:g}"
                 trigs.append(replace(t, name=n, sigma=s))
-                meta[n] = (t.name, f"σ={s:g}", t.kind)
+                meta[n] = (t.name, f"σ={s:g}", t.kind, s)
         elif isinstance(t, Periodic):
             for p in plan.periods:
                 n = f"periodic {p * 1000:g}ms"
                 trigs.append(replace(t, name=n, period=p))
-                meta[n] = ("periodic", f"{p * 1000:g} ms", t.kind)
+                meta[n] = ("periodic", f"{p * 1000:g} ms", t.kind, None)
     return replace(scn, triggers=tuple(trigs), sample_paths=0), meta
+
+
+def _tradeoff_points(scn, meta, engine: str, bound: str = "none"):
+    """One trade-off point per trigger of ``scn``: the survivors' statistics and, where runs failed, all runs'.
+
+    A trigger with failed runs is simulated once more with every path kept (same seed and paths,
+    so the same runs: the failure count is checked) to get the all-runs error
+    (:data:`vnsim.experiments.claims.ALL_RUNS`); the others need no trajectories.
+    """
+    stats, used = _simulate(scn, engine)
+    points = []
+    for n, s in stats.items():
+        fam, lab, kind, value = meta[n]
+        err, ci = s.tracking_error()
+        p = {"family": fam, "label": lab + ("" if bound == "none" else f", {bound} bound"), "kind": kind,
+             "name": n, "sigma": value if kind == "event" else None, "bound": bound,
+             "rate": s.transmissions / max(s.survivors, 1) / s.horizon,
+             "err": float(np.degrees(err[1])), "ci": float(np.degrees(ci[1])),
+             "err_L": float(err[0]), "ci_L": float(ci[0]),
+             "failed": s.failed_runs, "runs": s.runs, "saturations": s.saturations,
+             "interval_min": s.interval_min, "interval_mean": s.interval_mean,
+             "err_all": None, "ci_all": None, "err_L_all": None, "ci_L_all": None}
+        if s.failed_runs:
+            trig = next(t for t in scn.triggers if t.name == n)
+            again, _ = _simulate(replace(scn, triggers=(trig,), sample_paths=scn.runs), engine)
+            if again[n].failed_runs != s.failed_runs:
+                raise RuntimeError(f"{n}: {again[n].failed_runs} failed runs on the second run, {s.failed_runs} "
+                                   "on the first (draws must depend only on seed, path and counter)")
+            a = D.all_runs_inputs(again[n], D.run_metrics(again[n], scn.model.setpoint))
+            p.update(err_all=a["err_alpha_deg_all"], ci_all=a["err_alpha_deg_all_ci"],
+                     err_L_all=a["err_L_all"], ci_L_all=a["err_L_all_ci"])
+            del again
+        points.append(p)
+    return points, used
 
 
 def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "auto", console=None) -> dict:
@@ -254,21 +290,19 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     # 5. trade-off ------------------------------------------------------------------------------
     scn_trade, meta = _tradeoff_scenario(replace(scn_states, sample_paths=0), plan)
     log.start(f"trade-off — paper/states with {len(scn_trade.triggers)} parameter values, {plan.runs} runs each")
-    st_trade, used = _simulate(scn_trade, engine)
+    points, used = _tradeoff_points(scn_trade, meta, engine)
     engines.add(used)
-    points = []
-    for n, s in st_trade.items():
-        fam, lab, kind = meta[n]
-        err, ci = s.tracking_error()
-        points.append({"family": fam, "label": lab, "kind": kind, "name": n,
-                       "rate": s.transmissions / max(s.survivors, 1) / s.horizon,
-                       "err": float(np.degrees(err[1])), "ci": float(np.degrees(ci[1])),
-                       "err_L": float(err[0]), "ci_L": float(ci[0]),
-                       "failed": s.failed_runs, "runs": s.runs, "saturations": s.saturations,
-                       "interval_min": s.interval_min})
-    fig_out("tradeoff", P.fig_tradeoff(points))
+    # ET's σ points again with the decoder box bounded by the antenna range (SPEC 8.8)
+    bounded = replace(scn_trade, quantizer=replace(scn_trade.quantizer, bound="antenna"),
+                      triggers=tuple(t for t in scn_trade.triggers if meta[t.name][2] == "event"))
+    more, used = _tradeoff_points(bounded, meta, engine, bound="antenna")
+    engines.add(used)
+    points += more
+    # the bounded ET is its own line in the figure (kind None: a style of its own, not ET's)
+    fig_out("tradeoff", P.fig_tradeoff([p if p["bound"] == "none" else
+                                        {**p, "family": f"{p['family']}, antenna bound", "kind": None}
+                                        for p in points]))
     _write_json(data / "tradeoff.json", points)
-    del st_trade
     log.done()
 
     # 6. claims ---------------------------------------------------------------------------------
@@ -278,8 +312,14 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
         "states": {n: D.states_inputs(states_slim[n], rm_states[n]) for n in states_slim},
         "alphad": sweep_inputs,
         "deep_fade": fade_inputs,
+        "design": A.design_inputs(scn_states),
+        "arguments": {"floor": A.floor_argument(sd, ch, np.linspace(0.5, 20.0, plan.grid_L),
+                                                np.linspace(-80.0, 80.0, plan.grid_alpha),
+                                                {"x(0)": (L0, a0), "set-point": (Ls, As)}),
+                      "c0": A.c0_argument(scn_states)},
     }
     verdicts = C.evaluate_claims(inputs, ST_SCHEMES, "ET")
+    findings = C.evaluate_findings(inputs, ST_SCHEMES, "ET")
     robots_path = out / "robots" / "robots_summary.json"
     robots = None
     if robots_path.exists():
@@ -307,6 +347,10 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
         "reused": reused,
         "claims": [v.to_dict() for v in verdicts],
         "rules": C.RULES,
+        "findings": [f.to_dict() for f in findings],
+        "finding_rules": C.FINDING_RULES,
+        "all_runs": C.ALL_RUNS,
+        "tradeoff_notes": C.tradeoff_notes(points),
         "sdebb": sdebb,
         "tradeoff": points,
         "quantizer": quantizer,

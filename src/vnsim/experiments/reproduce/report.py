@@ -15,7 +15,22 @@ import numpy as np
 
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
-VERDICT_MARK = {"holds": "✅ holds", "partly": "🟡 partly", "does not hold": "❌ does not hold", "not run": "⏸ not run"}
+class Verdict(str):
+    """A verdict cell: plain words in ``report.md``, a styled ``<span class="verdict …">`` in ``report.html``.
+
+    Styled text, not emoji: a browser without an emoji font (headless Chromium) draws emoji as empty boxes.
+    """
+
+    @property
+    def css(self) -> str:
+        return "verdict " + {"holds": "holds", "partly": "partly", "does not hold": "fails",
+                             "by construction": "construction", "not run": "notrun"}.get(str(self), "other")
+
+
+def _cell_html(c) -> str:
+    if isinstance(c, Verdict):
+        return f"<span class='{c.css}'>{html.escape(str(c))}</span>"
+    return _inline(str(c))
 
 CAPTIONS = {
     "states": ("Max (dash-dot) and min (dashed) of L and α over all runs for both ST variants (top); one sample "
@@ -76,7 +91,13 @@ CSS = """body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max
 padding:0 1em;line-height:1.45;color:#222}table{border-collapse:collapse;margin:1em 0;font-size:0.85em}
 td,th{border:1px solid #ccc;padding:4px 6px;vertical-align:top}th{background:#f3f3f3}
 code,pre{background:#f6f6f6;font-size:0.85em}pre{padding:0.6em;overflow-x:auto}
-figure{margin:1.5em 0}figcaption{font-size:0.85em;color:#444}img{max-width:100%}"""
+figure{margin:1.5em 0}figcaption{font-size:0.85em;color:#444}img{max-width:100%}
+.verdict{display:inline-block;padding:1px 6px;border-radius:3px;font-weight:600;white-space:nowrap;border:1px solid}
+.verdict.holds{color:#135c1f;background:#e3f4e5;border-color:#7cc287}
+.verdict.partly{color:#6b4e00;background:#fdf3d1;border-color:#e0c060}
+.verdict.fails{color:#8a1414;background:#fbe3e3;border-color:#e08a8a}
+.verdict.construction{color:#2d3f73;background:#e6ebf7;border-color:#95a6d6}
+.verdict.notrun,.verdict.other{color:#555;background:#eee;border-color:#bbb}"""
 
 
 def to_html(blocks, root: Path, title: str) -> str:
@@ -94,7 +115,7 @@ def to_html(blocks, root: Path, title: str) -> str:
         elif kind == "table":
             head, rows = a
             out.append("<table><tr>" + "".join(f"<th>{_inline(str(h))}</th>" for h in head) + "</tr>"
-                       + "".join("<tr>" + "".join(f"<td>{_inline(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+                       + "".join("<tr>" + "".join(f"<td>{_cell_html(c)}</td>" for c in r) + "</tr>" for r in rows)
                        + "</table>")
         elif kind == "img":
             path, caption = a
@@ -182,15 +203,21 @@ def header_comments(path: Path) -> str:
     return "\n".join(lines)
 
 
-def _sweep_rows(sweep) -> list[list]:
+def _sweep_rows(sweep, inputs=None) -> list[list]:
+    """Rows of the per-α_d table; ``inputs`` (the claims' ``alphad`` inputs) gives the all-runs α error."""
     rows = []
+    inputs = inputs or {}
     for ad in sorted(sweep):
         for name, s in sweep[ad].items():
             err, ci = s.tracking_error()
+            d = inputs.get(f"{ad:g}", {}).get(name, {})
+            every = ("— (none failed)" if not s.failed_runs else
+                     f"{d['err_alpha_deg_all']:.3g} ± {d['err_alpha_deg_all_ci']:.2g}"
+                     if d.get("err_alpha_deg_all") is not None else "—")
             rows.append([f"{ad:g}", name, f"{s.runs}", f"{s.failed_runs}", f"{s.saturations}",
                          f"{s.transmissions / max(s.survivors, 1):.1f}", _g(s.interval_min), _g(s.interval_mean),
                          _g(s.frac_below_10ms, ".1%"), f"{err[0]:.3g} ± {ci[0]:.2g}",
-                         f"{np.degrees(err[1]):.3g} ± {np.degrees(ci[1]):.2g}"])
+                         f"{np.degrees(err[1]):.3g} ± {np.degrees(ci[1]):.2g}", every])
     return rows
 
 
@@ -214,7 +241,7 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
     B.append(("h", 2, "Claims of the paper (SPEC 7) and verdicts"))
     rows = []
     for c in doc["claims"]:
-        rows.append([c["id"], c["scheme"], c["statement"], c["measured"], VERDICT_MARK.get(c["verdict"], c["verdict"]),
+        rows.append([c["id"], c["scheme"], c["statement"], c["measured"], Verdict(c["verdict"]),
                      c["why"]])
     B.append(("table", ["id", "scheme", "the paper says", "we measure (95% CI)", "verdict", "why"], rows))
     B.append(("p", "**Rules** — fixed before any result was looked at, applied by "
@@ -222,6 +249,19 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
                    "each claim must hold and must fail). ST = each self-triggered variant in turn."))
     B.append(("ul", [f"**{k}**: {v}" for k, v in doc["rules"].items()]
               + ["**C8**: computed by `vnsim robots` and read from `robots/robots_summary.json` when present."]))
+    B.append(("p", "**Verdicts**: holds / partly / does not hold, as each rule says; **by construction**: the "
+                   "measured value is fixed by how the scenario was set up (the calibration of c, the event-check "
+                   "grid), so agreeing with the paper says nothing about the system; not run: the data is missing. "
+                   "Statistics over surviving runs (SPEC 4) carry the number of failed runs beside them, and where "
+                   f"one exists the same statistic over all runs — {doc.get('all_runs', '')}."))
+
+    # findings: two arguments computed from the scenario, and one sentence of the text
+    if doc.get("findings"):
+        B.append(("h", 2, "Two arguments computed from the scenario, and the text's “relatively close”"))
+        B.append(("table", ["id", "scheme", "statement", "computed", "verdict", "why"],
+                  [[f["id"], f["scheme"], f["statement"], f["measured"], Verdict(f["verdict"]), f["why"]]
+                   for f in doc["findings"]]))
+        B.append(("ul", [f"**{k}**: {v}" for k, v in doc.get("finding_rules", {}).items()]))
 
     # SD-EBB
     s, x0 = doc["sdebb"]["setpoint"], doc["sdebb"]["x0"]
@@ -278,13 +318,21 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
     # numbers
     B.append(("h", 2, "Numbers per α_d"))
     B.append(("table", ["α_d (°)", "scheme", "runs", "failed", "sat.", "tx/run", "T_min (s)", "T_mean (s)",
-                        "< 10 ms", "err L (m) ± CI", "err α (°) ± CI"], _sweep_rows(sweep)))
+                        "< 10 ms", "err L (m) ± CI", "err α (°) ± CI", "err α (°) all runs ± CI"],
+              _sweep_rows(sweep, doc.get("inputs", {}).get("alphad", {}))))
     B.append(("h", 2, "Trade-off sweep (α_d = 20°)"))
-    B.append(("table", ["scheme", "parameter", "tx/s", "err α (°) ± CI", "err L (m) ± CI", "T_min (s)", "failed",
-                        "saturations"],
-              [[p["family"], p["label"], f"{p['rate']:.3g}", f"{p['err']:.3g} ± {p['ci']:.2g}",
-                f"{p['err_L']:.3g} ± {p['ci_L']:.2g}", _g(p["interval_min"]), f"{p['failed']}/{p['runs']}",
-                p["saturations"]] for p in doc["tradeoff"]]))
+    B.append(("p", "Errors over surviving runs, as the paper's footnote; where runs failed, the all-runs error "
+                   "beside it (failed runs held at their last value). `bound`: the decoder box as in the paper "
+                   "(`none`) or intersected with the antenna range at each reception (`antenna`, SPEC 8.8)."))
+    B.append(("table", ["scheme", "parameter", "bound", "tx/s", "err α (°) survivors ± CI", "err α (°) all runs ± CI",
+                        "err L (m) survivors ± CI", "T_min (s)", "T_mean (s)", "failed", "saturations"],
+              [[p["family"], p["label"], p.get("bound", "none"), f"{p['rate']:.3g}", f"{p['err']:.3g} ± {p['ci']:.2g}",
+                (f"{p['err_all']:.3g} ± {p['ci_all']:.2g}" if p.get("err_all") is not None else
+                 "— (none failed)" if not p["failed"] else "—"),
+                f"{p['err_L']:.3g} ± {p['ci_L']:.2g}", _g(p["interval_min"]), _g(p.get("interval_mean")),
+                f"{p['failed']}/{p['runs']}", p["saturations"]] for p in doc["tradeoff"]]))
+    if doc.get("tradeoff_notes"):
+        B.append(("ul", doc["tradeoff_notes"]))
 
     # constants
     B.append(("h", 2, "Scenario and constants"))
