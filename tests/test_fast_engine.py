@@ -1,10 +1,9 @@
-"""The fast (numba) engine gives the reference engine's results on the same draws.
+"""The fast (numba) engine gives the reference engine's results on the same draws, to the bit.
 
-Equality means: the same transmission times (to round-off) and the same ``R_k``
-in every sample path's log, the same counts and histograms, and every float
-within 1e-12 relative. Not bitwise: NumPy's SIMD ``exp`` (and BLAS's order in
-``E[2^{-R}]``) differ from libm in the last bit, and the reference uses them
-on arrays; see the docstring of :mod:`vnsim.engine.fast`.
+Both engines run the same functions (:mod:`vnsim.engine.semantics` and the block math),
+the reference in Python with the C library's ``exp``/``log``/… (``_bind.LIBM``), the fast
+one compiled; so every count, time, ``R_k``, state and sum must be *equal*, over the full
+horizon, not only close (module docstring of :mod:`vnsim.engine.fast`).
 """
 
 from __future__ import annotations
@@ -14,17 +13,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numba import njit
 
 from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
-from vnsim.codec.quantizer import refine
-from vnsim.dynamics import AlphaL, Linear
+from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
 from vnsim.engine import fast, reference, rng
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
-
-RTOL = 1e-12
-ATOL = 1e-13  # for values that are 0 in one engine and round-off in the other
 
 TRIGGERS = (
     SelfTriggered("ST-sdebb", "sdebb", 3.0, 1.0, 7.77, 0.001, SDEBB()),
@@ -42,33 +38,29 @@ CHANNELS = {
 }
 
 
-def scenario(channel=None, model=None, horizon=1.0, runs=8, seed=3, sample_paths=3, triggers=TRIGGERS):
-    return Scenario("fast-test", model or AlphaL(), channel or GilbertElliott(), BoxQuantizer(),
+def scenario(channel=None, model=None, horizon=1.0, runs=8, seed=3, sample_paths=3, triggers=TRIGGERS,
+             quantizer=None):
+    return Scenario("fast-test", model or AlphaL(), channel or GilbertElliott(), quantizer or BoxQuantizer(),
                     tuple(triggers), horizon=horizon, runs=runs, seed=seed, sample_paths=sample_paths)
 
 
 def assert_same(a, b):
-    """Reference stats ``a`` and fast stats ``b`` agree (module docstring)."""
-    for name in ("runs", "failed_runs", "failure_reasons", "saturations", "transmissions", "n_intervals",
-                 "name", "kind", "packets", "output_names"):
-        assert getattr(a, name) == getattr(b, name), name
-    for name in ("interval_hist", "R_counts", "rate_counts"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    np.testing.assert_array_equal(a.failure_times, b.failure_times)
-    for name in ("interval_sum", "interval_min", "time_outside_omega", "err_sum", "err_sumsq", "final_min",
-                 "final_max", "env_min", "env_max"):
-        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=RTOL, atol=ATOL, err_msg=name)
-    np.testing.assert_allclose(b.interval_mean, a.interval_mean, rtol=RTOL)
-    assert [s["path"] for s in a.samples] == [s["path"] for s in b.samples]
-    for sa, sb in zip(a.samples, b.samples):
-        assert sa["failed"] == sb["failed"]
-        assert sa["tx"].shape == sb["tx"].shape, f"path {sa['path']}: transmissions differ"
-        np.testing.assert_allclose(sb["tx"][:, 0], sa["tx"][:, 0], rtol=RTOL, atol=1e-15)  # t_k
-        np.testing.assert_array_equal(sb["tx"][:, 1], sa["tx"][:, 1])  # R_k
-        np.testing.assert_array_equal(sb["tx"][:, 3], sa["tx"][:, 3])  # saturated
-        np.testing.assert_allclose(sb["tx"][:, 2], sa["tx"][:, 2], rtol=RTOL)  # U(t_k)
-        assert sa["state"].shape == sb["state"].shape
-        np.testing.assert_allclose(sb["state"], sa["state"], rtol=RTOL, atol=ATOL)
+    """Stats ``a`` and ``b`` are equal field by field, samples included (NaN equal to NaN)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "samples":
+            assert [s["path"] for s in x] == [s["path"] for s in y]
+            for sx, sy in zip(x, y):
+                assert sx["failed"] == sy["failed"] and sx["fail_reason"] == sy["fail_reason"]
+                assert np.array_equal(sx["fail_time"], sy["fail_time"], equal_nan=True)
+                assert np.array_equal(sx["tx"], sy["tx"]), f"path {sx['path']}: transmissions differ"
+                assert np.array_equal(sx["state"], sy["state"], equal_nan=True), f"path {sx['path']}: states"
+        elif isinstance(x, np.ndarray):
+            assert np.array_equal(x, y, equal_nan=True), f.name
+        elif isinstance(x, float) and np.isnan(x):
+            assert np.isnan(y), f.name
+        else:
+            assert x == y, f.name
 
 
 def compare(scn, trigger, paths=None):
@@ -77,52 +69,6 @@ def compare(scn, trigger, paths=None):
     b = fast.run_chunk(scn, trigger, paths)
     assert_same(a, b)
     return a, b
-
-
-# --- the scalar versions of the blocks' array code ------------------------------------------------
-def test_uniform_scalar_is_uniform():
-    args = [(0, 0, 0, 0), (1, 7, rng.STREAM_CHANNEL, 123), (2**40, 10**6, rng.STREAM_NOISE, 2**33)]
-    with np.errstate(over="ignore"):
-        for a in args:
-            assert rng.uniform_scalar(*a) == rng.uniform(*a)
-            assert fast.uniform_keyed(fast.key_scalar(*a[:3]), a[3]) == rng.uniform(*a)
-
-
-@pytest.mark.parametrize("channel", CHANNELS, ids=str)
-def test_markov_G_matches_distribution(channel):
-    ch = CHANNELS[channel]
-    scn = scenario(ch)
-    cfg = fast._config(scn, TRIGGERS[1])
-    r = np.random.default_rng(0)
-    L = np.concatenate([r.uniform(0.1, 25, 300), [4.0, 15.0, 0.5]])
-    a = np.concatenate([r.uniform(-1.7, 1.7, 300), [np.deg2rad(20), np.deg2rad(-30), 1.6]])
-    law = np.zeros(ch.packets + 1)
-    G_fast = np.array([fast.markov_G(cfg, Li, ai, law) for Li, ai in zip(L, a)])
-    G_ref = np.array([TRIGGERS[1].G_value(ch, np.array([Li]), np.array([ai]))[0] for Li, ai in zip(L, a)])
-    np.testing.assert_allclose(G_fast, G_ref, rtol=1e-14, atol=1e-16)
-
-
-def test_sdebb_G_matches():
-    sd = SDEBB()
-    r = np.random.default_rng(1)
-    L, a = r.uniform(0.1, 25, 300), r.uniform(-1.7, 1.7, 300)
-    G = np.array([fast.sdebb_G(Li, ai, sd.power, sd.packets, sd.h_gain, sd.h_decay, sd.gamma_gain)
-                  for Li, ai in zip(L, a)])
-    # e^{-hγ} amplifies the last-bit difference of NumPy's SIMD exp in h by hγ (up to ~100)
-    np.testing.assert_allclose(G, sd.G(L, a), rtol=RTOL, atol=1e-300)
-
-
-def test_refine_scalar_matches_refine():
-    q = BoxQuantizer()
-    r = np.random.default_rng(2)
-    for _ in range(500):
-        U = r.uniform(1e-9, 2.0)
-        xhat = r.uniform(-1, 1)
-        y = xhat + r.uniform(-1.2, 1.2) * U
-        R = int(r.integers(0, q.packets + 1))
-        ref = refine(np.array([[y]]), np.array([[xhat]]), np.array([U]), np.array([R]), q)
-        got = fast.refine_scalar(y, xhat, U, R, q.packets, q.U_min)
-        assert got[0] == ref.xhat[0, 0] and got[1] == ref.U[0] and got[2] == ref.saturated[0]
 
 
 # --- whole paths: directly built scenarios (always run) -------------------------------------------
@@ -170,23 +116,12 @@ def test_splitting_over_threads_is_bitwise_neutral():
     """How a chunk is split into blocks (threads) does not change a single bit."""
     scn = scenario(runs=12, horizon=1.0)
     for trigger in TRIGGERS:
-        one = fast.run_chunk(scn, trigger, np.arange(12), n_blocks=1)
-        many = fast.run_chunk(scn, trigger, np.arange(12), n_blocks=5)
-        for f in dataclasses.fields(one):
-            x, y = getattr(one, f.name), getattr(many, f.name)
-            if f.name == "samples":
-                for sx, sy in zip(x, y):
-                    assert sx["path"] == sy["path"]
-                    assert np.array_equal(sx["state"], sy["state"], equal_nan=True)
-                    assert np.array_equal(sx["tx"], sy["tx"])
-            elif isinstance(x, np.ndarray):
-                assert np.array_equal(x, y, equal_nan=True), f.name
-            else:
-                assert x == y, f.name
+        assert_same(fast.run_chunk(scn, trigger, np.arange(12), n_blocks=1),
+                    fast.run_chunk(scn, trigger, np.arange(12), n_blocks=5))
 
 
 def test_chunking_does_not_change_results():
-    """Chunks merge to the one-chunk result: counts exactly, sums to round-off."""
+    """Chunks merge to the one-chunk result, bit for bit (exact sums), in both engines."""
     scn = scenario(runs=10, horizon=1.0)
     for trigger in TRIGGERS:
         whole = fast.run_scheme(scn, trigger, chunk=10)
@@ -197,12 +132,19 @@ def test_chunking_does_not_change_results():
 
 
 def test_supports():
+    """Every shipped block runs compiled; a block without ``math`` is refused, never run another way."""
     scn = scenario()
     assert all(fast.supports(scn, t) for t in TRIGGERS)
-    lin = dataclasses.replace(scn, model=Linear())
-    assert not fast.supports(lin, TRIGGERS[0])
-    with pytest.raises(ValueError, match="reference"):
-        fast.run_chunk(lin, TRIGGERS[0], [0])
+    assert all(fast.supports(dataclasses.replace(scn, model=m), TRIGGERS[0]) for m in (Linear(), TwoUnicycles()))
+
+    @dataclasses.dataclass(frozen=True)
+    class NoMath:
+        name: str = "x"
+        kind: str = "custom"
+
+    assert not fast.supports(scn, NoMath())
+    with pytest.raises(ValueError, match="math"):
+        fast.run_chunk(scn, NoMath(), [0])
 
 
 def test_deterministic():
@@ -247,68 +189,39 @@ def test_bundled_scenario(path, index):
     compare(short, trigger)
 
 
-# --- the lockstep kernel: vector sin/cos, lanes, groups ---------------------------------------------
-def test_trig_within_one_ulp_of_libm():
-    import math
-
-    from vnsim.engine import _trig
-    r = np.random.default_rng(4)
-    x = np.concatenate([r.uniform(-4, 4, 4000), r.uniform(-_trig.TRIG_MAX, _trig.TRIG_MAX, 2000),
-                        [0.0, -0.0, 1e-300, np.pi / 2, np.nextafter(np.pi / 2, 0), np.pi, _trig.TRIG_MAX]])
-    for fn, ref in ((_trig.sin_r, math.sin), (_trig.cos_r, math.cos)):
-        got = np.array([fn(v) for v in x])
-        want = np.array([ref(v) for v in x])
-        assert np.all(np.abs(got - want) <= np.spacing(np.abs(want))), fn.__name__
-    # the intrinsic (what the kernel inlines) is bitwise the readable version
-    assert all(_trig.sin_fast(v) == _trig.sin_r(v) and _trig.cos_fast(v) == _trig.cos_r(v) for v in x)
-    # beyond TRIG_MAX libm; non-finite gives NaN
-    assert _trig.sin_any(1e300) == math.sin(1e300) and _trig.cos_any(-3e5) == math.cos(-3e5)
-    assert all(np.isnan(_trig.sin_any(v)) and np.isnan(_trig.cos_any(v)) for v in (np.inf, -np.inf, np.nan))
 
 
-def test_vector_step_is_the_scalar_step():
-    """Pass 1 of the lockstep kernel gives, lane by lane, the bits of the scalar step; lanes whose
-    sin/cos arguments are out of range (or not finite) are flagged for the scalar step."""
-    from vnsim.engine import _lockstep as ls
-    cfg = fast._config(scenario(model=AlphaL(M=0.05)), TRIGGERS[1])
-    n, r = ls.LANES, np.random.default_rng(5)
-    V = np.zeros(ls._NROWS * n)
+def test_uniform_keyed_compiled_is_uniform():
+    """The compiled draws are the reference's: the same SplitMix64 hash of (seed, path, stream, counter)."""
+    from vnsim.engine import _bind
 
-    def row(i):
-        return V[i * n:(i + 1) * n]
-    row(ls._L)[:] = r.uniform(0.5, 20, n)
-    row(ls._A)[:] = r.uniform(-2, 2, n)
-    row(ls._AH)[:] = r.uniform(-2, 2, n)
-    row(ls._A)[3], row(ls._AH)[5], row(ls._A)[7] = 2e5, -3e6, np.nan
-    row(ls._H)[:] = r.uniform(0, 1e-3, n)
-    row(ls._W1)[:], row(ls._W2)[:] = r.uniform(-0.05, 0.05, n), r.uniform(-0.05, 0.05, n)
-    row(ls._GO)[:] = 1.0
-    row(ls._GO)[1] = 0.0
-    before = V.copy()
-    assert ls._rk4_lanes(cfg, V) == 3
-    for lane in range(n):
-        args = [before[i * n + lane] for i in (ls._L, ls._A, ls._AH, ls._W1, ls._W2, ls._H)]
-        ok = lane not in (3, 5, 7)
-        assert row(ls._OK)[lane] == (1.0 if ok else 0.0)
-        got = (row(ls._L)[lane], row(ls._A)[lane], row(ls._AH)[lane])
-        if lane == 1 or not ok:  # not stepped
-            # bit for bit, NaN included (lane 7 holds a NaN angle: left as it was, not stepped)
-            assert np.array_equal(np.array(got), np.array(args[:3]), equal_nan=True), (lane, got, args[:3])
-        else:
-            assert got == ls._rk4_any(cfg, *args)
+    keyed = _bind.bind(rng.uniform_keyed, _bind.SCALAR, {}, jit=njit)
+    key = _bind.bind(rng.key_scalar, _bind.SCALAR, {}, jit=njit)
+    args = [(0, 0, 0, 0), (1, 7, rng.STREAM_CHANNEL, 123), (2**40, 10**6, rng.STREAM_NOISE, 2**33)]
+    with np.errstate(over="ignore"):
+        for a in args:
+            assert keyed(key(*a[:3]), a[3]) == rng.uniform(*a) == rng.uniform_scalar(*a)
 
 
-def test_result_does_not_depend_on_the_lane():
-    """A path gives the same bits whatever group and lane it runs in (paths not a multiple of LANES)."""
-    from vnsim.engine import _lockstep as ls
-    scn = scenario(runs=2 * ls.LANES + 5, sample_paths=2 * ls.LANES + 5, horizon=0.5)
-    for trigger in TRIGGERS:
-        whole = fast.run_chunk(scn, trigger, np.arange(scn.runs), n_blocks=3)
-        shifted = fast.run_chunk(scn, trigger, np.arange(7, scn.runs), n_blocks=1)
-        for sa, sb in zip(whole.samples[7:], shifted.samples):
-            assert sa["path"] == sb["path"]
-            assert np.array_equal(sa["state"], sb["state"], equal_nan=True)
-            assert np.array_equal(sa["tx"], sb["tx"])
-        one = fast.run_chunk(scn, trigger, np.arange(scn.runs), n_blocks=1)
-        assert np.array_equal(one.R_counts, whole.R_counts) and one.interval_sum == whole.interval_sum
-        assert np.array_equal(one.env_min, whole.env_min) and np.array_equal(one.env_max, whole.env_max)
+@pytest.mark.slow
+@pytest.mark.parametrize("model", [AlphaL(M=0.05), TwoUnicycles(M=0.05),
+                                   Linear(A=((0.0, 1.0), (-1.0, -1.0)), x0=(1.0, -0.5), M=0.02)],
+                         ids=["alpha-L", "unicycles", "linear"])
+@pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
+def test_every_model_full_horizon(model, trigger):
+    """Every model, every trigger kind, 10 s (the paper's horizon), disturbance on: bitwise equal."""
+    U0 = model.default_U0()
+    scn = scenario(GilbertElliott(fades=((3.0, 0.6),)), model=model, horizon=10.0, runs=3, sample_paths=2,
+                   seed=21, quantizer=BoxQuantizer(U0=U0))
+    compare(scn, trigger)
+
+
+@pytest.mark.parametrize("bound", ["none", "antenna"])
+@pytest.mark.parametrize("on_saturation", ["count", "zoom-out"])
+def test_quantizer_policies_match(bound, on_saturation):
+    """The antenna bound and the zoom-out policy are block math: both engines give the same bits."""
+    q = BoxQuantizer(bound=bound, on_saturation=on_saturation, U0=0.2)  # U0 too small: saturates at t = 0
+    scn = scenario(quantizer=q, horizon=1.0, runs=6)
+    a, b = compare(scn, TRIGGERS[2])
+    if on_saturation == "count":
+        assert a.saturations > 0

@@ -14,6 +14,7 @@ from scipy.linalg import expm
 from vnsim.channel import GilbertElliott, Ideal
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL, ErrorBound, Linear, TwoUnicycles, VehicleModel
+from vnsim.dynamics.base import ModelMath
 from vnsim.dynamics.unicycles import relative_pose
 
 DEG = math.pi / 180
@@ -81,9 +82,9 @@ def test_alpha_L_and_unicycles_agree_in_engine():
         s = run(scn)
         m = cls()
         traj = trajectory(s)
-        out.append((m.outputs(traj[:, : m.n_state]), traj[:, m.n_state], tx_log(s)))
+        out.append((m.outputs(traj.stack(m.state_names)), traj["alpha_hat"], tx_log(s)))
     (o1, h1, tx1), (o2, h2, tx2) = out
-    assert tx1.shape == tx2.shape and np.array_equal(tx1[:, 1], tx2[:, 1])  # same R_k
+    assert len(tx1) == len(tx2) and np.array_equal(tx1.R, tx2.R)  # same R_k
     np.testing.assert_allclose(o1, o2, atol=1e-7)
     np.testing.assert_allclose(h1, h2, atol=1e-7)
 
@@ -96,7 +97,7 @@ def test_alpha_L_and_unicycles_agree_exact_feedback():
         scn = make_scenario(m, Ideal(packets=30), make_trigger("periodic", period=0.01),
                             BoxQuantizer(packets=30),
                             runs=1, horizon=1.0)
-        out = m.outputs(trajectory(run(scn))[:, : m.n_state])
+        out = m.outputs(trajectory(run(scn)).stack(m.state_names))
         L, a = closed_form_exact_feedback(m, t)
         np.testing.assert_allclose(out[:, 0], L, atol=1e-6)
         np.testing.assert_allclose(out[:, 1], a, atol=1e-6)
@@ -123,12 +124,13 @@ def test_rk4_vs_dop853_single_transmission():
     traj = trajectory(run(scn))
     # α(0) = −π/6 in the box 0 ± π/2 with 16 cells of width π/16: s = 1/3, cell 5, centre −π/2 + 5.5 π/16
     ahat0 = -math.pi / 2 + 5.5 * math.pi / 16
-    assert traj[0, 2] == pytest.approx(ahat0, abs=1e-15)
-    t = np.arange(traj.shape[0]) * DT
+    assert traj["alpha_hat"][0] == pytest.approx(ahat0, abs=1e-15)
+    t = traj.t
+    np.testing.assert_array_equal(t, np.arange(len(t)) * DT)
     ref = dop853(m, [m.L0, m.alpha0, ahat0], 0.0, 2.0, t)
-    np.testing.assert_allclose(traj[:, :3], ref, atol=1e-9)
+    np.testing.assert_allclose(traj.stack(["L", "alpha", "alpha_hat"]), ref, atol=1e-9)
     # and α̂ is the predictor's closed form α̂(t) = α_d + (α̂0 − α_d) e^{−t}
-    np.testing.assert_allclose(traj[:, 2], m.alphad + (ahat0 - m.alphad) * np.exp(-t), atol=1e-11)
+    np.testing.assert_allclose(traj["alpha_hat"], m.alphad + (ahat0 - m.alphad) * np.exp(-t), atol=1e-11)
 
 
 def test_rk4_vs_dop853_periodic_off_grid():
@@ -141,9 +143,9 @@ def test_rk4_vs_dop853_periodic_off_grid():
                         runs=1, horizon=T)
     s = run(scn)
     traj = trajectory(s)
-    t_grid = np.arange(traj.shape[0]) * DT
+    t_grid = traj.t
     tk = period * np.arange(9)  # 8 · 0.2345 = 1.876 < 2
-    np.testing.assert_allclose(tx_log(s)[:, 0], tk, atol=1e-12)
+    np.testing.assert_allclose(tx_log(s).t, tk, atol=1e-12)
     ref = np.full((len(t_grid), 3), np.nan)
     z = np.array([m.L0, m.alpha0, m.alpha0])
     for k, t0 in enumerate(tk):
@@ -154,7 +156,7 @@ def test_rk4_vs_dop853_periodic_off_grid():
         ref[sel] = sol.sol(t_grid[sel]).T
         z = sol.y[:, -1].copy()
         z[2] = z[1]  # the jump at t_{k+1}
-    np.testing.assert_allclose(traj[:, :3], ref, atol=1e-7)
+    np.testing.assert_allclose(traj.stack(["L", "alpha", "alpha_hat"]), ref, atol=1e-7)
 
 
 # --- certified error bound derived from the gains -------------------------------------------------------
@@ -180,7 +182,7 @@ def test_engine_box_grows_with_derived_L_e():
                         horizon=1.0)
     s = run(scn)
     tx = tx_log(s)
-    np.testing.assert_allclose(tx[:, 2], np.pi / 2 * np.exp(1.5 * tx[:, 0]), rtol=1e-12)
+    np.testing.assert_allclose(tx.U_before, np.pi / 2 * np.exp(1.5 * tx.t), rtol=1e-12)
 
 
 @settings(max_examples=300)
@@ -222,10 +224,10 @@ def test_linear_exact_feedback_matches_expm():
                         runs=1, horizon=3.0)
     s = run(scn)
     assert s.saturations == 0 and s.failed_runs == 0
-    traj = trajectory(s)
+    x = trajectory(s).stack(m.state_names)
     Acl = np.array(m.A) - np.array(m.B) @ np.array(m.K)
-    for i in range(0, traj.shape[0], 100):
-        np.testing.assert_allclose(traj[i, :2], expm(Acl * i * DT) @ np.array(m.x0), atol=1e-7)
+    for i in range(0, len(x), 100):
+        np.testing.assert_allclose(x[i], expm(Acl * i * DT) @ np.array(m.x0), atol=1e-7)
 
 
 @pytest.mark.parametrize("kind", TRIGGER_KINDS)
@@ -236,9 +238,29 @@ def test_linear_converges_over_real_channel(kind):
     assert np.abs(np.concatenate([s.final_min, s.final_max])).max() < 0.2  # |x0| = 1, e^{−3} ≈ 0.05
 
 
+def _scalar_rhs(x, xh, w, p, out):
+    out[0] = p[0] * x[0] - p[1] * xh[0] + w[0]
+
+
+def _scalar_predictor(x, xh, p, out):
+    out[0] = (p[0] - p[1]) * xh[0]
+
+
+def _scalar_identity(x, p, out):
+    out[0] = x[0]
+
+
+def _scalar_channel_state(x, p):
+    return 4.0 + np.abs(x[0]), np.where(x[0] == x[0], 0.0, 0.0)
+
+
 @dataclass(frozen=True)
 class Scalar(VehicleModel):
-    """A model written here, as a user would: dx/dt = a x − k x̂ + w, predictor dx̂/dt = (a − k) x̂."""
+    """A model written here, as a user would: dx/dt = a x − k x̂ + w, predictor dx̂/dt = (a − k) x̂.
+
+    Its math follows the rules of vnsim.dynamics.base: component-major functions on the
+    constants p = (a, k), so both engines (the compiled one too) run it without an edit.
+    """
 
     a: float = 0.5
     k: float = 2.0
@@ -248,29 +270,24 @@ class Scalar(VehicleModel):
     state_units = ("m",)
     output_names = ("x",)
     output_units = ("m",)
+    tx_names = ("x",)
+    tx_units = ("m",)
     n_dist = 1
+    math = ModelMath(rhs=_scalar_rhs, predictor=_scalar_predictor, measured=_scalar_identity,
+                     outputs=_scalar_identity, channel_state=_scalar_channel_state)
 
     @property
     def n_tx(self):
         return 1
+
+    def params(self):
+        return np.array([self.a, self.k])
 
     def initial_state(self):
         return np.array([self.x0])
 
     def initial_estimate(self):
         return np.zeros(1)
-
-    def rhs(self, x, xhat, w):
-        return self.a * x - self.k * xhat + w
-
-    def predictor(self, x, xhat):
-        return (self.a - self.k) * xhat
-
-    def measured(self, x):
-        return x
-
-    def outputs(self, x):
-        return x
 
     @property
     def setpoint(self):
@@ -279,9 +296,6 @@ class Scalar(VehicleModel):
     def error_bound(self):
         return ErrorBound(L_e=abs(self.a), M=self.M)  # de/dt = a e + w
 
-    def channel_state(self, x):
-        return 4.0 + np.abs(x[:, 0]), np.zeros(x.shape[0])
-
 
 def test_user_model_runs_through_engine():
     m = Scalar()
@@ -289,8 +303,7 @@ def test_user_model_runs_through_engine():
                         BoxQuantizer(packets=30, U0=2.0),
                         runs=1, horizon=2.0)
     traj = trajectory(run(scn))
-    t = np.arange(traj.shape[0]) * DT
-    np.testing.assert_allclose(traj[:, 0], np.exp(-1.5 * t), atol=1e-7)  # x0 e^{(a − k) t}
+    np.testing.assert_allclose(traj["x"], np.exp(-1.5 * traj.t), atol=1e-7)  # x0 e^{(a − k) t}
 
 
 @pytest.mark.parametrize("kind", TRIGGER_KINDS)

@@ -67,15 +67,16 @@ def test_first_interval_in_engine_is_TI_at_x0():
                           horizon=0.2))
     T1 = TI(G_sdebb_by_hand(15.0, -30 * DEG), 3.0, 1.0, 7.77)
     assert 0.0395 < T1 < 0.0405
-    assert tx_log(s)[1, 0] == pytest.approx(T1, rel=1e-12)
+    assert tx_log(s).t[1] == pytest.approx(T1, rel=1e-12)
 
 
 def test_event_condition_by_hand():
     xbar = np.array([[0.5, -0.2], [0.5, -0.2], [0.0, 0.0]])
     e = np.array([[0.1], [-0.07], [1e-12]])
     # σ |x̄|_inf = 0.1591 · 0.5 = 0.07955
-    assert event_condition(e, xbar, 0.1591).tolist() == [True, False, True]
-    assert event_condition(np.array([[0.01, -0.2]]), np.array([[1.0]]), 0.1591).tolist() == [True]
+    # component-major: e[c], xbar[c] are components over paths
+    assert event_condition(e.T, xbar.T, 0.1591).tolist() == [True, False, True]
+    assert event_condition(np.array([[0.01], [-0.2]]), np.array([[1.0]]), 0.1591).tolist() == [True]
 
 
 def test_periodic_and_event_schedules():
@@ -132,7 +133,7 @@ def test_event_triggered_min_interval_is_dt():
     s = run(make_scenario(m, GilbertElliott(), make_trigger("event"), runs=3, horizon=1.0, seed=2))
     assert s.interval_min == pytest.approx(DT, abs=1e-12)
     for p in range(3):
-        t = tx_log(s, p)[:, 0]
+        t = tx_log(s, p).t
         np.testing.assert_allclose(t / DT, np.round(t / DT), atol=1e-6)  # on the grid
         assert np.all(np.diff(t) >= DT - 1e-12)  # at most one per grid point
 

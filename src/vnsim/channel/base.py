@@ -10,18 +10,29 @@ reception ``X_j ∈ {0, 1}`` of each of the ``R̄`` packets of one transmission.
 
 Rules for implementing a new channel
 ------------------------------------
-``init_state`` draws the channel's own state at ``t = 0`` (memoryless channels
-return a dummy), ``packets`` delivers one transmission, ``distribution`` gives
-the exact law of ``R`` at a state (used by the exact ``G`` and the SD-EBB
-check). Every method is vectorised over paths and must not evaluate anything
-undefined outside the antenna range ``|α| < π/2`` (no NaN).
+The math is written once, as plain functions on floats for one path, collected in
+the class attribute ``math`` (:class:`ChannelMath`); both engines bind and call them
+as written (:mod:`vnsim.engine._bind`), with the channel's constants ``cp =
+channel.params()`` (:data:`C_POWER` … and the subclass's extras from :data:`C_EXTRA`):
+
+* ``init(L, α, u, cp) -> g``: the channel's own state at ``t = 0`` from one uniform
+  ``u`` (memoryless channels return ``True``);
+* ``packets(L, α, L_prev, α_prev, gap, g, u, cp, X) -> g``: receptions ``X[j]`` of the
+  ``R̄`` packets of one transmission from the uniforms ``u[0]`` (the gap) and
+  ``u[1..R̄]`` (the packets), and the state after the last packet;
+* ``law(L, α, cp, out)``: the exact law ``out[r] = P(R = r)`` at a state (the exact
+  ``G`` and the SD-EBB check).
+
+:func:`deliver` adds what every channel shares: the antenna, deep fades and the
+``received`` rule. Nothing may evaluate anything undefined outside the antenna range
+``|α| < π/2`` (no NaN). The array methods of :class:`Channel` wrap these functions.
 """
 
 from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -39,6 +50,73 @@ def received_packets(X, rule: str):
     if rule == "count":
         return X.sum(axis=-1).astype(np.int64)
     return np.cumprod(X, axis=-1).sum(axis=-1).astype(np.int64)
+
+
+#: indices into ``Channel.params()``
+C_POWER, C_PACKETS, C_COUNT, C_SLOT, C_DIRECTIONAL, C_EXTRA = range(6)
+
+
+class ChannelMath(NamedTuple):
+    """A channel's math for one path (module docstring)."""
+
+    init: Callable
+    packets: Callable
+    law: Callable
+
+
+def fading(t, fades):
+    """Whether ``t`` (one path) lies in a deep fade; ``fades`` is an array of ``(start, duration)`` rows."""
+    for f in range(fades.shape[0]):
+        if t >= fades[f, 0] and t < fades[f, 0] + fades[f, 1]:
+            return True
+    return False
+
+
+def deliver(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X):
+    """``R_k`` of one transmission at ``t`` and the channel state after it (SPEC 3.3).
+
+    The channel's ``packets`` (the role ``channel_packets``) gives the receptions;
+    then the antenna (directional channels: nothing outside ``|α| < π/2``), deep
+    fades, and the ``received`` rule: ``"prefix"`` counts leading packets,
+    ``"count"`` all of them (Example 2).
+    """
+    g = channel_packets(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X)  # noqa: F821 (a role, see _bind)
+    blocked = fading(t, fades) or (cp[C_DIRECTIONAL] != 0.0 and not in_antenna_range(alpha))
+    count = cp[C_COUNT] != 0.0
+    R = 0
+    prefix = True
+    for j in range(X.shape[0]):
+        got = X[j] and not blocked
+        prefix = prefix and got
+        if got if count else prefix:
+            R += 1
+    return R, g
+
+
+def prefix_law(p_first, p_next, packets, out):
+    """Law of the prefix length when packet 1 arrives w.p. ``p_first`` and each next one,
+    given its predecessor arrived, w.p. ``p_next``: ``P(R ≥ j) = p_first p_next^{j−1}``."""
+    prev = 1.0
+    for j in range(1, packets + 1):
+        ge = p_first * p_next ** float(j - 1)
+        out[j - 1] = prev - ge
+        prev = ge
+    out[packets] = prev
+
+
+def nothing_law(out):
+    """The law of ``R`` where nothing can arrive: ``P(R = 0) = 1``."""
+    for r in range(out.shape[0]):
+        out[r] = 0.0
+    out[0] = 1.0
+
+
+def resolution(law):
+    """``E[2^{−R}]`` of one law ``law[r] = P(R = r)``, summed in index order (exact powers of 2)."""
+    total = law[0]
+    for r in range(1, law.shape[0]):
+        total = total + law[r] * 2.0 ** -r
+    return total
 
 
 def in_fade(t, fades):
@@ -73,38 +151,65 @@ class Channel(abc.ABC):
     #: whether the leader's directional antenna limits reception (an ideal reference channel does not)
     directional: ClassVar[bool] = True
 
-    @abc.abstractmethod
+    math: ClassVar[ChannelMath]
+
+    def _extra_params(self) -> tuple:
+        """The subclass's constants, stored from ``C_EXTRA`` on."""
+        return ()
+
+    def params(self) -> np.ndarray:
+        """The constants ``cp`` the functions of ``math`` read."""
+        return np.array([self.power, self.packets, 1.0 if self.received == "count" else 0.0,
+                         -1.0 if self.slot is None else self.slot, 1.0 if self.directional else 0.0,
+                         *self._extra_params()], dtype=np.float64)
+
     def init_state(self, L, alpha, u):
-        """Channel state at ``t = 0`` (bool array ``(P,)``)."""
+        """Channel state at ``t = 0`` (bool array ``(P,)``) from uniforms ``u``."""
+        cp = self.params()
+        return np.array([bool(self.math.init(float(Li), float(ai), float(ui), cp))
+                         for Li, ai, ui in zip(np.ravel(L), np.ravel(alpha), np.ravel(u))], dtype=bool)
 
-    @abc.abstractmethod
     def packets_received(self, L, alpha, L_prev, alpha_prev, gap, g, u):
-        """Receptions of one transmission.
+        """Receptions ``X`` ``(P, R̄)`` and the state after the last packet, for arrays of paths."""
+        from vnsim.engine._bind import SCALAR, bind
 
-        Parameters
-        ----------
-        L, alpha : channel state at ``t_k``
-        L_prev, alpha_prev : channel state at the start of the gap (``t_{k−1}``)
-        gap : ``t_k − t_{k−1}`` (s)
-        g : channel state before the gap
-        u : uniforms ``(P, R̄ + 1)``: column 0 for the gap, 1..R̄ for the packets
-
-        Returns
-        -------
-        X : bool ``(P, R̄)``; g : channel state after the last packet
-        """
-
-    @abc.abstractmethod
-    def distribution(self, L, alpha):
-        """Exact law of ``R_k`` at state ``(L, α)``, shape ``(..., R̄ + 1)``."""
+        fn = bind(self.math.packets, SCALAR, {})
+        cp = self.params()
+        arrs = np.broadcast_arrays(*(np.asarray(v, float) for v in (L, alpha, L_prev, alpha_prev, gap)))
+        g = np.broadcast_to(np.asarray(g, bool), arrs[0].shape)
+        X = np.zeros(arrs[0].shape + (self.packets,), bool)
+        g_out = np.zeros(arrs[0].shape, bool)
+        u = np.asarray(u, float)
+        for i in np.ndindex(arrs[0].shape):
+            g_out[i] = fn(*(float(a[i]) for a in arrs), bool(g[i]), u[i], cp, X[i])
+        return X, g_out
 
     def deliver(self, t, L, alpha, L_prev, alpha_prev, gap, g, u):
-        """``R_k`` at time ``t``: receptions, the antenna, deep fades and the ``received`` rule."""
-        X, g = self.packets_received(L, alpha, L_prev, alpha_prev, gap, g, u)
-        if self.directional:
-            X = X & in_antenna_range(alpha)[:, None]
-        X = X & ~in_fade(t, self.fades)[..., None]
-        return received_packets(X, self.received), g
+        """``R_k`` (and the channel state after it) for arrays of paths; ``u`` is ``(P, R̄ + 1)``."""
+        from vnsim.engine._bind import SCALAR, bind
+
+        fn = bind(deliver, SCALAR, {"channel_packets": self.math.packets})
+        cp, fades = self.params(), np.array(self.fades, dtype=np.float64).reshape(-1, 2)
+        X = np.zeros(self.packets, dtype=bool)
+        arrs = np.broadcast_arrays(*(np.asarray(v, float) for v in (t, L, alpha, L_prev, alpha_prev, gap)),
+                                   np.asarray(g, bool))
+        R, g_out = np.zeros(arrs[0].shape, np.int64), np.zeros(arrs[0].shape, bool)
+        for i in np.ndindex(arrs[0].shape):
+            R[i], g_out[i] = fn(*(float(a[i]) for a in arrs[:6]), bool(arrs[6][i]), np.asarray(u)[i], cp,
+                                fades, X)
+        return R, g_out
+
+    def distribution(self, L, alpha):
+        """Exact law of ``R_k`` at state ``(L, α)``, shape ``(..., R̄ + 1)``."""
+        from vnsim.engine._bind import SCALAR, bind
+
+        law = bind(self.math.law, SCALAR, {})
+        L, alpha = np.broadcast_arrays(np.asarray(L, float), np.asarray(alpha, float))
+        out = np.zeros(L.shape + (self.packets + 1,))
+        cp = self.params()
+        for i in np.ndindex(L.shape):
+            law(float(L[i]), float(alpha[i]), cp, out[i])
+        return out
 
 
 def law_from_bernoulli_prefix(p_first, p_next, packets):

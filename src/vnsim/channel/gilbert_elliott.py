@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vnsim.channel.base import Channel, in_antenna_range, law_from_bernoulli_prefix
+from vnsim.channel.base import (C_COUNT, C_POWER, C_SLOT, Channel, ChannelMath, in_antenna_range, nothing_law,
+                                prefix_law)
 
 
 def channel_ratio(L, alpha, power):
@@ -61,63 +62,76 @@ def n_step_good(good, p12, p21, n):
     return np.where(good, pi + (1.0 - pi) * lam_n, pi * (1.0 - lam_n))
 
 
-def count_law(pi_g, p12, p21, packets):
+def count_law(pi_g, p12, p21, packets, out):
     """Law of ``Σ X_j`` over ``R̄`` chain steps from the stationary law (forward recursion).
 
-    ``a[s, c]`` is the probability of being in state ``s`` (0 bad, 1 good)
-    having received ``c`` packets so far.
+    ``good[c]`` (``bad[c]``) is the probability of being good (bad) having received
+    ``c`` packets so far; the first step from stationarity stays stationary.
     """
-    pi_g, p12, p21 = np.broadcast_arrays(np.asarray(pi_g, float), p12, p21)
-    shape = pi_g.shape
-    good = np.zeros(shape + (packets + 1,))
-    bad = np.zeros(shape + (packets + 1,))
-    good_prev, bad_prev = pi_g, 1.0 - pi_g  # before the first step: stationary
-    # first step from stationarity stays stationary; receptions count when good
-    good[..., 1] = good_prev * (1.0 - p12) + bad_prev * p21
-    bad[..., 0] = good_prev * p12 + bad_prev * (1.0 - p21)
+    good = np.zeros(packets + 1)
+    bad = np.zeros(packets + 1)
+    good[1] = pi_g * (1.0 - p12) + (1.0 - pi_g) * p21
+    bad[0] = pi_g * p12 + (1.0 - pi_g) * (1.0 - p21)
+    g_new = np.zeros(packets + 1)
+    b_new = np.zeros(packets + 1)
     for _ in range(packets - 1):
-        g_new = np.zeros_like(good)
-        b_new = np.zeros_like(bad)
-        g_new[..., 1:] = good[..., :-1] * (1.0 - p12)[..., None] + bad[..., :-1] * p21[..., None]
-        b_new[...] = good * p12[..., None] + bad * (1.0 - p21)[..., None]
-        good, bad = g_new, b_new
-    return good + bad
+        g_new[0] = 0.0
+        for c in range(1, packets + 1):
+            g_new[c] = good[c - 1] * (1.0 - p12) + bad[c - 1] * p21
+        for c in range(packets + 1):
+            b_new[c] = good[c] * p12 + bad[c] * (1.0 - p21)
+        for c in range(packets + 1):
+            good[c] = g_new[c]
+            bad[c] = b_new[c]
+    for c in range(packets + 1):
+        out[c] = good[c] + bad[c]
+
+
+def ge_init(L, alpha, u, cp):
+    """``ChannelMath.init``: the stationary law at ``x(0)``; bad outside the antenna range."""
+    p12, p21 = transition_probs(L, alpha, cp[C_POWER])
+    return (u < stationary_good(p12, p21)) and in_antenna_range(alpha)
+
+
+def ge_packets(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X):
+    """``ChannelMath.packets``: ``⌊gap/slot⌋`` slots with the chain of the gap's start, then one step per packet.
+
+    The chain is frozen outside the antenna range (module docstring); ``slot < 0`` is
+    ``slot = "none"`` (frozen between transmissions).
+    """
+    slot = cp[C_SLOT]
+    n = 0
+    if slot > 0.0 and in_antenna_range(alpha_prev):
+        n = int(np.floor(gap / slot + 1e-9))
+    if n > 0:
+        q12, q21 = transition_probs(L_prev, alpha_prev, cp[C_POWER])
+        g = u[0] < n_step_good(g, q12, q21, float(n))
+    ok = in_antenna_range(alpha)
+    p12, p21 = transition_probs(L, alpha, cp[C_POWER])
+    for j in range(X.shape[0]):
+        p_good = (1.0 - p12) if g else p21
+        if ok:
+            g = u[j + 1] < p_good
+        X[j] = g
+    return g
+
+
+def ge_law(L, alpha, cp, out):
+    """``ChannelMath.law``: the chain at stationarity; for ``"prefix"`` ``P(R ≥ j) = π_G (1 − p12)^{j−1}``."""
+    packets = out.shape[0] - 1
+    if not in_antenna_range(alpha):
+        nothing_law(out)
+        return
+    p12, p21 = transition_probs(L, alpha, cp[C_POWER])
+    pi = stationary_good(p12, p21)
+    if cp[C_COUNT] != 0.0:
+        count_law(pi, p12, p21, packets, out)
+    else:
+        prefix_law(pi, 1.0 - p12, packets, out)
 
 
 @dataclass(frozen=True)
 class GilbertElliott(Channel):
     """The paper's state-dependent Gilbert–Elliott channel; see the module docstring."""
 
-    def init_state(self, L, alpha, u):
-        p12, p21 = transition_probs(L, alpha, self.power)
-        return (u < stationary_good(p12, p21)) & in_antenna_range(alpha)
-
-    def packets_received(self, L, alpha, L_prev, alpha_prev, gap, g, u):
-        if self.slot is None:
-            n = np.zeros(np.shape(gap), dtype=np.int64)
-        else:
-            n = np.floor(np.asarray(gap) / self.slot + 1e-9).astype(np.int64)
-        n = np.where(in_antenna_range(alpha_prev), n, 0)
-        q12, q21 = transition_probs(L_prev, alpha_prev, self.power)
-        g = np.where(n > 0, u[:, 0] < n_step_good(g, q12, q21, n), g)
-        ok = in_antenna_range(alpha)
-        p12, p21 = transition_probs(L, alpha, self.power)
-        X = np.zeros((len(g), self.packets), dtype=bool)
-        for j in range(self.packets):
-            p_good = np.where(g, 1.0 - p12, p21)
-            g = np.where(ok, u[:, j + 1] < p_good, g)
-            X[:, j] = g
-        return X, g
-
-    def distribution(self, L, alpha):
-        p12, p21 = transition_probs(L, alpha, self.power)
-        ok = in_antenna_range(alpha)
-        pi = stationary_good(p12, p21)
-        if self.received == "count":
-            law = count_law(pi, p12, p21, self.packets)
-        else:
-            # stationary first step: P(R >= 1) = π_G; then good→good w.p. 1 − p12
-            law = law_from_bernoulli_prefix(pi, 1.0 - p12, self.packets)
-        nothing = np.zeros(law.shape)
-        nothing[..., 0] = 1.0
-        return np.where(np.asarray(ok)[..., None], law, nothing)
+    math = ChannelMath(init=ge_init, packets=ge_packets, law=ge_law)

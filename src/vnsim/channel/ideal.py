@@ -10,7 +10,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vnsim.channel.base import Channel
+from vnsim.channel.base import Channel, ChannelMath
+
+
+def ideal_init(L, alpha, u, cp):
+    """``ChannelMath.init``: no state."""
+    return True
+
+
+def ideal_packets(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X):
+    """``ChannelMath.packets``: every packet arrives."""
+    for j in range(X.shape[0]):
+        X[j] = True
+    return g
+
+
+def ideal_law(L, alpha, cp, out):
+    """``ChannelMath.law``: ``R = R̄`` surely."""
+    for r in range(out.shape[0]):
+        out[r] = 0.0
+    out[out.shape[0] - 1] = 1.0
 
 
 @dataclass(frozen=True)
@@ -18,14 +37,4 @@ class Ideal(Channel):
     """All ``R̄`` packets received at every transmission."""
 
     directional = False
-
-    def init_state(self, L, alpha, u):
-        return np.ones(np.shape(L), dtype=bool)
-
-    def packets_received(self, L, alpha, L_prev, alpha_prev, gap, g, u):
-        return np.ones((len(g), self.packets), dtype=bool), g
-
-    def distribution(self, L, alpha):
-        law = np.zeros(np.shape(L) + (self.packets + 1,))
-        law[..., -1] = 1.0
-        return law
+    math = ChannelMath(init=ideal_init, packets=ideal_packets, law=ideal_law)

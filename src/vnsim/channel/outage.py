@@ -13,9 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import binom
 
-from vnsim.channel.base import Channel, in_antenna_range, law_from_bernoulli_prefix
+from vnsim.channel.base import C_COUNT, C_EXTRA, C_POWER, Channel, ChannelMath, in_antenna_range, prefix_law
 
 
 def reception_probability(L, alpha, power, threshold, nu):
@@ -25,24 +24,43 @@ def reception_probability(L, alpha, power, threshold, nu):
     return np.where(ok, np.exp(-threshold * np.abs(L) ** nu / (power * cos)), 0.0)
 
 
+def _w(L, alpha, cp):
+    return reception_probability(L, alpha, cp[C_POWER], cp[C_EXTRA], cp[C_EXTRA + 1])
+
+
+def outage_init(L, alpha, u, cp):
+    """``ChannelMath.init``: memoryless, no state."""
+    return True
+
+
+def outage_packets(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X):
+    """``ChannelMath.packets``: each packet i.i.d. Bernoulli(ϖ(x))."""
+    w = _w(L, alpha, cp)
+    for j in range(X.shape[0]):
+        X[j] = u[j + 1] < w
+    return g
+
+
+def outage_law(L, alpha, cp, out):
+    """``ChannelMath.law``: binomial for ``"count"``, geometric prefix for ``"prefix"``."""
+    packets = out.shape[0] - 1
+    w = _w(L, alpha, cp)
+    if cp[C_COUNT] != 0.0:
+        comb = 1.0  # C(R̄, r), updated in place (scipy's binom.pmf up to round-off)
+        for r in range(packets + 1):
+            out[r] = comb * w ** float(r) * (1.0 - w) ** float(packets - r)
+            comb = comb * (packets - r) / (r + 1)
+    else:
+        prefix_law(w, w, packets, out)
+
+
 @dataclass(frozen=True)
 class IIDOutage(Channel):
     """Memoryless channel: packets i.i.d. Bernoulli(ϖ(x))."""
 
     threshold: float = 0.1
     nu: float = 2.0
+    math = ChannelMath(init=outage_init, packets=outage_packets, law=outage_law)
 
-    def _w(self, L, alpha):
-        return reception_probability(L, alpha, self.power, self.threshold, self.nu)
-
-    def init_state(self, L, alpha, u):
-        return np.ones(np.shape(L), dtype=bool)
-
-    def packets_received(self, L, alpha, L_prev, alpha_prev, gap, g, u):
-        return u[:, 1:] < self._w(L, alpha)[:, None], g
-
-    def distribution(self, L, alpha):
-        w = np.asarray(self._w(L, alpha), float)
-        if self.received == "count":
-            return binom.pmf(np.arange(self.packets + 1), self.packets, w[..., None])
-        return law_from_bernoulli_prefix(w, w, self.packets)
+    def _extra_params(self):
+        return (self.threshold, self.nu)

@@ -34,20 +34,32 @@ class SDEBB:
 
     def h(self, L, alpha):
         """Threshold ``h(x)`` (packets)."""
-        r = channel_ratio(L, alpha, self.power)
-        return np.where(np.isfinite(r), self.h_gain * self.packets * np.exp(-self.h_decay * np.where(np.isfinite(r), r, 0.0)), 0.0)
+        return sdebb_h(L, alpha, self.power, self.packets, self.h_gain, self.h_decay)
 
     def gamma(self, L, alpha):
         """Exponent ``γ(x)`` (1/packet)."""
-        r = channel_ratio(L, alpha, self.power)
-        return np.where(np.isfinite(r) & (r > 0), self.gamma_gain / np.where(r > 0, r, 1.0), 0.0)
+        return sdebb_gamma(L, alpha, self.power, self.gamma_gain)
 
     def G(self, L, alpha):
         """Lemma 1: ``G = e^{−hγ}(1 + hγ)``, a bound on ``E[2^{−R}]`` if the SD-EBB bound holds."""
         return G_from_h_gamma(self.h(L, alpha), self.gamma(L, alpha))
 
 
+def sdebb_h(L, alpha, power, packets, h_gain, h_decay):
+    """``h(x) = h_gain R̄ e^{−h_decay r}``; 0 outside the antenna range (nothing is received)."""
+    r = channel_ratio(L, alpha, power)
+    fin = np.isfinite(r)
+    return np.where(fin, h_gain * packets * np.exp(-h_decay * np.where(fin, r, 0.0)), 0.0)
+
+
+def sdebb_gamma(L, alpha, power, gamma_gain):
+    """``γ(x) = gamma_gain / r``; 0 outside the antenna range."""
+    r = channel_ratio(L, alpha, power)
+    ok = np.isfinite(r) & (r > 0)
+    return np.where(ok, gamma_gain / np.where(ok, r, 1.0), 0.0)
+
+
 def G_from_h_gamma(h, gamma):
     """``G = e^{−hγ} (1 + hγ)`` of Lemma 1 (lem:G)."""
-    y = np.asarray(h) * np.asarray(gamma)
+    y = h * gamma
     return np.exp(-y) * (1.0 + y)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vnsim.dynamics.base import ErrorBound, VehicleModel
+from vnsim.dynamics.base import ErrorBound, ModelMath, VehicleModel
 
 
 def closed_loop(L, alpha, alpha_hat, n1, n2, Ld, alphad, K_L, K_alpha, kv, kw):
@@ -37,6 +37,44 @@ def closed_loop(L, alpha, alpha_hat, n1, n2, Ld, alphad, K_L, K_alpha, kv, kw):
 def alpha_predictor(alpha_hat, alphad, K_alpha):
     """Nominal predictor of the bearing angle, eq:pre_alpha."""
     return K_alpha * (alphad - alpha_hat)
+
+
+#: indices into ``AlphaLFormation.params()``
+P_LD, P_ALPHAD, P_KL, P_KALPHA, P_KV, P_KW, P_D = range(7)
+
+
+def alpha_l_rhs(x, xh, w, p, out):
+    """``ModelMath.rhs`` of the reduced model: eq:closed-loop on ``x = (L, α)``, ``xh = (α̂,)``."""
+    dL, da = closed_loop(x[0], x[1], xh[0], w[0], w[1], p[P_LD], p[P_ALPHAD], p[P_KL], p[P_KALPHA],
+                         p[P_KV], p[P_KW])
+    out[0] = dL
+    out[1] = da
+
+
+def alpha_l_predictor(x, xh, p, out):
+    """``ModelMath.predictor``: eq:pre_alpha (both ends run it)."""
+    out[0] = alpha_predictor(xh[0], p[P_ALPHAD], p[P_KALPHA])
+
+
+def alpha_l_measured(x, p, out):
+    """``ModelMath.measured``: only α is transmitted."""
+    out[0] = x[1]
+
+
+def alpha_l_outputs(x, p, out):
+    """``ModelMath.outputs``: ``(L, α)``."""
+    out[0] = x[0]
+    out[1] = x[1]
+
+
+def alpha_l_channel_state(x, p):
+    """``ModelMath.channel_state``: the channel sees ``(L, α)``."""
+    return x[0], x[1]
+
+
+def alpha_l_broken(x, p):
+    """``ModelMath.broken``: the model is undefined at ``L <= 0``."""
+    return x[0] <= 0.0
 
 
 def certified_L_e(kv: float, kw: float, M: float, L_min: float) -> float:
@@ -98,8 +136,13 @@ class AlphaLFormation(VehicleModel):
         """π/2: the antenna half-range, so the initial box holds every α the link allows."""
         return float(np.pi / 2)
 
-    def predictor(self, x, xhat):
-        return alpha_predictor(xhat, self.alphad, self.K_alpha)
+    def params(self):
+        return np.array([self.Ld, self.alphad, self.K_L, self.K_alpha, self.kv, self.kw,
+                         getattr(self, "d", 0.0)], dtype=np.float64)
+
+    def tx_bounds(self):
+        """The leader's antenna covers ``|α| < π/2``: a reception proves α lies there."""
+        return np.array([[-np.pi / 2, np.pi / 2]])
 
     @property
     def setpoint(self):
@@ -109,15 +152,6 @@ class AlphaLFormation(VehicleModel):
         return ErrorBound(L_e=certified_L_e(self.kv, self.kw, self.M, self.L_min),
                           L_x=0.0, L_w=1.0, w1=1.0, w2=1.0, M=self.M)
 
-    def measured(self, x):
-        return self.outputs(x)[:, 1:2]
-
-    def channel_state(self, x):
-        out = self.outputs(x)
-        return out[:, 0], out[:, 1]
-
-    def broken(self, x):
-        return self.outputs(x)[:, 0] <= 0.0
 
 
 @dataclass(frozen=True)
@@ -126,16 +160,8 @@ class AlphaL(AlphaLFormation):
 
     state_names = ("L", "alpha")
     state_units = ("m", "rad")
+    math = ModelMath(rhs=alpha_l_rhs, predictor=alpha_l_predictor, measured=alpha_l_measured,
+                     outputs=alpha_l_outputs, channel_state=alpha_l_channel_state, broken=alpha_l_broken)
 
     def initial_state(self):
         return np.array([self.L0, self.alpha0])
-
-    def rhs(self, x, xhat, w):
-        dL, da = closed_loop(
-            x[:, 0], x[:, 1], xhat[:, 0], w[:, 0], w[:, 1],
-            self.Ld, self.alphad, self.K_L, self.K_alpha, self.kv, self.kw,
-        )
-        return np.stack((dL, da), axis=1)
-
-    def outputs(self, x):
-        return x

@@ -25,6 +25,15 @@ Rules for implementing a new model
    when it gives no ``[quantizer] U0``; the box ``x̂(0) ± U0`` must contain
    ``y(x(0))``. The base rule (twice the initial estimation error) suits any
    model; override it where the model has a natural range (α–L: the antenna).
+The math (rules 1–7) is written once, in plain functions collected in the class
+attribute ``math`` (:class:`ModelMath`), on *component-major* values: ``x[c]`` is
+component ``c`` — a float in the compiled engine (one path), an array over paths in
+the reference engine — and results are written into ``out[c]``. So the functions use
+only element-wise operations (``np.where``, not ``if``, on values), loops over
+components, and the model's constants from ``p = model.params()`` (a float array).
+Both engines bind and call these functions as written (:mod:`vnsim.engine._bind`); the
+array methods below (``rhs``, ``outputs``, …, shape ``(P, n)``) wrap them for other
+callers.
 Nothing in the engine depends on a particular model.
 """
 
@@ -32,6 +41,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -47,6 +57,27 @@ class ErrorBound:
     w2: float = 1.0
     M: float = 0.0
     """Disturbance bound ``|w|_inf <= M`` used by the box growth (Prop. 2)."""
+
+
+def never_broken(x, p):
+    """Rule 7 for models defined everywhere: only non-finite states (caught by the engine) fail."""
+    return x[0] != x[0]
+
+
+class ModelMath(NamedTuple):
+    """The model's math (rules 1–7) as plain component-major functions (module docstring).
+
+    ``rhs(x, xh, w, p, out)``, ``predictor(x, xh, p, out)``, ``measured(x, p, out)``,
+    ``outputs(x, p, out)`` write into ``out``; ``channel_state(x, p)`` returns ``(L, α)``;
+    ``broken(x, p)`` returns a flag.
+    """
+
+    rhs: Callable
+    predictor: Callable
+    measured: Callable
+    outputs: Callable
+    channel_state: Callable
+    broken: Callable = never_broken
 
 
 class VehicleModel(abc.ABC):
@@ -78,21 +109,32 @@ class VehicleModel(abc.ABC):
     def initial_estimate(self) -> np.ndarray:
         """``x̂(0^-)`` of the transmitted components, shape ``(n_tx,)``."""
 
+    math: ClassVar[ModelMath]
+
     @abc.abstractmethod
+    def params(self) -> np.ndarray:
+        """The constants the functions of ``math`` read, as a float array ``p``."""
+
+    def _call(self, fn, n_out, *arrays):
+        out = np.empty((n_out, arrays[0].shape[0]))
+        fn(*(np.asarray(a, float).T for a in arrays), self.params(), out)
+        return out.T
+
     def rhs(self, x: np.ndarray, xhat: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """True closed-loop ``dx/dt`` with the controller using ``x̂``."""
+        """True closed-loop ``dx/dt`` with the controller using ``x̂``, shape ``(P, n_state)``."""
+        return self._call(self.math.rhs, self.n_state, x, xhat, w)
 
-    @abc.abstractmethod
     def predictor(self, x: np.ndarray, xhat: np.ndarray) -> np.ndarray:
-        """Nominal predictor ``dx̂/dt`` (eq:controller)."""
+        """Nominal predictor ``dx̂/dt`` (eq:controller), shape ``(P, n_tx)``."""
+        return self._call(self.math.predictor, self.n_tx, x, xhat)
 
-    @abc.abstractmethod
     def measured(self, x: np.ndarray) -> np.ndarray:
         """Transmitted quantity ``y(x)``, shape ``(P, n_tx)``."""
+        return self._call(self.math.measured, self.n_tx, x)
 
-    @abc.abstractmethod
     def outputs(self, x: np.ndarray) -> np.ndarray:
         """Reported outputs, shape ``(P, len(output_names))``."""
+        return self._call(self.math.outputs, len(self.output_names), x)
 
     @property
     @abc.abstractmethod
@@ -103,9 +145,10 @@ class VehicleModel(abc.ABC):
     def error_bound(self) -> ErrorBound:
         """Certified error-growth constants (Assumption 2)."""
 
-    @abc.abstractmethod
     def channel_state(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(L, alpha)`` seen by the channel, each shape ``(P,)``."""
+        L, a = self.math.channel_state(np.asarray(x, float).T, self.params())
+        return np.broadcast_to(L, x.shape[:1]).astype(float), np.broadcast_to(a, x.shape[:1]).astype(float)
 
     def initial_error(self) -> float:
         """``|y(x(0)) − x̂(0^-)|_∞``: the half-width the initial box needs at least."""
@@ -123,8 +166,16 @@ class VehicleModel(abc.ABC):
         return float(min(max(2.0 * self.initial_error(), 1.0), np.finfo(float).max))
 
     def broken(self, x: np.ndarray) -> np.ndarray:
-        """States where the model is undefined (besides non-finite values)."""
-        return np.zeros(x.shape[0], dtype=bool)
+        """States where the model is undefined (besides non-finite values), shape ``(P,)``."""
+        return np.broadcast_to(self.math.broken(np.asarray(x, float).T, self.params()), x.shape[:1]).copy()
+
+    def tx_bounds(self) -> np.ndarray:
+        """Range ``[lo, hi]`` of each transmitted component that a reception proves, ``(n_tx, 2)``.
+
+        ``±inf`` (the default) where a reception says nothing; the α–L models give the
+        antenna range of α. Used by ``[quantizer] bound = "antenna"`` (SPEC 8.8).
+        """
+        return np.tile([-np.inf, np.inf], (self.n_tx, 1))
 
     def tracking_error(self, x: np.ndarray) -> np.ndarray:
         """``x̄ = outputs - setpoint``, shape ``(P, n_out)``."""

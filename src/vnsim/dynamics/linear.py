@@ -18,16 +18,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vnsim.dynamics.base import ErrorBound, VehicleModel
+from vnsim.dynamics.base import ErrorBound, ModelMath, VehicleModel
 
 
-def _rows_times(x, M):
-    """``x @ M.T`` row by row with a fixed summation order.
+# params() layout: [A (n×n, row-major), BK (n×n), A − BK (n×n), distance0]
+def _matvec(Mflat, off, n, i, v):
+    """Row ``i`` of the n×n matrix stored at ``Mflat[off:]`` times ``v``, summed in index order.
 
-    Not BLAS: its kernels depend on the number of rows, and a path's result must
-    not depend on its batch (SPEC 4).
+    A fixed order, not BLAS: its kernels depend on the number of rows, and a path's
+    result must not depend on its batch (SPEC 4).
     """
-    return (x[:, None, :] * M[None, :, :]).sum(axis=-1)
+    s = Mflat[off + i * n] * v[0]
+    for j in range(1, n):
+        s = s + Mflat[off + i * n + j] * v[j]
+    return s
+
+
+def linear_rhs(x, xh, w, p, out):
+    """``ModelMath.rhs``: ``dx/dt = A x − B K x̂ + w``."""
+    n = x.shape[0]
+    for i in range(n):
+        out[i] = _matvec(p, 0, n, i, x) - _matvec(p, n * n, n, i, xh) + w[i]
+
+
+def linear_predictor(x, xh, p, out):
+    """``ModelMath.predictor``: ``dx̂/dt = (A − B K) x̂``."""
+    n = x.shape[0]
+    for i in range(n):
+        out[i] = _matvec(p, 2 * n * n, n, i, xh)
+
+
+def linear_identity(x, p, out):
+    """``ModelMath.measured`` and ``outputs``: the whole state."""
+    for i in range(x.shape[0]):
+        out[i] = x[i]
+
+
+def linear_channel_state(x, p):
+    """``ModelMath.channel_state``: ``L = distance0 + |x|_∞``, ``α = 0`` (module docstring)."""
+    n = x.shape[0]
+    m = np.abs(x[0])
+    for i in range(1, n):
+        m = np.maximum(m, np.abs(x[i]))
+    return p[3 * n * n] + m, np.where(m == m, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -40,6 +73,8 @@ class Linear(VehicleModel):
     x0: tuple = (1.0, 0.0)
     M: float = 0.0
     distance0: float = 4.0
+    math = ModelMath(rhs=linear_rhs, predictor=linear_predictor, measured=linear_identity,
+                     outputs=linear_identity, channel_state=linear_channel_state)
 
     def __post_init__(self):
         n = len(self.x0)
@@ -85,19 +120,10 @@ class Linear(VehicleModel):
     def initial_estimate(self):
         return np.zeros(len(self.x0))
 
-    def rhs(self, x, xhat, w):
-        A, B, K = np.asarray(self.A), np.asarray(self.B), np.asarray(self.K)
-        return _rows_times(x, A) - _rows_times(xhat, B @ K) + w
-
-    def predictor(self, x, xhat):
-        A, B, K = np.asarray(self.A), np.asarray(self.B), np.asarray(self.K)
-        return _rows_times(xhat, A - B @ K)
-
-    def measured(self, x):
-        return x
-
-    def outputs(self, x):
-        return x
+    def params(self):
+        A, B, K = np.asarray(self.A, float), np.asarray(self.B, float), np.asarray(self.K, float)
+        BK = B @ K
+        return np.concatenate([A.ravel(), BK.ravel(), (A - BK).ravel(), [self.distance0]])
 
     @property
     def setpoint(self):
@@ -106,6 +132,3 @@ class Linear(VehicleModel):
     def error_bound(self):
         L_e = float(np.abs(np.asarray(self.A)).sum(axis=1).max())
         return ErrorBound(L_e=max(L_e, 1e-12), L_x=0.0, L_w=1.0, w1=1.0, w2=1.0, M=self.M)
-
-    def channel_state(self, x):
-        return self.distance0 + np.abs(x).max(axis=1), np.zeros(x.shape[0])

@@ -18,7 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vnsim.dynamics.alpha_l import AlphaLFormation
+from vnsim.dynamics.alpha_l import (P_ALPHAD, P_D, P_KALPHA, P_KL, P_KV, P_KW, P_LD, AlphaLFormation,
+                                     alpha_l_predictor)
+from vnsim.dynamics.base import ModelMath
 
 
 def wrap_angle(a):
@@ -56,6 +58,46 @@ def unicycle(v, w, th):
     return v * np.cos(th), v * np.sin(th), w
 
 
+def _pose(x, p):
+    return relative_pose(x[0], x[1], x[2], x[3], x[4], x[5], p[P_D])
+
+
+def unicycles_rhs(x, xh, w, p, out):
+    """``ModelMath.rhs``: leader ``v1 = kv L + n1``, ``ω1 = kw α + n2``; follower eq:control with α̂."""
+    L, alpha, phi = _pose(x, p)
+    ah = xh[0]
+    v1 = p[P_KV] * L + w[0]
+    w1 = p[P_KW] * alpha + w[1]
+    v2, w2 = follower_control(L, phi, ah, v1, p[P_KW] * ah, p[P_LD], p[P_ALPHAD], p[P_KL], p[P_KALPHA], p[P_D])
+    out[0], out[1], out[2] = unicycle(v1, w1, x[2])
+    out[3], out[4], out[5] = unicycle(v2, w2, x[5])
+
+
+def unicycles_measured(x, p, out):
+    """``ModelMath.measured``: the bearing α of the poses."""
+    L, alpha, phi = _pose(x, p)
+    out[0] = alpha
+
+
+def unicycles_outputs(x, p, out):
+    """``ModelMath.outputs``: ``(L, α)`` of the poses."""
+    L, alpha, phi = _pose(x, p)
+    out[0] = L
+    out[1] = alpha
+
+
+def unicycles_channel_state(x, p):
+    """``ModelMath.channel_state``: ``(L, α)`` of the poses."""
+    L, alpha, phi = _pose(x, p)
+    return L, alpha
+
+
+def unicycles_broken(x, p):
+    """``ModelMath.broken``: undefined at ``L <= 0``."""
+    L, alpha, phi = _pose(x, p)
+    return L <= 0.0
+
+
 @dataclass(frozen=True)
 class TwoUnicycles(AlphaLFormation):
     """Leader and follower poses ``(p_x1, p_y1, θ1, p_x2, p_y2, θ2)``.
@@ -71,27 +113,11 @@ class TwoUnicycles(AlphaLFormation):
 
     state_names = ("px1", "py1", "theta1", "px2", "py2", "theta2")
     state_units = ("m", "m", "rad", "m", "m", "rad")
+    math = ModelMath(rhs=unicycles_rhs, predictor=alpha_l_predictor, measured=unicycles_measured,
+                     outputs=unicycles_outputs, channel_state=unicycles_channel_state, broken=unicycles_broken)
 
     def initial_state(self):
         beta = 0.0 - self.alpha0
         fx, fy = -self.L0 * np.cos(beta), -self.L0 * np.sin(beta)
         th2 = beta
         return np.array([0.0, 0.0, 0.0, fx - self.d * np.cos(th2), fy - self.d * np.sin(th2), th2])
-
-    def _pose(self, x):
-        return relative_pose(x[:, 0], x[:, 1], x[:, 2], x[:, 3], x[:, 4], x[:, 5], self.d)
-
-    def rhs(self, x, xhat, w):
-        L, alpha, phi = self._pose(x)
-        ah = xhat[:, 0]
-        v1 = self.kv * L + w[:, 0]
-        w1 = self.kw * alpha + w[:, 1]
-        v2, w2 = follower_control(L, phi, ah, v1, self.kw * ah, self.Ld, self.alphad,
-                                  self.K_L, self.K_alpha, self.d)
-        a = unicycle(v1, w1, x[:, 2])
-        b = unicycle(v2, w2, x[:, 5])
-        return np.stack(a + b, axis=1)
-
-    def outputs(self, x):
-        L, alpha, _ = self._pose(x)
-        return np.stack((L, alpha), axis=1)

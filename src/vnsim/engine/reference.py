@@ -1,11 +1,16 @@
 """The reference simulator: readable, following SPEC section 4 to the letter.
 
-One call of :func:`run_chunk` simulates a block of paths of one scheme. It is
-vectorised over paths with NumPy, but every path follows its own clock:
+One call of :func:`run_chunk` simulates a block of paths of one scheme. The ODE and the
+grid-point rules run vectorised over paths with NumPy (component-major arrays: ``X[c]``
+is component ``c`` of every path); each transmission runs for its path alone. Every
+step is a function of :mod:`vnsim.engine.semantics` or of a block, bound to the
+scenario's blocks by :mod:`vnsim.engine._bind` with :data:`~vnsim.engine._bind.LIBM`
+(NumPy with the C library's ``exp``, ``log``, … so that the compiled engine, which runs
+the same functions, gives the same bits). Per path:
 
 * fixed-step RK4 on the ``dt`` grid; a scheduled transmission time inside a
   step is reached exactly by a partial step (self-triggered, periodic);
-* event conditions are checked on the grid only (event-triggered);
+* grid tests (event-triggered) are checked on the grid only;
 * at ``t_k``, in order: the encoder reads ``x(t_k)``; the channel delivers
   ``R_k``; the decoder jumps ``(x̂, U)``; the trigger picks ``t_{k+1}``;
 * every transmission time is ``< horizon`` (none at the final instant);
@@ -13,116 +18,45 @@ vectorised over paths with NumPy, but every path follows its own clock:
   undefined (α–L: ``L <= 0``), or after more than ``lost_link_s`` with
   ``|α| >= π/2``, or when it ends the horizon outside the antenna range
   (:func:`lost_at_horizon`); failures are counted with their time and reason;
+  a sample path's trajectory is NaN after its failure;
 * every draw is ``uniform(seed, path, stream, counter)``, so a path's result
   does not depend on chunking (see :mod:`vnsim.engine.rng`).
 """
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from vnsim.channel.base import in_antenna_range
-from vnsim.codec.quantizer import grow, refine
-from vnsim.engine import rng, run_in_chunks, scheme_meta
-from vnsim.metrics import RATE_BIN, PathAccumulators, SchemeStats
+from vnsim.codec.quantizer import grow
+from vnsim.engine import _bind, rng, run_in_chunks, scheme_meta, semantics
+from vnsim.engine.semantics import FAILURE_REASONS, LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS
+from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
 from vnsim.scenario import Scenario
 
-#: Times closer than this to a grid point count as on it (s).
-TIME_EPS = 1e-12
+__all__ = ["TIME_EPS", "lost_at_horizon", "run_chunk", "run_scheme"]
+
+_BOUND: dict = {}
 
 
-def rk4_step(model, x, xhat, w, h):
-    """One classical RK4 step of the augmented system ``(x, x̂)`` with per-path step ``h``."""
-    h = h[:, None]
+def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
+    """The SPEC 4 steps and block functions bound to the blocks of ``scn`` and ``trigger`` (NumPy, libm)."""
+    classes = (type(scn.model), type(scn.channel), type(trigger))
+    if classes not in _BOUND:
+        roles = semantics.roles(scn.model, scn.channel, trigger)
+        memo: dict = {}
 
-    def f(xx, hh):
-        return model.rhs(xx, hh, w), model.predictor(xx, hh)
+        def b(fn):
+            return _bind.bind(fn, _bind.LIBM, roles, _memo=memo)
 
-    k1x, k1h = f(x, xhat)
-    k2x, k2h = f(x + 0.5 * h * k1x, xhat + 0.5 * h * k1h)
-    k3x, k3h = f(x + 0.5 * h * k2x, xhat + 0.5 * h * k2h)
-    k4x, k4h = f(x + h * k3x, xhat + h * k3h)
-    return (x + h / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x),
-            xhat + h / 6.0 * (k1h + 2 * k2h + 2 * k3h + k4h))
-
-
-def disturbance(scn: Scenario, paths, i):
-    """``n1, n2, …`` uniform in ``[−M, M]``, constant over grid step ``i`` (SPEC 4)."""
-    model = scn.model
-    M = model.error_bound().M
-    nw = model.n_dist
-    if M == 0.0 or nw == 0:
-        return np.zeros((len(paths), nw))
-    u = rng.uniform(scn.seed, paths[:, None], rng.STREAM_NOISE, i * nw + np.arange(nw))
-    return M * (2.0 * u - 1.0)
-
-
-class _PathState:
-    """Mutable per-path state of one chunk (owned by :func:`run_chunk` only)."""
-
-    def __init__(self, scn: Scenario, paths):
-        model, ch, q = scn.model, scn.channel, scn.quantizer
-        P = len(paths)
-        self.x = np.tile(model.initial_state(), (P, 1))
-        self.xhat = np.tile(model.initial_estimate(), (P, 1))
-        self.U = np.full(P, q.U0)  # U(t_last^+); before t = 0 it is U(0)
-        self.t_last = np.zeros(P)
-        self.t_next = np.zeros(P)  # every scheme transmits at t = 0
-        self.k = np.zeros(P, np.int64)
-        L, a = model.channel_state(self.x)
-        self.L_prev, self.a_prev = L.copy(), a.copy()
-        self.g = ch.init_state(L, a, rng.uniform(scn.seed, paths, rng.STREAM_INIT, 0))
-        self.alive = np.ones(P, bool)
-        self.fail_time = np.full(P, np.nan)
-        self.fail_reason = np.full(P, "", dtype=object)
-        self.lost = np.zeros(P)
-
-
-def transmit(scn: Scenario, trigger, paths, s: _PathState, acc: PathAccumulators, idx, t, log):
-    """Transmissions of paths ``idx`` at times ``t`` (SPEC 4, order of operations at ``t_k``)."""
-    model, ch, q = scn.model, scn.channel, scn.quantizer
-    bound = model.error_bound()
-    x = s.x[idx]
-    # 1. the encoder reads x(t_k); the box has grown since the last transmission
-    L, a = model.channel_state(x)
-    gap = t - s.t_last[idx]
-    U_k = grow(s.U[idx], gap, bound.L_e, bound.L_w, bound.M)
-    # 2. the channel delivers R_k
-    counters = s.k[idx, None] * (q.packets + 1) + np.arange(q.packets + 1)
-    u = rng.uniform(scn.seed, paths[idx, None], rng.STREAM_CHANNEL, counters)
-    R, s.g[idx] = ch.deliver(t, L, a, s.L_prev[idx], s.a_prev[idx], gap, s.g[idx], u)
-    # 3. the decoder jumps (x̂, U) — ACK feedback keeps the encoder in step
-    upd = refine(model.measured(x), s.xhat[idx], U_k, R, q)
-    s.xhat[idx], s.U[idx] = upd.xhat, upd.U
-    # 4. the trigger picks t_{k+1} from the true x(t_k)
-    t_next, outside = trigger.schedule(ch, t, L, a)
-    s.t_next[idx] = t_next
-    acc.record_transmissions(idx, t, R, gap, s.k[idx] > 0, upd.saturated,
-                             np.where(outside, np.minimum(t_next, scn.horizon) - t, 0.0))  # within the run
-    for j, p in enumerate(idx):
-        if p in log:
-            log[p].append((float(t[j]), int(R[j]), float(U_k[j]), bool(upd.saturated[j])))
-    s.t_last[idx] = t
-    s.L_prev[idx], s.a_prev[idx] = L, a
-    s.k[idx] += 1
-
-
-def _check_failures(scn: Scenario, s: _PathState, t):
-    """Mark paths that leave the region where the model is defined (SPEC 4, Failure)."""
-    model = scn.model
-    a = s.alive
-    finite = np.all(np.isfinite(s.x), axis=1) & np.all(np.isfinite(s.xhat), axis=1)
-    broken = ~finite
-    broken[finite] = model.broken(s.x[finite])
-    _, alpha = model.channel_state(np.where(finite[:, None], s.x, 1.0))
-    out = ~in_antenna_range(alpha)
-    s.lost = np.where(out & a, s.lost + scn.dt, 0.0)
-    lost = s.lost > scn.lost_link_s + TIME_EPS
-    for mask, why in ((~finite, "non-finite"), (broken & finite, "undefined"), (lost, "lost link")):
-        new = a & mask & s.alive
-        s.fail_reason[new] = why
-        s.fail_time[new] = t
-        s.alive &= ~new
+        _BOUND[classes] = SimpleNamespace(
+            rk4_step=b(semantics.rk4_step), transmission=b(semantics.transmission),
+            grid_check=b(semantics.grid_check), start_link=b(semantics.start_link),
+            grow=b(grow), outputs=b(roles["model_outputs"]), measured=b(roles["model_measured"]),
+            channel_state=b(roles["model_channel_state"]), fires=b(roles["trigger_fires"]))
+    return _BOUND[classes]
 
 
 def lost_at_horizon(alpha_end, failed, fail_time, fail_reason, horizon):
@@ -142,73 +76,115 @@ def lost_at_horizon(alpha_end, failed, fail_time, fail_reason, horizon):
     return failed | new, fail_time, fail_reason
 
 
+def _outputs(F, X, mp, n_out):
+    out = np.empty((n_out, X.shape[1]))
+    F.outputs(X, mp, out)
+    return out
+
+
 def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     """Simulate paths ``paths`` (global indices) of one scheme; return their statistics.
 
     This is the unit of distribution: it depends only on ``(scn, trigger, paths)``.
     """
     paths = np.asarray(paths, dtype=np.int64)
-    model, q = scn.model, scn.quantizer
-    N, dt, T_end = scn.n_steps, scn.dt, scn.horizon
-    P = len(paths)
-    n_rate = int(np.ceil(T_end / RATE_BIN - 1e-9))
-    acc = PathAccumulators(P, len(model.output_names), q.packets, N + 1, n_rate)
-    s = _PathState(scn, paths)
+    cfg, inp = semantics.config(scn, trigger), semantics.inputs(scn, trigger)
+    F = bound_functions(scn, trigger)
+    N, dt, T_end, P = cfg.n_steps, cfg.dt, cfg.horizon, len(paths)
+    n, m, n_out, R1 = cfg.n_state, cfg.n_tx, cfg.n_out, cfg.packets + 1
+    stab = stability_setup(scn)
+    acc = PathAccumulators(P, n_out, cfg.packets, N + 1, cfg.n_rate, n_stab=stab.n_pts)
+    sp = inp.setpoint[:, None]
+    X = np.repeat(inp.x0[:, None], P, axis=1)  # component-major: X[c] is component c of every path
+    XH = np.repeat(inp.xh0[:, None], P, axis=1)
+    links = np.zeros((P, LK_N))
+    with np.errstate(over="ignore"):  # uint64 arithmetic wraps by design
+        key_ch = [int(k) for k in rng.key(cfg.seed, paths, rng.STREAM_CHANNEL)]
+    u_init = rng.uniform(cfg.seed, paths, rng.STREAM_INIT, 0)
+    for j in range(P):
+        F.start_link(cfg, inp, X[:, j], float(u_init[j]), links[j])
+    alive = np.ones(P, bool)
+    fail_time = np.full(P, np.nan)
+    fail_code = np.zeros(P, np.int64)
+    y, u, Xp, law = np.zeros(m), np.zeros(R1), np.zeros(cfg.packets, bool), np.zeros(R1)
     sample_rows = [j for j, p in enumerate(paths) if p < scn.sample_paths]
     log = {j: [] for j in sample_rows}
-    traj = {j: np.full((N + 1, model.n_state + model.n_tx + 1), np.nan) for j in sample_rows}
-    bound = model.error_bound()
+    traj = {j: np.full((N + 1, n + m + 1), np.nan) for j in sample_rows}
+
+    def transmit(rows, t):
+        with np.errstate(over="ignore"):  # the counter-based draws wrap mod 2**64 by design
+            for j in rows:
+                R, U_k, sat = F.transmission(cfg, inp, float(t[j] if np.ndim(t) else t), X[:, j], XH[:, j],
+                                             links[j], key_ch[j], acc, j, y, u, Xp, law)
+                if j in log:
+                    log[j].append((float(links[j, LK_TLAST]), int(R), float(U_k), bool(sat)))
 
     def snapshot(i, t):
         for j in sample_rows:
-            Ugrid = grow(s.U[j], t - s.t_last[j], bound.L_e, bound.L_w, bound.M)
-            traj[j][i] = np.concatenate([s.x[j], s.xhat[j], [Ugrid]])
+            if alive[j]:
+                U_t = F.grow(links[j, LK_U], t - links[j, LK_TLAST], cfg.L_e, cfg.L_w, cfg.M)
+                traj[j][i] = np.concatenate([X[:, j], XH[:, j], [U_t]])
 
-    xbar = np.abs(model.tracking_error(s.x))
-    acc.record_grid(0, model.outputs(s.x), s.alive)
-    transmit(scn, trigger, paths, s, acc, np.arange(P), np.zeros(P), log)
+    out = _outputs(F, X, inp.mp, n_out)
+    xbar = np.abs(out - sp)
+    acc.record_grid(0, out.T, alive)
+    book_norm(acc.stab_at, acc.stab_sup, np.arange(P), 0, weighted_norm(out - sp, inp.weights), stab.m)
+    transmit(range(P), 0.0)
     snapshot(0, 0.0)
     for i in range(N):
         t0, t1 = i * dt, (i + 1) * dt
-        w = disturbance(scn, paths, i)
+        W = np.zeros((cfg.n_dist, P))
+        if cfg.M != 0.0 and cfg.n_dist:  # n_c uniform in [−M, M], constant over the step (SPEC 4)
+            counters = i * cfg.n_dist + np.arange(cfg.n_dist)
+            W = cfg.M * (2.0 * rng.uniform(cfg.seed, paths[None, :], rng.STREAM_NOISE, counters[:, None]) - 1.0)
         tau = np.full(P, t0)
         # integrate to the grid point, stopping exactly at scheduled transmissions
         while True:
-            due = s.alive & (s.t_next < t1 + TIME_EPS) & (s.t_next < T_end - TIME_EPS)
-            target = np.where(due, s.t_next, t1)
-            run = s.alive & (target > tau)
-            if run.any():
-                r = np.flatnonzero(run)
-                s.x[r], s.xhat[r] = rk4_step(model, s.x[r], s.xhat[r], w[r], target[r] - tau[r])
-            tau = np.where(s.alive, target, tau)
+            t_next = links[:, LK_TNEXT].copy()
+            due = alive & (t_next < t1 + TIME_EPS) & (t_next < T_end - TIME_EPS)
+            target = np.where(due, t_next, t1)
+            run = np.flatnonzero(alive & (target > tau))
+            if run.size:
+                xr, xhr = X[:, run].copy(), XH[:, run].copy()
+                ws = tuple(np.empty_like(xr) for _ in range(4)) + tuple(np.empty_like(xhr) for _ in range(4)) \
+                    + (np.empty_like(xr), np.empty_like(xhr))
+                F.rk4_step(xr, xhr, W[:, run], target[run] - tau[run], inp.mp, ws)
+                X[:, run], XH[:, run] = xr, xhr
+            tau = np.where(alive, target, tau)
             fire = np.flatnonzero(due)
             if fire.size == 0:
                 break
-            transmit(scn, trigger, paths, s, acc, fire, s.t_next[fire].copy(), log)
-        # grid point i + 1
-        _check_failures(scn, s, t1)
-        live = np.flatnonzero(s.alive)
-        out = model.outputs(s.x[live])
-        xbar_new = np.abs(out - model.setpoint)
-        acc.abs_error_integral[live] += 0.5 * (xbar[live] + xbar_new) * dt  # trapezoid
-        xbar[live] = xbar_new
-        acc.record_grid(i + 1, model.outputs(np.where(s.alive[:, None], s.x, np.nan)), s.alive)
-        if i + 1 < N:
-            e = model.measured(s.x[live]) - s.xhat[live]
-            fire = live[trigger.fires(e, model.tracking_error(s.x[live]))]
-            if fire.size:
-                transmit(scn, trigger, paths, s, acc, fire, np.full(fire.size, t1), log)
+            transmit(fire, t_next)
+        # grid point i + 1: failures, tracking error, envelope, stability, grid test
+        code, lost = F.grid_check(X, XH, inp.mp, links[:, LK_LOST], dt, cfg.lost_link_s)
+        links[alive, LK_LOST] = lost[alive]
+        new = alive & (code != 0)
+        fail_code[new], fail_time[new] = code[new], t1
+        alive &= ~new
+        live = np.flatnonzero(alive)
+        out = _outputs(F, X[:, live], inp.mp, n_out)
+        xbar_new = np.abs(out - sp)
+        acc.abs_error_integral[live] += (0.5 * (xbar[:, live] + xbar_new) * dt).T  # trapezoid
+        xbar[:, live] = xbar_new
+        book_norm(acc.stab_at, acc.stab_sup, live, i + 1, weighted_norm(out - sp, inp.weights), stab.m)
+        acc.record_grid(i + 1, out.T, np.ones(live.size, bool))
+        if cfg.checks_grid and i + 1 < N and live.size:
+            e = np.empty((m, live.size))
+            F.measured(X[:, live], inp.mp, e)
+            fire = live[np.asarray(F.fires(e - XH[:, live], out - sp, inp.tp), bool)]
+            transmit(fire, t1)
         snapshot(i + 1, t1)
 
-    final = model.outputs(np.where(np.isfinite(s.x), s.x, 0.0))
-    _, alpha_end = model.channel_state(np.where(np.isfinite(s.x), s.x, 0.0))
-    failed, fail_time, fail_reason = lost_at_horizon(alpha_end, ~s.alive, s.fail_time, s.fail_reason, T_end)
-    samples = []
-    for j in sample_rows:
-        tx = np.array(log[j], dtype=float).reshape(-1, 4)
-        samples.append({"path": int(paths[j]), "state": traj[j], "tx": tx,
-                        "failed": bool(failed[j])})
-    return SchemeStats.from_paths(scheme_meta(scn, trigger), acc, failed, fail_time, fail_reason, final, samples)
+    Xf = np.where(np.isfinite(X), X, 0.0)
+    final = _outputs(F, Xf, inp.mp, n_out).T
+    _, alpha_end = F.channel_state(Xf, inp.mp)
+    reasons = np.array(FAILURE_REASONS, dtype=object)[fail_code]
+    failed, fail_time, reasons = lost_at_horizon(np.broadcast_to(alpha_end, (P,)), ~alive, fail_time, reasons,
+                                                 T_end)
+    samples = [{"path": int(paths[j]), "state": traj[j], "tx": np.array(log[j], dtype=float).reshape(-1, 4),
+                "failed": bool(failed[j]), "fail_time": float(fail_time[j]), "fail_reason": str(reasons[j])}
+               for j in sample_rows]
+    return SchemeStats.from_paths(scheme_meta(scn, trigger), acc, failed, fail_time, reasons, final, samples)
 
 
 def run_scheme(scn: Scenario, trigger, runs: int | None = None, chunk: int = 100) -> SchemeStats:

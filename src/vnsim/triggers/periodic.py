@@ -3,8 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+
+from vnsim.triggers.base import TriggerMath, never_fires
+
+
+def periodic_schedule(t, L, alpha, tp, cp, law):
+    """``TriggerMath.schedule``: ``t + period``."""
+    return t + tp[0], False
 
 
 @dataclass(frozen=True)
@@ -14,6 +22,11 @@ class Periodic:
     name: str
     period: float
     kind: str = "periodic"
+    math: ClassVar[TriggerMath] = TriggerMath(schedule=periodic_schedule, fires=never_fires)
+    checks_grid: ClassVar[bool] = False
+
+    def params(self) -> np.ndarray:
+        return np.array([self.period], dtype=np.float64)
 
     def schedule(self, channel, t, L, alpha):
         return t + self.period, np.zeros(np.shape(t), dtype=bool)

@@ -1,0 +1,176 @@
+"""Bind the block math to an engine: one Python source, run by NumPy or compiled by numba.
+
+Every block writes its math once, as plain functions on floats and arrays (see the
+rules in :mod:`vnsim.dynamics.base`, :mod:`vnsim.channel.base`, :mod:`vnsim.triggers`).
+An engine takes those functions *as written* and binds them:
+
+* :func:`bind` copies a function with its module globals, replaces ``np`` by an
+  engine-specific NumPy namespace, replaces *role names* (``model_rhs``,
+  ``channel_packets``, …) by the blocks of the scenario at hand, and does the same,
+  recursively, for every plain function it calls. The reference engine runs the copies
+  in Python; the fast engine compiles them with :func:`numba.njit`. So a new model,
+  channel or trigger needs no edit in either engine.
+* :data:`LIBM` is NumPy with the functions whose NumPy implementation differs from
+  the C library's in the last bit on this machine class (``exp``, ``log``, ``expm1``,
+  ``log1p``, ``arctan2``, ``hypot``: NumPy uses its own SIMD versions) replaced by
+  element-wise calls of :mod:`math` (the C library, which numba calls too). With it
+  the reference engine and the compiled one do the same IEEE operations on the same
+  values, so their results agree to the bit. ``sin``, ``cos`` and ``sqrt`` of NumPy
+  already agree with the C library.
+* :data:`SCALAR` is NumPy with a ``where`` that returns a scalar for scalar arguments
+  (numba's allocates a 0-d array), for compiled code.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+
+#: numpy functions that :data:`LIBM` replaces by the C library's (via :mod:`math`)
+_LIBM_FUNCS = {"exp": math.exp, "log": math.log, "expm1": math.expm1, "log1p": math.log1p,
+               "arctan2": math.atan2, "hypot": math.hypot}
+
+
+def _elementwise(fn, nin):
+    uf = np.frompyfunc(fn, nin, 1)
+
+    def call(*args):
+        if all(np.ndim(a) == 0 for a in args):
+            return np.float64(fn(*(float(a) for a in args)))
+        return uf(*args).astype(np.float64)
+
+    call.__name__ = fn.__name__
+    return call
+
+
+def _namespace(name: str, **replace) -> types.ModuleType:
+    m = types.ModuleType(name)
+    m.__dict__.update(np.__dict__)
+    m.__dict__.update(replace)
+    return m
+
+
+def _where_python(condition, x, y):
+    """``np.where`` that keeps scalars scalar (one path in Python: no 0-d arrays to carry around)."""
+    if np.ndim(condition) == 0 and np.ndim(x) == 0 and np.ndim(y) == 0:
+        return x if condition else y
+    return np.where(condition, x, y)
+
+
+LIBM = _namespace("numpy_libm", where=_where_python,
+                  **{k: _elementwise(f, 2 if k in ("arctan2", "hypot") else 1) for k, f in _LIBM_FUNCS.items()})
+
+
+def _where_scalar(condition, x, y):
+    return np.where(condition, x, y)
+
+
+SCALAR = _namespace("numpy_scalar", where=_where_scalar)
+
+
+_NUMBA_READY = False
+
+
+def install_numba_overloads():
+    """Teach numba what the block math uses on scalars (idempotent).
+
+    ``np.where`` of :data:`SCALAR` gives the scalar for scalar arguments (numba's
+    allocates a 0-d array, ~100 ns); ``np.clip`` takes scalars with NumPy's semantics
+    (numba's takes arrays only; NaN stays NaN).
+    """
+    global _NUMBA_READY
+    if _NUMBA_READY:
+        return
+    from numba.core import types as nbt
+    from numba.extending import overload
+
+    scalar = (nbt.Boolean, nbt.Number)
+
+    @overload(_where_scalar)
+    def _where_impl(condition, x, y):
+        if isinstance(condition, scalar) and isinstance(x, scalar) and isinstance(y, scalar):
+            return lambda condition, x, y: x if condition else y
+        return lambda condition, x, y: np.where(condition, x, y)
+
+    @overload(np.clip)
+    def _clip_impl(a, a_min, a_max):
+        real = (nbt.Float, nbt.Integer)
+        if isinstance(a, real) and isinstance(a_min, real) and isinstance(a_max, real):
+            def impl(a, a_min, a_max):
+                if a < a_min:
+                    return a_min * 1.0
+                if a > a_max:
+                    return a_max * 1.0
+                return a * 1.0
+            return impl
+        return None
+
+    _NUMBA_READY = True
+
+
+def _code_names(code) -> set:
+    names = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            names |= _code_names(c)
+    return names
+
+
+def _is_block_function(v) -> bool:
+    return isinstance(v, types.FunctionType) and not v.__module__.startswith(("numpy", "numba", "math"))
+
+
+def _uses_roles(fn, roles: dict, seen=None) -> bool:
+    """Whether ``fn``, or a plain function it calls, refers to one of the role names."""
+    seen = set() if seen is None else seen
+    if id(fn) in seen:
+        return False
+    seen.add(id(fn))
+    names = _code_names(fn.__code__)
+    if names & roles.keys():
+        return True
+    return any(_uses_roles(v, roles, seen) for n in names
+               if _is_block_function(v := fn.__globals__.get(n)))
+
+
+#: role-free copies shared by every binding with the same ``share`` key (compiled once)
+_SHARED: dict = {}
+
+
+def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=None, _memo=None):
+    """A copy of ``fn`` whose globals see ``np_module`` as ``np`` and ``roles`` by name.
+
+    Plain functions that ``fn`` calls (through its globals or ``roles``) are bound the
+    same way, recursively; ``jit`` (e.g. ``numba.njit(cache=True)``), when given, compiles
+    every copy (``top``, when given, compiles ``fn`` itself instead, e.g. with
+    ``parallel=True``). ``tag`` is appended to the qualified names of copies that depend
+    on the roles, so that copies bound to different blocks never share a numba cache
+    entry; copies that do not depend on them are shared by all bindings with the same
+    ``share`` key (so each is compiled once).
+    """
+    memo = {} if _memo is None else _memo
+    if id(fn) in memo:
+        return memo[id(fn)]
+    shared = share is not None and top is None and not _uses_roles(fn, roles)
+    if shared and (share, id(fn)) in _SHARED:
+        memo[id(fn)] = _SHARED[share, id(fn)]
+        return memo[id(fn)]
+    g = dict(fn.__globals__)
+    g["np"] = np_module
+    g.update(roles)
+    out = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
+    out.__qualname__ = f"{fn.__qualname__}__{tag}" if tag and not shared else fn.__qualname__
+    out.__module__, out.__doc__ = fn.__module__, fn.__doc__
+    memo[id(fn)] = out
+    for name in _code_names(fn.__code__):
+        v = g.get(name)
+        if _is_block_function(v):
+            g[name] = bind(v, np_module, roles, jit, tag, None, share, memo)
+    compile_ = top if top is not None else jit
+    result = out if compile_ is None else compile_(out)
+    memo[id(fn)] = result
+    if shared:
+        _SHARED[share, id(fn)] = result
+    return result

@@ -1,0 +1,220 @@
+"""SPEC section 4, written once: the steps both engines run, on one path or on many.
+
+The functions here are plain Python on floats and arrays, as the block math is. Both
+engines bind them to the scenario's blocks (:mod:`vnsim.engine._bind`: the role names
+``model_rhs``, ``channel_packets``, ``trigger_schedule``, … become the scenario's
+functions) and call them as written — the reference engine in Python, the fast engine
+compiled:
+
+* :func:`rk4_step` — one classical RK4 step of the augmented system ``(x, x̂)``; on
+  component-major values, so the reference engine runs it on arrays over paths;
+* :func:`transmission` — the sequence at a transmission time ``t_k``, for one path: the
+  encoder reads ``x(t_k)`` (the box has grown since the last transmission); the channel
+  delivers ``R_k``; the decoder jumps ``(x̂, U)`` (ACK feedback keeps the encoder in
+  step); the trigger picks ``t_{k+1}`` from the true ``x(t_k)``; the transmission is
+  booked;
+* :func:`grid_check` — the failure rules at a grid point (component-major).
+
+:class:`SimConfig` and :func:`inputs` flatten a scenario and a trigger into the scalars
+and float arrays these functions read, so that compiled code sees no Python object.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from vnsim.channel.base import HALF_PI, deliver, in_antenna_range
+from vnsim.codec.quantizer import box_update, grow, quantizer_params
+from vnsim.engine.rng import uniform_keyed
+from vnsim.metrics import RATE_BIN, book_transmission, stability_setup
+
+#: Times closer than this to a grid point count as on it (s).
+TIME_EPS = 1e-12
+#: failure codes of :func:`grid_check` and their reasons in results
+FAILURE_REASONS = ("", "non-finite", "undefined", "lost link")
+#: slots of the per-path link state ``link`` (a float array)
+LK_U, LK_TLAST, LK_TNEXT, LK_K, LK_LP, LK_AP, LK_G, LK_LOST = range(8)
+LK_N = 8
+
+
+class SimConfig(NamedTuple):
+    """The scalar settings of one scheme on one scenario."""
+
+    seed: int
+    n_steps: int
+    dt: float
+    horizon: float
+    lost_link_s: float
+    n_rate: int
+    n_state: int
+    n_tx: int
+    n_out: int
+    n_dist: int
+    packets: int
+    U0: float
+    L_e: float
+    L_w: float
+    M: float
+    checks_grid: bool
+    stab_m: int
+
+
+class Inputs(NamedTuple):
+    """The float arrays of one scheme on one scenario (constants of the blocks)."""
+
+    mp: np.ndarray  # model.params()
+    cp: np.ndarray  # channel.params()
+    qp: np.ndarray  # quantizer_params(quantizer)
+    tp: np.ndarray  # trigger.params()
+    fades: np.ndarray  # (F, 2) deep fades: start, duration
+    bounds: np.ndarray  # (n_tx, 2) range a reception proves (model.tx_bounds())
+    x0: np.ndarray
+    xh0: np.ndarray
+    setpoint: np.ndarray
+    weights: np.ndarray  # stability norm weights per output
+
+
+def config(scn, trigger) -> SimConfig:
+    """:class:`SimConfig` of ``trigger`` on ``scn``."""
+    m, q = scn.model, scn.quantizer
+    b = m.error_bound()
+    if scn.channel.packets != q.packets:
+        raise ValueError(f"channel packets ({scn.channel.packets}) and quantizer packets ({q.packets}) differ")
+    return SimConfig(
+        seed=int(scn.seed), n_steps=int(scn.n_steps), dt=float(scn.dt), horizon=float(scn.horizon),
+        lost_link_s=float(scn.lost_link_s), n_rate=int(np.ceil(scn.horizon / RATE_BIN - 1e-9)),
+        n_state=int(m.n_state), n_tx=int(m.n_tx), n_out=len(m.output_names), n_dist=int(m.n_dist),
+        packets=int(q.packets), U0=float(q.U0), L_e=float(b.L_e), L_w=float(b.L_w), M=float(b.M),
+        checks_grid=bool(getattr(type(trigger), "checks_grid", False)), stab_m=int(stability_setup(scn).m))
+
+
+def inputs(scn, trigger) -> Inputs:
+    """:class:`Inputs` of ``trigger`` on ``scn``."""
+    m = scn.model
+    return Inputs(
+        mp=np.ascontiguousarray(m.params(), dtype=np.float64),
+        cp=np.ascontiguousarray(scn.channel.params(), dtype=np.float64),
+        qp=quantizer_params(scn.quantizer), tp=np.ascontiguousarray(trigger.params(), dtype=np.float64),
+        fades=np.array(scn.channel.fades, dtype=np.float64).reshape(-1, 2),
+        bounds=np.ascontiguousarray(m.tx_bounds(), dtype=np.float64).reshape(-1, 2),
+        x0=np.asarray(m.initial_state(), dtype=np.float64), xh0=np.asarray(m.initial_estimate(), dtype=np.float64),
+        setpoint=np.asarray(m.setpoint, dtype=np.float64),
+        weights=np.ascontiguousarray(stability_setup(scn).weights_array, dtype=np.float64))
+
+
+def rk4_step(x, xh, w, h, mp, ws):
+    """One classical RK4 step of length ``h`` of ``(x, x̂)``, in place (SPEC 4).
+
+    Component-major: ``x[c]`` is a float (one path) or an array over paths (then ``h``
+    is an array too). ``ws`` holds ten work arrays shaped like ``x`` (four) and ``x̂``
+    (four), then one of each for the stages.
+    """
+    k1, k2, k3, k4, q1, q2, q3, q4, xs, xhs = ws
+    model_rhs(x, xh, w, mp, k1)  # noqa: F821 (roles, see vnsim.engine._bind)
+    model_predictor(x, xh, mp, q1)  # noqa: F821
+    for c in range(x.shape[0]):
+        xs[c] = x[c] + 0.5 * h * k1[c]
+    for c in range(xh.shape[0]):
+        xhs[c] = xh[c] + 0.5 * h * q1[c]
+    model_rhs(xs, xhs, w, mp, k2)  # noqa: F821
+    model_predictor(xs, xhs, mp, q2)  # noqa: F821
+    for c in range(x.shape[0]):
+        xs[c] = x[c] + 0.5 * h * k2[c]
+    for c in range(xh.shape[0]):
+        xhs[c] = xh[c] + 0.5 * h * q2[c]
+    model_rhs(xs, xhs, w, mp, k3)  # noqa: F821
+    model_predictor(xs, xhs, mp, q3)  # noqa: F821
+    for c in range(x.shape[0]):
+        xs[c] = x[c] + h * k3[c]
+    for c in range(xh.shape[0]):
+        xhs[c] = xh[c] + h * q3[c]
+    model_rhs(xs, xhs, w, mp, k4)  # noqa: F821
+    model_predictor(xs, xhs, mp, q4)  # noqa: F821
+    h6 = h / 6.0
+    for c in range(x.shape[0]):
+        x[c] = x[c] + h6 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
+    for c in range(xh.shape[0]):
+        xh[c] = xh[c] + h6 * (q1[c] + 2.0 * q2[c] + 2.0 * q3[c] + q4[c])
+
+
+def start_link(cfg, inp, x, u_init, link):
+    """The link state at ``t = 0^−``: box ``U(0)``, channel at its stationary law at ``x(0)``."""
+    L, a = model_channel_state(x, inp.mp)  # noqa: F821
+    link[LK_U] = cfg.U0
+    link[LK_TLAST] = 0.0
+    link[LK_TNEXT] = 0.0  # every scheme transmits at t = 0
+    link[LK_K] = 0.0
+    link[LK_LP] = L
+    link[LK_AP] = a
+    link[LK_G] = 1.0 if channel_init(L, a, u_init, inp.cp) else 0.0  # noqa: F821
+    link[LK_LOST] = 0.0
+
+
+def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
+    """SPEC 4 at a transmission time ``t`` for one path (module docstring), in place.
+
+    ``x`` the true state, ``xh`` the estimate ``x̂(t^−)`` (becomes ``x̂(t^+)``), ``link``
+    the link state (``LK_*``), ``key_ch`` the path's channel-stream key, ``acc`` the
+    accumulators and ``j`` the path's row; ``y``, ``u``, ``X``, ``law`` are work arrays
+    (``n_tx``, ``R̄ + 1``, ``R̄``, ``R̄ + 1``). Returns ``(R_k, U(t_k), saturated)``.
+    """
+    # 1. the encoder reads x(t_k); the box has grown since the last transmission
+    L, a = model_channel_state(x, inp.mp)  # noqa: F821
+    gap = t - link[LK_TLAST]
+    U_k = grow(link[LK_U], gap, cfg.L_e, cfg.L_w, cfg.M)
+    # 2. the channel delivers R_k: draws (seed, path, channel stream, k (R̄+1) + q)
+    base = int(link[LK_K]) * (cfg.packets + 1)
+    for q in range(cfg.packets + 1):
+        u[q] = uniform_keyed(key_ch, base + q)
+    R, g = deliver(t, L, a, link[LK_LP], link[LK_AP], gap, link[LK_G] != 0.0, u, inp.cp, inp.fades, X)
+    # 3. the decoder jumps (x̂, U); the ACK tells the encoder R_k
+    model_measured(x, inp.mp, y)  # noqa: F821
+    U_new, saturated = box_update(y, xh, U_k, R, inp.qp, inp.bounds)
+    # 4. the trigger picks t_{k+1} from the true x(t_k)
+    t_next, outside = trigger_schedule(t, L, a, inp.tp, inp.cp, law)  # noqa: F821
+    # 5. booked; time outside Ω_x only inside the run
+    book_transmission(acc, j, t, R, gap, link[LK_K] > 0.0, saturated,
+                      (min(t_next, cfg.horizon) - t) if outside else 0.0)
+    link[LK_U] = U_new
+    link[LK_TLAST] = t
+    link[LK_TNEXT] = t_next
+    link[LK_K] = link[LK_K] + 1.0
+    link[LK_LP] = L
+    link[LK_AP] = a
+    link[LK_G] = 1.0 if g else 0.0
+    return R, U_k, saturated
+
+
+def grid_check(x, xh, mp, lost, dt, lost_link_s):
+    """Failure rules at a grid point (SPEC 4, Failure), component-major.
+
+    Returns ``(code, lost')``: code 0 (alive), 1 non-finite state or estimate, 2 where the
+    model is undefined (``model_broken``), 3 more than ``lost_link_s`` with ``|α| >= π/2``;
+    ``lost'`` is the time spent outside the antenna range so far.
+    """
+    finite = np.isfinite(x[0])
+    for c in range(1, x.shape[0]):
+        finite = finite & np.isfinite(x[c])
+    for c in range(xh.shape[0]):
+        finite = finite & np.isfinite(xh[c])
+    broken = model_broken(x, mp)  # noqa: F821
+    L, alpha = model_channel_state(x, mp)  # noqa: F821
+    lost_new = np.where(np.logical_not(in_antenna_range(alpha)), lost + dt, 0.0)
+    code = np.where(np.logical_not(finite), 1,
+                    np.where(broken, 2, np.where(lost_new > lost_link_s + TIME_EPS, 3, 0)))
+    return code, lost_new
+
+
+def roles(model, channel, trigger) -> dict:
+    """The role names of this module and of the blocks, bound to the scenario's blocks."""
+    mm, cm, tm = type(model).math, type(channel).math, type(trigger).math
+    return dict(model_rhs=mm.rhs, model_predictor=mm.predictor, model_measured=mm.measured,
+                model_outputs=mm.outputs, model_channel_state=mm.channel_state, model_broken=mm.broken,
+                channel_init=cm.init, channel_packets=cm.packets, channel_law=cm.law,
+                trigger_schedule=tm.schedule, trigger_fires=tm.fires)
+
+
+__all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "config", "grid_check", "inputs",
+           "rk4_step", "roles", "start_link", "transmission"]
