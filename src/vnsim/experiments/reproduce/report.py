@@ -47,7 +47,8 @@ CAPTIONS = {
                     "at α = 20°: the SD-EBB G, the exact values (prefix, count) and Monte Carlo estimates of the "
                     "channel block with 95% CIs."),
     "tradeoff": ("Transmissions per second vs tracking error of α (95% CI) at α_d = 20° for sweeps of the margin c "
-                 "(ST), the threshold σ (ET) and the period; hollow markers: some runs failed."),
+                 "(ST), the threshold σ (ET) and the period, and ET's σ values again with the antenna-bounded "
+                 "decoder box; hollow markers: some runs failed (errors over the surviving runs)."),
 }
 
 
@@ -305,7 +306,9 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         B.append(("p", "This is the SPEC's quantizer, implemented as specified. It is the mechanism behind the "
                        "sudden jumps of single ET runs in fig:comp_alpha_L, which can come seconds after the fade: "
                        "a long silence, then one reception with a coarse cell. ST transmits every 40–70 ms, so "
-                       "its U stays small."))
+                       "its U stays small. `[quantizer] bound = \"antenna\"` (SPEC 8.8) intersects the box with "
+                       "the antenna range at each reception, which both ends may do because a packet is received "
+                       "only for |α| < 90°; the trade-off section runs ET's σ values with and without it."))
 
     # figures
     B.append(("h", 2, "Figures"))
