@@ -69,6 +69,8 @@ FRAGMENT_FORMAT = 1
 #: Files a sweep directory holds besides ``fragments/``.
 SWEEP_FILES = ("sweep.json", "results.parquet")
 EXECUTORS = ("local", "dask")
+#: ``serial`` (library only): tasks run one by one in this process, for debugging and tests.
+_ALL_EXECUTORS = (*EXECUTORS, "serial")
 #: Retries of a task whose worker died (dask ``retries=``; the local pool is rebuilt this often).
 RETRIES = 2
 
@@ -376,6 +378,42 @@ class _LocalExecutor:
         self._pool = None
 
 
+class _SerialExecutor:
+    """Every task in this process, one per :meth:`wait` (so the driver still sees signals between tasks)."""
+
+    name = "serial"
+
+    def __init__(self):
+        self._queue: list = []
+
+    def submit(self, fn, task):
+        from concurrent.futures import Future
+
+        fut = Future()
+        self._queue.append((fut, fn, task))
+        return fut
+
+    def wait(self, pending, timeout):
+        while self._queue:
+            fut, fn, task = self._queue.pop(0)
+            if fut not in pending:
+                continue
+            try:
+                fut.set_result(fn(task))
+            except Exception as exc:
+                fut.set_exception(exc)
+            return {fut}
+        return set()
+
+    outcome = staticmethod(_LocalExecutor.outcome)
+
+    def restart(self):
+        pass
+
+    def close(self):
+        self._queue = []
+
+
 class _DaskExecutor:
     """``dask.distributed``: a LocalCluster of ``workers`` processes, or an existing scheduler."""
 
@@ -482,7 +520,7 @@ def run_sweep(sweep: Sweep, out, executor: str = "local", workers: int | None = 
     ----------
     sweep : from :func:`read_sweep`
     out : the sweep directory (created); locked while this runs
-    executor : ``"local"`` (process pool) or ``"dask"``
+    executor : ``"local"`` (process pool), ``"dask"``, or ``"serial"`` (this process, one task at a time)
     workers : processes (default: this machine's cores); ignored with ``scheduler``
     scheduler : address of a running dask scheduler (``executor="dask"``)
     resume : ``out`` must already hold this sweep (an error otherwise); without it, the same
@@ -510,8 +548,8 @@ def run_sweep(sweep: Sweep, out, executor: str = "local", workers: int | None = 
     from vnsim.resultdir import DirLock, OutDirError, check_out
     from vnsim.results import RESULT_FILES
 
-    if executor not in EXECUTORS:
-        raise ValueError(f"executor: unknown value {executor!r}; allowed: {', '.join(map(repr, EXECUTORS))}")
+    if executor not in _ALL_EXECUTORS:
+        raise ValueError(f"executor: unknown value {executor!r}; allowed: {', '.join(map(repr, _ALL_EXECUTORS))}")
     task_fn = task_fn or run_task
     label = f"--out {str(out)!r}"
     p = check_out(out, SWEEP_FILES, force=True, option="--out")
@@ -601,7 +639,8 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
             if todo:
                 threads = max(1, _default_workers() // nworkers) if not scheduler else None
                 todo = [_with_threads(t, threads) for t in todo]
-                ex = _LocalExecutor(nworkers) if executor == "local" else _DaskExecutor(nworkers, scheduler)
+                ex = (_LocalExecutor(nworkers) if executor == "local" else _SerialExecutor() if executor == "serial"
+                      else _DaskExecutor(nworkers, scheduler))
                 pending = {ex.submit(task_fn, t): t for t in todo}
                 deaths = 0
                 while pending:
@@ -743,10 +782,16 @@ def load_sweep(out):
     axes = [a["key"] for a in doc["axes"]]
     num = [c for c in df.columns if c not in ("point", "scheme", *axes) and pd.api.types.is_numeric_dtype(df[c])]
     if doc["mode"] == "product":
-        full = pd.MultiIndex.from_product([[_axis_cell(v) for v in a["values"]] for a in doc["axes"]]
-                                          + [list(dict.fromkeys(df["scheme"]))],
-                                          names=[*axes, "scheme"])
-        ds = df.set_index([*axes, "scheme"])[num].reindex(full).to_xarray()
+        import xarray as xr
+
+        # built by hand: to_xarray() would sort the coordinates; keep the sweep file's order
+        levels = [[_axis_cell(v) for v in a["values"]] for a in doc["axes"]] + [list(dict.fromkeys(df["scheme"]))]
+        full = pd.MultiIndex.from_tuples(list(itertools.product(*levels)), names=[*axes, "scheme"])
+        flat = df.set_index([*axes, "scheme"])[num].reindex(full)
+        shape = [len(v) for v in levels]
+        dims = [*axes, "scheme"]
+        ds = xr.Dataset({c: (dims, flat[c].to_numpy().reshape(shape)) for c in num},
+                        coords={d: v for d, v in zip(dims, levels)})
     else:
         ds = df.set_index(["point", "scheme"])[num].to_xarray()
         coords = {}
