@@ -190,7 +190,11 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
 
     from vnsim.ci_target import DEFAULT_MAX_RUNS, check_targets, run_to_target
 
+    from vnsim.engine import memory
+
     mod, used = choose_engine(scn, engine)
+    memory.check(scn, used)  # refuse, before running, what cannot fit in memory (MemoryBudgetError)
+    cap = memory.max_chunk(scn, used)
     targets = check_targets(scn, ci_target) if ci_target is not None else None
     if targets is None and (max_runs is not None or block is not None):
         raise ValueError("max_runs, block: only with ci_target (without it every scheme runs scn.runs paths)")
@@ -210,7 +214,7 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
                         on_chunk(name, so_far, part)
 
                 if targets is None:
-                    run_in_chunks(mod.run_chunk, scn, trig, chunk=chunk, on_chunk=keep)
+                    run_in_chunks(mod.run_chunk, scn, trig, chunk=chunk, on_chunk=keep, max_chunk=cap)
                 else:
                     stats[trig.name] = run_to_target(mod.run_chunk, scn, trig, targets, max_runs, block, chunk,
                                                      keep)

@@ -110,9 +110,15 @@ def run(
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
     scn = _load(scenario, runs)
     try:
-        api.choose_engine(scn, engine)
+        _, used = api.choose_engine(scn, engine)
     except api.EngineError as exc:
         fail(f"--engine: {exc}")
+    from vnsim.engine import memory
+
+    try:  # refused before anything is written (issue 11, case 4)
+        memory.check(scn, used)
+    except memory.MemoryBudgetError as exc:
+        fail(f"{scenario}: {exc}")
     targets = None
     if ci_target:
         from vnsim.ci_target import check_targets, parse_cli

@@ -66,7 +66,7 @@ class ChunkSizer:
 
 
 def run_in_chunks(run_chunk, scn, trigger, runs: int | None = None, chunk: int | None = None, on_chunk=None,
-                  paths: range | None = None, target_s: float = CHUNK_SECONDS):
+                  paths: range | None = None, target_s: float = CHUNK_SECONDS, max_chunk: int | None = None):
     """All paths ``0..runs-1`` (or ``paths``) of one scheme, a chunk at a time; results do not depend on chunks.
 
     Parameters
@@ -80,6 +80,7 @@ def run_in_chunks(run_chunk, scn, trigger, runs: int | None = None, chunk: int |
     on_chunk : ``on_chunk(stats_so_far, chunk_stats)`` after every chunk, so a caller can show
         progress and keep what finished if it is interrupted
     paths : a ``range`` of path indices to run instead of ``0..runs-1`` (a block of a sweep)
+    max_chunk : most paths per chunk (memory, :func:`vnsim.engine.memory.max_chunk`)
 
     Before every chunk :func:`vnsim.interrupts.check` raises ``KeyboardInterrupt`` if a stop was
     requested inside :func:`vnsim.interrupts.graceful_stop` (Ctrl-C, SIGTERM).
@@ -89,11 +90,12 @@ def run_in_chunks(run_chunk, scn, trigger, runs: int | None = None, chunk: int |
     paths = range(scn.runs if runs is None else runs) if paths is None else paths
     sizer = ChunkSizer(target_s) if chunk is None else None
     size = sizer.size if sizer else chunk
+    cap = max_chunk if max_chunk is not None else len(paths) or 1
     stats = None
     i = 0
     while i < len(paths):
         interrupts.check()
-        block = np.asarray(paths[i:i + size], dtype=np.int64)
+        block = np.asarray(paths[i:i + min(size, cap)], dtype=np.int64)
         t0 = time.perf_counter()
         part = run_chunk(scn, trigger, block)
         seconds = time.perf_counter() - t0
