@@ -14,6 +14,7 @@ from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
 from vnsim.engine.reference import run_chunk, run_scheme
+from vnsim.records import SamplePaths, Transmissions
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
@@ -81,26 +82,37 @@ def chunk(scn: Scenario, paths):
     return run_chunk(scn, scn.triggers[0], np.asarray(paths))
 
 
-def tx_log(stats, path=0):
-    """Transmission log ``(t, R, U_k, saturated)`` of a sample path."""
-    for s in stats.samples:
-        if s["path"] == path:
-            return s["tx"]
-    raise KeyError(path)
+def tx_log(stats, path=0) -> Transmissions:
+    """Transmission log of a sample path, by name: ``.t``, ``.R``, ``.U_before`` (U_k), ``.saturated``."""
+    if path not in {int(s["path"]) for s in stats.samples}:
+        raise KeyError(path)
+    return Transmissions.from_stats(stats).of(path)
 
 
-def trajectory(stats, path=0):
-    """Grid trajectory ``[x, x̂, U]`` of a sample path."""
-    for s in stats.samples:
-        if s["path"] == path:
-            return s["state"]
-    raise KeyError(path)
+class Trajectory(dict):
+    """Grid trajectory of one sample path by name (states, estimates ``<name>_hat``, ``U``); ``.t`` the grid."""
+
+    def __init__(self, rec: SamplePaths, row: int):
+        super().__init__({n: v[row] for n, v in rec.data.items()})
+        self.t = rec.t
+
+    def stack(self, names) -> np.ndarray:
+        """The variables ``names`` as the columns of an ``(n_grid, len(names))`` array."""
+        return np.stack([self[n] for n in names], axis=-1)
+
+
+def trajectory(stats, path=0) -> Trajectory:
+    """Grid trajectory of a sample path, read by name (:class:`vnsim.records.SamplePaths`)."""
+    rec = SamplePaths.from_stats(stats)
+    return Trajectory(rec, rec.row(path))
 
 
 def same(a, b) -> bool:
-    """Bitwise equality of two values of any type found in SchemeStats."""
+    """Bitwise equality of two values of any type found in SchemeStats (and its records)."""
+    if dataclasses.is_dataclass(a) and type(a) is type(b):
+        return all(same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        a, b = np.asarray(a), np.asarray(b)
+        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)  # records hold column views
         if a.dtype.kind == "f" or b.dtype.kind == "f":
             return a.shape == b.shape and np.array_equal(a.view(np.uint8) if a.dtype == b.dtype else a,
                                                          b.view(np.uint8) if a.dtype == b.dtype else b)

@@ -253,10 +253,10 @@ def test_engine_fade_has_no_reception(name, kind):
     n_in = 0
     for p in range(2):
         tx = tx_log(s, p)
-        inside = (tx[:, 0] >= fade[0]) & (tx[:, 0] < fade[0] + fade[1])
-        assert np.all(tx[inside, 1] == 0)
+        inside = (tx.t >= fade[0]) & (tx.t < fade[0] + fade[1])
+        assert np.all(tx.R[inside] == 0)
         n_in += inside.sum()
-        assert tx[~inside, 1].max() > 0
+        assert tx.R[~inside].max() > 0
     if kind != "event":
         assert n_in > 0  # the test is not vacuous
 

@@ -13,6 +13,7 @@ from helpers import (
 from vnsim.channel import GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL
+from vnsim.records import SamplePaths
 
 DEG = math.pi / 180
 
@@ -55,7 +56,7 @@ def test_path_alone_equals_path_in_batch(model, kind, channel):
     alone, batch = chunk(scn, [3]), chunk(scn, np.arange(8))
     ta, tb = trajectory(alone, 3), trajectory(batch, 3)
     assert same(tx_log(alone, 3), tx_log(batch, 3)), "transmission log of path 3 depends on the batch"
-    diff = np.nanmax(np.abs(ta - tb))
+    diff = np.nanmax(np.abs(ta.stack(list(ta)) - tb.stack(list(ta))))
     assert same(ta, tb), f"trajectory of path 3 depends on the batch (max diff {diff:.3g})"
 
 
@@ -86,7 +87,7 @@ def test_first_at_zero_all_before_horizon(model, kind):
     assert s.failed_runs == 0 and s.saturations == 0
     n_tx = 0
     for p in range(2):
-        t = tx_log(s, p)[:, 0]
+        t = tx_log(s, p).t
         assert t[0] == 0.0
         assert np.all(t < scn.horizon)
         assert np.all(np.diff(t) > 0)
@@ -105,7 +106,7 @@ def test_periodic_count_and_times_by_hand():
                         horizon=1.0)
     s = run(scn)
     assert s.transmissions == 2 * 82
-    t = tx_log(s)[:, 0]
+    t = tx_log(s).t
     np.testing.assert_allclose(t, 0.0123 * np.arange(82), atol=1e-12)
     assert s.interval_min == pytest.approx(0.0123, abs=1e-12)
     assert s.interval_mean == pytest.approx(0.0123, abs=1e-12)
@@ -135,9 +136,10 @@ def test_failure_L_reaches_zero_at_hand_time():
         assert math.log(4.0) <= t <= math.log(4.0) + DT + 1e-9  # first grid point with L <= 0
     traj = trajectory(s)
     k = int(round(s.failure_times[0] / DT))
-    assert traj[k, 0] <= 0.0 < traj[k - 1, 0]
-    assert np.all(traj[k:, :2] == traj[k, :2])  # the path stops there
-    assert s.samples[0]["failed"]
+    assert traj["L"][k] <= 0.0 < traj["L"][k - 1]
+    x = traj.stack(["L", "alpha"])
+    assert np.all(x[k:] == x[k])  # the path stops there
+    assert SamplePaths.from_stats(s).failed[0]
 
 
 def test_failure_lost_link_at_hand_time():

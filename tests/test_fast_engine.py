@@ -19,6 +19,7 @@ from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
 from vnsim.engine import fast, reference, rng
+from vnsim.records import Transmissions
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
@@ -85,9 +86,9 @@ def test_deep_fade_and_disturbance(trigger):
     scn = scenario(GilbertElliott(fades=((1.5, 0.6),)), model=model, horizon=4.0, runs=6, seed=11)
     a, b = compare(scn, trigger)
     # the fade is visible: no packet arrives during it
-    for s in b.samples:
-        tx = s["tx"]
-        assert np.all(tx[(tx[:, 0] >= 1.5) & (tx[:, 0] < 2.1), 1] == 0)
+    tx = Transmissions.from_stats(b)
+    assert len(set(tx.path)) == len(b.samples) > 0
+    assert np.all(tx.R[(tx.t >= 1.5) & (tx.t < 2.1)] == 0)
 
 
 def test_failures_match():

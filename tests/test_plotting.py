@@ -12,6 +12,7 @@ from vnsim import plotting as VP
 from vnsim.config import load_scenario, resolve_scenario
 from vnsim.engine.reference import run_scheme
 from vnsim.experiments.reproduce import sdebb_check as SC
+from vnsim.records import Transmissions
 
 RUNS = 3
 SCHEMES = ("ST-sdebb", "ST-markov", "ET", "periodic-40ms")
@@ -43,12 +44,13 @@ def test_states(states):
     assert ax[0].get_ylabel() == "L (m)" and ax[1].get_ylabel() == "α (deg)"
     assert ax[0].get_legend() is not None
     for i, name in ((2, "ST-sdebb"), (4, "ST-markov")):
-        tx = stats[name].samples[0]["tx"]
+        tx = Transmissions.from_stats(stats[name]).of(0)
         (step,) = ax[i].lines
         assert len(step.get_xdata()) == len(tx) - 1  # one T_k per interval
+        np.testing.assert_array_equal(step.get_ydata(), tx.intervals)
         stems = [c for c in ax[i + 1].containers if isinstance(c, StemContainer)]
         assert len(stems) == 1 and len(stems[0].markerline.get_xdata()) == len(tx)
-        assert np.allclose(stems[0].markerline.get_ydata(), tx[:, 1])
+        assert np.allclose(stems[0].markerline.get_ydata(), tx.R)
     # α is shown in degrees
     lo = np.degrees(np.nanmin(stats["ST-markov"].env_min[:, 1]))
     assert min(np.nanmin(l.get_ydata()) for l in ax[1].lines) == pytest.approx(lo, abs=1e-6)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from helpers import CHANNELS, DT, MODELS, TRIGGER_KINDS, make_scenario, make_trigger, run, trajectory, tx_log
+from helpers import CHANNELS, MODELS, TRIGGER_KINDS, make_scenario, make_trigger, run, trajectory, tx_log
 
 from vnsim.channel import GilbertElliott, Ideal
 from vnsim.codec import BoxQuantizer, cell_index, decode_bits, grow, packet_bits, refine
@@ -129,14 +129,14 @@ def test_R_zero_in_engine_predictor_only():
                         horizon=1.0, runs=1)
     s = run(scn)
     tx = tx_log(s)
-    assert np.all(tx[:, 1] == 0)
+    assert np.all(tx.R == 0)
     traj = trajectory(s)
-    t = np.arange(traj.shape[0]) * DT
+    t = traj.t
     # eq:pre_alpha with α̂(0) = 0: α̂(t) = α_d (1 − e^{−K_α t})
-    np.testing.assert_allclose(traj[:, 2], m.alphad * (1 - np.exp(-t)), atol=1e-10)
-    np.testing.assert_allclose(traj[:, 3], np.pi / 2 * np.exp(3.0 * t), rtol=1e-10)
+    np.testing.assert_allclose(traj["alpha_hat"], m.alphad * (1 - np.exp(-t)), atol=1e-10)
+    np.testing.assert_allclose(traj["U"], np.pi / 2 * np.exp(3.0 * t), rtol=1e-10)
     # logged U_k at t_k = k 0.1 is U0 e^{3 t_k}
-    np.testing.assert_allclose(tx[:, 2], np.pi / 2 * np.exp(3.0 * tx[:, 0]), rtol=1e-10)
+    np.testing.assert_allclose(tx.U_before, np.pi / 2 * np.exp(3.0 * tx.t), rtol=1e-10)
 
 
 # --- U_min floor ----------------------------------------------------------------
@@ -166,10 +166,10 @@ def test_U_min_floor_in_engine(model):
     assert len(tx) == 100
     assert s.saturations == 0
     # grid snapshots may sit ~1e-17 s before a transmission time (accumulated t + period)
-    assert traj[:, -1].min() >= 1e-9 * (1 - 1e-12)
-    assert tx[:, 2].min() >= 1e-9
+    assert traj["U"].min() >= 1e-9 * (1 - 1e-12)
+    assert tx.U_before.min() >= 1e-9
     # once on the floor, U_k before each jump is U_min grown over 0.01 s: 1e-9 e^{0.03}
-    np.testing.assert_allclose(tx[20:, 2], 1e-9 * np.exp(3.0 * 0.01), rtol=1e-6)
+    np.testing.assert_allclose(tx.U_before[20:], 1e-9 * np.exp(3.0 * 0.01), rtol=1e-6)
 
 
 def test_without_floor_round_off_saturates():
@@ -184,7 +184,7 @@ def test_without_floor_round_off_saturates():
                         runs=1, horizon=1.0)
     s = run(scn)
     assert s.saturations > 0
-    assert tx_log(s)[:10, 3].sum() == 0  # the first receptions are fine
+    assert tx_log(s).saturated[:10].sum() == 0  # the first receptions are fine
 
 
 def test_saturation_detected_and_counted():
@@ -194,7 +194,7 @@ def test_saturation_detected_and_counted():
     s = run(scn)
     assert s.saturations >= 3
     for p in range(3):
-        assert tx_log(s, p)[0, 3] == 1.0  # the t = 0 transmission saturated
+        assert tx_log(s, p).saturated[0]  # the t = 0 transmission saturated
 
 
 # --- the box contains the state under the model's bound ---------------------------
@@ -220,10 +220,10 @@ def test_box_contains_state(seed, L0, alpha0_deg, M, kind, model, channel):
     assert s.saturations == 0
     for p in range(2):
         traj = trajectory(s, p)
-        alpha = m.measured(traj[:, : m.n_state])[:, 0]
+        alpha = m.measured(traj.stack(m.state_names))[:, 0]
         # on the whole grid, not only at transmissions: |α − α̂| <= U(t)
-        assert np.all(np.abs(alpha - traj[:, m.n_state]) <= traj[:, -1] * (1 + 1e-9) + 1e-12)
-        assert traj[:, -1].min() >= scn.quantizer.U_min * (1 - 1e-12)
+        assert np.all(np.abs(alpha - traj["alpha_hat"]) <= traj["U"] * (1 + 1e-9) + 1e-12)
+        assert traj["U"].min() >= scn.quantizer.U_min * (1 - 1e-12)
 
 
 @settings(max_examples=8)
@@ -237,5 +237,5 @@ def test_box_contains_state_linear(seed, M, kind):
     s = run(scn)
     assert s.saturations == 0
     traj = trajectory(s)
-    e = np.abs(traj[:, :2] - traj[:, 2:4]).max(axis=1)
-    assert np.all(e <= traj[:, -1] * (1 + 1e-9) + 1e-12)
+    e = np.abs(traj.stack(m.state_names) - traj.stack([f"{n}_hat" for n in m.tx_names])).max(axis=1)
+    assert np.all(e <= traj["U"] * (1 + 1e-9) + 1e-12)

@@ -22,6 +22,7 @@ from vnsim.channel import GilbertElliott, IIDOutage, Ideal
 from vnsim.ci_target import check_targets, half_width, parse_cli, run_to_target
 from vnsim.config import ConfigError, parse_config, read_toml, resolve_scenario
 from vnsim.engine import reference, run_in_chunks
+from vnsim.records import SamplePaths
 from vnsim.metrics import (PathAccumulators, SchemeStats, StabilitySpec, book_norm, exact_moments, exact_sum,
                            weighted_norm)
 from vnsim.theory.stability import estimate, proportion
@@ -35,10 +36,10 @@ def _scn(channel, trigger=None, runs=3, horizon=0.3, spec=SPEC, **kw):
     return dataclasses.replace(scn, stability=spec)
 
 
-def _path_norms(scn, sample):
-    """``|x̄(t_i)|_w`` of one sample path on the fine grid, from its stored trajectory."""
+def _path_norms(scn, paths, j):
+    """``|x̄(t_i)|_w`` of sample path ``j`` of the record ``paths`` on the fine grid, from its stored trajectory."""
     m = scn.model
-    out = m.outputs(sample["state"][:, : m.n_state])
+    out = np.stack([paths[n][j] for n in m.output_names], axis=-1)
     return weighted_norm((out - m.setpoint).T, np.array(scn.stability.weights or (1.0,) * out.shape[1]))
 
 
@@ -106,7 +107,8 @@ def test_deterministic_paths_give_the_paths_own_norm(channel):
     st = run(scn, chunk=2)
     assert st.failed_runs == 0 and st.runs == 3
     est = estimate(st)
-    norms = [_path_norms(scn, s) for s in st.samples]
+    paths = SamplePaths.from_stats(st, model=scn.model)
+    norms = [_path_norms(scn, paths, j) for j in range(len(paths))]
     assert all(np.array_equal(norms[0], x) for x in norms)  # the paths are identical
     v = norms[0]
     m = st.stability.m
@@ -131,8 +133,7 @@ def test_weights_select_components():
     spec = StabilitySpec(step=0.1, tau=(0.1,), eps=(0.1,), weights=(0.0, 1.0))
     scn = _scn(Ideal(), runs=2, horizon=0.2, spec=spec)
     st = run(scn)
-    x = st.samples[0]["state"]
-    alpha = scn.model.outputs(x[:, : scn.model.n_state])[:, 1]
+    alpha = SamplePaths.from_stats(st)["alpha"][0]
     assert np.array_equal(estimate(st).mean, np.abs(alpha - scn.model.setpoint[1])[::100])
 
 
