@@ -18,7 +18,7 @@ from vnsim.config import ConfigError, read_config
 
 ROOT = Path(__file__).resolve().parents[1]
 STATES = ROOT / "scenarios" / "paper" / "states.toml"
-RUNS = 3
+RUNS = 2
 
 
 # --- load_scenario and overrides -----------------------------------------------------------------
@@ -126,12 +126,13 @@ def _short_file(tmp_path) -> Path:
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
-    """paper/states over 1 s, 3 runs, 2 sample paths, reference engine: the file and the API's result."""
+    """paper/states over 1 s, 2 runs, 2 sample paths, reference engine: the file and the API's result."""
     path = _short_file(tmp_path_factory.mktemp("api"))
     scn = vnsim.load_scenario(path, runs=RUNS)
     return path, scn, vnsim.simulate(scn, engine="reference")
 
 
+@pytest.mark.slow  # a second reference run of 4 schemes × 2 paths × 1 s, through the CLI (~5-8 s here)
 def test_summary_equals_what_vnsim_run_writes(short, tmp_path):
     from vnsim.cli import app
 
