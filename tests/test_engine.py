@@ -136,10 +136,10 @@ def test_failure_L_reaches_zero_at_hand_time():
         assert math.log(4.0) <= t <= math.log(4.0) + DT + 1e-9  # first grid point with L <= 0
     traj = trajectory(s)
     k = int(round(s.failure_times[0] / DT))
-    assert traj["L"][k] <= 0.0 < traj["L"][k - 1]
-    x = traj.stack(["L", "alpha"])
-    assert np.all(x[k:] == x[k])  # the path stops there
-    assert SamplePaths.from_stats(s).failed[0]
+    assert 0.0 < traj["L"][k - 1] < 4.0 - math.exp((k - 1) * DT) + 1e-6  # alive just before, L = 4 − e^t
+    assert np.all(np.isnan(traj.stack(list(traj))[k:]))  # not stored from the grid point where it failed
+    rec = SamplePaths.from_stats(s)
+    assert rec.failed[0] and rec.fail_time[0] == s.failure_times[0] and rec.fail_reason[0] == "undefined"
 
 
 def test_failure_lost_link_at_hand_time():
