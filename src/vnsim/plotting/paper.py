@@ -262,7 +262,8 @@ def fig_comp_alpha_L(stats: dict[str, SchemeStats], setpoint, fades=((3.0, 0.6),
                 t_fail = rec.fail_time[j] if np.isfinite(rec.fail_time[j]) else t[-1]
                 k = min(int(np.searchsorted(t, t_fail - 1e-9)), len(t) - 1)
                 alpha[k + 1:], L[k + 1:] = np.nan, np.nan
-                exits.append((i, t[k], np.sign(raw[k])))
+                seen = np.flatnonzero(np.isfinite(raw[:k + 1]))  # rows from the failure on are not stored
+                exits.append((i, t[k], np.sign(raw[seen[-1]]) if seen.size else 0.0))
             ax[i, 0].plot(t, np.degrees(alpha), color=st["color"], lw=0.5, alpha=0.5)
             ax[i, 1].plot(t, L, color=st["color"], lw=0.5, alpha=0.5)
             if np.isfinite(alpha).any():
