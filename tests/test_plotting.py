@@ -105,6 +105,22 @@ def test_comp_alpha_L():
     assert ax[0].get_ylabel() == "α (deg)" and ax[1].get_ylabel() == "L (m)"
 
 
+def test_comp_alpha_L_reads_failures_from_the_record():
+    """A run the record marks failed is cut at its fail_time and marked ✕ there; the others are not."""
+    scn, stats = _fade()
+    sp = stats["ET"].samples[1]
+    stats = dict(stats, ET=dataclasses.replace(stats["ET"], samples=[
+        stats["ET"].samples[0], {**sp, "failed": True, "fail_time": 0.2}, *stats["ET"].samples[2:]]))
+    fig = VP.fig_comp_alpha_L(stats, scn.model.setpoint, scn.channel.fades)
+    marks = [(a, l) for a in fig.axes for l in a.lines if l.get_marker() == "x"]
+    assert len(marks) == 1 and marks[0][0].get_title().startswith("ET") and "1 failed" in marks[0][0].get_title()
+    assert marks[0][1].get_xdata()[0] == pytest.approx(0.2)
+    ax_alpha = marks[0][0]
+    run1 = ax_alpha.lines[1]  # runs are drawn in path order
+    t, y = run1.get_xdata(), run1.get_ydata()
+    assert np.all(np.isnan(y[t > 0.2 + 1e-9])) and np.isfinite(y[t <= 0.2]).all()
+
+
 def _fade():
     scn = load_scenario(resolve_scenario("paper/deep-fade"), runs=RUNS)
     ch = dataclasses.replace(scn.channel, fades=((0.1, 0.1),))
