@@ -170,9 +170,10 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
         # grid point i + 1
         code, lost = grid_check(x, xh, inp.mp, link[LK_LOST], dt, cfg.lost_link_s)
         link[LK_LOST] = lost
-        if code != 0:
+        if code != 0:  # the path stops; a sample path keeps the state that failed, NaN after it
             fail_code[j] = code
             fail_time[j] = t1
+            _snapshot(cfg, traj, srow, i + 1, t1, x, xh, link)
             break
         model_outputs(x, inp.mp, out)  # noqa: F821
         for c in range(cfg.n_out):

@@ -18,7 +18,7 @@ the same functions, gives the same bits). Per path:
   undefined (α–L: ``L <= 0``), or after more than ``lost_link_s`` with
   ``|α| >= π/2``, or when it ends the horizon outside the antenna range
   (:func:`lost_at_horizon`); failures are counted with their time and reason;
-  a sample path's trajectory is NaN after its failure;
+  a sample path's trajectory ends with the state that failed (NaN after it);
 * every draw is ``uniform(seed, path, stream, counter)``, so a path's result
   does not depend on chunking (see :mod:`vnsim.engine.rng`).
 """
@@ -119,9 +119,9 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
                 if j in log:
                     log[j].append((float(links[j, LK_TLAST]), int(R), float(U_k), bool(sat)))
 
-    def snapshot(i, t):
+    def snapshot(i, t, failing=()):
         for j in sample_rows:
-            if alive[j]:
+            if alive[j] or j in failing:  # a path that fails keeps the state that failed, NaN after it
                 U_t = F.grow(links[j, LK_U], t - links[j, LK_TLAST], cfg.L_e, cfg.L_w, cfg.M)
                 traj[j][i] = np.concatenate([X[:, j], XH[:, j], [U_t]])
 
@@ -173,7 +173,7 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
             F.measured(X[:, live], inp.mp, e)
             fire = live[np.asarray(F.fires(e - XH[:, live], out - sp, inp.tp), bool)]
             transmit(fire, t1)
-        snapshot(i + 1, t1)
+        snapshot(i + 1, t1, set(np.flatnonzero(new)))
 
     Xf = np.where(np.isfinite(X), X, 0.0)
     final = _outputs(F, Xf, inp.mp, n_out).T
