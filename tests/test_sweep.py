@@ -487,3 +487,34 @@ def test_signal_part_way_stops_soon_then_rerun_continues(big_reference, tmp_path
     res = sweep_cli(f, out)
     assert res.exit_code == 0, res.output
     pd.testing.assert_frame_equal(results(out), results(big_reference))
+
+
+# --- vnsim reproduce's resumable simulations -----------------------------------------------------
+
+def test_simulate_cached_resumes_and_equals_simulate(tmp_path, monkeypatch):
+    import dataclasses
+
+    scn = dataclasses.replace(vnsim.load_scenario({**__import__("tomllib").loads(BASE)}, runs=7), sample_paths=7)
+    direct = vnsim.simulate(scn, engine="reference")
+    import vnsim.engine as eng
+
+    calls = []
+
+    orig = eng.run_in_chunks
+
+    def stop_after_three(*a, **k):
+        calls.append(1)
+        if len(calls) == 4:
+            raise KeyboardInterrupt  # Ctrl-C in the 4th block
+        return orig(*a, **k)
+
+    monkeypatch.setattr(eng, "run_in_chunks", stop_after_three)
+    with pytest.raises(KeyboardInterrupt):
+        sw.simulate_cached(scn, "reference", tmp_path / "cache", block=3)
+    assert len(list((tmp_path / "cache" / "fragments").glob("*.pkl"))) == 3
+    monkeypatch.setattr(eng, "run_in_chunks", orig)
+    calls.clear()
+    again, used = sw.simulate_cached(scn, "reference", tmp_path / "cache", block=3)
+    assert used == "reference" and len(list((tmp_path / "cache" / "fragments").glob("*.pkl"))) == 6
+    for name in direct:
+        assert stats_differences(again[name], direct.stats[name]) == [], name

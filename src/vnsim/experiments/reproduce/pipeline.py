@@ -15,6 +15,10 @@ Steps (one rich console line each, with its wall time):
 
 ``--quick`` keeps the horizon at 10 s and every α_d, with 8 runs, 3-point sweeps
 and a coarser SD-EBB grid.
+
+Every simulation goes through :func:`vnsim.experiments.sweep.simulate_cached`: its blocks of
+paths are kept in ``DIR/.vnsim-cache`` as they finish, so ``vnsim reproduce --out DIR`` run
+again after an interruption continues where it stopped (the cache is removed at the end).
 """
 
 from __future__ import annotations
@@ -94,7 +98,11 @@ def _config_key(cfg) -> str:
     return json.dumps(d, sort_keys=True, default=str)
 
 
-def _simulate(scn, engine: str):
+def _simulate(scn, engine: str, cache=None):
+    if cache is not None:  # every block of paths kept in ``cache``: a rerun after a stop continues
+        from vnsim.experiments.sweep import simulate_cached
+
+        return simulate_cached(scn, engine, cache)
     from vnsim.api import simulate
 
     res = simulate(scn, engine, progress=True)
@@ -140,14 +148,14 @@ def _tradeoff_scenario(scn, plan: Plan):
     return replace(scn, triggers=tuple(trigs), sample_paths=0), meta
 
 
-def _tradeoff_points(scn, meta, engine: str, bound: str = "none"):
+def _tradeoff_points(scn, meta, engine: str, bound: str = "none", cache=None):
     """One trade-off point per trigger of ``scn``: the survivors' statistics and, where runs failed, all runs'.
 
     A trigger with failed runs is simulated once more with every path kept (same seed and paths,
     so the same runs: the failure count is checked) to get the all-runs error
     (:data:`vnsim.experiments.claims.ALL_RUNS`); the others need no trajectories.
     """
-    stats, used = _simulate(scn, engine)
+    stats, used = _simulate(scn, engine, cache)
     points = []
     for n, s in stats.items():
         fam, lab, kind, value = meta[n]
@@ -162,7 +170,7 @@ def _tradeoff_points(scn, meta, engine: str, bound: str = "none"):
              "err_all": None, "ci_all": None, "err_L_all": None, "ci_L_all": None}
         if s.failed_runs:
             trig = next(t for t in scn.triggers if t.name == n)
-            again, _ = _simulate(replace(scn, triggers=(trig,), sample_paths=scn.runs), engine)
+            again, _ = _simulate(replace(scn, triggers=(trig,), sample_paths=scn.runs), engine, cache)
             if again[n].failed_runs != s.failed_runs:
                 raise RuntimeError(f"{n}: {again[n].failed_runs} failed runs on the second run, {s.failed_runs} "
                                    "on the first (draws must depend only on seed, path and counter)")
@@ -195,6 +203,10 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     figs, data = out / "figures", out / "data"
     figs.mkdir(parents=True, exist_ok=True)
     plan = Plan.make(runs, quick)
+    # finished blocks of paths of every simulation (vnsim.experiments.sweep.simulate_cached): a
+    # reproduction stopped by Ctrl-C, SIGTERM or kill -9 and started again continues where it
+    # stopped; removed once the report is written
+    cache = out / ".vnsim-cache"
     log = _Log(con, 7)
     t_all = time.perf_counter()
     engines: set[str] = set()
@@ -210,7 +222,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     cfg_states = read_config(resolve_scenario("paper/states"))
     scn_states = replace(cfg_states.build(runs=plan.runs), sample_paths=plan.runs)
     log.start(f"fig:states — paper/states, {plan.runs} runs × {len(scn_states.triggers)} schemes")
-    st_states, used = _simulate(scn_states, engine)
+    st_states, used = _simulate(scn_states, engine, cache)
     engines.add(used)
     model = scn_states.model
     setpoint = model.setpoint
@@ -235,7 +247,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
             reused.append(name)
         else:
             scn = replace(cfg.build(runs=plan.runs), sample_paths=plan.runs)
-            stats, used = _simulate(scn, engine)
+            stats, used = _simulate(scn, engine, cache)
             engines.add(used)
             rm = {n: D.run_metrics(s, scn.model.setpoint) for n, s in stats.items()}
         _write_json(data / f"paper-alphad-{ad:02d}.json", _summaries(stats))
@@ -255,7 +267,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     fades = scn_fade.channel.fades
     log.start(f"fig:comp_alpha_L — paper/deep-fade (fade {', '.join(f'{a:g}–{a + d:g} s' for a, d in fades)}), "
               f"{plan.runs} runs")
-    st_fade, used = _simulate(scn_fade, engine)
+    st_fade, used = _simulate(scn_fade, engine, cache)
     engines.add(used)
     rm_fade = {n: D.run_metrics(s, scn_fade.model.setpoint) for n, s in st_fade.items()}
     fade_plot = {n: D.slim(s, keep=None, stride=10) for n, s in st_fade.items() if n in (*ST_SCHEMES, "ET")}
@@ -290,12 +302,12 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     # 5. trade-off ------------------------------------------------------------------------------
     scn_trade, meta = _tradeoff_scenario(replace(scn_states, sample_paths=0), plan)
     log.start(f"trade-off — paper/states with {len(scn_trade.triggers)} parameter values, {plan.runs} runs each")
-    points, used = _tradeoff_points(scn_trade, meta, engine)
+    points, used = _tradeoff_points(scn_trade, meta, engine, cache=cache)
     engines.add(used)
     # ET's σ points again with the decoder box bounded by the antenna range (SPEC 8.8)
     bounded = replace(scn_trade, quantizer=replace(scn_trade.quantizer, bound="antenna"),
                       triggers=tuple(t for t in scn_trade.triggers if meta[t.name][2] == "event"))
-    more, used = _tradeoff_points(bounded, meta, engine, bound="antenna")
+    more, used = _tradeoff_points(bounded, meta, engine, bound="antenna", cache=cache)
     engines.add(used)
     points += more
     # the bounded ET is its own line in the figure (kind None: a style of its own, not ET's)
@@ -362,6 +374,9 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     write_report(out, doc, scenario=scn_states, fade_scenario=scn_fade, sweep=sweep, states=states_slim,
                  figure_titles=FIGURES)
     log.done()
+    import shutil
+
+    shutil.rmtree(cache, ignore_errors=True)
     con.print(f"[bold]reproduction finished in {time.perf_counter() - t_all:.0f} s[/] → {out}/report.html",
               highlight=False)
     return doc
