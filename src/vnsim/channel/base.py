@@ -163,6 +163,7 @@ class Channel(abc.ABC):
                          -1.0 if self.slot is None else self.slot, 1.0 if self.directional else 0.0,
                          *self._extra_params()], dtype=np.float64)
 
+    # --- array wrappers for callers outside the engines (theory, tests): compiled loops over states ---
     def init_state(self, L, alpha, u):
         """Channel state at ``t = 0`` (bool array ``(P,)``) from uniforms ``u``."""
         cp = self.params()
@@ -171,45 +172,70 @@ class Channel(abc.ABC):
 
     def packets_received(self, L, alpha, L_prev, alpha_prev, gap, g, u):
         """Receptions ``X`` ``(P, R̄)`` and the state after the last packet, for arrays of paths."""
-        from vnsim.engine._bind import SCALAR, bind
-
-        fn = bind(self.math.packets, SCALAR, {})
-        cp = self.params()
-        arrs = np.broadcast_arrays(*(np.asarray(v, float) for v in (L, alpha, L_prev, alpha_prev, gap)))
-        g = np.broadcast_to(np.asarray(g, bool), arrs[0].shape)
-        X = np.zeros(arrs[0].shape + (self.packets,), bool)
-        g_out = np.zeros(arrs[0].shape, bool)
-        u = np.asarray(u, float)
-        for i in np.ndindex(arrs[0].shape):
-            g_out[i] = fn(*(float(a[i]) for a in arrs), bool(g[i]), u[i], cp, X[i])
+        arrs = [np.ascontiguousarray(np.ravel(a), dtype=np.float64)
+                for a in np.broadcast_arrays(*(np.asarray(v, float) for v in (L, alpha, L_prev, alpha_prev, gap)))]
+        P = arrs[0].shape[0]
+        g = np.ascontiguousarray(np.broadcast_to(np.asarray(g, bool), (P,)))
+        u = np.ascontiguousarray(np.asarray(u, np.float64).reshape(P, self.packets + 1))
+        X, g_out = np.zeros((P, self.packets), bool), np.zeros(P, bool)
+        _loop(type(self), "packets")(*arrs, g, u, self.params(), X, g_out)
         return X, g_out
 
     def deliver(self, t, L, alpha, L_prev, alpha_prev, gap, g, u):
         """``R_k`` (and the channel state after it) for arrays of paths; ``u`` is ``(P, R̄ + 1)``."""
-        from vnsim.engine._bind import SCALAR, bind
-
-        fn = bind(deliver, SCALAR, {"channel_packets": self.math.packets})
-        cp, fades = self.params(), np.array(self.fades, dtype=np.float64).reshape(-1, 2)
-        X = np.zeros(self.packets, dtype=bool)
-        arrs = np.broadcast_arrays(*(np.asarray(v, float) for v in (t, L, alpha, L_prev, alpha_prev, gap)),
-                                   np.asarray(g, bool))
-        R, g_out = np.zeros(arrs[0].shape, np.int64), np.zeros(arrs[0].shape, bool)
-        for i in np.ndindex(arrs[0].shape):
-            R[i], g_out[i] = fn(*(float(a[i]) for a in arrs[:6]), bool(arrs[6][i]), np.asarray(u)[i], cp,
-                                fades, X)
+        arrs = [np.ascontiguousarray(np.ravel(a), dtype=np.float64) for a in
+                np.broadcast_arrays(*(np.asarray(v, float) for v in (t, L, alpha, L_prev, alpha_prev, gap)))]
+        P = arrs[0].shape[0]
+        g = np.ascontiguousarray(np.broadcast_to(np.asarray(g, bool), (P,)))
+        u = np.ascontiguousarray(np.asarray(u, np.float64).reshape(P, self.packets + 1))
+        fades = np.array(self.fades, dtype=np.float64).reshape(-1, 2)
+        R, g_out = np.zeros(P, np.int64), np.zeros(P, bool)
+        _loop(type(self), "deliver")(*arrs, g, u, self.params(), fades, np.zeros(self.packets, bool), R, g_out)
         return R, g_out
 
     def distribution(self, L, alpha):
         """Exact law of ``R_k`` at state ``(L, α)``, shape ``(..., R̄ + 1)``."""
+        L, alpha = np.broadcast_arrays(np.asarray(L, float), np.asarray(alpha, float))
+        out = np.zeros((L.size, self.packets + 1))
+        _loop(type(self), "law")(np.ascontiguousarray(L.ravel()), np.ascontiguousarray(alpha.ravel()),
+                                 self.params(), out)
+        return out.reshape(L.shape + (self.packets + 1,))
+
+
+def _packets_loop(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X, g_out):
+    for i in range(L.shape[0]):
+        g_out[i] = channel_packets(L[i], alpha[i], L_prev[i], alpha_prev[i], gap[i], g[i], u[i], cp,  # noqa: F821
+                                   X[i])
+
+
+def _deliver_loop(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X, R, g_out):
+    for i in range(L.shape[0]):
+        R[i], g_out[i] = deliver(t[i], L[i], alpha[i], L_prev[i], alpha_prev[i], gap[i], g[i], u[i], cp, fades, X)
+
+
+def _law_loop(L, alpha, cp, out):
+    for i in range(L.shape[0]):
+        channel_law(L[i], alpha[i], cp, out[i])  # noqa: F821
+
+
+_LOOPS: dict = {}
+
+
+def _loop(cls, which):
+    """The loop ``which`` over states of channel class ``cls``, compiled once (numba; cached on disk
+    for the package's channels, whose cache stamp :mod:`vnsim.engine.fast` keeps)."""
+    if (cls, which) not in _LOOPS:
+        from numba import njit
+
+        import vnsim.engine.fast  # noqa: F401  (installs the cache stamp that knows the block sources)
         from vnsim.engine._bind import SCALAR, bind
 
-        law = bind(self.math.law, SCALAR, {})
-        L, alpha = np.broadcast_arrays(np.asarray(L, float), np.asarray(alpha, float))
-        out = np.zeros(L.shape + (self.packets + 1,))
-        cp = self.params()
-        for i in np.ndindex(L.shape):
-            law(float(L[i]), float(alpha[i]), cp, out[i])
-        return out
+        cache = cls.__module__.startswith("vnsim.")
+        fn = {"packets": _packets_loop, "deliver": _deliver_loop, "law": _law_loop}[which]
+        _LOOPS[cls, which] = bind(fn, SCALAR, {"channel_packets": cls.math.packets, "channel_law": cls.math.law},
+                                  jit=njit(cache=cache, error_model="numpy"), tag=cls.__name__,
+                                  share=("channel-loops", cache))
+    return _LOOPS[cls, which]
 
 
 def law_from_bernoulli_prefix(p_first, p_next, packets):
