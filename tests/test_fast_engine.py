@@ -73,7 +73,12 @@ def compare(scn, trigger, paths=None):
 
 
 # --- whole paths: directly built scenarios (always run) -------------------------------------------
-@pytest.mark.parametrize("channel", CHANNELS, ids=str)
+# the default tier keeps the Gilbert–Elliott variants (compiled once for the CLI tests too); every other
+# channel class is one more compiled variant per trigger class (~15 s each, cold), so those run in CI only
+_CHANNEL_PARAMS = [c if c.startswith("ge-") else pytest.param(c, marks=pytest.mark.slow) for c in CHANNELS]
+
+
+@pytest.mark.parametrize("channel", _CHANNEL_PARAMS, ids=str)
 @pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
 def test_fast_matches_reference(channel, trigger):
     compare(scenario(CHANNELS[channel]), trigger)
@@ -181,13 +186,22 @@ def test_bundled_scenario(path, index):
     if index >= len(scn.triggers):
         pytest.skip("scenario has fewer triggers")
     trigger = scn.triggers[index]
-    if not fast.supports(scn, trigger):
-        pytest.skip(f"{trigger.name}: not supported by the fast engine (the CLI uses the reference)")
+    assert fast.supports(scn, trigger)
     # few paths and a short horizon; deep fades moved into the horizon so they are exercised
     fades = tuple((min(start, 0.8), duration) for start, duration in scn.channel.fades)
     short = dataclasses.replace(scn, runs=8, horizon=1.5, sample_paths=3,
                                 channel=dataclasses.replace(scn.channel, fades=fades))
     compare(short, trigger)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path,index", CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
+def test_bundled_scenario_full_horizon(path, index):
+    """Every bundled scenario and trigger over its whole horizon (the paper's 10 s), 2 paths: bitwise equal."""
+    scn = _load(path)
+    if index >= len(scn.triggers):
+        pytest.skip("scenario has fewer triggers")
+    compare(dataclasses.replace(scn, runs=2, sample_paths=1), scn.triggers[index])
 
 
 
