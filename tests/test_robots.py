@@ -111,6 +111,76 @@ def test_transmissions_recorded(runs, scheme):
     np.testing.assert_allclose(r.tx_times / SCN.sample, np.round(r.tx_times / SCN.sample), atol=1e-9)
 
 
+def test_robots_run_the_engines_transmission():
+    """At a transmission the robots run SPEC 4 as the engines do (issue 8): the same code, the robots' roles."""
+    from vnsim.engine import semantics
+    from vnsim.experiments.robots.sim import link_functions, robot_measured, robot_trigger_state
+
+    for scheme in ("event", "self"):
+        F = link_functions(SCN.channel, SCN.trigger(scheme))
+        assert F.transmission.__code__ is semantics.transmission.__code__
+        g = F.transmission.__globals__
+        assert g["model_trigger_state"].__code__ is robot_trigger_state.__code__
+        assert g["model_measured"].__code__ is robot_measured.__code__
+
+
+def test_box_noise_margin():
+    """U = e^{L_e τ}(U⁺ + ν) + (e^{L_e τ} − 1) M / L_e + ν; ν = 0 (every scenario) is Prop. 2 to the bit."""
+    from vnsim.codec.quantizer import grow
+    from vnsim.engine.semantics import box_half_width
+    from vnsim.experiments.robots.sim import link_config
+
+    cfg = link_config(SCN, SCN.trigger("self"))
+    assert cfg.nu == SCN.nu > 0 and cfg.L_e == pytest.approx(1.2) and cfg.L_w == 1.0
+    g = math.exp(cfg.L_e * 0.3)
+    assert box_half_width(0.1, 0.3, cfg) == pytest.approx(g * (0.1 + SCN.nu) + (g - 1) * SCN.M / cfg.L_e + SCN.nu,
+                                                         rel=1e-14)
+    for U, tau in [(0.1, 0.3), (1e-9, 0.02), (np.pi / 2, 0.0), (3.7, 2.5)]:
+        assert box_half_width(U, tau, cfg._replace(nu=0.0)) == grow(U, tau, cfg.L_e, 1.0, cfg.M)
+
+
+def test_st_times_rounded_up_to_the_grid():
+    """ST's next time: (TI) at the same state, rounded up to the 20 ms grid, at least one sample ahead."""
+    from vnsim.engine import _bind
+    from vnsim.experiments.robots.sim import grid_self_schedule
+
+    trig, ch, h = SCN.trigger("self"), SCN.channel, SCN.sample
+    fn = _bind.bind(grid_self_schedule, _bind.LIBM, {"channel_law": ch.math.law})
+    tp, cp, law = trig.params(), ch.params(), np.zeros(ch.packets + 1)
+    for k, L, alpha in [(0, 3.0, -0.44), (17, 1.0, 0.0), (250, 0.6, 0.3), (3, 8.0, 1.4)]:
+        t = k * h
+        t_raw, out_raw = SCN.self_trigger().schedule(ch, np.array([t]), np.array([L]), np.array([alpha]))
+        t_next, out = fn(t, L, alpha, tp, cp, law)
+        assert out == bool(out_raw[0])
+        steps = (t_next - t) / h
+        assert steps == pytest.approx(round(steps), abs=1e-9) and round(steps) >= 1
+        assert t_raw[0] - 1e-9 <= t_next < max(t_raw[0], t + h) + h
+
+
+def test_event_test_reads_range_and_bearing():
+    """ET's test is |e| > σ max(|α_m − α_d|, |L_m − L_d|): a range error alone holds it back."""
+    from vnsim.experiments.robots.sim import link_functions
+
+    trig = SCN.trigger("event")
+    F = link_functions(SCN.channel, trig)
+    tp = trig.params()
+    assert not F.fires(np.array([0.05]), np.array([0.0, 1.0]), tp)  # 0.05 <= 0.1591 · 1 m
+    assert F.fires(np.array([0.05]), np.array([0.0, 0.2]), tp)
+    assert F.fires(np.array([-0.05]), np.array([0.2, 0.0]), tp)
+
+
+def test_event_run_fires_exactly_when_the_test_holds(runs):
+    """In the ET run, a sample k >= 1 transmits iff the test holds at α̂(t_k^−) (predicted over one sample)."""
+    r = runs["event"]
+    decay = math.exp(-SCN.K_alpha * SCN.sample)
+    ah_minus = SCN.alphad + (r.alpha_hat[:-2] - SCN.alphad) * decay  # α̂(t_k^−), k = 1 .. N − 1
+    am, Lm = r.alpha_meas[1:-1], r.L_meas[1:-1]
+    test = np.abs(am - ah_minus) > SCN.sigma * np.maximum(np.abs(am - SCN.alphad), np.abs(Lm - SCN.Ld))
+    assert test.sum() >= 3
+    np.testing.assert_array_equal(r.tx[1:-1], test)
+
+
+@pytest.mark.slow
 def test_run_robots_writes_summary(tmp_path):
     from vnsim.experiments.robots import run_robots
 

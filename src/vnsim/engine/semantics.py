@@ -12,7 +12,10 @@ compiled:
   encoder reads ``x(t_k)`` (the box has grown since the last transmission); the channel
   delivers ``R_k``; the decoder jumps ``(x̂, U)`` (ACK feedback keeps the encoder in
   step); the trigger picks ``t_{k+1}`` from the true ``x(t_k)``; the transmission is
-  booked;
+  booked. The robot experiment (:mod:`vnsim.experiments.robots.sim`) calls it too, with
+  noisy sensors: there the encoder reads a measurement of ``x(t_k)``, hence the box's
+  noise margin ``SimConfig.nu`` and the role ``model_trigger_state`` (both the exact
+  state's for every model of the package: ``nu = 0``, the channel state);
 * :func:`grid_check` — the failure rules at a grid point (component-major).
 
 :class:`SimConfig` and :func:`inputs` flatten a scenario and a trigger into the scalars
@@ -59,6 +62,9 @@ class SimConfig(NamedTuple):
     M: float
     checks_grid: bool
     stab_m: int
+    #: bound on the encoder's measurement noise of the transmitted components (:func:`box_half_width`);
+    #: 0 for every scenario (the encoder reads x exactly); the robot experiment sets it
+    nu: float = 0.0
 
 
 class Inputs(NamedTuple):
@@ -139,6 +145,17 @@ def rk4_step(x, xh, w, h, mp, ws):
         xh[c] = xh[c] + h6 * (q1[c] + 2.0 * q2[c] + 2.0 * q3[c] + q4[c])
 
 
+def box_half_width(U_plus, tau, cfg):
+    """``U(t_k + τ)`` from ``U(t_k^+)``: Prop. 2 (:func:`~vnsim.codec.quantizer.grow`) for an
+    encoder that reads ``x`` with noise ``|n| <= ν`` (``ν = cfg.nu``).
+
+    The true error is at most ``U⁺ + ν`` at ``t_k^+``, grows by Prop. 2, and the new
+    measurement adds ``ν`` again: ``grow(U⁺ + ν, τ) + ν``. With ``ν = 0`` this is
+    ``grow(U⁺, τ)`` bit for bit (adding ``0.0`` changes no positive float).
+    """
+    return grow(U_plus + cfg.nu, tau, cfg.L_e, cfg.L_w, cfg.M) + cfg.nu
+
+
 def start_link(cfg, inp, x, u_init, link):
     """The link state at ``t = 0^−``: box ``U(0)``, channel at its stationary law at ``x(0)``."""
     L, a = model_channel_state(x, inp.mp)  # noqa: F821
@@ -163,7 +180,7 @@ def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
     # 1. the encoder reads x(t_k); the box has grown since the last transmission
     L, a = model_channel_state(x, inp.mp)  # noqa: F821
     gap = t - link[LK_TLAST]
-    U_k = grow(link[LK_U], gap, cfg.L_e, cfg.L_w, cfg.M)
+    U_k = box_half_width(link[LK_U], gap, cfg)
     # 2. the channel delivers R_k: draws (seed, path, channel stream, k (R̄+1) + q)
     base = int(link[LK_K]) * (cfg.packets + 1)
     for q in range(cfg.packets + 1):
@@ -172,8 +189,9 @@ def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
     # 3. the decoder jumps (x̂, U); the ACK tells the encoder R_k
     model_measured(x, inp.mp, y)  # noqa: F821
     U_new, saturated = box_update(y, xh, U_k, R, inp.qp, inp.bounds)
-    # 4. the trigger picks t_{k+1} from the true x(t_k)
-    t_next, outside = trigger_schedule(t, L, a, inp.tp, inp.cp, law)  # noqa: F821
+    # 4. the trigger picks t_{k+1} from x(t_k) as the encoder reads it (the true one but for the robots)
+    L_tr, a_tr = model_trigger_state(x, inp.mp)  # noqa: F821
+    t_next, outside = trigger_schedule(t, L_tr, a_tr, inp.tp, inp.cp, law)  # noqa: F821
     # 5. booked; time outside Ω_x only inside the run
     book_transmission(acc, j, t, R, gap, link[LK_K] > 0.0, saturated,
                       (min(t_next, cfg.horizon) - t) if outside else 0.0)
@@ -208,13 +226,18 @@ def grid_check(x, xh, mp, lost, dt, lost_link_s):
 
 
 def roles(model, channel, trigger) -> dict:
-    """The role names of this module and of the blocks, bound to the scenario's blocks."""
+    """The role names of this module and of the blocks, bound to the scenario's blocks.
+
+    ``model_trigger_state`` (what the trigger reads at ``t_k``) is the channel state: every
+    model's encoder reads the exact state; only the robot experiment binds another.
+    """
     mm, cm, tm = type(model).math, type(channel).math, type(trigger).math
     return dict(model_rhs=mm.rhs, model_predictor=mm.predictor, model_measured=mm.measured,
                 model_outputs=mm.outputs, model_channel_state=mm.channel_state, model_broken=mm.broken,
+                model_trigger_state=mm.channel_state,
                 channel_init=cm.init, channel_packets=cm.packets, channel_law=cm.law,
                 trigger_schedule=tm.schedule, trigger_fires=tm.fires)
 
 
-__all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "config", "grid_check", "inputs",
-           "rk4_step", "roles", "start_link", "transmission"]
+__all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "box_half_width", "config", "grid_check",
+           "inputs", "rk4_step", "roles", "start_link", "transmission"]

@@ -37,35 +37,68 @@ servos' lag, slip. Hence ``|de/dt| <= (v1_max / L_min)|e| + |Δ|``:
 Triggers
 --------
 * ET (Wang & Lemmon): at every 20 ms sample, transmit when
-  ``|α − α̂| > σ |[α − α_d, L − L_d]|``, ``σ = 0.1591``.
+  ``|α − α̂| > σ |[α − α_d, L − L_d]|`` (infinity norms, measured ``α`` and ``L``),
+  ``σ = 0.1591`` (:class:`~vnsim.triggers.event_triggered.EventTriggered`).
 * ST: eq. (TI) with ``G = "markov"`` (exact ``E[2^{−R}]`` of the chain; the
-  sound choice, SPEC decision 8.2) or ``"sdebb"``, ``ρ = 1``, ``c = 0``
-  ``c = 0.5`` (a margin: with ``c = 0`` the box would not stay bounded when
-  ``M > 0``), ``L_e`` as above; the next time is rounded *up* to the 20 ms
-  grid (never earlier than the law allows) and is at least one sample ahead.
+  sound choice, SPEC decision 8.2) or ``"sdebb"``, ``ρ = 1``, ``c = 0.5`` (a
+  margin: with ``c = 0`` the box would not stay bounded when ``M > 0``),
+  ``L_e`` as above, at the measured ``(L, α)``; the next time is rounded *up*
+  to the 20 ms grid (never earlier than the law allows) and is at least one
+  sample ahead (:class:`GridSelfTriggered`).
 
-Both transmit at ``t = 0``. Draws: ``vnsim.engine.rng.uniform(seed, 0, stream,
-counter)`` with the reference engine's streams and counters, so a run is a
-pure function of its seed.
+Both transmit at ``t = 0``.
+
+The link: SPEC 4 written once
+-----------------------------
+At a transmission the robots run the package's own sequence,
+:func:`vnsim.engine.semantics.transmission` (the one both engines run: box,
+channel, decoder jump, next time, booking), bound like the reference engine's
+(:mod:`vnsim.engine._bind`, NumPy with the C library's ``exp``, ``log``, …) to the
+robots' blocks. What the robots add is not a model of their own motion (MuJoCo
+integrates it) but what the sequence reads of it, the sampled state
+``x = (L, α, L_m, α_m)`` (true and measured range and bearing; not the poses of
+:class:`~vnsim.dynamics.TwoUnicycles`, whose ``measured`` is the exact bearing and
+has no place for the sensors' noise):
+
+* ``model_channel_state``: the true ``(L, α)`` — the physical channel sees the geometry;
+* ``model_measured``: ``α_m`` — the encoder quantizes what the bearing sensor reports;
+* ``model_trigger_state``: ``(L_m, α_m)`` — the leader's trigger knows only measurements;
+* the box grows by :func:`~vnsim.engine.semantics.box_half_width` with the noise margin
+  ``ν`` of the bearing sensor (``SimConfig.nu``):
+  ``U = e^{L_e τ}(U⁺ + ν) + (e^{L_e τ} − 1) M / L_e + ν``; ``ν = 0`` is Prop. 2;
+* the trigger: :class:`~vnsim.triggers.event_triggered.EventTriggered` (its grid test
+  is called at every sample with the measured values) or :class:`GridSelfTriggered`.
+
+``x̂`` between samples is not the engines' RK4 but the exact solution of
+eq:pre_alpha over one sample (the follower acts on the 20 ms grid only). Draws:
+the reference engine's streams and counters for ``path = 0`` (initial channel
+state, per-transmission channel draws) and ``STREAM_NOISE`` for the sensors, so a
+run is a pure function of its seed.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from types import SimpleNamespace
+from typing import ClassVar
 
 import numpy as np
 
+from vnsim.channel.base import HALF_PI
 from vnsim.channel.gilbert_elliott import GilbertElliott
 from vnsim.channel.sdebb import SDEBB
-from vnsim.codec.quantizer import BoxQuantizer, grow, refine
+from vnsim.codec.quantizer import BoxQuantizer, quantizer_params
 from vnsim.dynamics.unicycles import follower_control, relative_pose
-from vnsim.engine import rng
+from vnsim.engine import _bind, rng, semantics
+from vnsim.engine.semantics import LK_N, LK_TLAST, LK_TNEXT, LK_U
 from vnsim.experiments.robots.control import MotionLimits, limit_command, wheel_speeds
 from vnsim.experiments.robots.model import Pioneer3DX, load_model, robots_mjcf
 from vnsim.experiments.robots.road import Road, pure_pursuit
-from vnsim.triggers.event_triggered import event_condition
-from vnsim.triggers.self_triggered import SelfTriggered
+from vnsim.metrics import RATE_BIN, PathAccumulators
+from vnsim.triggers.base import TriggerMath, never_fires
+from vnsim.triggers.event_triggered import EventTriggered
+from vnsim.triggers.self_triggered import SelfTriggered, self_schedule
 
 SCHEMES = ("event", "self")
 LABELS = {"event": "ET (event-triggered)", "self": "ST (self-triggered)"}
@@ -135,6 +168,9 @@ class RobotScenario:
             raise ValueError("sample must be a whole number of physics steps")
         if self.G not in ("markov", "sdebb"):
             raise ValueError(f"G must be 'markov' or 'sdebb', got {self.G!r}")
+        if self.channel.packets != self.quantizer.packets:
+            raise ValueError(f"channel packets ({self.channel.packets}) and quantizer packets "
+                             f"({self.quantizer.packets}) differ")
 
     @property
     def alphad(self) -> float:
@@ -173,6 +209,122 @@ class RobotScenario:
     def self_trigger(self) -> SelfTriggered:
         return SelfTriggered(name="ST", G=self.G, L_e=self.L_e, rho=1.0, c=self.c, T_floor=self.sample,
                              sdebb=SDEBB(power=self.channel.power, packets=self.quantizer.packets))
+
+    def trigger(self, scheme: str):
+        """The trigger block of ``scheme``: ET checked every sample, or ST on the sampling grid."""
+        if scheme == "event":
+            return EventTriggered(name="ET", sigma=self.sigma)
+        return GridSelfTriggered(self.self_trigger(), self.sample)
+
+
+#: index of the sampling period in :meth:`GridSelfTriggered.params` (after :class:`SelfTriggered`'s)
+T_GRID = 10
+
+
+def grid_self_schedule(t, L, alpha, tp, cp, law):
+    """``TriggerMath.schedule`` of the robots' ST: eq. (TI), rounded *up* to the grid ``tp[T_GRID]``.
+
+    Never earlier than the law allows, and at least one sample ahead: the robots act
+    on the sampling grid only.
+    """
+    t_raw, outside = self_schedule(t, L, alpha, tp, cp, law)
+    if not t_raw < np.inf:  # (TI) gives no next time (c = 0 and G = 0): none on the grid either
+        return t_raw, outside
+    h = tp[T_GRID]
+    steps = max(1.0, np.ceil((t_raw - t) / h - GRID_EPS))
+    return t + steps * h, outside
+
+
+@dataclass(frozen=True)
+class GridSelfTriggered:
+    """The robots' ST: :class:`SelfTriggered`'s (TI) with its times rounded up to the ``sample`` grid."""
+
+    st: SelfTriggered
+    sample: float
+    kind: str = "self"
+    math: ClassVar[TriggerMath] = TriggerMath(schedule=grid_self_schedule, fires=never_fires)
+    checks_grid: ClassVar[bool] = False
+
+    @property
+    def name(self) -> str:
+        return self.st.name
+
+    def params(self) -> np.ndarray:
+        tp = self.st.params()
+        assert tp.shape == (T_GRID,), "SelfTriggered.params() changed: move T_GRID"
+        return np.append(tp, self.sample)
+
+
+# --- what the SPEC 4 sequence reads of the robots: x = (L, α, L_m, α_m) at the sample ---------------
+X_L, X_ALPHA, X_L_MEAS, X_ALPHA_MEAS = range(4)
+
+
+def robot_channel_state(x, p):
+    """Role ``model_channel_state``: the true ``(L, α)``, the geometry the physical channel sees."""
+    return x[X_L], x[X_ALPHA]
+
+
+def robot_measured(x, p, out):
+    """Role ``model_measured``: the measured bearing ``α_m``, what the encoder quantizes."""
+    out[0] = x[X_ALPHA_MEAS]
+
+
+def robot_trigger_state(x, p):
+    """Role ``model_trigger_state``: the measured ``(L_m, α_m)``, all the leader's trigger knows."""
+    return x[X_L_MEAS], x[X_ALPHA_MEAS]
+
+
+def link_config(scn: RobotScenario, trigger) -> semantics.SimConfig:
+    """The scalars :func:`~vnsim.engine.semantics.transmission` reads, for the robots.
+
+    One path on the sampling grid; the certified constants ``L_e = v1_max / L_min``,
+    ``L_w = 1``, ``M`` and the sensor-noise margin ``ν`` of the box (module docstring).
+    The robots never stop a run, so ``lost_link_s`` is infinite.
+    """
+    q = scn.quantizer
+    return semantics.SimConfig(
+        seed=int(scn.seed), n_steps=scn.n_samples, dt=float(scn.sample), horizon=float(scn.seconds),
+        lost_link_s=math.inf, n_rate=int(np.ceil(scn.seconds / RATE_BIN - 1e-9)), n_state=4, n_tx=1, n_out=2,
+        n_dist=0, packets=int(q.packets), U0=float(q.U0), L_e=float(scn.L_e), L_w=1.0, M=float(scn.M),
+        checks_grid=bool(type(trigger).checks_grid), stab_m=0, nu=float(scn.nu))
+
+
+def link_inputs(scn: RobotScenario, trigger) -> semantics.Inputs:
+    """The arrays :func:`~vnsim.engine.semantics.transmission` reads, for the robots.
+
+    ``bounds``: a reception proves ``|α| < π/2``, so the measured ``α_m`` lies within
+    ``π/2 + ν`` (read only with ``quantizer.bound = "antenna"``). ``x0`` is NaN: the
+    robots' state comes from MuJoCo.
+    """
+    ch = scn.channel
+    return semantics.Inputs(
+        mp=np.zeros(0), cp=np.ascontiguousarray(ch.params(), dtype=np.float64), qp=quantizer_params(scn.quantizer),
+        tp=np.ascontiguousarray(trigger.params(), dtype=np.float64),
+        fades=np.array(ch.fades, dtype=np.float64).reshape(-1, 2),
+        bounds=np.array([[-HALF_PI - scn.nu, HALF_PI + scn.nu]]), x0=np.full(4, np.nan), xh0=np.zeros(1),
+        setpoint=np.array([scn.Ld, scn.alphad]), weights=np.ones(2))
+
+
+_BOUND: dict = {}
+
+
+def link_functions(channel, trigger) -> SimpleNamespace:
+    """The SPEC 4 steps bound to the robots' roles and blocks (NumPy with libm, as the reference engine)."""
+    classes = (type(channel), type(trigger))
+    if classes not in _BOUND:
+        cm, tm = type(channel).math, type(trigger).math
+        roles = dict(model_channel_state=robot_channel_state, model_measured=robot_measured,
+                     model_trigger_state=robot_trigger_state, channel_init=cm.init, channel_packets=cm.packets,
+                     channel_law=cm.law, trigger_schedule=tm.schedule, trigger_fires=tm.fires)
+        memo: dict = {}
+
+        def b(fn):
+            return _bind.bind(fn, _bind.LIBM, roles, _memo=memo)
+
+        _BOUND[classes] = SimpleNamespace(
+            transmission=b(semantics.transmission), start_link=b(semantics.start_link),
+            box_half_width=b(semantics.box_half_width), measured=b(robot_measured), fires=b(tm.fires))
+    return _BOUND[classes]
 
 
 @dataclass
@@ -215,19 +367,6 @@ class RobotRun:
         return {k: v for k, v in asdict(self).items() if isinstance(v, np.ndarray)}
 
 
-def box_half_width(U_plus, tau, L_e, M, nu):
-    """Half-width ``U(t_k + τ)`` of the box around the *measured* bearing.
-
-    Prop. 2 bounds the growth of the error of the true ``α``; the encoder quantizes
-    the measured ``α + n``, ``|n| <= ν``. At ``t_k^+`` the true error is at most
-    ``U^+ + ν``; it grows by Prop. 2; the new measurement adds ``ν`` again:
-    ``U = e^{L_e τ}(U^+ + ν) + (e^{L_e τ} − 1) M / L_e + ν`` (``L_w = 1``). ``ν = 0``
-    gives Prop. 2 exactly.
-    """
-    U = grow(np.asarray(U_plus) + nu, tau, L_e, 1.0, M)
-    return U + nu
-
-
 def _pose(data, qadr):
     q = data.qpos[qadr:qadr + 7]
     th = 2.0 * math.atan2(q[6], q[3])  # yaw of a (near-)planar free body, quaternion (w, x, y, z)
@@ -254,7 +393,8 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
     mujoco.mj_forward(model, data)
     substeps = int(round(scn.sample / scn.physics_dt))
     N, h, d = scn.n_samples, scn.sample, scn.d
-    st = scn.self_trigger()
+    trigger = scn.trigger(scheme)
+    cfg, inp, F = link_config(scn, trigger), link_inputs(scn, trigger), link_functions(ch, trigger)
     decay = math.exp(-scn.K_alpha * h)  # exact solution of eq:pre_alpha over one sample
     grow_h = math.exp(scn.L_e * h)
 
@@ -264,15 +404,18 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
     tx = np.zeros(N + 1, bool)
     R_log = np.full(N + 1, -1, np.int64)
 
-    alpha_hat = np.zeros((1, 1))      # α̂(0^−) = 0 (SPEC 4)
-    U_plus = np.array([q.U0])         # before t = 0 the box is U(0)
-    t_last, t_next = 0.0, 0.0
-    n_tx, saturations, outside = 0, 0, 0
+    # the one path's link (semantics.LK_*: box, last/next time, channel state), accumulators, work arrays
+    link = np.zeros(LK_N)
+    acc = PathAccumulators(1, cfg.n_out, cfg.packets, N + 1, cfg.n_rate)
+    with np.errstate(over="ignore"):  # uint64 arithmetic wraps by design
+        key_ch = int(rng.key(scn.seed, 0, rng.STREAM_CHANNEL))
+    y, u, Xp, law = np.zeros(1), np.zeros(q.packets + 1), np.zeros(q.packets, bool), np.zeros(q.packets + 1)
+    x = np.zeros(4)                   # (L, α, L_m, α_m) at the sample: what the sequence reads
+    alpha_hat = np.zeros(1)           # α̂(0^−) = 0 (SPEC 4)
+    outside = 0
     e_prev_plus = None
     M_needed = np.zeros(N + 1)
     v_lead = v_foll = 0.0
-    g = None
-    L_prev = a_prev = None
 
     for k in range(N + 1):
         t = k * h
@@ -281,9 +424,9 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
         v1, w1 = _velocity(data, dl, thl)
         L, alpha, phi = (float(z) for z in relative_pose(xl, yl, thl, xf, yf, thf, d))
         if k > 0:
-            alpha_hat = scn.alphad + (alpha_hat - scn.alphad) * decay
+            alpha_hat[0] = scn.alphad + (alpha_hat[0] - scn.alphad) * decay
             # a-posteriori check of Prop. 2's growth bound over the last sample, on the true α
-            e_minus = abs(alpha - float(alpha_hat[0, 0]))
+            e_minus = abs(alpha - float(alpha_hat[0]))
             excess = e_minus - grow_h * e_prev_plus
             M_needed[k] = max(0.0, excess * scn.L_e / (grow_h - 1.0))
         # sensors: bounded uniform noise, a pure function of (seed, sample, component)
@@ -295,46 +438,29 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
         rows["follower"][k] = (xf, yf, thf)
         rows["L"][k], rows["alpha"][k], rows["phi"][k] = L, alpha, phi
         rows["v1w1"][k] = (v1, w1)
-        if g is None:
-            g = ch.init_state(np.array([L]), np.array([alpha]), rng.uniform(scn.seed, 0, rng.STREAM_INIT, 0))
-            L_prev, a_prev = np.array([L]), np.array([alpha])
+        x[:] = (L, alpha, L_m, alpha_m)
+        if k == 0:  # the channel at its stationary law at x(0), the box U(0), a transmission due at t = 0
+            F.start_link(cfg, inp, x, float(rng.uniform(scn.seed, 0, rng.STREAM_INIT, 0)), link)
         if k == N:  # final sample: state only, no transmission or command at the horizon
-            rows["alpha_hat"][k] = float(alpha_hat[0, 0])
-            rows["U"][k] = float(box_half_width(U_plus, t - t_last, scn.L_e, scn.M, scn.nu)[0])
+            rows["alpha_hat"][k] = float(alpha_hat[0])
+            rows["U"][k] = float(F.box_half_width(link[LK_U], t - link[LK_TLAST], cfg))
             break
 
-        # --- event generator -------------------------------------------------------------
-        if k == 0:
-            fire = True
-        elif scheme == "event":
-            e = np.array([[alpha_m - float(alpha_hat[0, 0])]])
-            xbar = np.array([[alpha_m - scn.alphad, L_m - scn.Ld]])
-            fire = bool(event_condition(e, xbar, scn.sigma)[0])
-        else:
-            fire = t >= t_next - GRID_EPS
-        if fire:
-            gap = t - t_last
-            U_k = box_half_width(U_plus, gap, scn.L_e, scn.M, scn.nu)
-            counters = n_tx * (q.packets + 1) + np.arange(q.packets + 1)
-            u = rng.uniform(scn.seed, 0, rng.STREAM_CHANNEL, counters)[None, :]
-            # the physical channel sees the true geometry; the encoder sends what it measures
-            R, g = ch.deliver(np.array([t]), np.array([L]), np.array([alpha]), L_prev, a_prev,
-                              np.array([gap]), g, u)
-            upd = refine(np.array([[alpha_m]]), alpha_hat, U_k, R, q)
-            alpha_hat, U_plus = upd.xhat, upd.U
-            saturations += int(upd.saturated[0])
-            tx[k], R_log[k] = True, int(R[0])
-            n_tx += 1
-            t_last = t
-            L_prev, a_prev = np.array([L]), np.array([alpha])
-            if scheme == "self":
-                t_raw, out = st.schedule(ch, np.array([t]), np.array([L_m]), np.array([alpha_m]))
-                outside += int(out[0])
-                steps = max(1, math.ceil((float(t_raw[0]) - t) / h - GRID_EPS))  # round UP to the grid
-                t_next = t + steps * h
-        ah = float(alpha_hat[0, 0])
+        # --- event generator: a scheduled time (t = 0; ST's, on the grid) or ET's test --------------
+        fire = t >= link[LK_TNEXT] - GRID_EPS  # ET's next time is inf: only its test sends
+        if not fire and cfg.checks_grid:
+            F.measured(x, inp.mp, y)
+            fire = bool(F.fires(y - alpha_hat, np.array([alpha_m - scn.alphad, L_m - scn.Ld]), inp.tp))
+        if fire:  # SPEC 4 at t_k, the sequence both engines run
+            booked_outside = acc.time_outside_omega[0]
+            with np.errstate(over="ignore"):  # the counter-based draws wrap mod 2**64 by design
+                R, _, _ = F.transmission(cfg, inp, t, x, alpha_hat, link, key_ch, acc, 0, y, u, Xp, law)
+            tx[k], R_log[k] = True, int(R)
+            # x(t_k) outside Ω_x books the time to the next transmission (>= one sample): count those
+            outside += int(acc.time_outside_omega[0] > booked_outside)
+        ah = float(alpha_hat[0])
         rows["alpha_hat"][k] = ah
-        rows["U"][k] = float(box_half_width(U_plus, t - t_last, scn.L_e, scn.M, scn.nu)[0])
+        rows["U"][k] = float(F.box_half_width(link[LK_U], t - link[LK_TLAST], cfg))
         e_prev_plus = abs(alpha - ah)  # true error after the jump
 
         # --- leader: pure pursuit along the centre line, stopping before the road ends --------
@@ -353,5 +479,5 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
         for _ in range(substeps):
             mujoco.mj_step(model, data)
 
-    return RobotRun(scheme=scheme, t=np.arange(N + 1) * h, tx=tx, R=R_log, saturations=saturations,
+    return RobotRun(scheme=scheme, t=np.arange(N + 1) * h, tx=tx, R=R_log, saturations=int(acc.saturations[0]),
                     outside_omega=outside, M_needed=M_needed, **rows)
