@@ -34,7 +34,9 @@ def relative_pose(px1, py1, th1, px2, py2, th2, d):
     fy = py2 + d * np.sin(th2)
     dx = px1 - fx
     dy = py1 - fy
-    L = np.hypot(dx, dy)
+    # sqrt of the sum of squares, not np.hypot: numba's hypot is not the C library's (last bit),
+    # and both engines must give the same bits; sqrt is correctly rounded everywhere
+    L = np.sqrt(dx * dx + dy * dy)
     beta = np.arctan2(dy, dx)
     return L, wrap_angle(th1 - beta), wrap_angle(beta - th2)
 

@@ -12,11 +12,12 @@ An engine takes those functions *as written* and binds them:
   channel or trigger needs no edit in either engine.
 * :data:`LIBM` is NumPy with the functions whose NumPy implementation differs from
   the C library's in the last bit on this machine class (``exp``, ``log``, ``expm1``,
-  ``log1p``, ``arctan2``, ``hypot``: NumPy uses its own SIMD versions) replaced by
+  ``log1p``, ``arctan2``: NumPy uses its own SIMD versions) replaced by
   element-wise calls of :mod:`math` (the C library, which numba calls too). With it
   the reference engine and the compiled one do the same IEEE operations on the same
   values, so their results agree to the bit. ``sin``, ``cos`` and ``sqrt`` of NumPy
-  already agree with the C library.
+  already agree with the C library. ``hypot`` must not be used in block math: numba's is its
+  own, not the C library's (``sqrt(x*x + y*y)`` is the same everywhere).
 * :data:`SCALAR` is NumPy with a ``where`` that returns a scalar for scalar arguments
   (numba's allocates a 0-d array), for compiled code.
 """
