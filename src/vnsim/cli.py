@@ -350,6 +350,18 @@ def _register_robots():
 
 _register_robots()
 
+
+def _register_live():
+    from vnsim.live.cli import live_command, live_node_command
+
+    app.command("live", help="One path with the vehicle, the channel and the controller as processes over "
+                             "UDP (README: Live mode).")(live_command)
+    app.command("live-node", help="One node of vnsim live alone (vehicle, channel or controller).")(
+        live_node_command)
+
+
+_register_live()
+
 if __name__ == "__main__":  # pragma: no cover
     from vnsim.__main__ import main
 
