@@ -83,6 +83,8 @@ class PathAccumulators:
     n_grid: int
     n_rate_bins: int
     n_stab: int = 0
+    #: links per path (the model's ``n_links``); the ``link_*`` arrays have a link axis after the path axis
+    n_links: int = 1
     transmissions: np.ndarray = field(init=False)
     n_intervals: np.ndarray = field(init=False)
     interval_sum: np.ndarray = field(init=False)
@@ -97,6 +99,13 @@ class PathAccumulators:
     env_max: np.ndarray = field(init=False)
     stab_at: np.ndarray = field(init=False)
     stab_sup: np.ndarray = field(init=False)
+    link_transmissions: np.ndarray = field(init=False)
+    link_n_intervals: np.ndarray = field(init=False)
+    link_interval_sum: np.ndarray = field(init=False)
+    link_interval_min: np.ndarray = field(init=False)
+    link_interval_hist: np.ndarray = field(init=False)
+    link_R_counts: np.ndarray = field(init=False)
+    link_saturations: np.ndarray = field(init=False)
 
     def __post_init__(self):
         P = self.n_paths
@@ -114,6 +123,14 @@ class PathAccumulators:
         self.env_max = np.full((self.n_grid, self.n_out), -np.inf)
         self.stab_at = np.full((P, self.n_stab), np.nan)
         self.stab_sup = np.full((P, max(self.n_stab - 1, 0)), np.nan)
+        K = self.n_links
+        self.link_transmissions = np.zeros((P, K), np.int64)
+        self.link_n_intervals = np.zeros((P, K), np.int64)
+        self.link_interval_sum = np.zeros((P, K))
+        self.link_interval_min = np.full((P, K), np.inf)
+        self.link_interval_hist = np.zeros((P, K, 11), np.int64)
+        self.link_R_counts = np.zeros((P, K, self.packets + 1), np.int64)
+        self.link_saturations = np.zeros((P, K), np.int64)
 
     def record_transmissions(self, idx, t, R, interval, has_interval, saturated, outside_T):
         """Book transmissions of paths ``idx`` at times ``t`` with ``R`` packets usable."""
@@ -183,6 +200,15 @@ class SchemeStats:
     stab_sumsq_fx: tuple | None = None
     p1_counts: np.ndarray | None = None
     p2_counts: np.ndarray | None = None
+    #: per link (axis 0: link ℓ of the model's ``n_links``; None from engines that book no links): the
+    #: same counts as the totals above, which are their sums over links (minimum for ``interval_min``)
+    link_transmissions: np.ndarray | None = None
+    link_n_intervals: np.ndarray | None = None
+    link_interval_sum_fx: tuple | None = None
+    link_interval_min: np.ndarray | None = None
+    link_interval_hist: np.ndarray | None = None
+    link_R_counts: np.ndarray | None = None
+    link_saturations: np.ndarray | None = None
     #: set by :func:`vnsim.ci_target.run_to_target` on its result (targets, half-widths, runs used);
     #: describes a finished run, so :meth:`merge` does not carry it
     ci_target: dict | None = None
@@ -241,6 +267,7 @@ class SchemeStats:
             env_max=acc.env_max,
             samples=samples,
             **_stability_fields(meta.get("stability"), acc, failed),
+            **_link_fields(acc, ok),
         )
 
     def merge(self, other: "SchemeStats") -> "SchemeStats":
@@ -283,6 +310,7 @@ class SchemeStats:
             samples=sorted(self.samples + other.samples, key=lambda s: s["path"]),
             partial=self.partial or other.partial,
             **_merge_stability(self, other),
+            **_merge_links(self, other),
         )
 
     # --- derived quantities -------------------------------------------------
@@ -338,6 +366,31 @@ class SchemeStats:
         n = max(self.survivors, 1)
         rc = self.rate_counts if self.rate_counts is not None else np.zeros(0)
         return np.arange(len(rc)) * RATE_BIN, rc / (n * RATE_BIN)
+
+
+def _link_fields(acc: PathAccumulators, ok) -> dict:
+    """The per-link fields of :meth:`SchemeStats.from_paths`: survivors, but saturations over all paths (as the totals)."""
+    K = acc.n_links
+    return dict(link_transmissions=acc.link_transmissions[ok].sum(axis=0),
+                link_n_intervals=acc.link_n_intervals[ok].sum(axis=0),
+                link_interval_sum_fx=tuple(exact_sum(acc.link_interval_sum[ok, l]) for l in range(K)),
+                link_interval_min=(acc.link_interval_min[ok].min(axis=0) if ok.any() else np.full(K, np.inf)),
+                link_interval_hist=acc.link_interval_hist[ok].sum(axis=0),
+                link_R_counts=acc.link_R_counts[ok].sum(axis=0),
+                link_saturations=acc.link_saturations.sum(axis=0))
+
+
+def _merge_links(a: "SchemeStats", b: "SchemeStats") -> dict:
+    """The per-link fields of :meth:`SchemeStats.merge` (None where one part booked no links)."""
+    if a.link_transmissions is None or b.link_transmissions is None:
+        return {}
+    return dict(link_transmissions=a.link_transmissions + b.link_transmissions,
+                link_n_intervals=a.link_n_intervals + b.link_n_intervals,
+                link_interval_sum_fx=tuple(x + y for x, y in zip(a.link_interval_sum_fx, b.link_interval_sum_fx)),
+                link_interval_min=np.minimum(a.link_interval_min, b.link_interval_min),
+                link_interval_hist=a.link_interval_hist + b.link_interval_hist,
+                link_R_counts=a.link_R_counts + b.link_R_counts,
+                link_saturations=a.link_saturations + b.link_saturations)
 
 
 def _stability_fields(setup, acc: PathAccumulators, failed) -> dict:
@@ -629,3 +682,16 @@ def book_transmission(acc, j, t, R, interval, has_interval, saturated, outside_T
         acc.interval_sum[j] += interval
         acc.interval_min[j] = min(acc.interval_min[j], interval)
         acc.interval_hist[j, interval_bin_of(interval)] += 1
+
+
+def book_link(acc, j, l, R, interval, has_interval, saturated):
+    """Book the same transmission on link ``l`` of path row ``j`` (the ``link_*`` arrays, SPEC 6 per link)."""
+    acc.link_transmissions[j, l] += 1
+    acc.link_R_counts[j, l, R] += 1
+    if saturated:
+        acc.link_saturations[j, l] += 1
+    if has_interval:
+        acc.link_n_intervals[j, l] += 1
+        acc.link_interval_sum[j, l] += interval
+        acc.link_interval_min[j, l] = min(acc.link_interval_min[j, l], interval)
+        acc.link_interval_hist[j, l, interval_bin_of(interval)] += 1

@@ -25,6 +25,13 @@ Rules for implementing a new model
    when it gives no ``[quantizer] U0``; the box ``x̂(0) ± U0`` must contain
    ``y(x(0))``. The base rule (twice the initial estimation error) suits any
    model; override it where the model has a natural range (α–L: the antenna).
+9. Links (optional; one by default). A model whose path carries several links (a
+   platoon: link ℓ from vehicle ℓ to vehicle ℓ + 1) says so with :attr:`n_links`,
+   :meth:`link_tx` (the transmitted components of each link: ``y[off[ℓ]:off[ℓ+1]]``),
+   :meth:`link_xbar` (the outputs whose tracking error the event trigger of link ℓ
+   reads) and ``ModelMath.link_state(x, p, ℓ) -> (L, α)`` (the channel state of link
+   ℓ). Each link has its own box, channel chain, schedule and counters; the engine
+   knows nothing else about the links.
 The math (rules 1–7) is written once, in plain functions collected in the class
 attribute ``math`` (:class:`ModelMath`), on *component-major* values: ``x[c]`` is
 component ``c`` — a float in the compiled engine (one path), an array over paths in
@@ -69,7 +76,9 @@ class ModelMath(NamedTuple):
 
     ``rhs(x, xh, w, p, out)``, ``predictor(x, xh, p, out)``, ``measured(x, p, out)``,
     ``outputs(x, p, out)`` write into ``out``; ``channel_state(x, p)`` returns ``(L, α)``;
-    ``broken(x, p)`` returns a flag.
+    ``broken(x, p)`` returns a flag (or a positive number that :meth:`VehicleModel.failure_reason`
+    reads, e.g. the vehicle that collided; 0 where the model is defined); ``link_state(x, p, l)``
+    returns ``(L, α)`` of link ``l`` (rule 9; None: the one link's, ``channel_state``).
     """
 
     rhs: Callable
@@ -78,6 +87,7 @@ class ModelMath(NamedTuple):
     outputs: Callable
     channel_state: Callable
     broken: Callable = never_broken
+    link_state: Callable | None = None
 
 
 class VehicleModel(abc.ABC):
@@ -176,6 +186,32 @@ class VehicleModel(abc.ABC):
         antenna range of α. Used by ``[quantizer] bound = "antenna"`` (SPEC 8.8).
         """
         return np.tile([-np.inf, np.inf], (self.n_tx, 1))
+
+    #: a reception proves :meth:`tx_bounds` on any channel (the transmitted quantity is physically in that
+    #: range, e.g. a saturated command): ``box_update`` then bounds the box at every reception, as
+    #: ``[quantizer] bound = "antenna"`` does for α (SPEC 8.8)
+    tx_always_bounded: ClassVar[bool] = False
+
+    @property
+    def n_links(self) -> int:
+        """Links per path (rule 9); 1 for the leader–follower models."""
+        return 1
+
+    def link_tx(self) -> np.ndarray:
+        """Offsets ``off`` (``n_links + 1``): link ``ℓ`` carries transmitted components ``off[ℓ]:off[ℓ+1]``."""
+        return np.array([0, self.n_tx], dtype=np.int64)
+
+    def link_xbar(self) -> np.ndarray:
+        """Output indices ``(n_links, n_sel)`` whose tracking error the grid test of each link reads."""
+        return np.arange(len(self.output_names), dtype=np.int64)[None, :]
+
+    def link_names(self) -> tuple[str, ...]:
+        """A name per link (column ``U_<name>`` of the sample paths when there are several)."""
+        return tuple(str(l) for l in range(self.n_links))
+
+    def failure_reason(self, reason: str, detail: float) -> str:
+        """The reason a result gives for a failure: the engine's ``reason`` and ``broken``'s value ``detail``."""
+        return reason
 
     def tracking_error(self, x: np.ndarray) -> np.ndarray:
         """``x̄ = outputs - setpoint``, shape ``(P, n_out)``."""

@@ -32,10 +32,10 @@ from numba import njit, prange
 from numba.core import caching
 
 from vnsim.engine import _bind, run_in_chunks, scheme_meta, semantics
-from vnsim.engine.reference import lost_at_horizon
-from vnsim.engine.rng import STREAM_CHANNEL, STREAM_INIT, STREAM_NOISE, key_scalar, uniform_keyed
-from vnsim.engine.semantics import (FAILURE_REASONS, LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS,
-                                    grid_check, rk4_step, start_link, transmission)
+from vnsim.engine.reference import failure_reasons, lost_at_horizon
+from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream, uniform_keyed
+from vnsim.engine.semantics import (LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, grid_check,
+                                    link_fires, link_transmission, rk4_step, start_link_l)
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
 from vnsim.codec.quantizer import grow
 from vnsim.scenario import Scenario
@@ -101,25 +101,35 @@ class AccArrays(NamedTuple):
     rate_counts: np.ndarray
     stab_at: np.ndarray
     stab_sup: np.ndarray
+    link_transmissions: np.ndarray
+    link_n_intervals: np.ndarray
+    link_interval_sum: np.ndarray
+    link_interval_min: np.ndarray
+    link_interval_hist: np.ndarray
+    link_R_counts: np.ndarray
+    link_saturations: np.ndarray
 
 
-def _log(txlog, srow, n_log, t, R, U_k, sat):
-    """Append a transmission to a sample path's log (rows past its capacity are only counted)."""
+def _log(txlog, srow, n_log, t, R, U_k, sat, l):
+    """Append a transmission of link ``l`` to a sample path's log (rows past its capacity are only counted)."""
     if srow >= 0 and n_log < txlog.shape[1]:
         txlog[srow, n_log, 0] = t
         txlog[srow, n_log, 1] = R
         txlog[srow, n_log, 2] = U_k
         txlog[srow, n_log, 3] = 1.0 if sat else 0.0
+        txlog[srow, n_log, 4] = l
     return n_log + 1
 
 
-def _snapshot(cfg, traj, srow, i, t, x, xh, link):
+def _snapshot(cfg, traj, srow, i, t, x, xh, links):
     if srow >= 0:
         for c in range(x.shape[0]):
             traj[srow, i, c] = x[c]
         for c in range(xh.shape[0]):
             traj[srow, i, x.shape[0] + c] = xh[c]
-        traj[srow, i, x.shape[0] + xh.shape[0]] = grow(link[LK_U], t - link[LK_TLAST], cfg.L_e, cfg.L_w, cfg.M)
+        for l in range(links.shape[0]):
+            traj[srow, i, x.shape[0] + xh.shape[0] + l] = grow(links[l, LK_U], t - links[l, LK_TLAST], cfg.L_e,
+                                                               cfg.L_w, cfg.M)
 
 
 def _envelope(env_min, env_max, i, out):
@@ -129,26 +139,30 @@ def _envelope(env_min, env_max, i, out):
 
 
 def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, ntx, fail_code, fail_time,
-                   final, alpha_end, wk):
+                   fail_detail, final, alpha_end, wk):
     """Path ``path`` (row ``j``) over the horizon: the reference engine's loop for one path."""
-    x, xh, link, y, u, Xp, law, ws, out, xbar, xb, w = wk
-    N, dt, T_end = cfg.n_steps, cfg.dt, cfg.horizon
+    x, xh, link, y, u, Xp, law, ws, out, xbar, xb, w, keys, e, xs = wk
+    N, dt, T_end, K = cfg.n_steps, cfg.dt, cfg.horizon, cfg.n_links
     sp = inp.setpoint
     for c in range(cfg.n_state):
         x[c] = inp.x0[c]
     for c in range(cfg.n_tx):
         xh[c] = inp.xh0[c]
-    key_ch = key_scalar(cfg.seed, path, STREAM_CHANNEL)
     key_noise = key_scalar(cfg.seed, path, STREAM_NOISE)
-    start_link(cfg, inp, x, uniform_keyed(key_scalar(cfg.seed, path, STREAM_INIT), 0), link)
+    key_init = key_scalar(cfg.seed, path, STREAM_INIT)
+    for l in range(K):  # link l: its own channel stream and initial counter (see vnsim.engine.rng)
+        keys[l] = key_scalar(cfg.seed, path, link_stream(l))
+        start_link_l(cfg, inp, l, x, uniform_keyed(key_init, l), link[l])
     model_outputs(x, inp.mp, out)  # noqa: F821 (a role, see vnsim.engine._bind)
     for c in range(cfg.n_out):
         xbar[c] = np.abs(out[c] - sp[c])
         xb[c] = out[c] - sp[c]
     _envelope(env_min, env_max, 0, out)
     book_norm(acc.stab_at, acc.stab_sup, j, 0, weighted_norm(xb, inp.weights), cfg.stab_m)
-    R, U_k, sat = transmission(cfg, inp, 0.0, x, xh, link, key_ch, acc, j, y, u, Xp, law)
-    n_log = _log(txlog, srow, 0, 0.0, R, U_k, sat)
+    n_log = 0
+    for l in range(K):  # every link transmits at t = 0, in link order
+        R, U_k, sat = link_transmission(cfg, inp, l, 0.0, x, xh, link, keys, acc, j, y, u, Xp, law)
+        n_log = _log(txlog, srow, n_log, 0.0, R, U_k, sat, l)
     _snapshot(cfg, traj, srow, 0, 0.0, x, xh, link)
     for i in range(N):
         t0, t1 = i * dt, (i + 1) * dt
@@ -157,7 +171,11 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
         tau = t0
         # integrate to the grid point, stopping exactly at scheduled transmissions
         while True:
-            t_next = link[LK_TNEXT]
+            first = 0  # the earliest due link, the first among equals
+            for l in range(1, K):
+                if link[l, LK_TNEXT] < link[first, LK_TNEXT]:
+                    first = l
+            t_next = link[first, LK_TNEXT]
             due = (t_next < t1 + TIME_EPS) and (t_next < T_end - TIME_EPS)
             target = t_next if due else t1
             if target > tau:
@@ -165,14 +183,15 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
             tau = target
             if not due:
                 break
-            R, U_k, sat = transmission(cfg, inp, t_next, x, xh, link, key_ch, acc, j, y, u, Xp, law)
-            n_log = _log(txlog, srow, n_log, t_next, R, U_k, sat)
+            R, U_k, sat = link_transmission(cfg, inp, first, t_next, x, xh, link, keys, acc, j, y, u, Xp, law)
+            n_log = _log(txlog, srow, n_log, t_next, R, U_k, sat, first)
         # grid point i + 1
-        code, lost = grid_check(x, xh, inp.mp, link[LK_LOST], dt, cfg.lost_link_s)
-        link[LK_LOST] = lost
+        code, lost, detail = grid_check(x, xh, inp.mp, link[0, LK_LOST], dt, cfg.lost_link_s)
+        link[0, LK_LOST] = lost
         if code != 0:  # the path stops; a sample path keeps the state that failed, NaN after it
             fail_code[j] = code
             fail_time[j] = t1
+            fail_detail[j] = detail
             _snapshot(cfg, traj, srow, i + 1, t1, x, xh, link)
             break
         model_outputs(x, inp.mp, out)  # noqa: F821
@@ -184,12 +203,11 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
         book_norm(acc.stab_at, acc.stab_sup, j, i + 1, weighted_norm(xb, inp.weights), cfg.stab_m)
         _envelope(env_min, env_max, i + 1, out)
         if cfg.checks_grid and i + 1 < N:
-            model_measured(x, inp.mp, y)  # noqa: F821
-            for c in range(cfg.n_tx):
-                y[c] = y[c] - xh[c]
-            if trigger_fires(y, xb, inp.tp):  # noqa: F821
-                R, U_k, sat = transmission(cfg, inp, t1, x, xh, link, key_ch, acc, j, y, u, Xp, law)
-                n_log = _log(txlog, srow, n_log, t1, R, U_k, sat)
+            for l in range(K):  # link order; a link's test reads only its own components of x̂
+                model_measured(x, inp.mp, y)  # noqa: F821
+                if link_fires(inp, l, y, xh, xb, e, xs):
+                    R, U_k, sat = link_transmission(cfg, inp, l, t1, x, xh, link, keys, acc, j, y, u, Xp, law)
+                    n_log = _log(txlog, srow, n_log, t1, R, U_k, sat, l)
         _snapshot(cfg, traj, srow, i + 1, t1, x, xh, link)
     for c in range(cfg.n_state):
         if not np.isfinite(x[c]):
@@ -204,18 +222,19 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
 
 
 def _run_blocks(cfg, inp, paths, starts, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time,
-                final, alpha_end):
+                fail_detail, final, alpha_end):
     """Blocks of paths in parallel (block ``b``: ``paths[starts[b]:starts[b+1]]``, own envelope)."""
     for b in prange(starts.shape[0] - 1):
         n, m, R1 = cfg.n_state, cfg.n_tx, cfg.packets + 1
         ws = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(m),
               np.zeros(m), np.zeros(n), np.zeros(m))
-        wk = (np.zeros(n), np.zeros(m), np.zeros(LK_N), np.zeros(m), np.zeros(R1), np.zeros(cfg.packets, np.bool_),
-              np.zeros(R1), ws, np.zeros(cfg.n_out), np.zeros(cfg.n_out), np.zeros(cfg.n_out),
-              np.zeros(max(cfg.n_dist, 1)))
+        wk = (np.zeros(n), np.zeros(m), np.zeros((cfg.n_links, LK_N)), np.zeros(m), np.zeros(R1),
+              np.zeros(cfg.packets, np.bool_), np.zeros(R1), ws, np.zeros(cfg.n_out), np.zeros(cfg.n_out),
+              np.zeros(cfg.n_out), np.zeros(max(cfg.n_dist, 1)), np.zeros(cfg.n_links, np.uint64), np.zeros(m),
+              np.zeros(cfg.n_xbar))
         for j in range(starts[b], starts[b + 1]):
             _simulate_path(cfg, inp, paths[j], j, acc, env_min[b], env_max[b], srows[j], traj, txlog, ntx,
-                           fail_code, fail_time, final, alpha_end, wk)
+                           fail_code, fail_time, fail_detail, final, alpha_end, wk)
 
 
 _VARIANTS: dict = {}
@@ -247,10 +266,8 @@ def supports(scn: Scenario, trigger) -> bool:
 def _run(scn, trigger, cfg, inp, paths, cap, n_blocks):
     P, N = len(paths), cfg.n_steps
     stab = stability_setup(scn)
-    acc = PathAccumulators(P, cfg.n_out, cfg.packets, N + 1, cfg.n_rate, n_stab=stab.n_pts)
-    arrays = AccArrays(acc.transmissions, acc.n_intervals, acc.interval_sum, acc.interval_min, acc.interval_hist,
-                       acc.R_counts, acc.saturations, acc.time_outside_omega, acc.abs_error_integral,
-                       acc.rate_counts, acc.stab_at, acc.stab_sup)
+    acc = PathAccumulators(P, cfg.n_out, cfg.packets, N + 1, cfg.n_rate, n_stab=stab.n_pts, n_links=cfg.n_links)
+    arrays = AccArrays(*(getattr(acc, name) for name in AccArrays._fields))
     n_blocks = max(1, min(n_blocks, P))
     starts = np.round(np.linspace(0, P, n_blocks + 1)).astype(np.int64)
     env_min = np.full((n_blocks, N + 1, cfg.n_out), np.inf)
@@ -258,18 +275,19 @@ def _run(scn, trigger, cfg, inp, paths, cap, n_blocks):
     sample = np.flatnonzero(paths < scn.sample_paths)
     srows = np.full(P, -1, np.int64)
     srows[sample] = np.arange(len(sample))
-    traj = np.full((len(sample), N + 1, cfg.n_state + cfg.n_tx + 1), np.nan)
-    txlog = np.zeros((len(sample), cap, 4))
+    traj = np.full((len(sample), N + 1, cfg.n_state + cfg.n_tx + cfg.n_links), np.nan)
+    txlog = np.zeros((len(sample), cap, 5))  # t, R, U_before, saturated, link
     ntx = np.zeros(len(sample), np.int64)
     fail_code = np.zeros(P, np.int64)
     fail_time = np.full(P, np.nan)
+    fail_detail = np.zeros(P)
     final = np.zeros((P, cfg.n_out))
     alpha_end = np.zeros(P)
     kernel(scn, trigger)(cfg, inp, paths, starts, arrays, env_min, env_max, srows, traj, txlog, ntx, fail_code,
-                         fail_time, final, alpha_end)
+                         fail_time, fail_detail, final, alpha_end)
     acc.env_min = env_min.min(axis=0)
     acc.env_max = env_max.max(axis=0)
-    return acc, sample, traj, txlog, ntx, fail_code, fail_time, final, alpha_end
+    return acc, sample, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end
 
 
 def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None) -> SchemeStats:
@@ -287,14 +305,15 @@ def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None) -> Sch
     if n_blocks is None:
         n_blocks = 4 * numba.get_num_threads()
     cap = 2 * (cfg.n_steps + 1) + 16
-    acc, sample, traj, txlog, ntx, fail_code, fail_time, final, alpha_end = _run(scn, trigger, cfg, inp, paths,
-                                                                                 cap, n_blocks)
+    acc, sample, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end = _run(
+        scn, trigger, cfg, inp, paths, cap, n_blocks)
     if len(ntx) and ntx.max() > cap:  # more transmissions than rows: rerun the sample paths alone
         _, _, traj, txlog, ntx, *_ = _run(scn, trigger, cfg, inp, paths[sample], int(ntx.max()), 1)
-    reasons = np.array(FAILURE_REASONS, dtype=object)[fail_code]
+    reasons = failure_reasons(scn.model, fail_code, fail_detail)
     failed = fail_code != 0
     failed, fail_time, reasons = lost_at_horizon(alpha_end, failed, fail_time, reasons, scn.horizon)
-    samples = [{"path": int(paths[j]), "state": traj[s], "tx": txlog[s, :ntx[s]].copy(), "failed": bool(failed[j]),
+    samples = [{"path": int(paths[j]), "state": traj[s], "tx": txlog[s, :ntx[s], :4].copy(),
+                "tx_link": txlog[s, :ntx[s], 4].astype(np.int64), "failed": bool(failed[j]),
                 "fail_time": float(fail_time[j]), "fail_reason": str(reasons[j])} for s, j in enumerate(sample)]
     return SchemeStats.from_paths(scheme_meta(scn, trigger), acc, failed, fail_time, reasons, final, samples)
 

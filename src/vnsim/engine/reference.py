@@ -13,6 +13,9 @@ the same functions, gives the same bits). Per path:
 * grid tests (event-triggered) are checked on the grid only;
 * at ``t_k``, in order: the encoder reads ``x(t_k)``; the channel delivers
   ``R_k``; the decoder jumps ``(x̂, U)``; the trigger picks ``t_{k+1}``;
+* a path carries the model's ``n_links`` links, each with its own box, chain,
+  schedule, draws and counters; links due at the same time transmit in link
+  order (one at a time: the earliest due, the first among equals);
 * every transmission time is ``< horizon`` (none at the final instant);
 * a path fails (and stops) on a non-finite state, where the model is
   undefined (α–L: ``L <= 0``), or after more than ``lost_link_s`` with
@@ -36,7 +39,7 @@ from vnsim.engine.semantics import FAILURE_REASONS, LK_LOST, LK_N, LK_TLAST, LK_
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
 from vnsim.scenario import Scenario
 
-__all__ = ["TIME_EPS", "lost_at_horizon", "run_chunk", "run_scheme"]
+__all__ = ["TIME_EPS", "failure_reasons", "lost_at_horizon", "run_chunk", "run_scheme"]
 
 _BOUND: dict = {}
 
@@ -52,11 +55,21 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
             return _bind.bind(fn, _bind.LIBM, roles, _memo=memo)
 
         _BOUND[classes] = SimpleNamespace(
-            rk4_step=b(semantics.rk4_step), transmission=b(semantics.transmission),
-            grid_check=b(semantics.grid_check), start_link=b(semantics.start_link),
+            rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),
+            grid_check=b(semantics.grid_check), start_link=b(semantics.start_link_l),
+            link_fires=b(semantics.link_fires),
             grow=b(grow), outputs=b(roles["model_outputs"]), measured=b(roles["model_measured"]),
             channel_state=b(roles["model_channel_state"]), fires=b(roles["trigger_fires"]))
     return _BOUND[classes]
+
+
+def failure_reasons(model, fail_code, fail_detail):
+    """The reason of each path's failure (object array): the engine's, as the model words it
+    (:meth:`~vnsim.dynamics.base.VehicleModel.failure_reason`, e.g. the vehicle that collided)."""
+    out = np.array(FAILURE_REASONS, dtype=object)[fail_code]
+    for j in np.flatnonzero(fail_code):
+        out[j] = model.failure_reason(str(out[j]), float(fail_detail[j]))
+    return out
 
 
 def lost_at_horizon(alpha_end, failed, fail_time, fail_reason, horizon):
@@ -91,45 +104,53 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     cfg, inp = semantics.config(scn, trigger), semantics.inputs(scn, trigger)
     F = bound_functions(scn, trigger)
     N, dt, T_end, P = cfg.n_steps, cfg.dt, cfg.horizon, len(paths)
-    n, m, n_out, R1 = cfg.n_state, cfg.n_tx, cfg.n_out, cfg.packets + 1
+    n, m, n_out, R1, K = cfg.n_state, cfg.n_tx, cfg.n_out, cfg.packets + 1, cfg.n_links
     stab = stability_setup(scn)
-    acc = PathAccumulators(P, n_out, cfg.packets, N + 1, cfg.n_rate, n_stab=stab.n_pts)
+    acc = PathAccumulators(P, n_out, cfg.packets, N + 1, cfg.n_rate, n_stab=stab.n_pts, n_links=K)
     sp = inp.setpoint[:, None]
     X = np.repeat(inp.x0[:, None], P, axis=1)  # component-major: X[c] is component c of every path
     XH = np.repeat(inp.xh0[:, None], P, axis=1)
-    links = np.zeros((P, LK_N))
+    links = np.zeros((P, K, LK_N))  # links[j, l]: link l of path j (semantics.LK_*)
     with np.errstate(over="ignore"):  # uint64 arithmetic wraps by design
-        key_ch = [int(k) for k in rng.key(cfg.seed, paths, rng.STREAM_CHANNEL)]
-    u_init = rng.uniform(cfg.seed, paths, rng.STREAM_INIT, 0)
+        # link l draws from its own stream (rng.link_stream) and its own initial counter (l)
+        keys = [[int(k) for k in rng.key(cfg.seed, paths, rng.link_stream(l))] for l in range(K)]
+    key_ch = [[keys[l][j] for l in range(K)] for j in range(P)]
+    u_init = np.stack([rng.uniform(cfg.seed, paths, rng.STREAM_INIT, l) for l in range(K)], axis=1)
     for j in range(P):
-        F.start_link(cfg, inp, X[:, j], float(u_init[j]), links[j])
+        for l in range(K):
+            F.start_link(cfg, inp, l, X[:, j], float(u_init[j, l]), links[j, l])
     alive = np.ones(P, bool)
     fail_time = np.full(P, np.nan)
     fail_code = np.zeros(P, np.int64)
+    fail_detail = np.zeros(P)
     y, u, Xp, law = np.zeros(m), np.zeros(R1), np.zeros(cfg.packets, bool), np.zeros(R1)
     sample_rows = [j for j, p in enumerate(paths) if p < scn.sample_paths]
     log = {j: [] for j in sample_rows}
-    traj = {j: np.full((N + 1, n + m + 1), np.nan) for j in sample_rows}
+    traj = {j: np.full((N + 1, n + m + K), np.nan) for j in sample_rows}
 
-    def transmit(rows, t):
+    def transmit(rows, t, link):
+        """Transmit on link ``link[j]`` (an array over rows, or one link) of each path ``j`` in ``rows``."""
         with np.errstate(over="ignore"):  # the counter-based draws wrap mod 2**64 by design
             for j in rows:
-                R, U_k, sat = F.transmission(cfg, inp, float(t[j] if np.ndim(t) else t), X[:, j], XH[:, j],
+                l = int(link[j] if np.ndim(link) else link)
+                R, U_k, sat = F.transmission(cfg, inp, l, float(t[j] if np.ndim(t) else t), X[:, j], XH[:, j],
                                              links[j], key_ch[j], acc, j, y, u, Xp, law)
                 if j in log:
-                    log[j].append((float(links[j, LK_TLAST]), int(R), float(U_k), bool(sat)))
+                    log[j].append((float(links[j, l, LK_TLAST]), int(R), float(U_k), bool(sat), l))
 
     def snapshot(i, t, failing=()):
         for j in sample_rows:
             if alive[j] or j in failing:  # a path that fails keeps the state that failed, NaN after it
-                U_t = F.grow(links[j, LK_U], t - links[j, LK_TLAST], cfg.L_e, cfg.L_w, cfg.M)
-                traj[j][i] = np.concatenate([X[:, j], XH[:, j], [U_t]])
+                U_t = [F.grow(links[j, l, LK_U], t - links[j, l, LK_TLAST], cfg.L_e, cfg.L_w, cfg.M)
+                       for l in range(K)]
+                traj[j][i] = np.concatenate([X[:, j], XH[:, j], U_t])
 
     out = _outputs(F, X, inp.mp, n_out)
     xbar = np.abs(out - sp)
     acc.record_grid(0, out.T, alive)
     book_norm(acc.stab_at, acc.stab_sup, np.arange(P), 0, weighted_norm(out - sp, inp.weights), stab.m)
-    transmit(range(P), 0.0)
+    for l in range(K):  # every link transmits at t = 0, in link order
+        transmit(range(P), 0.0, l)
     snapshot(0, 0.0)
     for i in range(N):
         t0, t1 = i * dt, (i + 1) * dt
@@ -140,7 +161,8 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
         tau = np.full(P, t0)
         # integrate to the grid point, stopping exactly at scheduled transmissions
         while True:
-            t_next = links[:, LK_TNEXT].copy()
+            first = np.argmin(links[:, :, LK_TNEXT], axis=1)  # the earliest due link, the first among equals
+            t_next = links[np.arange(P), first, LK_TNEXT]
             due = alive & (t_next < t1 + TIME_EPS) & (t_next < T_end - TIME_EPS)
             target = np.where(due, t_next, t1)
             run = np.flatnonzero(alive & (target > tau))
@@ -154,12 +176,13 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
             fire = np.flatnonzero(due)
             if fire.size == 0:
                 break
-            transmit(fire, t_next)
+            transmit(fire, t_next, first)
         # grid point i + 1: failures, tracking error, envelope, stability, grid test
-        code, lost = F.grid_check(X, XH, inp.mp, links[:, LK_LOST], dt, cfg.lost_link_s)
-        links[alive, LK_LOST] = lost[alive]
+        code, lost, detail = F.grid_check(X, XH, inp.mp, links[:, 0, LK_LOST], dt, cfg.lost_link_s)
+        links[alive, 0, LK_LOST] = lost[alive]
         new = alive & (code != 0)
         fail_code[new], fail_time[new] = code[new], t1
+        fail_detail[new] = np.broadcast_to(detail, (P,))[new]
         alive &= ~new
         live = np.flatnonzero(alive)
         out = _outputs(F, X[:, live], inp.mp, n_out)
@@ -169,21 +192,26 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
         book_norm(acc.stab_at, acc.stab_sup, live, i + 1, weighted_norm(out - sp, inp.weights), stab.m)
         acc.record_grid(i + 1, out.T, np.ones(live.size, bool))
         if cfg.checks_grid and i + 1 < N and live.size:
-            e = np.empty((m, live.size))
-            F.measured(X[:, live], inp.mp, e)
-            fire = live[np.asarray(F.fires(e - XH[:, live], out - sp, inp.tp), bool)]
-            transmit(fire, t1)
+            ym = np.empty((m, live.size))
+            F.measured(X[:, live], inp.mp, ym)
+            e, xs = np.empty((m, live.size)), np.empty((cfg.n_xbar, live.size))
+            for l in range(K):  # link order; a link's test reads only its own components of x̂
+                fire = live[np.asarray(F.link_fires(inp, l, ym, XH[:, live], out - sp, e, xs), bool)]
+                transmit(fire, t1, l)
         snapshot(i + 1, t1, set(np.flatnonzero(new)))
 
     Xf = np.where(np.isfinite(X), X, 0.0)
     final = _outputs(F, Xf, inp.mp, n_out).T
     _, alpha_end = F.channel_state(Xf, inp.mp)
-    reasons = np.array(FAILURE_REASONS, dtype=object)[fail_code]
+    reasons = failure_reasons(scn.model, fail_code, fail_detail)
     failed, fail_time, reasons = lost_at_horizon(np.broadcast_to(alpha_end, (P,)), ~alive, fail_time, reasons,
                                                  T_end)
-    samples = [{"path": int(paths[j]), "state": traj[j], "tx": np.array(log[j], dtype=float).reshape(-1, 4),
-                "failed": bool(failed[j]), "fail_time": float(fail_time[j]), "fail_reason": str(reasons[j])}
-               for j in sample_rows]
+    samples = []
+    for j in sample_rows:
+        tx = np.array(log[j], dtype=float).reshape(-1, 5)
+        samples.append({"path": int(paths[j]), "state": traj[j], "tx": tx[:, :4].copy(),
+                        "tx_link": tx[:, 4].astype(np.int64), "failed": bool(failed[j]),
+                        "fail_time": float(fail_time[j]), "fail_reason": str(reasons[j])})
     return SchemeStats.from_paths(scheme_meta(scn, trigger), acc, failed, fail_time, reasons, final, samples)
 
 

@@ -15,6 +15,11 @@ Streams
 ``STREAM_CHANNEL``  per transmission k: counter ``k * (Rbar + 1) + j``,
                     j = 0 for the evolution over the gap, j = 1..Rbar per packet.
 ``STREAM_NOISE``    disturbance: counter ``i * n_w + c`` for grid step i, component c.
+
+A path with several links (a platoon) draws link ``ℓ``'s channel from stream
+:func:`link_stream` ``(ℓ) = STREAM_CHANNEL + 16 ℓ`` (link 0 keeps ``STREAM_CHANNEL``, so
+one link draws what it always drew; the stride leaves room for new streams below 16)
+and its initial chain state from ``STREAM_INIT`` with counter ``ℓ``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,13 @@ import numpy as np
 STREAM_INIT = 0
 STREAM_CHANNEL = 1
 STREAM_NOISE = 2
+#: streams between two links' channel streams (module docstring)
+LINK_STRIDE = 16
+
+
+def link_stream(l):
+    """The channel stream of link ``l`` (``STREAM_CHANNEL`` for link 0)."""
+    return STREAM_CHANNEL + LINK_STRIDE * l
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)

@@ -16,6 +16,13 @@ compiled:
   noisy sensors: there the encoder reads a measurement of ``x(t_k)``, hence the box's
   noise margin ``SimConfig.nu`` and the role ``model_trigger_state`` (both the exact
   state's for every model of the package: ``nu = 0``, the channel state);
+* :func:`link_transmission`, :func:`start_link_l`, :func:`link_fires` — the same for
+  link ``ℓ`` of a path that carries several (a model's ``n_links``, rule 9 of
+  :mod:`vnsim.dynamics.base`): link ``ℓ`` reads its channel state
+  (``model_link_state``) and its slice ``off[ℓ]:off[ℓ+1]`` of the transmitted
+  components, and has its own link state (box, chain, schedule), draws and counters.
+  Both engines run these, so one link is the case ``ℓ = 0`` of them (the same
+  operations on the same values as :func:`transmission`);
 * :func:`grid_check` — the failure rules at a grid point (component-major).
 
 :class:`SimConfig` and :func:`inputs` flatten a scenario and a trigger into the scalars
@@ -29,9 +36,9 @@ from typing import NamedTuple
 import numpy as np
 
 from vnsim.channel.base import HALF_PI, deliver, in_antenna_range
-from vnsim.codec.quantizer import box_update, grow, quantizer_params
+from vnsim.codec.quantizer import Q_BOUND, box_update, grow, quantizer_params
 from vnsim.engine.rng import uniform_keyed
-from vnsim.metrics import RATE_BIN, book_transmission, stability_setup
+from vnsim.metrics import RATE_BIN, book_link, book_transmission, stability_setup
 
 #: Times closer than this to a grid point count as on it (s).
 TIME_EPS = 1e-12
@@ -65,6 +72,9 @@ class SimConfig(NamedTuple):
     #: bound on the encoder's measurement noise of the transmitted components (:func:`box_half_width`);
     #: 0 for every scenario (the encoder reads x exactly); the robot experiment sets it
     nu: float = 0.0
+    #: links per path (the model's ``n_links``) and the outputs each link's grid test reads
+    n_links: int = 1
+    n_xbar: int = 0
 
 
 class Inputs(NamedTuple):
@@ -80,6 +90,10 @@ class Inputs(NamedTuple):
     xh0: np.ndarray
     setpoint: np.ndarray
     weights: np.ndarray  # stability norm weights per output
+    #: (n_links + 1,) offsets of each link's transmitted components (model.link_tx())
+    link_off: np.ndarray = np.array([0, 1], dtype=np.int64)
+    #: (n_links, n_sel) outputs whose tracking error each link's grid test reads (model.link_xbar())
+    link_xbar: np.ndarray = np.zeros((1, 0), dtype=np.int64)
 
 
 def config(scn, trigger) -> SimConfig:
@@ -93,21 +107,27 @@ def config(scn, trigger) -> SimConfig:
         lost_link_s=float(scn.lost_link_s), n_rate=int(np.ceil(scn.horizon / RATE_BIN - 1e-9)),
         n_state=int(m.n_state), n_tx=int(m.n_tx), n_out=len(m.output_names), n_dist=int(m.n_dist),
         packets=int(q.packets), U0=float(q.U0), L_e=float(b.L_e), L_w=float(b.L_w), M=float(b.M),
-        checks_grid=bool(getattr(type(trigger), "checks_grid", False)), stab_m=int(stability_setup(scn).m))
+        checks_grid=bool(getattr(type(trigger), "checks_grid", False)), stab_m=int(stability_setup(scn).m),
+        n_links=int(m.n_links), n_xbar=int(np.shape(m.link_xbar())[1]))
 
 
 def inputs(scn, trigger) -> Inputs:
     """:class:`Inputs` of ``trigger`` on ``scn``."""
     m = scn.model
+    qp = quantizer_params(scn.quantizer)
+    if type(m).tx_always_bounded:  # a reception proves tx_bounds() whatever the channel (rule of the model)
+        qp[Q_BOUND] = 1.0
     return Inputs(
         mp=np.ascontiguousarray(m.params(), dtype=np.float64),
         cp=np.ascontiguousarray(scn.channel.params(), dtype=np.float64),
-        qp=quantizer_params(scn.quantizer), tp=np.ascontiguousarray(trigger.params(), dtype=np.float64),
+        qp=qp, tp=np.ascontiguousarray(trigger.params(), dtype=np.float64),
         fades=np.array(scn.channel.fades, dtype=np.float64).reshape(-1, 2),
         bounds=np.ascontiguousarray(m.tx_bounds(), dtype=np.float64).reshape(-1, 2),
         x0=np.asarray(m.initial_state(), dtype=np.float64), xh0=np.asarray(m.initial_estimate(), dtype=np.float64),
         setpoint=np.asarray(m.setpoint, dtype=np.float64),
-        weights=np.ascontiguousarray(stability_setup(scn).weights_array, dtype=np.float64))
+        weights=np.ascontiguousarray(stability_setup(scn).weights_array, dtype=np.float64),
+        link_off=np.ascontiguousarray(m.link_tx(), dtype=np.int64),
+        link_xbar=np.ascontiguousarray(m.link_xbar(), dtype=np.int64).reshape(int(m.n_links), -1))
 
 
 def rk4_step(x, xh, w, h, mp, ws):
@@ -159,6 +179,21 @@ def box_half_width(U_plus, tau, cfg):
 def start_link(cfg, inp, x, u_init, link):
     """The link state at ``t = 0^−``: box ``U(0)``, channel at its stationary law at ``x(0)``."""
     L, a = model_channel_state(x, inp.mp)  # noqa: F821
+    _start(cfg, inp, L, a, u_init, link)
+
+
+def start_link_l(cfg, inp, l, x, u_init, link):
+    """:func:`start_link` of link ``l`` (``link`` its row of the path's link states)."""
+    L, a = model_link_state(x, inp.mp, l)  # noqa: F821
+    _start(cfg, inp, L, a, u_init, link)
+
+
+def single_link_state(x, p, l):
+    """``model_link_state`` of a model with one link (no ``ModelMath.link_state``): its channel state."""
+    return model_channel_state(x, p)  # noqa: F821
+
+
+def _start(cfg, inp, L, a, u_init, link):
     link[LK_U] = cfg.U0
     link[LK_TLAST] = 0.0
     link[LK_TNEXT] = 0.0  # every scheme transmits at t = 0
@@ -177,8 +212,29 @@ def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
     accumulators and ``j`` the path's row; ``y``, ``u``, ``X``, ``law`` are work arrays
     (``n_tx``, ``R̄ + 1``, ``R̄``, ``R̄ + 1``). Returns ``(R_k, U(t_k), saturated)``.
     """
-    # 1. the encoder reads x(t_k); the box has grown since the last transmission
     L, a = model_channel_state(x, inp.mp)  # noqa: F821
+    model_measured(x, inp.mp, y)  # noqa: F821
+    L_tr, a_tr = model_trigger_state(x, inp.mp)  # noqa: F821
+    return _sequence(cfg, inp, 0, t, L, a, L_tr, a_tr, y, xh, inp.bounds, link, key_ch, acc, j, u, X, law)
+
+
+def link_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law):
+    """:func:`transmission` on link ``l``: ``links[l]`` its link state, ``keys[l]`` its channel-stream key.
+
+    The link reads its channel state ``model_link_state(x, p, l)`` (also what its trigger
+    reads) and its components ``off[l]:off[l+1]`` of ``y`` and ``x̂`` (``inp.link_off``).
+    """
+    L, a = model_link_state(x, inp.mp, l)  # noqa: F821
+    model_measured(x, inp.mp, y)  # noqa: F821
+    lo, hi = inp.link_off[l], inp.link_off[l + 1]
+    return _sequence(cfg, inp, l, t, L, a, L, a, y[lo:hi], xh[lo:hi], inp.bounds[lo:hi], links[l], keys[l], acc, j,
+                     u, X, law)
+
+
+def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc, j, u, X, law):
+    """SPEC 4 at ``t_k`` on one link, given what the encoder reads: the channel state ``(L, α)``,
+    the trigger's ``(L_tr, α_tr)`` and the transmitted values ``y`` (``xh``, ``bounds`` the link's)."""
+    # 1. the encoder reads x(t_k); the box has grown since the last transmission
     gap = t - link[LK_TLAST]
     U_k = box_half_width(link[LK_U], gap, cfg)
     # 2. the channel delivers R_k: draws (seed, path, channel stream, k (R̄+1) + q)
@@ -187,14 +243,13 @@ def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
         u[q] = uniform_keyed(key_ch, base + q)
     R, g = deliver(t, L, a, link[LK_LP], link[LK_AP], gap, link[LK_G] != 0.0, u, inp.cp, inp.fades, X)
     # 3. the decoder jumps (x̂, U); the ACK tells the encoder R_k
-    model_measured(x, inp.mp, y)  # noqa: F821
-    U_new, saturated = box_update(y, xh, U_k, R, inp.qp, inp.bounds)
+    U_new, saturated = box_update(y, xh, U_k, R, inp.qp, bounds)
     # 4. the trigger picks t_{k+1} from x(t_k) as the encoder reads it (the true one but for the robots)
-    L_tr, a_tr = model_trigger_state(x, inp.mp)  # noqa: F821
     t_next, outside = trigger_schedule(t, L_tr, a_tr, inp.tp, inp.cp, law)  # noqa: F821
     # 5. booked; time outside Ω_x only inside the run
     book_transmission(acc, j, t, R, gap, link[LK_K] > 0.0, saturated,
                       (min(t_next, cfg.horizon) - t) if outside else 0.0)
+    book_link(acc, j, l, R, gap, link[LK_K] > 0.0, saturated)
     link[LK_U] = U_new
     link[LK_TLAST] = t
     link[LK_TNEXT] = t_next
@@ -208,9 +263,10 @@ def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
 def grid_check(x, xh, mp, lost, dt, lost_link_s):
     """Failure rules at a grid point (SPEC 4, Failure), component-major.
 
-    Returns ``(code, lost')``: code 0 (alive), 1 non-finite state or estimate, 2 where the
-    model is undefined (``model_broken``), 3 more than ``lost_link_s`` with ``|α| >= π/2``;
-    ``lost'`` is the time spent outside the antenna range so far.
+    Returns ``(code, lost', detail)``: code 0 (alive), 1 non-finite state or estimate, 2 where
+    the model is undefined (``model_broken``), 3 more than ``lost_link_s`` with ``|α| >= π/2``;
+    ``lost'`` is the time spent outside the antenna range so far; ``detail`` the value of
+    ``model_broken`` as a float (0 where defined; e.g. the vehicle that collided).
     """
     finite = np.isfinite(x[0])
     for c in range(1, x.shape[0]):
@@ -222,7 +278,18 @@ def grid_check(x, xh, mp, lost, dt, lost_link_s):
     lost_new = np.where(np.logical_not(in_antenna_range(alpha)), lost + dt, 0.0)
     code = np.where(np.logical_not(finite), 1,
                     np.where(broken, 2, np.where(lost_new > lost_link_s + TIME_EPS, 3, 0)))
-    return code, lost_new
+    return code, lost_new, np.where(broken, broken * 1.0, 0.0)
+
+
+def link_fires(inp, l, y, xh, xb, e, xs):
+    """The grid test of link ``l`` (component-major): ``e = y − x̂`` on its components, ``x̄`` on
+    the outputs ``inp.link_xbar[l]`` (``xb = outputs − setpoint``); ``e``, ``xs`` are work values."""
+    lo, hi = inp.link_off[l], inp.link_off[l + 1]
+    for c in range(hi - lo):
+        e[c] = y[lo + c] - xh[lo + c]
+    for c in range(inp.link_xbar.shape[1]):
+        xs[c] = xb[inp.link_xbar[l, c]]
+    return trigger_fires(e[:hi - lo], xs, inp.tp)  # noqa: F821
 
 
 def roles(model, channel, trigger) -> dict:
@@ -235,9 +302,11 @@ def roles(model, channel, trigger) -> dict:
     return dict(model_rhs=mm.rhs, model_predictor=mm.predictor, model_measured=mm.measured,
                 model_outputs=mm.outputs, model_channel_state=mm.channel_state, model_broken=mm.broken,
                 model_trigger_state=mm.channel_state,
+                model_link_state=mm.link_state if mm.link_state is not None else single_link_state,
                 channel_init=cm.init, channel_packets=cm.packets, channel_law=cm.law,
                 trigger_schedule=tm.schedule, trigger_fires=tm.fires)
 
 
 __all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "box_half_width", "config", "grid_check",
-           "inputs", "rk4_step", "roles", "start_link", "transmission"]
+           "inputs", "link_fires", "link_transmission", "rk4_step", "roles", "single_link_state", "start_link",
+           "start_link_l", "transmission"]
