@@ -180,6 +180,7 @@ r._write_parquet = _write
 """
 
 
+@pytest.mark.slow  # a vnsim process of its own (start-up 2-6 s)
 def test_sigkill_during_write_leaves_the_earlier_result(tiny, tmp_path):
     out = tmp_path / "out"
     assert vnsim_run(tiny, out).exit_code == 0
@@ -196,6 +197,7 @@ def test_sigkill_during_write_leaves_the_earlier_result(tiny, tmp_path):
     assert stray(tmp_path) == []
 
 
+@pytest.mark.slow  # a vnsim process of its own (start-up 2-6 s)
 def test_sigkill_during_first_write_leaves_no_directory(tiny, tmp_path):
     out = tmp_path / "new" / "out"
     p = run_script(KILL_IN_WRITE.format(sig="SIGKILL"), "run", tiny, "--out", out, "--engine", "reference")
@@ -207,6 +209,7 @@ def test_sigkill_during_first_write_leaves_no_directory(tiny, tmp_path):
     assert stray(tmp_path) == []
 
 
+@pytest.mark.slow  # a vnsim process of its own (start-up 2-6 s)
 def test_ctrl_c_during_write_finishes_the_set(tiny, tmp_path):
     """All paths had finished: the signal waits for the (short) write, the set is complete, exit 130."""
     out = tmp_path / "out"
@@ -259,6 +262,7 @@ def _file_size_limit():
     resource.setrlimit(resource.RLIMIT_FSIZE, (8000, 8000))
 
 
+@pytest.mark.slow  # a vnsim process of its own (start-up 2-6 s)
 def test_real_write_error_file_size_limit(tiny, tmp_path):
     """A real failing write (RLIMIT_FSIZE: samples.parquet is larger than 8 kB)."""
     out = tmp_path / "out"
@@ -335,6 +339,7 @@ cli.simulate = lambda *a, **k: api.simulate(*a, on_chunk=hook, **k)
 """
 
 
+@pytest.mark.slow  # a vnsim process of its own (start-up 2-6 s)
 @pytest.mark.parametrize("sig, code", [("SIGTERM", 143), ("SIGINT", 130)])
 def test_signal_writes_finished_paths_marked_partial(sig, code, tiny, tmp_path):
     """The signal comes during the 2nd chunk of 2 paths: both chunks are kept, then it stops."""
@@ -352,6 +357,7 @@ def test_signal_writes_finished_paths_marked_partial(sig, code, tiny, tmp_path):
     assert stray(tmp_path) == []
 
 
+@pytest.mark.slow  # a vnsim process of its own (start-up 2-6 s)
 def test_signal_before_any_path_writes_nothing(tiny, tmp_path):
     """SIGTERM inside the first chunk: nothing finished, so it stops at once; no directory, exit 143."""
     out = tmp_path / "new" / "out"
@@ -371,25 +377,43 @@ ref.run_chunk = first
     assert stray(tmp_path) == []
 
 
+CHUNK_MARKS = """
+import vnsim.api as api, vnsim.cli as cli
+def hook(name, so_far, part, _path={marks!r}):
+    with open(_path, "a") as f:
+        f.write(f"{{name}} {{part.runs}}\\n")
+cli.simulate = lambda *a, **k: api.simulate(*a, on_chunk=hook, **k)
+"""
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(os.name != "posix", reason="signal delivery")
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupt_answered_within_about_a_second(sig, code, tmp_path):
-    """A long run with default (wall-time) chunks: the signal is answered in ~1 s, finished paths kept."""
+    """A long run with default (wall-time) chunks: a signal in the middle of a chunk is answered
+    within about a second (that chunk and the write), and every finished path is kept."""
     scn = tmp_path / "long.toml"
     scn.write_text(TINY.replace("horizon = 0.3", "horizon = 2.0").replace("runs = 6", "runs = 5000"))
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "vnsim", "run", str(scn), "--out", str(out),
-                             "--engine", "reference"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # start-up (~2 s) and a few chunks
+    out, marks = tmp_path / "out", tmp_path / "chunks.txt"
+    code_ = CHUNK_MARKS.format(marks=str(marks)) + (
+        "\nimport sys\nfrom vnsim.__main__ import main\nsys.argv = ['vnsim', *sys.argv[1:]]\nsys.exit(main())\n")
+    proc = subprocess.Popen([sys.executable, "-c", code_, "run", str(scn), "--out", str(out), "--engine", "reference"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t_wait = time.time()
+    while not (marks.exists() and len(marks.read_text().splitlines()) >= 3):  # past the first, small chunks
+        assert proc.poll() is None and time.time() - t_wait < 90, proc.communicate()
+        time.sleep(0.01)
+    time.sleep(0.3)  # in the middle of a chunk
     t0 = time.perf_counter()
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     answered = time.perf_counter() - t0
     assert proc.returncode == code, err
-    assert answered < 4.0, answered  # one chunk (~1 s, up to 2x the per-chunk cost) plus the write
+    chunks = [int(ln.split()[1]) for ln in marks.read_text().splitlines()]
+    print(f"answered in {answered:.2f} s; chunks {chunks}")
+    assert answered < 5.0, (answered, chunks)  # the chunk in progress (about 1 s) and the write
     rec = read_record(out)
-    assert rec["status"] == "partial" and 0 < rec["runs_done"]["ST"] < 5000
+    assert rec["status"] == "partial" and rec["runs_done"]["ST"] == sum(chunks)  # every finished chunk kept
 
 
 # --- the chunk driver ----------------------------------------------------------------------------

@@ -361,6 +361,7 @@ def test_fragment_write_error_exit_1_finished_fragments_kept(tmp_path, serial_cl
 
 # --- real executors (worker processes, a dask cluster) -------------------------------------------
 
+@pytest.mark.slow  # spawns worker processes
 def test_local_process_pool_gives_the_same_results(reference_sweep, tmp_path):
     _, out_ref = reference_sweep
     f = make(tmp_path)
@@ -369,6 +370,7 @@ def test_local_process_pool_gives_the_same_results(reference_sweep, tmp_path):
     pd.testing.assert_frame_equal(results(tmp_path / "out"), results(out_ref))
 
 
+@pytest.mark.slow  # spawns worker processes
 def test_worker_killed_mid_task_is_retried(reference_sweep, tmp_path, monkeypatch):
     _, out_ref = reference_sweep
     monkeypatch.setenv(sweep_faults.DIE_ENV, str(tmp_path / "died"))

@@ -105,6 +105,7 @@ def run(
     from vnsim import interrupts
     from vnsim.resultdir import OutDirError, ResultDir, ResultWriteError
     from vnsim.results import RESULT_FILES
+    from vnsim.results import preload as preload_writer
 
     if engine not in api.ENGINES:
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
@@ -136,6 +137,7 @@ def run(
         tx.open()
     except OutDirError as exc:
         fail(str(exc))
+    preload_writer()  # the writer's imports now, not between an interrupt and the exit
     t0 = time.perf_counter()
     try:
         with interrupts.graceful_stop():  # SIGTERM = Ctrl-C: stop between chunks, keep what finished

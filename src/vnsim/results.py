@@ -265,6 +265,22 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
     return samp, tx, env
 
 
+def preload() -> None:
+    """Import what writing a result set needs (pyarrow, the stability estimates' scipy.stats).
+
+    Those imports take seconds on a busy machine; ``vnsim run`` pays them before simulating, so
+    that after Ctrl-C or SIGTERM only the chunk in progress and the write itself stand between
+    the signal and the exit.
+    """
+    import importlib
+
+    for name in ("pyarrow.parquet", "vnsim.theory.stability", "vnsim.records", "vnsim.resultdir"):
+        try:
+            importlib.import_module(name)
+        except ImportError:  # reported where it is used
+            pass
+
+
 #: The files of one ``vnsim run`` result set (besides the completion record).
 RESULT_FILES = ("summary.json", "manifest.json", "samples.parquet", "transmissions.parquet", "envelopes.parquet",
                 "stability.parquet")
