@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import socket
 import struct
 import subprocess
 import sys
-import threading
 import time
 import zlib
 
@@ -123,3 +121,191 @@ def test_lockstep_every_trigger(tmp_path, name, trig):
 def test_lockstep_other_path_and_alphad(tmp_path):
     res = _run(tmp_path, "paper/alphad-40", "ET", 1.5, path=3)
     _same_as_reference(res, _load("paper/alphad-40", 1.5), "ET", path=3)
+
+
+# --- the receive filter: bad traffic is counted and dropped ---------------------------------------
+
+
+class _Capture:
+    def __init__(self):
+        self.sent = []
+
+    def sendto(self, data, addr):
+        self.sent.append(pk.decode(data, 1))
+
+
+def _controller():
+    from vnsim.live.nodes import Controller
+
+    scn = _load("paper/states", 1.0)
+    node = Controller(scn, scn.triggers[1], 0, ("127.0.0.1", 9))
+    node.connection_made(_Capture())
+    return node
+
+
+def _data(k, j, seq, bits=(1,), link=0, t=0.0):
+    payload = pk.data_payload(t, 0, list(bits) if j else None)
+    return pk.encode(pk.Type.DATA, j=j, Rbar=4, link=link, seq=seq, k=k, payload=payload)
+
+
+def test_controller_filter_counts_and_drops():
+    node = _controller()
+    first = _data(0, 1, 1)
+    for d in (first, first, _data(0, 2, 2, (0,)), _data(5, 1, 3), _data(0, 1, 4, link=9), b"junk", first[:-1] + b"\0"):
+        node.datagram_received(d, None)
+    node.datagram_received(_data(0, 0, 1), None)  # the channel's marker (its own sequence numbers)
+    c = node.count
+    assert c["dropped:duplicate"] == 1 and c["dropped:out_of_order"] == 1 and c["dropped:wrong_link"] == 1
+    assert c["malformed:length"] == 1 and c["malformed:crc"] == 1 and c["errors"] == 0
+    ack, control = node.transport.sent
+    assert ack.type is pk.Type.ACK and pk.read_ack(ack.payload) == 2  # packets 1 and 2 arrived
+    xh, U = pk.read_control(control.payload, 1)
+    assert U == pytest.approx(np.pi / 2 / 4)
+    node.datagram_received(_data(0, 3, 5), None)  # after the marker: stale
+    assert node.count["dropped:stale"] == 1
+    node.datagram_received(_data(0, 0, 2), None)  # the marker again (a resend): answered from the record
+    assert len(node.transport.sent) == 4 and pk.read_ack(node.transport.sent[2].payload) == 2
+
+
+def test_decode_equals_box_update_with_the_true_value():
+    from vnsim.codec.quantizer import BoxQuantizer, box_update, quantizer_params
+    from vnsim.live import protocol
+
+    scn = _load("paper/states", 1.0)
+    F = protocol.bound(scn, scn.triggers[0])
+    qp, bounds = quantizer_params(BoxQuantizer()), np.array([[-np.inf, np.inf]])
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        xh0, U = rng.normal(), 10.0 ** rng.uniform(-9, 1)
+        y = xh0 + U * rng.uniform(-1.2, 1.2)  # some outside the box (saturation)
+        R = int(rng.integers(0, 5))
+        bits = protocol.encode([y], [xh0], U, 4)
+        a, b = np.array([xh0]), np.array([xh0])
+        Ua, _ = box_update(np.array([y]), a, U, R, qp, bounds)
+        Ub = protocol.decode(F, b, U, R, [bits[j] for j in range(R)], qp, bounds)
+        assert a[0] == b[0] and Ua == Ub
+
+
+# --- bad traffic during a lockstep run ------------------------------------------------------------
+
+
+def _fuzz_strategy():
+    from hypothesis import strategies as st
+
+    def valid(t, j, k, seq):
+        return pk.encode(pk.Type(t), j=j, Rbar=4, seq=seq, k=k,
+                         payload=pk.data_payload(0.0, 0, [1]) if t == 1 else b"\0" * {2: 1, 3: 16, 4: 28}[t])
+
+    base = st.builds(valid, st.integers(1, 4), st.integers(0, 4), st.integers(0, 2**32 - 1),
+                     st.integers(0, 2**32 - 1))
+    flip = st.tuples(base, st.integers(0, 400), st.integers(0, 7)).map(
+        lambda a: a[0][:a[1] % len(a[0])] + bytes([a[0][a[1] % len(a[0])] ^ (1 << a[2])]) + a[0][a[1] % len(a[0]) + 1:])
+    cut = st.tuples(base, st.integers(0, 60)).map(lambda a: a[0][:a[1]])
+    grow = st.tuples(base, st.binary(min_size=1, max_size=8)).map(lambda a: a[0] + a[1])
+    resigned = st.tuples(base, st.integers(0, 27), st.integers(0, 255)).map(  # a header field changed, CRC valid
+        lambda a: _recrc(a[0][:a[1]] + bytes([a[2]]) + a[0][a[1] + 1:-4]))
+    other_link = st.tuples(base, st.integers(1, 0xFFFF)).map(
+        lambda a: _recrc(a[0][:8] + struct.pack("<H", a[1]) + a[0][10:-4]))
+    return st.one_of(st.binary(max_size=64), flip, cut, grow, resigned, other_link)
+
+
+@pytest.mark.slow
+def test_fuzz_during_lockstep_leaves_the_result_unchanged(tmp_path):
+    from hypothesis import HealthCheck, Phase, given, settings
+    from hypothesis import strategies as st
+
+    pool = []
+
+    @settings(max_examples=500, deadline=None, phases=[Phase.generate], database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(_fuzz_strategy(), min_size=20, max_size=40))
+    def generate(datagrams):
+        pool.extend(datagrams)
+
+    while len(pool) < 10_000:  # drawn before the run, fired during it (drawing is slower than the run)
+        generate()
+    sent = {"n": 0, "during": None}
+
+    def fire(ports):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for i in range(0, len(pool), 25):
+            for d in pool[i:i + 25]:
+                for port in ports.values():
+                    s.sendto(d, ("127.0.0.1", port))
+            sent["n"] += len(pool[i:i + 25])
+            time.sleep(0.003)  # a burst, then room for the run's own datagrams
+        s.close()
+
+    res = _run(tmp_path, "paper/states", "ET", 3.0, on_started=fire)
+    assert sent["n"] >= 10_000
+    _same_as_reference(res, _load("paper/states", 3.0), "ET")
+    counts = res["live"]["datagrams"]
+    for node in ("vehicle", "channel", "controller"):
+        bad = sum(v for k, v in counts[node].items() if k.startswith(("malformed:", "dropped:")))
+        assert counts[node].get("errors", 0) == 0
+        # the vehicle counts only while it runs: so the run was going while the datagrams came; a few
+        # may be lost in the kernel (a full socket buffer), none may crash a node
+        assert bad >= 0.5 * sent["n"], (node, bad, sent["n"])
+
+
+# --- clean shutdown -------------------------------------------------------------------------------
+
+
+def _node_pids(marker: str):
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                cmd = open(f"/proc/{d}/cmdline", "rb").read().split(b"\0")
+            except OSError:
+                continue
+            if b"live-node" in cmd and marker.encode() in cmd:
+                pids.append(int(d))
+    return pids
+
+
+def _port_free(port):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", port))
+        return True
+    except OSError:
+        return False
+    finally:
+        s.close()
+
+
+@pytest.mark.slow
+def test_interrupt_stops_every_node_and_frees_the_ports(tmp_path):
+    from vnsim.live.launcher import run_live
+
+    seen = {}
+
+    def interrupt(ports):
+        seen["ports"], seen["pids"] = ports, _node_pids("4242")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_live("paper/states", "ET", tmp_path / "out", seconds=5.0, lockstep=True, path=4242, on_started=interrupt)
+    assert len(seen["pids"]) == 3
+    assert _node_pids("4242") == []
+    assert all(_port_free(p) for p in seen["ports"].values())
+    assert not (tmp_path / "out" / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_sigterm_to_the_command(tmp_path):
+    import signal
+
+    p = subprocess.Popen([sys.executable, "-m", "vnsim", "live", "paper/states", "--trigger", "ET", "--out",
+                          str(tmp_path / "o"), "--seconds", "10", "--path", "4343", "--speed", "1"],
+                         stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while len(_node_pids("4343")) < 3 and time.monotonic() - t0 < 60:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    assert len(_node_pids("4343")) == 3
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(30) == 143
+    assert _node_pids("4343") == []
+    assert not (tmp_path / "o" / "summary.json").exists()

@@ -39,8 +39,6 @@ def live_command(
     misses, latency percentiles, datagram counts per node) and live.png. Exit status: 0 done;
     2 bad input; 1 a node failed; 130 Ctrl-C, 143 SIGTERM (the nodes are stopped, nothing written).
     """
-    import signal
-
     from vnsim.cli import console, fail
     from vnsim.config import ConfigError
     from vnsim.live.launcher import LiveError, run_live
@@ -52,11 +50,13 @@ def live_command(
         fail(str(exc))
     except LiveError as exc:
         fail(str(exc), 1 if "failed" in str(exc) or "did not start" in str(exc) else 2)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         import sys
 
+        from vnsim.live.launcher import Terminated
+
         print("interrupted; nodes stopped, nothing written", file=sys.stderr)
-        raise typer.Exit(130 if signal.getsignal(signal.SIGTERM) is not None else 130)
+        raise typer.Exit(143 if isinstance(exc, Terminated) else 130)
     doc = res["live"]
     lat = doc["latency_ms"]
     line = (f"{doc['mode']}: {doc['steps']} steps, {doc['transmissions']} transmissions in {doc['wall_s']:.2f} s")

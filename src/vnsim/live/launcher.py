@@ -39,6 +39,10 @@ class LiveError(ValueError):
     """Bad input or a node that failed: one line."""
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM reached the launcher (handled as Ctrl-C: the nodes are stopped, nothing is written)."""
+
+
 def load(source, trigger_name: str, seconds=None, path: int = 0):
     """The scenario (horizon ``seconds`` if given) and its trigger ``trigger_name``."""
     from vnsim import api
@@ -205,7 +209,7 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
     old_term = signal.getsignal(signal.SIGTERM)
 
     def on_term(signum, frame):
-        raise KeyboardInterrupt
+        raise Terminated
 
     if threading_main():
         signal.signal(signal.SIGTERM, on_term)  # SIGTERM = Ctrl-C: stop the nodes, write nothing

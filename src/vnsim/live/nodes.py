@@ -402,11 +402,14 @@ def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
         if not lockstep:
             L, a = F.channel_state(X[:, 0], mp)
             loop.call_soon_threadsafe(node.publish, t, float(L), float(a), st.grid)
+            if st.start is None:  # the run starts with its first step (after the set-up)
+                st.start = time.perf_counter() - st.step_s
             deadline = st.start + st.grid * st.step_s
             now = time.perf_counter()
             if now > deadline:
                 st.misses += 1
                 st.late_s.append(now - deadline)
+                st.start += now - deadline  # the schedule moves on from here: a miss is counted once
             else:
                 time.sleep(deadline - now)
         return orig.grid_check(X, XH, mp, lost, dt, lost_link_s)
@@ -416,7 +419,6 @@ def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
     saved = reference.bound_functions
     reference.bound_functions = lambda scn_, trig_: patched  # this process runs this one path only
     wall0 = time.perf_counter()
-    st.start = wall0
     try:
         stats = reference.run_chunk(scn, trigger, [path])
     finally:
