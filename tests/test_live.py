@@ -75,7 +75,7 @@ def _same_as_reference(res, scn, trigger_name, path=0):
     assert got.saturations == ref.saturations and got.failed_runs == ref.failed_runs
     if tx_ref is not None:
         np.testing.assert_array_equal(tx_live[:, :2], tx_ref[:, :2])  # t_k and R_k, exactly
-        np.testing.assert_array_equal(tx_live, tx_ref)
+        np.testing.assert_array_equal(tx_live, tx_ref[:, :4])  # (t, R, U_before, saturated); then the link
         st_ref = ref.samples[0]["state"]
         st_live = got.samples[0]["state"]
         np.testing.assert_allclose(st_live, st_ref, rtol=1e-12, atol=0)

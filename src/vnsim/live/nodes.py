@@ -379,15 +379,23 @@ def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
         st.rtt_s.append(rtt)
         return R, g
 
-    tx_bound = F.bind(semantics.transmission, {"deliver": net_deliver})
+    # engines with links per path (issue 12) call link_transmission(cfg, inp, l, t, x, xh, links, keys, …)
+    per_link = hasattr(semantics, "link_transmission")
+    tx_bound = F.bind(semantics.link_transmission if per_link else semantics.transmission, {"deliver": net_deliver})
     orig = reference.bound_functions(scn, trigger)
 
-    def transmission(cfg_, inp_, t, x, xh, link, key_ch, acc, j, y, u, X, law):
+    def transmission(*args):
+        if per_link:
+            cfg_, inp_, l, t, x, xh, links = args[:7]
+            link = links[l]
+        else:
+            cfg_, inp_, t, x, xh, link = args[:6]
+        y = args[-4]
         k = int(link[semantics.LK_K])
         U_k = F.box_half_width(link[LK_U], t - link[LK_TLAST], cfg_)
         F.measured(x, inp_.mp, y)
         _PENDING[0] = SimpleNamespace(k=k, i=st.grid, bits=protocol.encode(y, xh, U_k, cfg_.packets), control=None)
-        R, U_before, sat = tx_bound(cfg_, inp_, t, x, xh, link, key_ch, acc, j, y, u, X, law)
+        R, U_before, sat = tx_bound(*args)
         xh_c, U_c = _PENDING[0].control
         if list(map(float, xh)) != xh_c or float(link[LK_U]) != U_c:
             st.desync += 1  # encoder and decoder must hold the same (x̂, U)

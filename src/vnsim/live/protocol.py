@@ -42,6 +42,8 @@ def check_supported(scn) -> None:
     antenna bound and zoom-out change the box before the cells are cut, which the encoder
     would have to announce in the packets (protocol version 2).
     """
+    if int(getattr(scn.model, "n_links", 1)) != 1:
+        raise Unsupported(f"[vehicle] model: vnsim live runs one link per path (this model has {scn.model.n_links})")
     if scn.channel.params()[C_COUNT] != 0.0:
         raise Unsupported('[channel] received: vnsim live supports "prefix" only (got "count")')
     if scn.quantizer.bound != "none":
