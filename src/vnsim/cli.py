@@ -9,32 +9,15 @@ from typing import Optional
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
 from vnsim import api
+from vnsim.terminal import console, err_console, fail, warn  # noqa: F401 (err_console: used by commands)
 from vnsim.config import MAX_RUNS, ConfigError, bundled_dir, bundled_scenarios, read_config
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
-# wide tables when output is piped (rich would fall back to 80 columns)
-console = Console(width=None if sys.stdout.isatty() else 160)
-err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
-
-
-def fail(msg: str, code: int = 2):
-    """One clear line on stderr and exit status 2 (SPEC 9: bad input)."""
-    # escaped: a message quoting a key or a file name in brackets ("[robots]") is not markup
-    err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
-
-
-def warn(msg: str):
-    """One line on stderr for a valid input that is almost surely a mistake, or a result to notice."""
-    err_console.print(f"[bold yellow]warning:[/] {escape(msg)}", highlight=False, soft_wrap=True)
-
-
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
     try:

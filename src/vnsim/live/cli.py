@@ -1,4 +1,4 @@
-"""The ``vnsim live`` and ``vnsim live-node`` commands (registered by :mod:`vnsim.cli`)."""
+"""The ``vnsim live`` and ``vnsim live-node`` commands (registered by the main CLI)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import typer
 
 
 def _addr(option: str, value: str):
-    from vnsim.cli import fail
+    from vnsim.terminal import fail
 
     host, _, port = value.rpartition(":")
     try:
@@ -39,7 +39,7 @@ def live_command(
     misses, latency percentiles, datagram counts per node) and live.png. Exit status: 0 done;
     2 bad input; 1 a node failed; 130 Ctrl-C, 143 SIGTERM (the nodes are stopped, nothing written).
     """
-    from vnsim.cli import console, fail
+    from vnsim.terminal import console, fail
     from vnsim.config import ConfigError
     from vnsim.live.launcher import LiveError, run_live
     from vnsim.resultdir import OutDirError
@@ -90,7 +90,7 @@ def live_node_command(
     ready_file: Optional[str] = typer.Option(None, "--ready-file", help="Create this file once listening."),
 ):
     """Run one node of vnsim live alone (addresses configurable, loopback by default)."""
-    from vnsim.cli import fail
+    from vnsim.terminal import fail
     from vnsim.config import ConfigError
     from vnsim.live.launcher import LiveError, load
     from vnsim.live.nodes import main_node
