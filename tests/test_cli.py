@@ -169,6 +169,8 @@ def test_bundled_scenarios_valid_and_listed():
     assert {"states", "deep-fade"} | {f"alphad-{a:02d}" for a in range(0, 60, 10)} <= names
     for f in files:
         cfg = read_config(f)
+        if f.parent.name != "paper":  # the paper's scenarios run its four schemes; others choose their own
+            continue
         kinds = sorted({(t.kind, getattr(t, "G", None)) for t in cfg.trigger})
         assert kinds == [("event", None), ("periodic", None), ("self", "markov"), ("self", "sdebb")]
     res = runner.invoke(app, ["scenarios"])
