@@ -11,10 +11,11 @@ from typer.testing import CliRunner
 
 from vnsim import registry
 from vnsim.config import ConfigError, _Strict, bundled_scenarios, parse_config
+from vnsim.dynamics.platoon import Platoon
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
 SHIPPED = {
-    "model": ("alpha-L", "unicycles", "linear"),
+    "model": ("alpha-L", "unicycles", "linear", "platoon"),
     "channel": ("gilbert-elliott", "iid-outage", "ideal"),
     "trigger": ("self", "event", "periodic"),
 }
@@ -27,7 +28,8 @@ def test_the_shipped_kinds_are_registered():
         assert k.description and "\n" not in k.description
         assert k.schema.model_fields[registry.FAMILIES[k.family][1]].annotation == Literal[k.tag]
     # the tests' lists of blocks (parametrized over) hold every registered block
-    assert {k.block for k in registry.kinds("model")} == set(MODELS.values())
+    # (but the platoon: N vehicles and N − 1 links take other keys; tests/test_platoon.py covers it)
+    assert {k.block for k in registry.kinds("model")} - {Platoon} == set(MODELS.values())
     assert {k.block for k in registry.kinds("channel")} == set(CHANNELS.values())
     assert {k.block for k in registry.kinds("trigger")} == {SelfTriggered, EventTriggered, Periodic}
     assert registry.get("model", "unicycles").keys[-1] == "d"  # keys besides the tag

@@ -18,6 +18,7 @@ from vnsim import registry
 from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
+from vnsim.dynamics.platoon import Platoon
 from vnsim.metrics import StabilitySpec
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
@@ -130,6 +131,48 @@ class LinearVehicle(_Strict):
         t = lambda m: tuple(tuple(r) for r in m)  # noqa: E731
         return Linear(A=t(self.A), B=t(self.B), K=t(self.K), x0=tuple(self.x0), M=self.disturbance,
                       distance0=self.distance0)
+
+
+class LeaderProfile(_Strict):
+    """``[vehicle.leader]`` of a platoon: the leader's profile (:mod:`vnsim.dynamics.platoon`)."""
+
+    profile: Literal["constant", "sinusoid", "brake"] = "constant"
+    v0: NonNeg = 27.78  # m/s (100 km/h, Plexe's leaderSpeed default in its examples)
+    amplitude: NonNeg = 0.0  # m/s (sinusoid)
+    frequency: Pos = 0.2  # Hz (sinusoid)
+    at: NonNeg = 5.0  # s (brake: start)
+    decel: Pos = 4.0  # m/s^2 (brake)
+    to: NonNeg = 10.0  # m/s (brake: final speed)
+
+    @model_validator(mode="after")
+    def _brake(self):
+        if self.profile == "brake" and not self.to < self.v0:
+            raise ValueError(f"to: the brake profile needs to < v0 (got to = {self.to}, v0 = {self.v0})")
+        return self
+
+
+class PlatoonVehicle(_Strict):
+    """``model = "platoon"``: N vehicles with Ploeg's CACC, one link per follower (issue 12)."""
+
+    model: Literal["platoon"]
+    vehicles: Annotated[int, Field(ge=2, le=64)] = 8
+    h: Pos = 0.5
+    kp: Pos = 0.2
+    kd: NonNeg = 0.7
+    tau: Pos = 0.5
+    standstill: NonNeg = 2.0
+    u_min: Annotated[float, Field(lt=0, allow_inf_nan=False)] = -8.0
+    u_max: Pos = 2.5
+    drive_bound: Pos | None = None  # None: (u_max − u_min)/h, the certified default
+    car_length: NonNeg = 4.0
+    leader: LeaderProfile = LeaderProfile()
+
+    def build(self):
+        ld = self.leader
+        return Platoon(vehicles=self.vehicles, h=self.h, kp=self.kp, kd=self.kd, tau=self.tau,
+                       standstill=self.standstill, u_min=self.u_min, u_max=self.u_max, drive_bound=self.drive_bound,
+                       car_length=self.car_length, profile=ld.profile, v0=ld.v0, amplitude=ld.amplitude,
+                       frequency=ld.frequency, at=ld.at, decel=ld.decel, to=ld.to)
 
 
 class DeepFade(_Strict):
@@ -275,6 +318,7 @@ for _family, _schema, _block, _what in (
     ("model", AlphaLVehicle, AlphaL, "reduced α–L model of the leader–follower pair, state (L, α)"),
     ("model", UnicyclesVehicle, TwoUnicycles, "two unicycles (leader and follower poses), α–L controller"),
     ("model", LinearVehicle, Linear, "linear plant dx/dt = Ax − BKx̂ + w (every state transmitted)"),
+    ("model", PlatoonVehicle, Platoon, "N-vehicle platoon, Ploeg's CACC, one V2V link per follower (u_{i−1})"),
     ("channel", GEChannel, GilbertElliott, "the paper's state-dependent Gilbert–Elliott channel (bursty fading)"),
     ("channel", OutageChannel, IIDOutage, "memoryless: packets i.i.d., lost with the outage probability ϖ(x)"),
     ("channel", IdealChannel, Ideal, "every packet received at every transmission"),

@@ -94,6 +94,9 @@ class PathAccumulators:
     saturations: np.ndarray = field(init=False)
     time_outside_omega: np.ndarray = field(init=False)
     abs_error_integral: np.ndarray = field(init=False)
+    #: per output, ``∫ x̄² dt`` (trapezoid, as ``abs_error_integral``) and ``max_t |x̄|`` on the grid
+    sq_error_integral: np.ndarray = field(init=False)
+    abs_error_max: np.ndarray = field(init=False)
     rate_counts: np.ndarray = field(init=False)
     env_min: np.ndarray = field(init=False)
     env_max: np.ndarray = field(init=False)
@@ -118,6 +121,8 @@ class PathAccumulators:
         self.saturations = np.zeros(P, np.int64)
         self.time_outside_omega = np.zeros(P)
         self.abs_error_integral = np.zeros((P, self.n_out))
+        self.sq_error_integral = np.zeros((P, self.n_out))
+        self.abs_error_max = np.zeros((P, self.n_out))
         self.rate_counts = np.zeros((P, self.n_rate_bins), np.int64)
         self.env_min = np.full((self.n_grid, self.n_out), np.inf)
         self.env_max = np.full((self.n_grid, self.n_out), -np.inf)
@@ -209,6 +214,12 @@ class SchemeStats:
     link_interval_hist: np.ndarray | None = None
     link_R_counts: np.ndarray | None = None
     link_saturations: np.ndarray | None = None
+    #: per output over survivors, exact sums of each run's ``max_t |x̄|`` and of its RMS
+    #: ``sqrt((1/T) ∫ x̄² dt)``, and of their squares (means and CIs: :meth:`error_max`, :meth:`error_rms`)
+    errmax_sum_fx: tuple | None = None
+    errmax_sumsq_fx: tuple | None = None
+    rms_sum_fx: tuple | None = None
+    rms_sumsq_fx: tuple | None = None
     #: set by :func:`vnsim.ci_target.run_to_target` on its result (targets, half-widths, runs used);
     #: describes a finished run, so :meth:`merge` does not carry it
     ci_target: dict | None = None
@@ -268,6 +279,7 @@ class SchemeStats:
             samples=samples,
             **_stability_fields(meta.get("stability"), acc, failed),
             **_link_fields(acc, ok),
+            **_peak_fields(acc, ok, horizon),
         )
 
     def merge(self, other: "SchemeStats") -> "SchemeStats":
@@ -311,6 +323,9 @@ class SchemeStats:
             partial=self.partial or other.partial,
             **_merge_stability(self, other),
             **_merge_links(self, other),
+            **{k: (None if getattr(self, k) is None or getattr(other, k) is None else
+                   tuple(a + b for a, b in zip(getattr(self, k), getattr(other, k))))
+               for k in ("errmax_sum_fx", "errmax_sumsq_fx", "rms_sum_fx", "rms_sumsq_fx")},
         )
 
     # --- derived quantities -------------------------------------------------
@@ -347,6 +362,26 @@ class SchemeStats:
             var = np.maximum(self.err_sumsq / n - mean**2, 0.0) * (n / (n - 1))
         return mean, 1.96 * np.sqrt(var / n)
 
+    def _mean_ci(self, s_fx, sq_fx):
+        n = self.survivors
+        nan = np.full(len(self.output_names), np.nan)
+        if n == 0 or s_fx is None:
+            return nan, nan
+        mean = from_fixed(s_fx) / n
+        if n < 2:
+            return mean, nan
+        with np.errstate(over="ignore", invalid="ignore"):
+            var = np.maximum(from_fixed(sq_fx) / n - mean**2, 0.0) * (n / (n - 1))
+        return mean, 1.96 * np.sqrt(var / n)
+
+    def error_max(self):
+        """Mean over survivors of ``max_t |x̄_i|`` per output and its 95% CI half-width."""
+        return self._mean_ci(self.errmax_sum_fx, self.errmax_sumsq_fx)
+
+    def error_rms(self):
+        """Mean over survivors of ``sqrt((1/T) ∫ x̄_i² dt)`` per output and its 95% CI half-width."""
+        return self._mean_ci(self.rms_sum_fx, self.rms_sumsq_fx)
+
     @property
     def interval_mean(self) -> float:
         return self.interval_sum / self.n_intervals if self.n_intervals else float("nan")
@@ -378,6 +413,20 @@ def _link_fields(acc: PathAccumulators, ok) -> dict:
                 link_interval_hist=acc.link_interval_hist[ok].sum(axis=0),
                 link_R_counts=acc.link_R_counts[ok].sum(axis=0),
                 link_saturations=acc.link_saturations.sum(axis=0))
+
+
+def _peak_fields(acc: PathAccumulators, ok, horizon) -> dict:
+    """Per-run peak and RMS errors of :meth:`SchemeStats.from_paths` (survivors)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        mx = acc.abs_error_max[ok]
+        rms = np.sqrt(acc.sq_error_integral[ok] / horizon)
+        fin = np.isfinite(mx * mx) & np.isfinite(rms * rms)
+    mx, rms = np.where(fin, mx, 0.0), np.where(fin, rms, 0.0)  # non-finite runs were failed by from_paths
+    n = acc.n_out
+    return dict(errmax_sum_fx=tuple(exact_sum(mx[:, c]) for c in range(n)),
+                errmax_sumsq_fx=tuple(exact_sum(mx[:, c] ** 2) for c in range(n)),
+                rms_sum_fx=tuple(exact_sum(rms[:, c]) for c in range(n)),
+                rms_sumsq_fx=tuple(exact_sum(rms[:, c] ** 2) for c in range(n)))
 
 
 def _merge_links(a: "SchemeStats", b: "SchemeStats") -> dict:

@@ -28,8 +28,11 @@ def sample_columns(model) -> tuple[tuple[str, ...], tuple[str, ...]]:
     transmitted quantity).
     """
     tx_units = tuple(model.tx_units)
-    names = tuple(model.state_names) + tuple(f"{n}_hat" for n in model.tx_names) + ("U",)
-    units = tuple(model.state_units) + tx_units + ((tx_units[0] if tx_units else ""),)
+    K = int(getattr(model, "n_links", 1))
+    U_names = ("U",) if K == 1 else tuple(f"U_{n}" for n in model.link_names())  # one box per link
+    U_units = ((tx_units[0] if tx_units else ""),) if K == 1 else tuple(tx_units[o] for o in model.link_tx()[:-1])
+    names = tuple(model.state_names) + tuple(f"{n}_hat" for n in model.tx_names) + U_names
+    units = tuple(model.state_units) + tx_units + U_units
     return names, units
 
 
@@ -184,6 +187,8 @@ class Transmissions:
     U_before : box half-width ``U(t_k^-)`` before the decoder's jump (unit of the transmitted quantity)
     saturated : the measurement was outside the box (clipped)
     scheme : the scheme's name
+    link : the link ``ℓ`` that transmitted (0 for a model with one link; a platoon's link
+        ``ℓ`` goes from vehicle ``ℓ`` to ``ℓ + 1``), from the samples' ``tx_link``
     """
 
     path: np.ndarray
@@ -192,6 +197,7 @@ class Transmissions:
     U_before: np.ndarray
     saturated: np.ndarray
     scheme: str = ""
+    link: np.ndarray | None = None
 
     @classmethod
     def from_samples(cls, samples, scheme: str = "") -> "Transmissions":
@@ -204,6 +210,8 @@ class Transmissions:
             if logs else np.zeros(0, np.int64),
             t=col["t"], R=col["R"].astype(np.int64), U_before=col["U_before"],
             saturated=col["saturated"].astype(bool), scheme=scheme,
+            link=np.concatenate([np.asarray(sp.get("tx_link", np.zeros(len(g))), np.int64)
+                                 for g, sp in zip(logs, samples)]) if logs else np.zeros(0, np.int64),
         )
 
     @classmethod
@@ -217,7 +225,8 @@ class Transmissions:
     def of(self, path: int) -> "Transmissions":
         """The transmissions of one path (global index), in time order."""
         m = self.path == path
-        return Transmissions(self.path[m], self.t[m], self.R[m], self.U_before[m], self.saturated[m], self.scheme)
+        return Transmissions(self.path[m], self.t[m], self.R[m], self.U_before[m], self.saturated[m], self.scheme,
+                             None if self.link is None else self.link[m])
 
     @property
     def intervals(self) -> np.ndarray:

@@ -144,8 +144,17 @@ def summary(scn: Scenario, stats: dict[str, SchemeStats], engine: str, partial: 
         "seed": scn.seed,
         "horizon": scn.horizon,
         "dt": scn.dt,
-        "schemes": {name: scheme_summary(s) for name, s in stats.items()},
+        "schemes": {name: _with_model_block(scn, scheme_summary(s), s) for name, s in stats.items()},
     }
+
+
+def _with_model_block(scn: Scenario, d: dict, s: SchemeStats) -> dict:
+    """A model's own block of a scheme's summary (a platoon's: ``"platoon"``, issue 12)."""
+    from vnsim.dynamics.platoon import Platoon, platoon_summary
+
+    if isinstance(scn.model, Platoon):
+        d["platoon"] = _clean(platoon_summary(scn.model, s))
+    return d
 
 
 def versions() -> dict:
@@ -233,6 +242,8 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
     for c, u in zip(cols, col_units):
         samp[f"{c}_deg" if u == "rad" else c] = []
     tx = {k: [] for k in ["scheme", "path", "t", "R", "U_before", "saturated"]}
+    if getattr(m, "n_links", 1) > 1:  # several links per path (a platoon): which one sent
+        tx["link"] = []
     env = {"scheme": [], "t": []}
     for n, u in zip(m.output_names, m.output_units):
         for side in ("min", "max"):
@@ -253,6 +264,8 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
         tx["R"] += list(t.R)
         tx["U_before"] += list(t.U_before)
         tx["saturated"] += list(t.saturated)
+        if "link" in tx:
+            tx["link"] += list(t.link)
         if s.env_min is not None:
             env["scheme"] += [name] * len(grid)
             env["t"] += list(grid)

@@ -98,6 +98,8 @@ class AccArrays(NamedTuple):
     saturations: np.ndarray
     time_outside_omega: np.ndarray
     abs_error_integral: np.ndarray
+    sq_error_integral: np.ndarray
+    abs_error_max: np.ndarray
     rate_counts: np.ndarray
     stab_at: np.ndarray
     stab_sup: np.ndarray
@@ -156,6 +158,7 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
     model_outputs(x, inp.mp, out)  # noqa: F821 (a role, see vnsim.engine._bind)
     for c in range(cfg.n_out):
         xbar[c] = np.abs(out[c] - sp[c])
+        acc.abs_error_max[j, c] = xbar[c]
         xb[c] = out[c] - sp[c]
     _envelope(env_min, env_max, 0, out)
     book_norm(acc.stab_at, acc.stab_sup, j, 0, weighted_norm(xb, inp.weights), cfg.stab_m)
@@ -198,6 +201,8 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
         for c in range(cfg.n_out):
             xn = np.abs(out[c] - sp[c])
             acc.abs_error_integral[j, c] += 0.5 * (xbar[c] + xn) * dt  # trapezoid
+            acc.sq_error_integral[j, c] += 0.5 * (xbar[c] * xbar[c] + xn * xn) * dt
+            acc.abs_error_max[j, c] = max(acc.abs_error_max[j, c], xn)
             xbar[c] = xn
             xb[c] = out[c] - sp[c]
         book_norm(acc.stab_at, acc.stab_sup, j, i + 1, weighted_norm(xb, inp.weights), cfg.stab_m)

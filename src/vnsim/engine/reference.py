@@ -147,6 +147,7 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
 
     out = _outputs(F, X, inp.mp, n_out)
     xbar = np.abs(out - sp)
+    acc.abs_error_max[:] = xbar.T
     acc.record_grid(0, out.T, alive)
     book_norm(acc.stab_at, acc.stab_sup, np.arange(P), 0, weighted_norm(out - sp, inp.weights), stab.m)
     for l in range(K):  # every link transmits at t = 0, in link order
@@ -188,6 +189,8 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
         out = _outputs(F, X[:, live], inp.mp, n_out)
         xbar_new = np.abs(out - sp)
         acc.abs_error_integral[live] += (0.5 * (xbar[:, live] + xbar_new) * dt).T  # trapezoid
+        acc.sq_error_integral[live] += (0.5 * (xbar[:, live] * xbar[:, live] + xbar_new * xbar_new) * dt).T
+        acc.abs_error_max[live] = np.maximum(acc.abs_error_max[live], xbar_new.T)
         xbar[:, live] = xbar_new
         book_norm(acc.stab_at, acc.stab_sup, live, i + 1, weighted_norm(out - sp, inp.weights), stab.m)
         acc.record_grid(i + 1, out.T, np.ones(live.size, bool))

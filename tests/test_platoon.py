@@ -1,0 +1,171 @@
+"""Platoons (issue 12): Ploeg's CACC over one link per follower, K links per path in both engines."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import stats_differences
+from scipy.integrate import solve_ivp
+
+from vnsim.channel import GilbertElliott, Ideal
+from vnsim.codec import BoxQuantizer
+from vnsim.config import ConfigError, load_scenario
+from vnsim.dynamics.platoon import Platoon, platoon_summary
+from vnsim.engine import fast, reference
+from vnsim.scenario import Scenario
+from vnsim.triggers import Periodic
+
+BUNDLED = Path(__file__).resolve().parent.parent / "scenarios" / "platoon"
+
+
+def scenario(model, channel, triggers, horizon, dt, runs=1, packets=None, sample_paths=1, seed=1):
+    packets = packets or channel.packets
+    return Scenario("platoon-test", model, channel, BoxQuantizer(packets=packets, U0=model.default_U0()),
+                    tuple(triggers), horizon=horizon, dt=dt, runs=runs, seed=seed, sample_paths=sample_paths)
+
+
+def continuous_cacc(m: Platoon, t_eval):
+    """The continuous platoon with ẑ_i = u_{i−1} exactly, written from the issue's equations (DOP853)."""
+    N, h, tau = m.vehicles, m.h, m.tau
+    w, A = 2 * np.pi * m.frequency, m.amplitude
+
+    def sat(v):
+        return min(max(v, m.u_min), m.u_max)
+
+    def f(t, z):
+        P, V, Acc, U = z[0::4], z[1::4], z[2::4], z[3::4]
+        dz = np.zeros_like(z)
+        for i in range(N):
+            if i == 0:  # the sinusoid's a_ref = A ω cos ωt through the inverse of the two lags
+                q = sat(A * w * (np.cos(w * t) - (h + tau) * w * np.sin(w * t) - h * tau * w * w * np.cos(w * t)))
+            else:
+                d = P[i - 1] - P[i] - m.car_length
+                q = sat(m.kp * (d - (m.standstill + h * V[i])) + m.kd * (V[i - 1] - V[i] - h * Acc[i]) + sat(U[i - 1]))
+            dz[4 * i], dz[4 * i + 1] = V[i], Acc[i]
+            dz[4 * i + 2] = (sat(U[i]) - Acc[i]) / tau
+            dz[4 * i + 3] = (q - U[i]) / h
+        return dz
+
+    sol = solve_ivp(f, (0.0, t_eval[-1]), m.initial_state()[1:], method="DOP853", t_eval=t_eval,
+                    rtol=1e-11, atol=1e-11)
+    return sol.y.T
+
+
+def test_ideal_every_dt_matches_continuous_cacc_within_resolution():
+    """Ideal channel, a transmission every dt: the platoon is the continuous CACC (ẑ = u) up to what
+    the links hold: |u_i − u_i^cont| stays within the box's half-width (the quantizer's resolution
+    over a hold), and the deviation is first order in the hold (halving dt halves it)."""
+    m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.0, frequency=0.2)
+    dev = {}
+    for dt in (0.01, 0.005):
+        scn = scenario(m, Ideal(packets=8), [Periodic("every-dt", dt)], horizon=4.0, dt=dt)
+        s = reference.run_chunk(scn, scn.triggers[0], np.arange(1))
+        st = s.samples[0]["state"]
+        t = np.arange(st.shape[0]) * dt
+        Z = continuous_cacc(m, t)
+        X = st[:, 1:1 + 4 * m.vehicles]
+        U = st[:, -m.n_links:]
+        du = np.abs(X[:, 3::4] - Z[:, 3::4])
+        assert du.max() <= U.max(), (du.max(), U.max())
+        assert np.abs(X[:, 0::4] - Z[:, 0::4]).max() < 0.05  # m, over 4 s
+        dev[dt] = np.abs(X - Z).max()
+        assert s.saturations == 0
+    assert 0.4 < dev[0.005] / dev[0.01] < 0.6, dev
+
+
+@pytest.mark.parametrize("period", [0.01, 0.1])
+def test_ideal_channel_string_stable(period):
+    """Ideal channel, updates every 10 ms or 0.1 s: max_t |e_i| does not grow along the platoon
+    (Ploeg's Γ(s) = 1/(hs + 1) for identical vehicles).
+
+    With R̄ = 8 packets, so that the hold, not the quantizer, moves the errors. With R̄ = 4 the
+    certified box (D = 21 m/s³) leaves ẑ coarse — U⁺ ≈ 0.013 m/s² at 10 ms, ≈ 0.15 m/s² at
+    0.1 s — and that noise, independent per link, does not shrink along the platoon: max |e_i|
+    then is not monotone (measured: 0.0096, 0.0094, 0.0081, 0.0075, 0.0086, … m at 10 ms).
+    """
+    m = Platoon(vehicles=6, profile="sinusoid", amplitude=1.0, frequency=0.2)
+    scn = scenario(m, Ideal(packets=8), [Periodic("P", period)], horizon=10.0, dt=0.01)
+    s = reference.run_chunk(scn, scn.triggers[0], np.arange(1))
+    emax = s.error_max()[0][:m.n_links]
+    assert emax[0] > 1e-4  # the holds do move the spacing errors
+    assert np.all(np.diff(emax) <= 1e-12 * emax[0]), emax
+    block = platoon_summary(m, s)
+    assert block["string_stability_inf"] <= 1.0 and block["collisions"] == 0
+    assert s.saturations == 0
+
+
+def test_links_due_together_transmit_in_link_order_with_own_counters():
+    m = Platoon(vehicles=4, profile="brake", at=0.2, decel=3.0, to=20.0)
+    scn = scenario(m, GilbertElliott(power=16.0), [Periodic("P", 0.05)], horizon=0.5, dt=0.01, runs=2)
+    s = reference.run_chunk(scn, scn.triggers[0], np.arange(2))
+    tx, links = s.samples[0]["tx"], s.samples[0]["tx_link"]
+    assert len(tx) == 10 * 3
+    assert np.array_equal(links, np.tile(np.arange(3), 10))  # at each time link 0, 1, 2
+    assert np.all(np.diff(tx[:, 0]) >= 0)
+    assert s.link_transmissions.tolist() == [20, 20, 20] and s.transmissions == 60
+    assert s.link_R_counts.sum(axis=0).tolist() == s.R_counts.tolist()
+    # links draw from their own streams: their R sequences differ
+    R = tx[:, 1].reshape(10, 3)
+    assert not (np.array_equal(R[:, 0], R[:, 1]) and np.array_equal(R[:, 1], R[:, 2]))
+    assert s.sample_names[-3:] == ("U_1", "U_2", "U_3")
+
+
+def test_collision_fails_with_vehicle_and_time():
+    """A hard brake while the links are silent for 2 s: a follower hits its predecessor."""
+    m = Platoon(vehicles=3, profile="brake", at=0.1, decel=8.0, to=0.0, v0=30.0, kp=0.05, kd=0.05, h=0.5,
+                standstill=0.5)
+    scn = scenario(m, Ideal(), [Periodic("silent", 2.0)], horizon=4.0, dt=0.01)
+    s = reference.run_chunk(scn, scn.triggers[0], np.arange(1))
+    assert s.failed_runs == 1
+    (reason,) = s.failure_reasons
+    assert reason == "collision (vehicle 1)"
+    assert 0.1 < s.failure_times[0] < 4.0
+    assert s.samples[0]["fail_reason"] == reason
+    assert platoon_summary(m, s)["collisions_by_vehicle"]["1"] == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["sinusoid", "brake"])
+def test_bundled_scenarios_never_saturate(name):
+    """The box contains u_{i−1} at every reception of every link (issue 12): 0 saturations."""
+    scn = load_scenario(BUNDLED / f"{name}.toml", runs=2)
+    for trig in scn.triggers:
+        s = reference.run_chunk(scn, trig, np.arange(2))
+        assert s.saturations == 0 and int(s.link_saturations.sum()) == 0, trig.name
+        assert s.failed_runs == 0, (trig.name, s.failure_reasons)
+
+
+@pytest.mark.slow
+def test_fast_equals_reference_on_a_platoon():
+    """Both engines bitwise equal on a held-out platoon (GE links; ST, ET, periodic), samples included."""
+    scn = load_scenario(BUNDLED / "brake.toml", runs=3)
+    m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.5, frequency=0.3, u_max=3.0)
+    scn = Scenario("held-out", m, scn.channel, BoxQuantizer(packets=4, U0=m.default_U0()), scn.triggers[:3],
+                   horizon=2.0, dt=0.005, runs=3, seed=7, sample_paths=2)
+    for trig in scn.triggers:
+        a = reference.run_chunk(scn, trig, np.arange(3))
+        b = fast.run_chunk(scn, trig, np.arange(3))
+        assert stats_differences(a, b, skip=("samples",)) == [], trig.name
+        for sa, sb in zip(a.samples, b.samples):
+            assert np.array_equal(sa["state"], sb["state"], equal_nan=True)
+            assert np.array_equal(sa["tx"], sb["tx"]) and np.array_equal(sa["tx_link"], sb["tx_link"])
+
+
+def test_config_errors_name_the_key(tmp_path):
+    src = (BUNDLED / "brake.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(src.replace("to = 10.0", "to = 40.0"))
+    with pytest.raises(ConfigError, match="to"):
+        load_scenario(bad)
+    bad.write_text(src.replace("vehicles = 8", "vehicles = 1"))
+    with pytest.raises(ConfigError, match="vehicles"):
+        load_scenario(bad)
+
+
+def test_bundled_scenarios_load():
+    for name in ("sinusoid", "brake"):
+        scn = load_scenario(BUNDLED / f"{name}.toml")
+        assert isinstance(scn.model, Platoon) and scn.model.vehicles == 8
+        assert [t.kind for t in scn.triggers] == ["self", "event", "periodic", "periodic"]
+        assert type(scn.channel) is GilbertElliott
+        assert scn.model.error_bound().M == pytest.approx((2.5 + 8.0) / 0.5)
