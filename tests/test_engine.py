@@ -137,7 +137,8 @@ def test_failure_L_reaches_zero_at_hand_time():
     traj = trajectory(s)
     k = int(round(s.failure_times[0] / DT))
     assert 0.0 < traj["L"][k - 1] < 4.0 - math.exp((k - 1) * DT) + 1e-6  # alive just before, L = 4 − e^t
-    assert np.all(np.isnan(traj.stack(list(traj))[k:]))  # not stored from the grid point where it failed
+    assert traj["L"][k] <= 0.0  # the state that failed is kept at its grid point ...
+    assert np.all(np.isnan(traj.stack(list(traj))[k + 1:]))  # ... and nothing after it
     rec = SamplePaths.from_stats(s)
     assert rec.failed[0] and rec.fail_time[0] == s.failure_times[0] and rec.fail_reason[0] == "undefined"
 

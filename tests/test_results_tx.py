@@ -411,7 +411,10 @@ def test_interrupt_answered_within_about_a_second(sig, code, tmp_path):
     assert proc.returncode == code, err
     chunks = [int(ln.split()[1]) for ln in marks.read_text().splitlines()]
     print(f"answered in {answered:.2f} s; chunks {chunks}")
-    assert answered < 5.0, (answered, chunks)  # the chunk in progress (about 1 s) and the write
+    # the chunk in progress (about 1 s of wall time) and the write (~1-2 s): 2-3 s on an idle 2-core
+    # machine, measured 5.2 s with other jobs sharing the cores; the bound catches a run that would
+    # finish its whole scheme (tens of seconds), not a slow machine
+    assert answered < 12.0, (answered, chunks)
     rec = read_record(out)
     assert rec["status"] == "partial" and rec["runs_done"]["ST"] == sum(chunks)  # every finished chunk kept
 
