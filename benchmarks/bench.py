@@ -431,6 +431,15 @@ print(json.dumps({"wall_s": wall, "peak_rss_MiB": resource.getrusage(resource.RU
 """
 
 
+def _child_env(**extra):
+    """The environment of a subprocess: it imports ``bench`` and the same ``vnsim`` as this process."""
+    import vnsim
+    paths = [str(Path(__file__).parent), str(Path(vnsim.__file__).resolve().parents[1])]
+    if os.environ.get("PYTHONPATH"):
+        paths.append(os.environ["PYTHONPATH"])
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(paths), **extra)
+
+
 def _child_cpu():
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -447,7 +456,7 @@ def _run(args, env=None, cwd=None, cpu=False):
 
 
 def bench_compile(startup_repeat=3):
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parent))
+    env = _child_env()
     cache = tempfile.mkdtemp(prefix="vnsim-numba-cache-")
     try:
         env["NUMBA_CACHE_DIR"] = cache  # an empty cache: a cold compile
@@ -486,7 +495,7 @@ def bench_compile(startup_repeat=3):
 
 
 def bench_memory(counts, horizon, trigger="ST-markov"):
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parent))
+    env = _child_env()
     out = []
     for n in counts:
         _, stdout = _run([PY, "-c", MEMORY_SNIPPET, str(n), str(horizon), trigger], env)
