@@ -100,6 +100,7 @@ def main():
              "one Gilbert–Elliott link per follower at its gap; model and constants: "
              "`src/vnsim/dynamics/platoon.py` and the scenario files). Do not edit by hand.", ""]
     facts = []
+    ref_model = {}
     for name in ("sinusoid", "brake"):
         scn = load_scenario(ROOT / "scenarios" / "platoon" / f"{name}.toml", runs=args.runs)
         t0 = time.time()
@@ -107,6 +108,7 @@ def main():
         wall = time.time() - t0
         stats = {n: res[n].stats for n in res}
         figures(name, scn, stats)
+        ref_model[name] = scn.model
         lines += [f"## {scn.name}: {scn.runs} runs × {scn.horizon:g} s, dt = {scn.dt:g} s ({wall:.0f} s wall, "
                   f"{args.engine} engine)", "",
                   "| scheme | tx/s per link (mean over links) | max tx/s of a link | T_min (s) | <10 ms | "
@@ -122,19 +124,32 @@ def main():
                          + ", ".join(fmt(v) for v in b["max_spacing_error"])
                          + f" | {fmt(b['string_stability_inf'], 2)} | {fmt(b['string_stability_l2'], 2)} | "
                          f"{fmt(b['min_gap'], 2)} | {b['collisions']} | {s.saturations} |")
-            facts.append((name, sname, b, np.mean(rates)))
+            facts.append((name, sname, b, np.mean(rates), stats["periodic-10ms"] if "periodic-10ms" in stats else None))
         lines += ["", f"![spacing errors, one path](platoon/{name}-spacing.png)",
                   f"![max |e_i| along the platoon](platoon/{name}-string.png)",
                   f"![transmissions per second per link, one path](platoon/{name}-rate.png)", ""]
     lines += ["## What held and what did not", ""]
-    for name, sname, b, rate in facts:
+    for name, sname, b, rate, ref in facts:
         ss = b["string_stability_inf"]
-        verdict = "string stable (ratio ≤ 1)" if np.isfinite(ss) and ss <= 1.0 else \
-            f"not string stable: the largest ratio of successive max spacing errors is {fmt(ss, 2)}"
-        lines.append(f"* {name} / {sname}: {rate:.1f} transmissions per second per link; {verdict}; "
+        mx, ci = np.array(b["max_spacing_error"]), np.array(b["max_spacing_error_ci95"])
+        # growth from vehicle i−1 to i that the runs resolve: the two 95% intervals do not overlap
+        grows = [i + 1 for i in range(1, len(mx)) if mx[i] - ci[i] > mx[i - 1] + ci[i - 1]]
+        verdict = "string stable (every ratio ≤ 1)" if np.isfinite(ss) and ss <= 1.0 else (
+            f"largest ratio of successive max spacing errors {fmt(ss, 2)}, "
+            + (f"a growth the runs resolve at vehicle(s) {grows}" if grows else
+               "but no growth the runs resolve (every successive pair's 95% intervals overlap)"))
+        rel = ""
+        if ref is not None and sname != "periodic-10ms":
+            rb = platoon_summary(ref_model[name], ref)
+            rel = (f" {100 * rate / np.mean([lk['transmissions_per_s'] for lk in rb['links'].values()]):.0f}% of the "
+                   f"100 Hz beacons' transmissions for {np.mean(mx) / np.mean(rb['max_spacing_error']):.1f}× their "
+                   "mean max spacing error;")
+        lines.append(f"* {name} / {sname}: {rate:.1f} transmissions per second per link;{rel} {verdict}; "
                      f"{b['collisions']} collisions; minimum gap {fmt(b['min_gap'], 2)} m.")
-    lines += ["", "String stability is the ratio of successive vehicles' mean (over runs) max |e_i|; with an "
-              "ideal channel and R̄ = 8 packets it holds at 10 ms and 0.1 s (tests/test_platoon.py). The "
+    lines += ["", "String stability is read on the ratio of successive vehicles' mean (over runs) max |e_i|. With "
+              "an ideal channel and R̄ = 8 packets it holds at 10 ms and 0.1 s (tests/test_platoon.py); with the "
+              "bundled R̄ = 4 packets each link's decoded command carries a quantization error of its own (the "
+              "certified box grows with D = (u_max − u_min)/h), which does not shrink along the platoon. The "
               "fallback (ACC when the box exceeds a threshold) is not built.", ""]
     (OUT / "platoon.md").write_text("\n".join(lines))
     print(f"wrote {OUT / 'platoon.md'} and {FIG}/")
