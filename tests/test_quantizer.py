@@ -239,3 +239,34 @@ def test_box_contains_state_linear(seed, M, kind):
     traj = trajectory(s)
     e = np.abs(traj.stack(m.state_names) - traj.stack([f"{n}_hat" for n in m.tx_names])).max(axis=1)
     assert np.all(e <= traj["U"] * (1 + 1e-9) + 1e-12)
+
+
+def test_zoom_out_grows_the_box_until_the_state_is_inside():
+    """``on_saturation = "zoom-out"``: with a reception the box grows by the factor until y is inside
+    (then the usual refinement); without one nothing changes (the decoder learnt nothing)."""
+    q = BoxQuantizer(on_saturation="zoom-out", zoom_factor=2.0, packets=4)
+    y, xhat, U = np.array([[5.3]]), np.array([[0.0]]), np.array([1.0])
+    up = refine(y, xhat, U, np.array([2]), q)
+    assert up.saturated[0]  # still counted: the state was outside the box it was sent in
+    # 1 → 2 → 4 → 8 contains 5.3; R = 2 cuts [−8, 8] into 4 cells of width 4: 5.3 is in [4, 8]
+    assert up.U[0] == pytest.approx(8.0 / 4) and up.xhat[0, 0] == pytest.approx(6.0)
+    assert abs(y[0, 0] - up.xhat[0, 0]) <= up.U[0]  # the refined box holds the state
+    none = refine(y, xhat, U, np.array([0]), q)
+    assert none.saturated[0] and none.U[0] == 1.0 and none.xhat[0, 0] == 0.0
+    counted = refine(y, xhat, U, np.array([2]), BoxQuantizer(packets=4))  # the paper's: clamp to the edge
+    assert counted.saturated[0] and counted.U[0] == 0.25 and not abs(y[0, 0] - counted.xhat[0, 0]) <= counted.U[0]
+
+
+def test_antenna_bound_intersects_at_receptions_only():
+    """``bound = "antenna"``: a reception proves |α| < π/2, so the box is cut to the range first."""
+    q = BoxQuantizer(bound="antenna", packets=4)
+    half = np.pi / 2
+    bounds = np.array([[-half, half]])
+    y, xhat, U = np.array([[0.3]]), np.array([[2.0]]), np.array([3.0])  # box [−1, 5] ∩ range = [−1, π/2]
+    up = refine(y, xhat, U, np.array([1]), q, bounds)
+    lo, hi = -1.0, half
+    c, u = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    assert not up.saturated[0]
+    assert up.U[0] == pytest.approx(u / 2) and up.xhat[0, 0] == pytest.approx(c + u / 2)  # 0.3 > c: upper half
+    same = refine(y, xhat, U, np.array([0]), q, bounds)
+    assert same.U[0] == 3.0 and same.xhat[0, 0] == 2.0

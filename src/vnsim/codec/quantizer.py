@@ -196,7 +196,7 @@ class Update(NamedTuple):
     saturated: np.ndarray
 
 
-def refine(y, xhat, U, R, q: BoxQuantizer) -> Update:
+def refine(y, xhat, U, R, q: BoxQuantizer, bounds=None) -> Update:
     """Decoder jump at ``t_k`` (eq: quantizer-1, eq: quantizer-2) given ``R_k`` usable packets.
 
     Equivalent to ``decode_bits(packet_bits(idx)[:, :R])`` for every path, but
@@ -206,15 +206,19 @@ def refine(y, xhat, U, R, q: BoxQuantizer) -> Update:
     ----------
     y : true transmitted values ``(P, n)``; xhat : predicted ``x̂(t_k^-)`` ``(P, n)``
     U : ``U(t_k)`` ``(P,)``; R : packets usable per path ``(P,)``, 0..R̄
+
+    It is :func:`box_update` (the one copy of the jump, which the engines run) applied path
+    by path, with the quantizer's policies; ``bounds`` (``(n, 2)``) are the ranges a
+    reception proves, used when ``q.bound == "antenna"`` (default: none).
     """
-    R = np.asarray(R, dtype=np.int64)
-    idx, saturated = cell_index(y, xhat, U, q.packets)
-    coarse = idx >> (q.packets - R)[:, None]
-    width = 2.0 * U * np.exp2(-R)  # cell width at resolution 2^R
-    centre = xhat - U[:, None] + width[:, None] * (coarse + 0.5)
-    received = R > 0
-    new_xhat = np.where(received[:, None], centre, xhat)
-    new_U = np.where(received, np.maximum(U * np.exp2(-R), q.U_min), U)
+    y, xhat = np.atleast_2d(np.asarray(y, float)), np.atleast_2d(np.asarray(xhat, float))
+    P, n = xhat.shape
+    U, R = np.broadcast_to(np.asarray(U, float), (P,)), np.broadcast_to(np.asarray(R, np.int64), (P,))
+    bounds = np.tile([-np.inf, np.inf], (n, 1)) if bounds is None else np.asarray(bounds, float)
+    qp = quantizer_params(q)
+    new_xhat, new_U, saturated = xhat.copy(), np.zeros(P), np.zeros(P, bool)
+    for j in range(P):
+        new_U[j], saturated[j] = box_update(y[j], new_xhat[j], float(U[j]), int(R[j]), qp, bounds)
     return Update(new_xhat, new_U, saturated)
 
 
