@@ -61,21 +61,23 @@ def estimate(scn, engine: str = "fast", n_blocks: int | None = None) -> MemoryEs
     """:class:`MemoryEstimate` of ``scn`` run by ``engine`` ("fast" or "reference")."""
     m = scn.model
     N1 = scn.n_steps + 1
-    n_out, cols, R1 = len(m.output_names), m.n_state + m.n_tx + 1, scn.quantizer.packets + 1
+    K = int(getattr(m, "n_links", 1))  # one box column per link, per-link counters
+    n_out, cols, R1 = len(m.output_names), m.n_state + m.n_tx + K, scn.quantizer.packets + 1
     S = len(scn.triggers)
     sample = min(scn.sample_paths, scn.runs)
     log_rows = 2 * N1 + 16
-    per_scheme = (2 * N1 * n_out + sample * (N1 * cols + log_rows * 4)) * _B
+    per_scheme = (2 * N1 * n_out + sample * (N1 * cols + log_rows * 5)) * _B
     fixed = S * per_scheme * (1.0 + WRITE_FACTOR)
     if n_blocks is None:
         import numba
 
         n_blocks = 4 * numba.get_num_threads()
     blocks = n_blocks if engine == "fast" else 1
-    per_chunk = (blocks * 2 * N1 * n_out + sample * (N1 * cols + log_rows * 4)) * _B
+    per_chunk = (blocks * 2 * N1 * n_out + sample * (N1 * cols + log_rows * 5)) * _B
     n_rate = scn.horizon / RATE_BIN + 1
     n_pts = stability_setup(scn).n_pts
-    per_path = (16 + 11 + R1 + n_out + n_rate + 2 * n_pts + 40 * (m.n_state + m.n_tx)) * _B
+    per_path = (16 + 11 + R1 + 3 * n_out + n_rate + 2 * n_pts + 40 * (m.n_state + m.n_tx)
+                + K * (6 + 11 + R1 + 8)) * _B
     return MemoryEstimate(float(fixed), float(per_chunk), float(per_path))
 
 
