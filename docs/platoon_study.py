@@ -69,7 +69,9 @@ def figures(name, scn, stats):
     plt.close(fig)
     # 3. transmissions per second per link over time, first sample path, 1 s bins
     fig, axes = plt.subplots(len(stats), 1, figsize=(8, 2.0 * len(stats)), sharex=True)
-    edges = np.arange(0.0, scn.horizon + 1e-9, 1.0)
+    # 1 s bins whose edges sit half a step off the grid, where no transmission is (periodic times
+    # t + period accumulate round-off and would fall on either side of an edge on the grid)
+    edges = np.arange(0.0, scn.horizon + 1e-9, 1.0) - 0.5 * scn.dt
     for ax, (sname, s) in zip(np.atleast_1d(axes), stats.items()):
         tx, link = s.samples[0]["tx"], s.samples[0]["tx_link"]
         for l in range(n):
