@@ -152,7 +152,7 @@ def main():
               "an ideal channel and R̄ = 8 packets it holds at 10 ms and 0.1 s (tests/test_platoon.py); with the "
               "bundled R̄ = 4 packets each link's decoded command carries a quantization error of its own (the "
               "certified box grows with D = (u_max − u_min)/h), which does not shrink along the platoon. The "
-              "fallback (ACC when the box exceeds a threshold) is not built.", ""]
+              "bundled scenarios run without the ACC fallback (`[vehicle] fallback`, off by default).", ""]
     (OUT / "platoon.md").write_text("\n".join(lines))
     print(f"wrote {OUT / 'platoon.md'} and {FIG}/")
 

@@ -124,6 +124,31 @@ def test_collision_fails_with_vehicle_and_time():
     assert platoon_summary(m, s)["collisions_by_vehicle"]["1"] == 1
 
 
+def test_fallback_drops_feed_forward_while_the_box_is_large_and_is_counted():
+    """With a lossy link and a threshold, followers spend time in ACC fallback (counted per
+    follower); the receiver's copy of the box is the engine's box after each transmission; off
+    (no threshold), nothing changes and no fallback states exist."""
+    kw = dict(vehicles=4, profile="sinusoid", amplitude=1.0, frequency=0.2)
+    ch = GilbertElliott(power=8.0)  # r ≈ 2 at the 15.9 m gap: long bursts of losses
+    on, off = Platoon(**kw, fallback=0.5), Platoon(**kw)
+    res = {}
+    for m in (on, off):
+        scn = scenario(m, ch, [Periodic("P", 0.05)], horizon=5.0, dt=0.01, runs=2)
+        res[m.fallback] = reference.run_chunk(scn, scn.triggers[0], np.arange(2))
+    s = res[0.5]
+    fb = platoon_summary(on, s)["fallback_time"]
+    assert len(fb) == 3 and all(0.0 < v < 5.0 for v in fb), fb
+    assert platoon_summary(off, res[None])["fallback_time"] is None
+    assert len(off.state_names) == 1 + 16 and len(on.state_names) == 1 + 16 + 3
+    # right after each transmission on link l the receiver's β equals the engine's U(t_k^+) column
+    st, names = s.samples[0]["state"], s.sample_names
+    beta = st[:, [names.index(f"box{i}") for i in (1, 2, 3)]]
+    U = st[:, [names.index(f"U_{i}") for i in (1, 2, 3)]]
+    assert np.allclose(beta[0], U[0], rtol=0, atol=1e-15)  # every link transmits at t = 0 (a grid point)
+    assert np.allclose(beta, U, rtol=1e-6, atol=1e-9)  # RK4 of β̇ = β/h + D vs Prop. 2's exact growth
+    assert s.saturations == 0 and s.failed_runs == 0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sinusoid", "brake"])
 def test_bundled_scenarios_never_saturate(name):
@@ -139,7 +164,7 @@ def test_bundled_scenarios_never_saturate(name):
 def test_fast_equals_reference_on_a_platoon():
     """Both engines bitwise equal on a held-out platoon (GE links; ST, ET, periodic), samples included."""
     scn = load_scenario(BUNDLED / "brake.toml", runs=3)
-    m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.5, frequency=0.3, u_max=3.0)
+    m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.5, frequency=0.3, u_max=3.0, fallback=0.8)
     scn = Scenario("held-out", m, scn.channel, BoxQuantizer(packets=4, U0=m.default_U0()), scn.triggers[:3],
                    horizon=2.0, dt=0.005, runs=3, seed=7, sample_paths=2)
     for trig in scn.triggers:

@@ -165,13 +165,14 @@ class PlatoonVehicle(_Strict):
     u_max: Pos = 2.5
     drive_bound: Pos | None = None  # None: (u_max − u_min)/h, the certified default
     car_length: NonNeg = 4.0
+    fallback: Pos | None = None  # box half-width (m/s^2) above which a follower drops ẑ (ACC); None: off
     leader: LeaderProfile = LeaderProfile()
 
     def build(self):
         ld = self.leader
         return Platoon(vehicles=self.vehicles, h=self.h, kp=self.kp, kd=self.kd, tau=self.tau,
                        standstill=self.standstill, u_min=self.u_min, u_max=self.u_max, drive_bound=self.drive_bound,
-                       car_length=self.car_length, profile=ld.profile, v0=ld.v0, amplitude=ld.amplitude,
+                       car_length=self.car_length, fallback=self.fallback, profile=ld.profile, v0=ld.v0, amplitude=ld.amplitude,
                        frequency=ld.frequency, at=ld.at, decel=ld.decel, to=ld.to)
 
 

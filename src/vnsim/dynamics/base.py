@@ -78,7 +78,10 @@ class ModelMath(NamedTuple):
     ``outputs(x, p, out)`` write into ``out``; ``channel_state(x, p)`` returns ``(L, α)``;
     ``broken(x, p)`` returns a flag (or a positive number that :meth:`VehicleModel.failure_reason`
     reads, e.g. the vehicle that collided; 0 where the model is defined); ``link_state(x, p, l)``
-    returns ``(L, α)`` of link ``l`` (rule 9; None: the one link's, ``channel_state``).
+    returns ``(L, α)`` of link ``l`` (rule 9; None: the one link's, ``channel_state``);
+    ``on_reception(x, p, l, R, U)`` is told, after every transmission on link ``l``, the packets
+    ``R`` it delivered and the box half-width ``U(t_k^+)``, and may write them into states the
+    receiver keeps (a platoon's fallback; None: nothing).
     """
 
     rhs: Callable
@@ -88,6 +91,7 @@ class ModelMath(NamedTuple):
     channel_state: Callable
     broken: Callable = never_broken
     link_state: Callable | None = None
+    on_reception: Callable | None = None
 
 
 class VehicleModel(abc.ABC):

@@ -55,6 +55,15 @@ for the ``L_e = 1/h`` form, the one (TI) is calibrated with.) A smaller
 Channel. Link ``ℓ`` (vehicle ``ℓ → ℓ+1``) sees the scenario's channel at
 ``L = d_{ℓ+1}`` (the gap), ``α = 0`` (a straight road): a larger gap is a worse channel.
 
+Fallback (optional, ``fallback = θ``; off by default; asked for by Plexe users). Follower
+``i`` keeps a copy ``β_i`` of its link's box half-width (a state: set to ``U(t_k^+)`` after
+every transmission on the link, the ACK's value, and grown between them by
+``β̇ = β/h + D``, Prop. 2's growth); while ``β_i > θ`` it drops the feed-forward term
+(``q_i`` without ``ẑ_i``: Ploeg's controller as an ACC) until a reception brings the box
+below ``θ``. The output ``fb_i`` is 1 while in fallback, so its mean tracking error times
+the horizon is the fallback time per run (``"platoon"`` block). ``D`` still bounds the drive:
+``q_i`` stays saturated. Without ``fallback`` the states and outputs below are absent.
+
 Failure. A path fails on a collision, any ``d_i <= 0``; ``broken`` returns the first
 such vehicle ``i`` and the result's reason is ``"collision (vehicle i)"``.
 
@@ -63,7 +72,8 @@ Outputs (the metrics' tracking errors, setpoint 0 unless said): the spacing erro
 (setpoint ``r + h v0``, the nominal gap at the initial speed), ``i = 1..N−1``.
 
 State layout (component-major): ``x[0] = t`` (named ``clock``; the leader's profile is a function of
-time; ``ṫ = 1``), then ``(p_i, v_i, a_i, u_i)`` at ``1 + 4i``. Estimates: ``x̂[ℓ] = ẑ_{ℓ+1}``.
+time; ``ṫ = 1``), then ``(p_i, v_i, a_i, u_i)`` at ``1 + 4i``, then (with a fallback) ``β_{ℓ+1}``
+at ``1 + 4N + ℓ``. Estimates: ``x̂[ℓ] = ẑ_{ℓ+1}``.
 """
 
 from __future__ import annotations
@@ -76,7 +86,7 @@ from vnsim.dynamics.base import ErrorBound, ModelMath, VehicleModel
 
 #: indices into ``Platoon.params()``
 (P_N, P_H, P_KP, P_KD, P_TAU, P_R, P_UMIN, P_UMAX, P_CAR, P_PROFILE, P_V0, P_AMP, P_FREQ, P_AT, P_DECEL,
- P_TO) = range(16)
+ P_TO, P_FBON, P_FB, P_D) = range(19)
 #: leader profile codes (``P_PROFILE``)
 PROFILES = {"constant": 0.0, "sinusoid": 1.0, "brake": 2.0}
 
@@ -112,12 +122,24 @@ def platoon_rhs(x, xh, w, p, out):
         if i == 0:
             q = leader_q(x[0], p)
         else:
+            ff = xh[i - 1]
+            if p[P_FBON] != 0.0:  # fallback: no feed-forward while the link's box exceeds θ
+                ff = np.where(x[1 + 4 * n + i - 1] > p[P_FB], 0.0 * ff, ff)
             q = _sat(p[P_KP] * (gap(x, p, i) - (p[P_R] + h * x[k + 1]))
-                     + p[P_KD] * (x[k - 3] - x[k + 1] - h * x[k + 2]) + xh[i - 1], p)
+                     + p[P_KD] * (x[k - 3] - x[k + 1] - h * x[k + 2]) + ff, p)
         out[k] = x[k + 1]
         out[k + 1] = x[k + 2]
         out[k + 2] = (_sat(x[k + 3], p) - x[k + 2]) / tau
         out[k + 3] = (q - x[k + 3]) / h
+    if p[P_FBON] != 0.0:
+        for l in range(n - 1):  # the receivers' copies of their boxes grow as Prop. 2 says
+            out[1 + 4 * n + l] = x[1 + 4 * n + l] / h + p[P_D]
+
+
+def platoon_on_reception(x, p, l, R, U):
+    """``ModelMath.on_reception``: follower ``l + 1`` learns its box ``U(t_k^+)`` (fallback only)."""
+    if p[P_FBON] != 0.0:
+        x[1 + 4 * int(p[P_N]) + l] = U
 
 
 def platoon_predictor(x, xh, p, out):
@@ -141,6 +163,8 @@ def platoon_outputs(x, p, out):
         out[i - 1] = d - (p[P_R] + p[P_H] * x[k + 1])
         out[n - 1 + i - 1] = x[k - 3] - x[k + 1]
         out[2 * (n - 1) + i - 1] = d
+        if p[P_FBON] != 0.0:
+            out[3 * (n - 1) + i - 1] = np.where(x[1 + 4 * n + i - 1] > p[P_FB], 1.0, 0.0)
 
 
 def platoon_link_state(x, p, l):
@@ -177,6 +201,7 @@ class Platoon(VehicleModel):
     u_max: float = 2.5
     drive_bound: float | None = None
     car_length: float = 4.0
+    fallback: float | None = None
     profile: str = "constant"
     v0: float = 27.78
     amplitude: float = 0.0
@@ -187,7 +212,7 @@ class Platoon(VehicleModel):
     n_dist: int = 0
     math = ModelMath(rhs=platoon_rhs, predictor=platoon_predictor, measured=platoon_measured,
                      outputs=platoon_outputs, channel_state=platoon_channel_state, broken=platoon_broken,
-                     link_state=platoon_link_state)
+                     link_state=platoon_link_state, on_reception=platoon_on_reception)
     tx_always_bounded = True
 
     def __post_init__(self):
@@ -200,11 +225,13 @@ class Platoon(VehicleModel):
 
     @property
     def state_names(self):
-        return ("clock",) + tuple(f"{s}{i}" for i in range(self.vehicles) for s in ("p", "v", "a", "u"))
+        fb = tuple(f"box{i}" for i in range(1, self.vehicles)) if self.fallback is not None else ()
+        return ("clock",) + tuple(f"{s}{i}" for i in range(self.vehicles) for s in ("p", "v", "a", "u")) + fb
 
     @property
     def state_units(self):
-        return ("s",) + ("m", "m/s", "m/s^2", "m/s^2") * self.vehicles
+        fb = ("m/s^2",) * (self.vehicles - 1) if self.fallback is not None else ()
+        return ("s",) + ("m", "m/s", "m/s^2", "m/s^2") * self.vehicles + fb
 
     @property
     def tx_names(self):
@@ -217,11 +244,13 @@ class Platoon(VehicleModel):
     @property
     def output_names(self):
         f = range(1, self.vehicles)
-        return tuple(f"e{i}" for i in f) + tuple(f"dv{i}" for i in f) + tuple(f"d{i}" for i in f)
+        fb = tuple(f"fb{i}" for i in f) if self.fallback is not None else ()
+        return tuple(f"e{i}" for i in f) + tuple(f"dv{i}" for i in f) + tuple(f"d{i}" for i in f) + fb
 
     @property
     def output_units(self):
-        return ("m",) * (self.vehicles - 1) + ("m/s",) * (self.vehicles - 1) + ("m",) * (self.vehicles - 1)
+        fb = ("",) * (self.vehicles - 1) if self.fallback is not None else ()
+        return ("m",) * (self.vehicles - 1) + ("m/s",) * (self.vehicles - 1) + ("m",) * (self.vehicles - 1) + fb
 
     @property
     def n_tx(self) -> int:
@@ -262,6 +291,8 @@ class Platoon(VehicleModel):
             k = 1 + 4 * i
             x[k] = -i * (self.standstill + self.h * self.v0 + self.car_length)
             x[k + 1] = self.v0
+        if self.fallback is not None:  # the first transmission (t = 0) sets them; U(0) until then
+            x[1 + 4 * self.vehicles:] = self.default_U0()
         return x
 
     def initial_estimate(self):
@@ -270,12 +301,14 @@ class Platoon(VehicleModel):
     def params(self):
         return np.array([self.vehicles, self.h, self.kp, self.kd, self.tau, self.standstill, self.u_min, self.u_max,
                          self.car_length, PROFILES[self.profile], self.v0, self.amplitude, self.frequency, self.at,
-                         self.decel, self.to], dtype=np.float64)
+                         self.decel, self.to, 0.0 if self.fallback is None else 1.0,
+                         np.inf if self.fallback is None else self.fallback, self.D], dtype=np.float64)
 
     @property
     def setpoint(self):
         n = self.vehicles - 1
-        return np.concatenate([np.zeros(2 * n), np.full(n, self.standstill + self.h * self.v0)])
+        fb = np.zeros(n if self.fallback is not None else 0)
+        return np.concatenate([np.zeros(2 * n), np.full(n, self.standstill + self.h * self.v0), fb])
 
     def error_bound(self):
         return ErrorBound(L_e=1.0 / self.h, L_x=0.0, L_w=1.0, w1=1.0, w2=1.0, M=self.D)
@@ -305,9 +338,10 @@ def platoon_summary(model: Platoon, s) -> dict:
     ``max_i ‖e_i‖∞ / ‖e_{i−1}‖∞`` and ``max_i ‖e_i‖₂ / ‖e_{i−1}‖₂`` on those means (``i >= 2``;
     ≤ 1: the errors do not grow along the platoon); the minimum gap over every run and grid
     time (runs that collided included up to their failure); collisions (failed runs whose
-    reason is a collision) by vehicle. Per link ``i`` (``i−1 → i``): transmissions per second
-    and run, the shortest interval ``T_min``, the fraction of intervals below 10 ms, the law
-    of ``R`` and the saturations.
+    reason is a collision) by vehicle; with a fallback, the mean time per run each follower
+    spent in it (s). Per link ``i`` (``i−1 → i``): transmissions per second and run, the
+    shortest interval ``T_min``, the fraction of intervals below 10 ms, the law of ``R`` and
+    the saturations.
     """
     n = model.vehicles - 1
     emax, emax_ci = s.error_max()
@@ -342,5 +376,7 @@ def platoon_summary(model: Platoon, s) -> dict:
         "collisions": sum(collisions.values()),
         "collisions_by_vehicle": collisions,
         "links": links,
-        "fallback": "not built (issue 12: optional ACC fallback)",
+        "fallback_time": (
+            (np.asarray(s.tracking_error()[0], float)[3 * n:4 * n] * s.horizon).tolist()
+            if model.fallback is not None else None),
     }

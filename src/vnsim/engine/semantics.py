@@ -227,8 +227,15 @@ def link_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law):
     L, a = model_link_state(x, inp.mp, l)  # noqa: F821
     model_measured(x, inp.mp, y)  # noqa: F821
     lo, hi = inp.link_off[l], inp.link_off[l + 1]
-    return _sequence(cfg, inp, l, t, L, a, L, a, y[lo:hi], xh[lo:hi], inp.bounds[lo:hi], links[l], keys[l], acc, j,
-                     u, X, law)
+    R, U_k, saturated = _sequence(cfg, inp, l, t, L, a, L, a, y[lo:hi], xh[lo:hi], inp.bounds[lo:hi], links[l],
+                                  keys[l], acc, j, u, X, law)
+    model_on_reception(x, inp.mp, l, R, links[l][LK_U])  # noqa: F821 (what the receiver keeps, if anything)
+    return R, U_k, saturated
+
+
+def no_reception_hook(x, p, l, R, U):
+    """``model_on_reception`` of models without ``ModelMath.on_reception``: nothing."""
+    return None
 
 
 def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc, j, u, X, law):
@@ -303,6 +310,7 @@ def roles(model, channel, trigger) -> dict:
                 model_outputs=mm.outputs, model_channel_state=mm.channel_state, model_broken=mm.broken,
                 model_trigger_state=mm.channel_state,
                 model_link_state=mm.link_state if mm.link_state is not None else single_link_state,
+                model_on_reception=mm.on_reception if mm.on_reception is not None else no_reception_hook,
                 channel_init=cm.init, channel_packets=cm.packets, channel_law=cm.law,
                 trigger_schedule=tm.schedule, trigger_fires=tm.fires)
 
