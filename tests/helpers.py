@@ -130,3 +130,27 @@ def stats_differences(a, b, skip=()):
     """Names of the SchemeStats fields that are not bitwise identical."""
     return [f.name for f in dataclasses.fields(a) if f.name not in skip
             and not same(getattr(a, f.name), getattr(b, f.name))]
+
+
+def small_scenario_toml(name="small", horizon=0.5, runs=3, sample_paths=2) -> str:
+    """A small α–L scenario file with ST-markov ("ST", c of the paper's calibration) and ET ("ET"),
+    for tests of the command line and the result files (tests edit its text further)."""
+    return f"""
+[scenario]
+name = "{name}"
+horizon = {horizon}
+runs = {runs}
+sample_paths = {sample_paths}
+[vehicle]
+model = "alpha-L"
+[channel]
+model = "gilbert-elliott"
+[[trigger]]
+name = "ST"
+kind = "self"
+G = "markov"
+c = 3.33717
+[[trigger]]
+name = "ET"
+kind = "event"
+"""

@@ -8,6 +8,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from helpers import small_scenario_toml
 from typer.testing import CliRunner
 
 from vnsim.cli import app
@@ -17,25 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 STATES = ROOT / "scenarios" / "paper" / "states.toml"
 runner = CliRunner()
 
-SMALL = """
-[scenario]
-name = "small"
-horizon = 0.5
-runs = 3
-sample_paths = 2
-[vehicle]
-model = "alpha-L"
-[channel]
-model = "gilbert-elliott"
-[[trigger]]
-name = "ST"
-kind = "self"
-G = "markov"
-c = 3.33717
-[[trigger]]
-name = "ET"
-kind = "event"
-"""
+SMALL = small_scenario_toml(name="small", horizon=0.5, runs=3, sample_paths=2)
 
 
 def _write(tmp_path, text, name="s.toml"):

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import small_scenario_toml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -34,25 +35,7 @@ from vnsim.metrics import PathAccumulators, SchemeStats, exact_sum, from_fixed
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 
-ALPHA_L = """
-[scenario]
-name = "small"
-horizon = 0.2
-runs = 2
-sample_paths = 1
-[vehicle]
-model = "alpha-L"
-[channel]
-model = "gilbert-elliott"
-[[trigger]]
-name = "ST"
-kind = "self"
-G = "markov"
-c = 3.33717
-[[trigger]]
-name = "ET"
-kind = "event"
-"""
+ALPHA_L = small_scenario_toml(name="small", horizon=0.2, runs=2, sample_paths=1)
 
 LINEAR = """
 [scenario]

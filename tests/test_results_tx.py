@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import small_scenario_toml
 from typer.testing import CliRunner
 
 from vnsim import cli, interrupts
@@ -28,25 +29,7 @@ from vnsim.results import RESULT_FILES
 
 runner = CliRunner()
 
-TINY = """
-[scenario]
-name = "tiny"
-horizon = 0.3
-runs = 6
-sample_paths = 2
-[vehicle]
-model = "alpha-L"
-[channel]
-model = "gilbert-elliott"
-[[trigger]]
-name = "ST"
-kind = "self"
-G = "markov"
-c = 3.33717
-[[trigger]]
-name = "ET"
-kind = "event"
-"""
+TINY = small_scenario_toml(name="tiny", horizon=0.3, runs=6, sample_paths=2)
 
 
 @pytest.fixture

@@ -22,32 +22,14 @@ from typer.testing import CliRunner
 
 import sweep_faults
 import vnsim
-from helpers import stats_differences
+from helpers import small_scenario_toml, stats_differences
 from vnsim import cli
 from vnsim.experiments import sweep as sw
 from vnsim.resultdir import DirLock
 
 runner = CliRunner()
 
-BASE = """
-[scenario]
-name = "tiny"
-horizon = 0.2
-runs = 3
-sample_paths = 1
-[vehicle]
-model = "alpha-L"
-[channel]
-model = "gilbert-elliott"
-[[trigger]]
-name = "ST"
-kind = "self"
-G = "markov"
-c = 3.33717
-[[trigger]]
-name = "ET"
-kind = "event"
-"""
+BASE = small_scenario_toml(name="tiny", horizon=0.2, runs=3, sample_paths=1)
 
 SWEEP = """
 [sweep]
