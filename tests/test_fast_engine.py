@@ -177,9 +177,12 @@ def _load(path):
 
 BUNDLED = _bundled()
 CASES = [(f, i) for f in BUNDLED for i in range(4)]  # every file lists at most 4 triggers (checked below)
+# the default tier keeps the paper's scenarios (their kernels are compiled for the CLI tests anyway); each
+# other model (platoon) is one more compiled variant per trigger kind (~30–50 s cold), so those run in CI only
+SHORT_CASES = [c if c[0].parent.name == "paper" else pytest.param(*c, marks=pytest.mark.slow) for c in CASES]
 
 
-@pytest.mark.parametrize("path,index", CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
+@pytest.mark.parametrize("path,index", SHORT_CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
 def test_bundled_scenario(path, index):
     scn = _load(path)
     assert len(scn.triggers) <= 4
