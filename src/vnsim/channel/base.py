@@ -129,14 +129,12 @@ def in_fade(t, fades):
 
 
 def expected_resolution(dist):
-    """``E[2^{−R}]`` from the law ``P(R = r)``, ``r = 0..R̄`` along the last axis."""
-    dist = np.asarray(dist)
-    # an explicit sum in a fixed order, not ``dist @ w``: BLAS picks kernels by batch size, and a
-    # path's result must not depend on its batch (SPEC 4); the compiled engine sums the same way
-    total = dist[..., 0].copy()
-    for r in range(1, dist.shape[-1]):
-        total += dist[..., r] * 2.0**-r
-    return total
+    """``E[2^{−R}]`` from laws ``P(R = r)``, ``r = 0..R̄`` along the last axis: :func:`resolution` on each.
+
+    The same sum in the same (index) order, not ``dist @ w``: BLAS picks kernels by batch size, and a
+    path's result must not depend on its batch (SPEC 4).
+    """
+    return resolution(np.moveaxis(np.asarray(dist, float), -1, 0))
 
 
 @dataclass(frozen=True)
@@ -236,13 +234,3 @@ def _loop(cls, which):
                                   jit=njit(cache=cache, error_model="numpy"), tag=cls.__name__,
                                   share=("channel-loops", cache))
     return _LOOPS[cls, which]
-
-
-def law_from_bernoulli_prefix(p_first, p_next, packets):
-    """Law of the prefix length when packet 1 arrives w.p. ``p_first`` and each next one,
-    given its predecessor arrived, w.p. ``p_next``: ``P(R ≥ j) = p_first p_next^{j−1}``."""
-    p_first = np.asarray(p_first, float)
-    j = np.arange(1, packets + 1)
-    tail = p_first[..., None] * np.asarray(p_next, float)[..., None] ** (j - 1)  # P(R >= j)
-    ge = np.concatenate([np.ones(p_first.shape + (1,)), tail, np.zeros(p_first.shape + (1,))], axis=-1)
-    return ge[..., :-1] - ge[..., 1:]
