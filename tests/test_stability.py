@@ -16,7 +16,7 @@ import numba
 import numpy as np
 import pytest
 from helpers import make_scenario, make_trigger, run, stats_differences
-from scipy.stats import binom
+from scipy.stats import binom, binomtest
 
 from vnsim.channel import GilbertElliott, IIDOutage, Ideal
 from vnsim.ci_target import check_targets, half_width, parse_cli, run_to_target
@@ -159,6 +159,17 @@ def test_failed_runs_count_as_exceedances_and_stay_out_of_the_curve():
 
 
 # --- intervals: binomial proportions of known p ---------------------------------------------------
+@pytest.mark.parametrize("n", [1, 2, 7, 40, 100, 1000, 54321])
+def test_intervals_equal_scipy_binomtest(n):
+    """``proportion`` computes its intervals itself (beta quantiles, the Wilson formula); scipy's
+    binomtest is an independent implementation of the same two intervals."""
+    for k in sorted({0, 1, n // 3, n // 2, n - 1, n}):
+        r, p = binomtest(k, n), proportion(k, n)
+        w, cp = r.proportion_ci(0.95, method="wilson"), r.proportion_ci(0.95, method="exact")
+        assert p.wilson == pytest.approx((w.low, w.high), rel=1e-9, abs=1e-12)
+        assert p.clopper_pearson == pytest.approx((cp.low, cp.high), rel=1e-9, abs=1e-12)
+
+
 def test_interval_coverage_exact_over_the_binomial_law():
     """Coverage of the 95% intervals, computed exactly: Clopper–Pearson never below 95%, Wilson near it."""
     n = 40

@@ -279,7 +279,7 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
 
 
 def preload() -> None:
-    """Import what writing a result set needs (pyarrow, the stability estimates' scipy.stats).
+    """Import what writing a result set needs (pyarrow, the stability estimates' scipy.special).
 
     Those imports take seconds on a busy machine; ``vnsim run`` pays them before simulating, so
     that after Ctrl-C or SIGTERM only the chunk in progress and the write itself stand between
@@ -287,7 +287,7 @@ def preload() -> None:
     """
     import importlib
 
-    for name in ("pyarrow.parquet", "vnsim.theory.stability", "vnsim.records", "vnsim.resultdir"):
+    for name in ("pyarrow.parquet", "scipy.special", "vnsim.theory.stability", "vnsim.records", "vnsim.resultdir"):
         try:
             importlib.import_module(name)
         except ImportError:  # reported where it is used

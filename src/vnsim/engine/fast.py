@@ -174,7 +174,7 @@ def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, 
         tau = t0
         # integrate to the grid point, stopping exactly at scheduled transmissions
         while True:
-            first = 0  # the earliest due link, the first among equals
+            first = np.int64(0)  # the earliest due link, the first among equals (not a literal: one signature)
             for l in range(1, K):
                 if link[l, LK_TNEXT] < link[first, LK_TNEXT]:
                     first = l
@@ -259,7 +259,8 @@ def kernel(scn: Scenario, trigger):
         _VARIANTS[classes] = _bind.bind(
             _run_blocks, _bind.SCALAR, semantics.roles(scn.model, scn.channel, trigger), tag=tag,
             share=("fast", cache),
-            jit=njit(cache=cache, error_model="numpy"), top=njit(cache=cache, parallel=True, error_model="numpy"))
+            jit=njit(cache=cache, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True),
+            top=njit(cache=cache, parallel=True, error_model="numpy"))
     return _VARIANTS[classes]
 
 

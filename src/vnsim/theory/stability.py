@@ -20,7 +20,7 @@ them into estimates:
   for the paper's limit ``t → ∞``). Both are over ALL runs: a failed run
   (lost link, undefined model) counts as an exceedance — its state left the
   region where the norm means anything. Each has a Wilson and a
-  Clopper–Pearson 95% interval (:func:`scipy.stats.binomtest`).
+  Clopper–Pearson 95% interval (the beta quantiles, :func:`proportion`).
 
 Which notions apply: the paper states E1 and P1 for ``w = 0`` and E2 and P2
 for ``|w| <= M``, so each block carries ``applies`` (E1/P1: ``M = 0``; E2/P2:
@@ -32,11 +32,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from statistics import NormalDist
 
 import numpy as np
-from scipy.stats import binomtest
 
-from vnsim.metrics import FIXED_BITS, SchemeStats, StabilitySetup
+from vnsim.metrics import FIXED_BITS, SchemeStats, StabilitySetup, wilson_interval
 
 #: Two-sided 95% normal quantile, as :meth:`SchemeStats.tracking_error` uses.
 Z95 = 1.96
@@ -63,15 +63,25 @@ class Proportion:
 
 
 def proportion(count: int, runs: int, confidence: float = 0.95) -> Proportion:
-    """``count`` successes in ``runs`` trials: estimate, Wilson and Clopper–Pearson (exact) intervals."""
+    """``count`` successes in ``runs`` trials: estimate, Wilson and Clopper–Pearson (exact) intervals.
+
+    Wilson: :func:`vnsim.metrics.wilson_interval` at ``z`` the normal quantile of
+    ``(1 + confidence) / 2``. Clopper–Pearson: the beta quantiles
+    ``B⁻¹(α/2; k, n − k + 1)`` and ``B⁻¹(1 − α/2; k + 1, n − k)`` (0 and 1 at ``k = 0``
+    and ``k = n``), what :func:`scipy.stats.binomtest` gives as ``method="exact"``.
+    """
+    # scipy.special, not scipy.stats: the same beta quantiles for a third of the import time
+    from scipy.special import betaincinv
+
     count, runs = int(count), int(runs)
     if runs == 0:
         nan = (float("nan"), float("nan"))
         return Proportion(count, runs, float("nan"), nan, nan)
-    res = binomtest(count, runs)
-    w = res.proportion_ci(confidence, method="wilson")
-    cp = res.proportion_ci(confidence, method="exact")
-    return Proportion(count, runs, count / runs, (float(w.low), float(w.high)), (float(cp.low), float(cp.high)))
+    z = NormalDist().inv_cdf(0.5 + 0.5 * confidence)
+    a = 1.0 - confidence
+    lo = 0.0 if count == 0 else float(betaincinv(count, runs - count + 1, 0.5 * a))
+    hi = 1.0 if count == runs else float(betaincinv(count + 1, runs - count, 1.0 - 0.5 * a))
+    return Proportion(count, runs, count / runs, wilson_interval(count, runs, z), (lo, hi))
 
 
 @dataclass(frozen=True)
