@@ -139,7 +139,7 @@ def _controller():
 
     scn = _load("paper/states", 1.0)
     node = Controller(scn, scn.triggers[1], 0, ("127.0.0.1", 9))
-    node.connection_made(_Capture())
+    node.attach(_Capture())
     return node
 
 
@@ -170,9 +170,10 @@ def test_controller_filter_counts_and_drops():
 def test_decode_equals_box_update_with_the_true_value():
     from vnsim.codec.quantizer import BoxQuantizer, box_update, quantizer_params
     from vnsim.live import protocol
+    from vnsim.live.compiled import compiled
 
     scn = _load("paper/states", 1.0)
-    F = protocol.bound(scn, scn.triggers[0])
+    decode = compiled(protocol.decode, scn, scn.triggers[0], "node")  # what the controller runs
     qp, bounds = quantizer_params(BoxQuantizer()), np.array([[-np.inf, np.inf]])
     rng = np.random.default_rng(3)
     for _ in range(2000):
@@ -182,8 +183,27 @@ def test_decode_equals_box_update_with_the_true_value():
         bits = protocol.encode([y], [xh0], U, 4)
         a, b = np.array([xh0]), np.array([xh0])
         Ua, _ = box_update(np.array([y]), a, U, R, qp, bounds)
-        Ub = protocol.decode(F, b, U, R, [bits[j] for j in range(R)], qp, bounds)
+        Ub = decode(b, U, R, bits, qp, bounds, np.zeros(1))
         assert a[0] == b[0] and Ua == Ub
+
+
+def test_compiled_cell_bits_equal_the_quantizers():
+    """The vehicle's encoder (compiled) cuts the cell index of cell_index/packet_bits, saturated and
+    non-finite values included."""
+    from vnsim.live import protocol
+    from vnsim.live.compiled import compiled
+
+    scn = _load("paper/states", 1.0)
+    cell_bits = compiled(protocol.cell_bits, scn, scn.triggers[0], "vehicle")
+    rng = np.random.default_rng(5)
+    out = np.zeros((4, 3), np.uint8)
+    for n in range(3000):
+        xh, U = rng.normal(size=3), 10.0 ** rng.uniform(-9, 1)
+        y = xh + U * rng.uniform(-1.3, 1.3, size=3)
+        if n % 50 == 0:
+            y[n % 3] = (np.nan, np.inf, -np.inf)[n // 50 % 3]
+        cell_bits(y, xh, U, 4, out)
+        np.testing.assert_array_equal(out, protocol.encode(y, xh, U, 4))
 
 
 # --- bad traffic during a lockstep run ------------------------------------------------------------

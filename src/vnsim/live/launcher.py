@@ -97,7 +97,12 @@ def live_document(scn, trigger, path, lockstep, speed, vehicle_live, node_stats,
         "steps": steps, "transmissions": len(vehicle_live["tx"]),
         "deadline_misses": None if lockstep else vehicle_live["deadline_misses"],
         "deadline_miss_fraction": None if lockstep else vehicle_live["deadline_misses"] / max(steps, 1),
+        "deadline_misses_in_transmission_steps": None if lockstep else len(
+            set(vehicle_live["miss_steps"]) & set(vehicle_live["tx_steps"])),
+        "steps_with_transmissions": len(set(vehicle_live["tx_steps"])),
+        "missed_steps": None if lockstep else vehicle_live["miss_steps"],
         "lateness_ms": None if lockstep else _percentiles(vehicle_live["late_s"], 1e3),
+        "setup_s": vehicle_live["setup_s"],
         "round_trip_ms": _percentiles(vehicle_live["round_trip_s"], 1e3),
         "latency_ms": lat,
         "latency_note": "one-way, receive minus send time (monotonic clock of this host) per message type at "

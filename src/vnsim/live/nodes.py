@@ -1,11 +1,10 @@
-"""The three programs of ``vnsim live``: vehicle, channel emulator, controller (asyncio UDP).
+"""The three programs of ``vnsim live``: vehicle, channel emulator, controller (UDP).
 
-Every node owns one UDP socket (an :mod:`asyncio` datagram endpoint) and a :class:`Node`
-receive filter: a datagram that fails :func:`vnsim.live.packets.decode` (length, CRC,
-magic, version, type, payload), names another link, repeats a sequence number already
-seen from its sender (duplicate), belongs to a transmission already closed (stale) or to
-one not open yet (out of order) is counted and dropped; a handler that raises is counted
-too (``errors``). No datagram stops a node.
+Every node owns one UDP socket and a :class:`Node` receive filter: a datagram that fails
+:func:`vnsim.live.packets.decode` (length, CRC, magic, version, type, payload), names
+another link, repeats a sequence number already seen from its sender (duplicate), belongs
+to a transmission already closed (stale) or to one not open yet (out of order) is counted
+and dropped; a handler that raises is counted too (``errors``). No datagram stops a node.
 
 * :class:`Channel` decides each data packet with the scenario's channel block
   (:func:`vnsim.live.protocol.packet_fates`: the same ``deliver``, the same draws
@@ -15,26 +14,31 @@ too (``errors``). No datagram stops a node.
   extra latency and jitter (``--latency-ms``, ``--jitter-ms``) delay forwarded datagrams.
 * :class:`Controller` predicts ``x̂``, decodes the received prefix at each marker, and
   sends the ACK (``R_k``) and the control message (``x̂(t_k^+)``, ``U(t_k^+)``).
-* :func:`run_vehicle` runs the reference engine's loop for one path
-  (:func:`vnsim.engine.reference.run_chunk`) with the transmission's channel step bound to a
-  round trip over the network: the encoder sends the R̄ packets and waits for ACK and control;
-  the vehicle then integrates with the controller's estimate. ``lockstep``: a step is taken
-  only when every message due at it has been handled; real time: grid step ``i`` ends at
-  wall time ``start + (i + 1) dt F`` (a step that ends later is a deadline miss). A
-  transmission whose answer does not come within :data:`RESEND_S` is sent again (flag
-  RESEND), answered from the nodes' records, so the result does not depend on it.
+* the vehicle (:mod:`vnsim.live.vehicle`) runs the fast engine's loop for one path with
+  the transmission's channel step over the network and the wall clock at each grid point.
+
+Each node is one thread with one loop, :meth:`Node.poll`: :func:`select.select` on its
+socket (microsecond timeouts, no spinning), every queued datagram read at each wake-up,
+the channel's delayed forwards on a timer heap. Not :mod:`asyncio`: on the 2-core VM this
+was measured on, a relay chain of the same shape (5 datagrams out, 2 back through a middle
+node) took 0.3–0.55 ms per round trip with asyncio datagram endpoints (one loop iteration
+and a 256 KiB receive buffer per datagram) and 0.17–0.2 ms with this loop, and a
+transmission's round trip has to fit in one 1 ms step. The channel and the controller run
+their per-transmission steps compiled (:mod:`vnsim.live.compiled`; loaded before they
+report ready, so the first transmission does not wait for a compile).
 """
 
 from __future__ import annotations
 
-import asyncio
 import collections
+import heapq
+import itertools
 import json
 import pickle
 import random
+import select
 import signal
 import socket
-import threading
 import time
 from types import SimpleNamespace
 
@@ -43,9 +47,6 @@ import numpy as np
 from vnsim.live import packets as pk
 from vnsim.live import protocol
 
-#: seconds before a transmission is sent again; and before the vehicle gives up
-RESEND_S = 0.25
-GIVE_UP_S = 30.0
 #: sequence numbers remembered per sender (duplicates)
 SEQ_WINDOW = 8192
 #: records of closed transmissions kept for answering resends
@@ -60,8 +61,14 @@ def _origin(msg: pk.Message) -> str:
     return "vehicle" if msg.type is pk.Type.GEOMETRY else "controller"
 
 
-class Node(asyncio.DatagramProtocol):
-    """Receive filter, counters and latency records shared by the three roles."""
+def largest_message(n_tx: int) -> int:
+    """Bytes of the longest valid message for ``n_tx`` components (a longer datagram is malformed)."""
+    payload = max(8 * (n_tx + 1), 28, 12 + pk.bits_bytes(n_tx))
+    return pk.HEADER.size + payload + pk.CRC.size
+
+
+class Node:
+    """Receive filter, counters, latency records and the socket loop shared by the three roles."""
 
     role = "node"
 
@@ -70,11 +77,19 @@ class Node(asyncio.DatagramProtocol):
         self.link = self.path & 0xFFFF
         self.n_tx = int(scn.model.n_tx)
         self.packets = int(scn.quantizer.packets)
+        # read one byte more than any valid message: a longer datagram arrives cut, and is malformed
+        self.max_size = largest_message(self.n_tx) + 1
         self.transport = None
         self.seq = 0
         self.count = collections.Counter()  # "<what>:<type>" → datagrams
         self.latency_ns = collections.defaultdict(list)  # type name → one-way latencies
         self._seen = collections.defaultdict(lambda: (collections.deque(), set()))
+        self._timers: list = []  # (when, order, function, args): a heap
+        self._order = itertools.count()
+
+    def attach(self, transport):
+        """Send and receive through ``transport`` (the node's socket; in tests anything with ``sendto``)."""
+        self.transport = transport
 
     # --- sending -------------------------------------------------------------------------------
     def message(self, type_, **kw) -> bytes:
@@ -82,16 +97,49 @@ class Node(asyncio.DatagramProtocol):
         return pk.encode(type_, link=self.link, Rbar=self.packets, seq=self.seq, send_ns=time.monotonic_ns(), **kw)
 
     def send(self, data: bytes, addr, what="sent"):
-        self.transport.sendto(data, addr)
+        try:
+            self.transport.sendto(data, addr)
+        except (BlockingIOError, InterruptedError):  # a full send buffer: the resend covers it
+            self.count["send_dropped"] += 1
+            return
+        except OSError:  # e.g. ICMP port unreachable after a peer stopped: not ours to die of
+            self.count["socket_errors"] += 1
+            return
         self.count[f"{what}:{pk.Type(data[3]).name.lower()}"] += 1
 
+    def later(self, delay: float, fn, *args):
+        """Call ``fn(*args)`` ``delay`` s from now (from :meth:`poll`)."""
+        heapq.heappush(self._timers, (time.perf_counter() + delay, next(self._order), fn, args))
+
+    # --- the loop ------------------------------------------------------------------------------
+    def poll(self, timeout=None):
+        """Wait up to ``timeout`` s (``None``: until something comes) for datagrams; handle every one
+        that is there, then the timers that are due."""
+        now = time.perf_counter()
+        if self._timers:
+            wait = max(self._timers[0][0] - now, 0.0)
+            timeout = wait if timeout is None else min(timeout, wait)
+        ready = select.select([self.transport], [], [], None if timeout is None else max(timeout, 0.0))[0]
+        while ready:
+            try:
+                data, addr = self.transport.recvfrom(self.max_size)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                self.count["socket_errors"] += 1
+                break
+            self.datagram_received(data, addr)
+        now = time.perf_counter()
+        while self._timers and self._timers[0][0] <= now:
+            _, _, fn, args = heapq.heappop(self._timers)
+            fn(*args)
+
+    def wait_until(self, deadline: float):
+        """Handle what comes until ``deadline`` (``time.perf_counter``): the node sleeps in between."""
+        while (rest := deadline - time.perf_counter()) > 0.0:
+            self.poll(rest)
+
     # --- receiving -----------------------------------------------------------------------------
-    def connection_made(self, transport):
-        self.transport = transport
-
-    def error_received(self, exc):  # ICMP port unreachable after a peer stopped: not ours to die of
-        self.count["socket_errors"] += 1
-
     def datagram_received(self, data, addr):
         now = time.monotonic_ns()
         try:
@@ -137,15 +185,18 @@ class Channel(Node):
         super().__init__(scn, trigger, path)
         from vnsim.engine import rng
         from vnsim.engine.semantics import inputs
+        from vnsim.live.compiled import compiled
 
         self.vehicle, self.controller = vehicle, controller
         self.F = protocol.bound(scn, trigger)
         inp = inputs(scn, trigger)
         self.cp, self.fades = inp.cp, inp.fades
         with np.errstate(over="ignore"):
-            self.key = int(rng.key(int(scn.seed), self.path, rng.STREAM_CHANNEL))
+            self.key = np.uint64(rng.key(int(scn.seed), self.path, rng.link_stream(0)))
             self.u_init = float(rng.uniform(int(scn.seed), self.path, rng.STREAM_INIT, 0))
-        self._uniform = rng.uniform_keyed
+        self.step = compiled(protocol.channel_step, scn, trigger, "node")
+        self.step(self.key, 0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, True, np.zeros(self.packets + 1), self.cp, self.fades,
+                  np.zeros(self.packets, bool))  # compiled (or loaded) now, not at the first transmission
         self.k_next = 0
         self.g, self.L_prev, self.a_prev, self.t_last = True, 0.0, 0.0, 0.0
         self.records: dict = {}
@@ -159,7 +210,7 @@ class Channel(Node):
     def forward(self, data, addr, what="forwarded", extra=0.0):
         d = self.delay_s + (self.rand.uniform(0.0, self.jitter_s) if self.jitter_s else 0.0) + extra
         if d > 0.0:
-            asyncio.get_running_loop().call_later(d, self.send, data, addr, what)
+            self.later(d, self.send, data, addr, what)
         else:
             self.send(data, addr, what)
         return d
@@ -169,12 +220,8 @@ class Channel(Node):
             self.g = bool(self.F.channel_init(L, a, self.u_init, self.cp))
             self.L_prev, self.a_prev, self.t_last = L, a, 0.0
         gap = t - self.t_last
-        base = k * (self.packets + 1)
-        with np.errstate(over="ignore"):
-            for q in range(self.packets + 1):
-                self.u[q] = self._uniform(self.key, base + q)
-        fates, R, g = protocol.packet_fates(self.F, self.cp, self.fades, t, L, a, self.L_prev, self.a_prev, gap,
-                                            self.g, self.u, self.X)
+        fates, R, g = protocol.packet_fates(self.step, self.key, k, t, L, a, self.L_prev, self.a_prev, gap, self.g,
+                                            self.u, self.cp, self.fades, self.X)
         if protocol.received_prefix({q + 1 for q, f in enumerate(fates) if f}, self.packets) != R:
             self.mismatch += 1  # the fates must give deliver's R_k (prefix rule)
         self.g, self.L_prev, self.a_prev, self.t_last = g, L, a, t
@@ -232,17 +279,26 @@ class Controller(Node):
     def __init__(self, scn, trigger, path, channel):
         super().__init__(scn, trigger, path)
         from vnsim.engine.semantics import config, inputs
+        from vnsim.live.compiled import compiled
 
         self.channel = channel
-        self.F = protocol.bound(scn, trigger)
         self.cfg, self.inp = config(scn, trigger), inputs(scn, trigger)
-        self.xh = self.inp.xh0[:, None].copy()
-        self.x = self.inp.x0[:, None].copy()
-        self.w = np.zeros((self.cfg.n_dist, 1))
+        self.xh = self.inp.xh0.copy()
+        self.x = self.inp.x0.copy()
+        self.w, self.ws = protocol.predict_work(self.cfg)
+        self.bits = np.zeros((self.packets, self.n_tx), np.uint8)
+        self.y = np.zeros(self.n_tx)
         self.U, self.t_last, self.i_last = self.cfg.U0, 0.0, 0
+        self.step = compiled(protocol.decoder_step, scn, trigger, "node")
+        self._decoder_step(self.xh.copy(), 0.0, 0, 0)  # compiled (or loaded) now, not at the first transmission
         self.k_next = 0
         self.arrived: dict = {}
         self.records: dict = {}
+
+    def _decoder_step(self, xh, t, i, R):
+        return self.step(xh, self.x, self.w, self.ws, float(self.t_last), int(self.i_last), float(t), int(i),
+                         self.cfg.dt, self.inp.mp, self.cfg, float(self.U), int(R), self.bits, self.inp.qp,
+                         self.inp.bounds, self.y)
 
     def answer(self, k, rec, flags=0):
         self.send(self.message(pk.Type.ACK, k=k, flags=flags, payload=pk.ack_payload(rec.R)), self.channel)
@@ -270,16 +326,13 @@ class Controller(Node):
                 return
             self.arrived[msg.j] = bits
             return
-        # the marker: the R̄ slots of transmission k are over; decode the prefix that arrived
-        protocol.predict(self.F, self.xh, self.x, self.w, self.t_last, self.i_last, t, i, self.cfg.dt, self.inp.mp)
-        U_k = self.F.box_half_width(self.U, t - self.t_last, self.cfg)
+        # the marker: the R̄ slots of transmission k are over; predict, decode the prefix that arrived
         R = protocol.received_prefix(self.arrived, self.packets)
-        xh = self.xh[:, 0].copy()
-        self.U = protocol.decode(self.F, xh, U_k, R, [self.arrived[j] for j in range(1, R + 1)], self.inp.qp,
-                                 self.inp.bounds)
-        self.xh[:, 0] = xh
+        for j in range(1, R + 1):
+            self.bits[j - 1] = self.arrived[j]
+        self.U = float(self._decoder_step(self.xh, t, i, R))
         self.t_last, self.i_last = t, i
-        rec = SimpleNamespace(R=R, xh=xh.tolist(), U=self.U)
+        rec = SimpleNamespace(R=R, xh=self.xh.tolist(), U=self.U)
         self.records[msg.k] = rec
         self.records.pop(msg.k - KEEP_RECORDS, None)
         self.k_next = msg.k + 1
@@ -288,160 +341,6 @@ class Controller(Node):
 
     def stats(self):
         return {**super().stats(), "transmissions": self.k_next}
-
-
-# --- the vehicle ------------------------------------------------------------------------------
-class Vehicle(Node):
-    """The vehicle's endpoint: sends transmissions and collects their answers (asyncio side)."""
-
-    role = "vehicle"
-
-    def __init__(self, scn, trigger, path, channel):
-        super().__init__(scn, trigger, path)
-        self.channel = channel
-        self.k_wait = None
-        self.k_done = -1
-        self.answer: dict = {}
-        self.event = None
-
-    def handle(self, msg, data, addr):
-        if msg.type not in (pk.Type.ACK, pk.Type.CONTROL):
-            self.count["dropped:unexpected_type"] += 1
-            return
-        if self.k_wait is None or msg.k != self.k_wait:
-            self.count["dropped:stale" if msg.k <= self.k_done else "dropped:out_of_order"] += 1
-            return
-        key = msg.type.name.lower()
-        if key in self.answer:
-            self.count["dropped:duplicate"] += 1
-            return
-        self.answer[key] = (pk.read_ack(msg.payload) if msg.type is pk.Type.ACK
-                            else pk.read_control(msg.payload, self.n_tx))
-        if len(self.answer) == 2:
-            self.event.set()
-
-    async def exchange(self, k, t, L, a, i, bits):
-        """Send transmission ``k`` and wait for its ACK and control message (resending on timeout)."""
-        self.k_wait, self.answer, self.event = k, {}, asyncio.Event()
-        t0 = time.monotonic()
-        flags = 0
-        while True:
-            self.send(self.message(pk.Type.GEOMETRY, k=k, flags=flags, payload=pk.geometry_payload(t, L, a, i)),
-                      self.channel)
-            for j in range(1, self.packets + 1):
-                self.send(self.message(pk.Type.DATA, k=k, j=j, flags=flags,
-                                       payload=pk.data_payload(t, i, bits[j - 1])), self.channel)
-            try:
-                await asyncio.wait_for(self.event.wait(), RESEND_S)
-                break
-            except asyncio.TimeoutError:
-                if time.monotonic() - t0 > GIVE_UP_S:
-                    raise RuntimeError(f"no answer to transmission {k} in {GIVE_UP_S:.0f} s") from None
-                flags = pk.F_RESEND
-                self.count["resends"] += 1
-        self.k_done, self.k_wait = k, None
-        return self.answer["ack"], self.answer["control"], time.monotonic() - t0
-
-    def publish(self, t, L, a, i):
-        self.send(self.message(pk.Type.GEOMETRY, k=self.k_done + 1, flags=pk.F_PUBLISH,
-                               payload=pk.geometry_payload(t, L, a, i)), self.channel)
-
-
-def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
-    """Run one path as the vehicle; return ``(SchemeStats, live record)`` (module docstring)."""
-    from vnsim.engine import reference, semantics
-    from vnsim.engine.semantics import LK_TLAST, LK_U
-
-    F = protocol.bound(scn, trigger)
-    cfg, inp = semantics.config(scn, trigger), semantics.inputs(scn, trigger)
-    node = Vehicle(scn, trigger, path, channel)
-    loop = asyncio.new_event_loop()
-    ready = threading.Event()
-
-    def serve():
-        asyncio.set_event_loop(loop)
-        loop.run_until_complete(loop.create_datagram_endpoint(lambda: node, sock=sock))
-        ready.set()
-        loop.run_forever()
-
-    thread = threading.Thread(target=serve, daemon=True, name="vehicle-udp")
-    thread.start()
-    ready.wait()
-    st = SimpleNamespace(grid=0, pending=None, desync=0, misses=0, late_s=[], rtt_s=[], tx=[], traj=[],
-                         start=None, step_s=cfg.dt * speed)
-
-    def net_deliver(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X):
-        # the channel step of semantics.transmission: a round trip over the network
-        p = _PENDING[0]
-        fut = asyncio.run_coroutine_threadsafe(node.exchange(p.k, float(t), float(L), float(alpha), p.i, p.bits), loop)
-        R, control, rtt = fut.result()
-        p.control = control
-        st.rtt_s.append(rtt)
-        return R, g
-
-    # engines with links per path (issue 12) call link_transmission(cfg, inp, l, t, x, xh, links, keys, …)
-    per_link = hasattr(semantics, "link_transmission")
-    tx_bound = F.bind(semantics.link_transmission if per_link else semantics.transmission, {"deliver": net_deliver})
-    orig = reference.bound_functions(scn, trigger)
-
-    def transmission(*args):
-        if per_link:
-            cfg_, inp_, l, t, x, xh, links = args[:7]
-            link = links[l]
-        else:
-            cfg_, inp_, t, x, xh, link = args[:6]
-        y = args[-4]
-        k = int(link[semantics.LK_K])
-        U_k = F.box_half_width(link[LK_U], t - link[LK_TLAST], cfg_)
-        F.measured(x, inp_.mp, y)
-        _PENDING[0] = SimpleNamespace(k=k, i=st.grid, bits=protocol.encode(y, xh, U_k, cfg_.packets), control=None)
-        R, U_before, sat = tx_bound(*args)
-        xh_c, U_c = _PENDING[0].control
-        if list(map(float, xh)) != xh_c or float(link[LK_U]) != U_c:
-            st.desync += 1  # encoder and decoder must hold the same (x̂, U)
-        xh[:] = xh_c  # the plant's control law uses the controller's estimate
-        st.tx.append((float(t), int(R), float(U_before), bool(sat)))
-        return R, U_before, sat
-
-    def grid_check(X, XH, mp, lost, dt, lost_link_s):
-        st.grid += 1
-        t = st.grid * dt
-        st.traj.append((t, *map(float, X[:, 0]), *map(float, XH[:, 0])))
-        if not lockstep:
-            L, a = F.channel_state(X[:, 0], mp)
-            loop.call_soon_threadsafe(node.publish, t, float(L), float(a), st.grid)
-            if st.start is None:  # the run starts with its first step (after the set-up)
-                st.start = time.perf_counter() - st.step_s
-            deadline = st.start + st.grid * st.step_s
-            now = time.perf_counter()
-            if now > deadline:
-                st.misses += 1
-                st.late_s.append(now - deadline)
-                st.start += now - deadline  # the schedule moves on from here: a miss is counted once
-            else:
-                time.sleep(deadline - now)
-        return orig.grid_check(X, XH, mp, lost, dt, lost_link_s)
-
-    patched = SimpleNamespace(**vars(orig))
-    patched.transmission, patched.grid_check = transmission, grid_check
-    saved = reference.bound_functions
-    reference.bound_functions = lambda scn_, trig_: patched  # this process runs this one path only
-    wall0 = time.perf_counter()
-    try:
-        stats = reference.run_chunk(scn, trigger, [path])
-    finally:
-        reference.bound_functions = saved
-        loop.call_soon_threadsafe(loop.stop)
-        thread.join(5.0)
-    wall = time.perf_counter() - wall0
-    x0 = inp.x0
-    live = {"wall_s": wall, "steps": st.grid, "deadline_misses": st.misses, "late_s": st.late_s,
-            "round_trip_s": st.rtt_s, "desync": st.desync, "tx": st.tx, "traj": st.traj,
-            "state_names": list(scn.model.state_names), "n_state": len(x0), "node": node.stats()}
-    return stats, live
-
-
-_PENDING = [None]
 
 
 # --- entry point of one node -------------------------------------------------------------------
@@ -459,22 +358,30 @@ def _socket(bind=None, fd=None) -> socket.socket:
     return s
 
 
+class _Stop(BaseException):
+    """SIGTERM or SIGINT reached a node (a BaseException: no handler counts it as bad traffic)."""
+
+
 def serve(node: Node, sock: socket.socket, stats_path=None, ready_path=None):
     """Run ``node`` until SIGTERM or SIGINT; then write its counters to ``stats_path`` (JSON)."""
 
-    async def main():
-        loop = asyncio.get_running_loop()
-        stop = asyncio.Event()
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, stop.set)
-        transport, _ = await loop.create_datagram_endpoint(lambda: node, sock=sock)
+    def stop(signum, frame):
+        raise _Stop
+
+    old = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
+    node.attach(sock)
+    try:
         if ready_path:
             with open(ready_path, "w") as f:
                 f.write("ready\n")
-        await stop.wait()
-        transport.close()
-
-    asyncio.run(main())
+        while True:
+            node.poll()
+    except _Stop:
+        pass
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        sock.close()
     if stats_path:
         with open(stats_path, "w") as f:
             json.dump(node.stats(), f)
@@ -485,6 +392,8 @@ def main_node(role, scn, trigger, path, bind, fd, peers, out_path=None, ready_pa
     """One node as a program (``vnsim live-node``); ``peers`` maps role → ``(host, port)``."""
     sock = _socket(bind, fd)
     if role == "vehicle":
+        from vnsim.live.vehicle import run_vehicle
+
         if ready_path:
             with open(ready_path, "w") as f:
                 f.write("ready\n")

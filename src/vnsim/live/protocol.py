@@ -3,21 +3,28 @@
 :func:`vnsim.engine.semantics.transmission` runs the whole sequence at ``t_k`` in one
 place. Over a network its steps live on different hosts:
 
-* the **vehicle** (encoder, event generator) calls ``semantics.transmission`` itself,
-  with the role ``deliver`` bound to a network round trip (:mod:`vnsim.live.nodes`): the
-  box, the encoder's jump after the ACK, the trigger and the booking are the simulator's
-  own code. Before it, :func:`encode` cuts the cell index of ``y(x(t_k))`` into the R̄
-  packets (:func:`~vnsim.codec.quantizer.cell_index`, :func:`~vnsim.codec.quantizer.packet_bits`);
+* the **vehicle** (encoder, event generator) runs the fast engine's loop for its path with
+  a transmission that sends the packets and waits for the answer, then calls
+  ``semantics.link_transmission`` itself with the role ``deliver`` bound to
+  :func:`reported` (``R_k`` from the ACK; :mod:`vnsim.live.vehicle`): the box, the
+  encoder's jump after the ACK, the trigger and the booking are the simulator's own code.
+  :func:`cell_bits` cuts the cell index of ``y(x(t_k))`` into the R̄ packets
+  (:func:`~vnsim.codec.quantizer.cell_index`, :func:`~vnsim.codec.quantizer.packet_bits` for
+  one path);
 * the **channel** decides each packet's fate with :func:`packet_fates`, which calls the
-  channel block through :func:`~vnsim.channel.base.deliver` with the simulator's draws;
+  channel block through :func:`~vnsim.channel.base.deliver` with the simulator's draws
+  (:func:`channel_step`);
 * the **controller** (decoder) predicts ``x̂(t_k^-)`` with :func:`predict` (RK4 of the
   predictor on the simulator's step sequence) and jumps with :func:`decode`, which turns
   the received prefix of bits into a value of the received cell
-  (:func:`~vnsim.codec.quantizer.decode_bits`) and calls
+  (:func:`received_centre`, :func:`~vnsim.codec.quantizer.decode_bits` for one path) and calls
   :func:`~vnsim.codec.quantizer.box_update` with it: the same refinement, to the bit.
 
 Nothing here re-implements block math; what is new is the split itself (which node reads
-what) and :func:`predict`'s rule for the step sequence (the engine's, see there).
+what) and :func:`predict`'s rule for the step sequence (the engine's, see there). The
+functions the nodes run per transmission (:func:`cell_bits`, :func:`decoder_step`,
+:func:`channel_step`, :func:`reported`) are written for numba and run compiled (:mod:`vnsim.live.compiled`), the
+fast engine's way: the reference engine's bits.
 """
 
 from __future__ import annotations
@@ -27,8 +34,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from vnsim.channel.base import C_COUNT, C_DIRECTIONAL, deliver, fading, in_antenna_range
-from vnsim.codec.quantizer import box_update, cell_index, decode_bits, grow, packet_bits
+from vnsim.codec.quantizer import box_update, cell_index, packet_bits
 from vnsim.engine import _bind, semantics
+from vnsim.engine.rng import uniform_keyed
+from vnsim.engine.semantics import box_half_width, rk4_step
 
 
 class Unsupported(ValueError):
@@ -54,32 +63,31 @@ def check_supported(scn) -> None:
 
 
 def bound(scn, trigger) -> SimpleNamespace:
-    """The functions the nodes call, bound to the scenario's blocks with :data:`~vnsim.engine._bind.LIBM`
-    (the reference engine's NumPy, so every node computes the reference engine's bits)."""
+    """The functions a node calls once per run in Python, bound to the scenario's blocks with
+    :data:`~vnsim.engine._bind.LIBM` (the reference engine's NumPy: its bits)."""
     roles = semantics.roles(scn.model, scn.channel, trigger)
-    memo: dict = {}
-
-    def b(fn, extra=None):
-        return _bind.bind(fn, _bind.LIBM, {**roles, **(extra or {})}, _memo=memo if extra is None else {})
-
-    return SimpleNamespace(
-        roles=roles, rk4_step=b(semantics.rk4_step), box_half_width=b(getattr(semantics, "box_half_width", _grow)),
-        box_update=b(box_update), measured=b(roles["model_measured"]),
-        channel_state=b(roles["model_channel_state"]), channel_init=b(roles["channel_init"]),
-        deliver=b(deliver), bind=b)
-
-
-def _grow(U_plus, tau, cfg):
-    """``U(t_k + τ)`` where :mod:`vnsim.engine.semantics` has no ``box_half_width`` (before the robots'
-    noise margin): Prop. 2, :func:`~vnsim.codec.quantizer.grow`."""
-    return grow(U_plus, tau, cfg.L_e, cfg.L_w, cfg.M)
+    return SimpleNamespace(roles=roles, channel_init=_bind.bind(roles["channel_init"], _bind.LIBM, roles))
 
 
 def encode(y, xh, U_k, packets):
     """Bits of the R̄ packets for ``y`` in the box ``x̂ ± U_k``: ``bits[j, c]`` is packet ``j+1``'s
-    bit of component ``c``, most significant first (SPEC 3.2)."""
+    bit of component ``c``, most significant first (SPEC 3.2); the quantizer's functions, in NumPy."""
     idx, _ = cell_index(np.asarray(y, float)[None, :], np.asarray(xh, float)[None, :], np.array([U_k]), packets)
     return packet_bits(idx, packets)[0]
+
+
+def cell_bits(y, xh, U, packets, bits):
+    """:func:`encode` for compiled code, into ``bits`` (uint8, ``(R̄, n)``): the cell index of
+    :func:`~vnsim.codec.quantizer.cell_index` (the same operations; clamped to the nearest cell
+    when ``y`` is outside the box, 0 when not finite), its bits MSB first as
+    :func:`~vnsim.codec.quantizer.packet_bits` cuts them."""
+    n_cells = 1 << packets
+    for c in range(y.shape[0]):
+        s = (y[c] - xh[c] + U) / (2.0 * U)
+        f = np.floor((s if np.isfinite(s) else 0.0) * n_cells)
+        idx = int(min(max(f, 0.0), n_cells - 1.0))
+        for j in range(packets):
+            bits[j, c] = (idx >> (packets - 1 - j)) & 1
 
 
 def received_prefix(arrived: dict, packets: int) -> int:
@@ -90,62 +98,110 @@ def received_prefix(arrived: dict, packets: int) -> int:
     return R
 
 
-def decode(F, xh, U_k, R, bits, qp, bounds):
-    """The decoder's jump from the first ``R`` packets' bits (``bits[j][c]``), in place on ``xh``.
+def received_centre(bits, R, xh, U, y):
+    """The centre of the cell that the first ``R`` packets' bits (``bits[j, c]``) give in the box
+    ``x̂ ± U``, into ``y`` (``x̂`` itself for ``R = 0``): :func:`~vnsim.codec.quantizer.decode_bits`
+    for one path, written for compiled code (the same operations; the sum of the bits' weights is
+    exact in any order)."""
+    for c in range(xh.shape[0]):
+        if R == 0:
+            y[c] = xh[c]
+        else:
+            frac = 0.0
+            for j in range(R):
+                frac += bits[j, c] * 2.0 ** -(j + 1)
+            y[c] = xh[c] - U + 2.0 * U * (frac + 0.5 * 2.0 ** -R)
+
+
+def decode(xh, U_k, R, bits, qp, bounds, y):
+    """The decoder's jump from the first ``R`` packets' bits (``bits[j, c]``), in place on ``xh``.
 
     The received cell at resolution ``2^R`` is all the decoder knows of ``y``; its centre
-    (:func:`~vnsim.codec.quantizer.decode_bits`) lies in the same cell, so
+    (:func:`received_centre`) lies in the same cell, so
     :func:`~vnsim.codec.quantizer.box_update` given it refines exactly as given ``y``
-    (it reads only the cell's index). Returns ``U(t_k^+)``.
+    (it reads only the cell's index). ``y`` is a work array. Returns ``U(t_k^+)``.
     """
-    if R > 0:
-        b = np.asarray(bits[:R], dtype=np.uint8)[None, :, :]
-        y = decode_bits(b, np.asarray(xh, float)[None, :], np.array([U_k]))[0]
-    else:
-        y = np.asarray(xh, float).copy()
-    U_new, _ = F.box_update(y, xh, U_k, R, qp, bounds)
+    received_centre(bits, R, xh, U_k, y)
+    U_new, _ = box_update(y, xh, U_k, R, qp, bounds)
     return U_new
 
 
-def packet_fates(F, cp, fades, t, L, a, L_prev, a_prev, gap, g, u, X):
-    """The channel's decision for the R̄ packets of one transmission: ``(fates, R, g')``.
+def decoder_step(xh, x, w, ws, t_from, i_from, t_to, i_to, dt, mp, cfg, U_plus, R, bits, qp, bounds, y):
+    """The controller when the slots of transmission ``k`` at ``t_to`` are over: :func:`predict`
+    ``x̂(t_k^-)`` from the last transmission at ``t_from``, the box ``U(t_k)``
+    (:func:`~vnsim.engine.semantics.box_half_width`), :func:`decode`. Returns ``U(t_k^+)``.
+    Written for compiled code (one call per transmission)."""
+    predict(xh, x, w, t_from, i_from, t_to, i_to, dt, mp, ws)
+    U_k = box_half_width(U_plus, t_to - t_from, cfg)
+    return decode(xh, U_k, R, bits, qp, bounds, y)
 
-    :func:`~vnsim.channel.base.deliver` (the channel block's ``packets``, the antenna, deep
-    fades, the ``received`` rule) gives ``R_k`` and fills ``X``; a packet travels when it is
-    received and nothing blocks the transmission (the antenna, a deep fade: the test of
-    ``deliver``, made with the same functions). The caller checks that the prefix of the
-    fates is ``R``.
+
+def packet_fates(step, key, k, t, L, a, L_prev, a_prev, gap, g, u, cp, fades, X):
+    """The channel's decision for the R̄ packets of transmission ``k``: ``(fates, R, g')``.
+
+    ``step`` is :func:`channel_step` compiled (:func:`vnsim.live.compiled.compiled`). The
+    caller checks that the prefix of the fates is ``R``.
     """
-    R, g_new = F.deliver(t, L, a, L_prev, a_prev, gap, g, u, cp, fades, X)
-    blocked = fading(t, fades) or (cp[C_DIRECTIONAL] != 0.0 and not in_antenna_range(a))
-    fates = [bool(X[q]) and not blocked for q in range(X.shape[0])]
-    return fates, int(R), bool(g_new)
+    R, g_new = step(key, k, t, L, a, L_prev, a_prev, gap, g, u, cp, fades, X)
+    return X.tolist(), int(R), bool(g_new)
 
 
-def predict(F, xh, x, w, t_from, i_from, t_to, i_to, dt, mp):
+def predict(xh, x, w, t_from, i_from, t_to, i_to, dt, mp, ws):
     """``x̂`` from ``t_from`` (in grid step ``i_from``) to ``t_to`` (in grid step ``i_to``), in place.
 
     RK4 of the predictor on the steps the simulator takes (:mod:`vnsim.engine.reference`):
     to the end of each grid step ``(i + 1) dt`` unless already there, each grid step then
     starting from ``i dt``, and a partial step to ``t_to``. The predictors of the package's
-    models read ``x̂`` only (SPEC 3.1: ``dx̂/dt = f(x̂ + x^d, κ(x̂), 0)``), so ``x`` (a copy of
-    the last state the vehicle published, shape ``(n, 1)``) does not change the result; a
+    models read ``x̂`` only (SPEC 3.1: ``dx̂/dt = f(x̂ + x^d, κ(x̂), 0)``), so ``x`` (the
+    initial state, shape ``(n,)``; each step integrates a copy) does not change the result; a
     model whose predictor reads measured components would need them in the geometry message.
-    ``xh`` has shape ``(n_tx, 1)``.
+    ``xh`` has shape ``(n_tx,)``; ``w`` the disturbance (zeros), ``ws`` the ten work arrays of
+    :func:`~vnsim.engine.semantics.rk4_step`. Written for compiled code
+    (:func:`vnsim.live.compiled.compiled`): the fast engine's ``rk4_step``, the same bits.
     """
-    ws = tuple(np.empty_like(x) for _ in range(4)) + tuple(np.empty_like(xh) for _ in range(4)) \
-        + (np.empty_like(x), np.empty_like(xh))
-
-    def step(h):
-        xs = x.copy()
-        F.rk4_step(xs, xh, w, np.array([h]), mp, ws)
-
     tau, i = t_from, i_from
     while i < i_to:
         t1 = (i + 1) * dt
         if t1 > tau:
-            step(t1 - tau)
+            rk4_step(x.copy(), xh, w, t1 - tau, mp, ws)
         i += 1
         tau = i * dt
     if t_to > tau:
-        step(t_to - tau)
+        rk4_step(x.copy(), xh, w, t_to - tau, mp, ws)
+
+
+def predict_work(cfg):
+    """``(w, ws)`` for :func:`predict`: the disturbance (zeros) and the work arrays of ``rk4_step``
+    (as the fast engine allocates them)."""
+    n, m = cfg.n_state, cfg.n_tx
+    ws = tuple(np.zeros(n) for _ in range(4)) + tuple(np.zeros(m) for _ in range(4)) + (np.zeros(n), np.zeros(m))
+    return np.zeros(max(cfg.n_dist, 1)), ws
+
+
+def channel_step(key, k, t, L, a, L_prev, a_prev, gap, g, u, cp, fades, X):
+    """The channel's part of transmission ``k`` (step 2 of :func:`vnsim.engine.semantics.link_transmission`):
+    the draws ``uniform_keyed(key, k (R̄+1) + q)`` into ``u``, then :func:`~vnsim.channel.base.deliver`
+    (the channel block's ``packets``, the antenna, deep fades, the ``received`` rule); ``X[q]``
+    becomes packet ``q + 1``'s fate. Returns ``(R_k, g')``. Written for compiled code."""
+    base = k * (X.shape[0] + 1)
+    for q in range(X.shape[0] + 1):
+        u[q] = uniform_keyed(key, base + q)
+    R, g_new = deliver(t, L, a, L_prev, a_prev, gap, g, u, cp, fades, X)
+    # a packet travels when it is received and nothing blocks the transmission (the antenna, a deep
+    # fade: deliver's test, made with the same functions)
+    blocked = fading(t, fades) or (cp[C_DIRECTIONAL] != 0.0 and not in_antenna_range(a))
+    for q in range(X.shape[0]):
+        X[q] = X[q] and not blocked
+    return R, g_new
+
+
+def reported(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X):
+    """The channel's step as the vehicle sees it (its role ``deliver``, :mod:`vnsim.live.vehicle`).
+
+    ``R_k`` is what the ACK reported, which the vehicle puts into ``X`` as its prefix; the
+    chain state ``g`` is the channel emulator's, which the vehicle does not hold (it stays).
+    """
+    R = 0
+    while R < X.shape[0] and X[R]:
+        R += 1
+    return R, g

@@ -1,0 +1,104 @@
+"""The live nodes' per-step work compiled with numba, cached on disk, loaded before the clock starts.
+
+A real-time run has ``dt × F`` of wall time per grid step (1 ms at ``--speed 1``) for the
+vehicle's step, the network round trip of a transmission and the controller's predictor;
+the reference engine's NumPy loop alone takes about 0.15 ms per step for one path, so the
+nodes run the compiled functions the fast engine runs instead. :func:`compiled` binds a
+plain function (of :mod:`vnsim.engine.semantics`, :mod:`vnsim.engine.fast`,
+:mod:`vnsim.live.protocol`) to the scenario's blocks with
+:data:`~vnsim.engine._bind.SCALAR` and compiles it with :func:`numba.njit`: the same
+functions the fast engine compiles, so the same bits as the reference engine.
+
+Every copy gets the tag ``live_<variant>_<block classes>`` in its qualified name: two
+bindings with different roles (the vehicle binds the channel step to the network) never
+share a cache entry, and none is shared with the fast engine's. numba checks a cached
+function against its own file only; :class:`_Locator` stamps every ``live`` copy with
+the hash of the sources it may compile code from (the blocks, the engine, the metrics
+and this package), so editing any of them recompiles.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+_PACKAGE_DIR = Path(__file__).resolve().parent.parent
+#: the sources compiled code may come from (the live modules that hold functions written for numba)
+_SOURCES = ("engine", "dynamics", "channel", "codec", "triggers", "metrics.py", "live/compiled.py",
+            "live/protocol.py", "live/vehicle.py")
+#: first part of the tag of every copy compiled here (the locator recognises them by it)
+TAG = "live"
+
+
+def _stamp() -> bytes:
+    h = hashlib.sha256()
+    for name in _SOURCES:
+        p = _PACKAGE_DIR / name
+        for path in sorted(p.rglob("*.py")) if p.is_dir() else [p]:
+            h.update(path.read_bytes())
+    return h.digest()
+
+
+_LOCATORS = False
+
+
+def _install_locators():
+    """Put the ``live`` cache locators first (after the fast engine's are installed, which go first too)."""
+    global _LOCATORS
+    if _LOCATORS:
+        return
+    import vnsim.engine.fast  # noqa: F401 (installs its locators in front; ours go in front of those)
+    from numba.core import caching
+
+    stamp = _stamp()
+
+    def locator(base):
+        class Locator(base):
+            def get_source_stamp(self):
+                return stamp
+
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                if f"__{TAG}_" not in py_func.__qualname__ or not os.path.abspath(py_file).startswith(
+                        str(_PACKAGE_DIR)):
+                    return None
+                return super().from_function(py_func, py_file)
+
+        Locator.__name__ = Locator.__qualname__ = "VnsimLive" + base.__name__
+        return Locator
+
+    caching.CacheImpl._locator_classes = [
+        locator(b) for b in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                             caching.UserWideCacheLocator)] + list(caching.CacheImpl._locator_classes)
+    _LOCATORS = True
+
+
+_BOUND: dict = {}
+
+
+def compiled(fn, scn, trigger, variant: str, extra=None, top=None):
+    """``fn`` bound to the blocks of ``scn`` and ``trigger`` (roles of
+    :func:`vnsim.engine.semantics.roles`, then ``extra``) and compiled.
+
+    ``variant`` names the role set (one name per ``extra``: it goes into the cache tag).
+    Only the package's own blocks are cached on disk (the stamp knows their sources).
+    ``top`` (``njit`` options) compiles ``fn`` itself with other options than its callees.
+    """
+    from numba import njit
+
+    from vnsim.engine import _bind, semantics
+
+    classes = (type(scn.model), type(scn.channel), type(trigger))
+    key = (variant, classes)
+    if key not in _BOUND:
+        _install_locators()
+        _bind.install_numba_overloads()
+        _BOUND[key] = ({}, all(c.__module__.startswith("vnsim.") for c in classes))
+    memo, cache = _BOUND[key]
+    if id(fn) in memo:
+        return memo[id(fn)]
+    roles = {**semantics.roles(scn.model, scn.channel, trigger), **(extra or {})}
+    tag = "_".join((TAG, variant, *(c.__name__ for c in classes)))
+    return _bind.bind(fn, _bind.SCALAR, roles, jit=njit(cache=cache, error_model="numpy"), tag=tag,
+                      top=None if top is None else njit(cache=cache, error_model="numpy", **top), _memo=memo)

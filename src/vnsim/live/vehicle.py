@@ -1,0 +1,300 @@
+"""The vehicle: the fast engine's loop for one path, with the network and the wall clock in it.
+
+:func:`run_vehicle` runs path ``--path`` with :func:`vnsim.engine.fast.run_chunk` on a
+kernel of its own (:func:`kernel`): the fast engine's one-path loop of SPEC 4 (RK4 to the
+grid point or to the transmission due inside the step, the transmission, the failure
+rules, the accumulators, the grid test), compiled with two roles swapped:
+
+* ``link_transmission`` is :func:`networked_transmission`: the encoder cuts the cell index
+  of ``y(t_k)`` in the box ``x̂ ± U(t_k)`` into the R̄ packets
+  (:func:`~vnsim.live.protocol.cell_bits`) and the vehicle sends them
+  with the geometry to the channel, then waits for the ACK and the control message
+  (:meth:`Vehicle.transmit`, called from the compiled loop through ``numba.objmode``).
+  Then the simulator's own :func:`~vnsim.engine.semantics.link_transmission` runs with
+  the channel step bound to :func:`vnsim.live.protocol.reported` (``R_k`` as the ACK
+  reported it): the box, the encoder's jump, the trigger and the booking are the
+  simulator's code. The controller's ``(x̂, U)`` must equal the encoder's (``desync``
+  counts where not) and replaces it: the control law uses the controller's estimate;
+* ``grid_check`` is :func:`clocked_grid_check`: at every grid point :meth:`Vehicle.clock`
+  runs first (the wall clock, the published geometry, the socket), then the failure rules.
+
+So a grid step costs one compiled step (a few µs) and, at a transmission, the round trip.
+The node is one thread: it reads its socket while it waits, for an answer or for the next
+deadline (:meth:`~vnsim.live.nodes.Node.poll`: :func:`select.select`, which sleeps to the
+microsecond without spinning; no second thread, so no GIL hand-over on the way).
+``lockstep``: no clock; a step is taken only when every message due at it has been handled.
+Real time: grid step ``i`` (``i = 1, 2, …``) must end at wall time ``start + i dt F``, with
+``start`` set when step 1 ends (after the set-up and the compile); a step that ends later
+is a deadline miss, and the schedule moves on from there (a miss is counted once). A
+transmission whose answer does not come within :data:`RESEND_S` is sent again (flag
+RESEND) and answered from the nodes' records, so the result does not depend on it.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+from vnsim.engine.semantics import LK_K, LK_TLAST, LK_U, box_half_width
+from vnsim.engine.semantics import grid_check as spec_grid_check
+from vnsim.engine.semantics import link_transmission as spec_link_transmission
+from vnsim.live import packets as pk
+from vnsim.live import protocol
+from vnsim.live.nodes import Node
+from vnsim.live.protocol import cell_bits
+
+#: seconds before a transmission is sent again; and before the vehicle gives up
+RESEND_S = 0.25
+GIVE_UP_S = 30.0
+
+
+class LoopStopped(RuntimeError):
+    """The vehicle's node stopped the compiled loop (its error is :attr:`Vehicle.error`)."""
+
+
+# --- what the compiled loop runs in place of the engine's steps ------------------------------------
+def networked_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law):
+    """:func:`~vnsim.engine.semantics.link_transmission` with the channel's step over the network."""
+    L, a = model_link_state(x, inp.mp, l)  # noqa: F821 (roles, see vnsim.engine._bind)
+    model_measured(x, inp.mp, y)  # noqa: F821
+    lo, hi = inp.link_off[l], inp.link_off[l + 1]
+    U_k = box_half_width(links[l, LK_U], t - links[l, LK_TLAST], cfg)
+    bits = np.empty((cfg.packets, hi - lo), np.uint8)
+    cell_bits(y[lo:hi], xh[lo:hi], U_k, cfg.packets, bits)
+    k = int(links[l, LK_K])
+    answer = np.empty(hi - lo + 1)  # the controller's x̂(t_k^+), U(t_k^+)
+    with numba.objmode(R="int64"):
+        R = Hooks.transmit(k, l, t, L, a, bits, answer)
+    if R < 0:
+        raise LoopStopped("the vehicle's node stopped the loop")
+    for q in range(X.shape[0]):  # the receptions the ACK reports: its prefix R_k (protocol.reported)
+        X[q] = q < R
+    R_k, U_before, saturated = spec_link_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law)
+    desync = links[l, LK_U] != answer[hi - lo]
+    for c in range(hi - lo):
+        desync = desync or xh[lo + c] != answer[c]
+        xh[lo + c] = answer[c]
+    with numba.objmode():
+        Hooks.booked(t, R_k, U_before, saturated, desync)
+    return R_k, U_before, saturated
+
+
+def clocked_grid_check(x, xh, mp, lost, dt, lost_link_s):
+    """The wall clock at a grid point (:meth:`Vehicle.clock`), then the failure rules."""
+    L, a = model_channel_state(x, mp)  # noqa: F821
+    with numba.objmode(go="int64"):
+        go = Hooks.clock(L, a, x, xh)
+    if go == 0:
+        raise LoopStopped("the vehicle's node stopped the loop")
+    return spec_grid_check(x, xh, mp, lost, dt, lost_link_s)
+
+
+class Hooks:
+    """Where the compiled loop calls into Python: the :class:`Vehicle` that runs (one per process).
+
+    A class, not a function, so that binding the loop (:func:`vnsim.engine._bind.bind`)
+    leaves it alone, and the cached code finds it by name.
+    """
+
+    vehicle = None
+
+    @staticmethod
+    def transmit(k, l, t, L, a, bits, answer):
+        return Hooks.vehicle.transmit(k, l, t, L, a, bits, answer)
+
+    @staticmethod
+    def booked(t, R, U_before, saturated, desync):
+        Hooks.vehicle.booked(t, R, U_before, saturated, desync)
+
+    @staticmethod
+    def clock(L, a, x, xh):
+        return Hooks.vehicle.clock(L, a, x, xh)
+
+
+def engine_loop(scn, trigger):
+    """The function :func:`vnsim.engine.fast.kernel` compiles (the engine's loop), found by asking it.
+
+    That function is private to the engine (and has been renamed as the engine changed); what
+    ``fast.run_chunk`` calls it with is what it takes. So the vehicle compiles the same function
+    with its roles, whatever it is called: ``fast.kernel`` is run with
+    :func:`vnsim.engine._bind.bind` replaced by a spy that records the function and stops.
+    """
+    from vnsim.engine import _bind, fast
+
+    class Found(Exception):
+        pass
+
+    found = []
+
+    def spy(fn, *args, **kwargs):
+        found.append(fn)
+        raise Found
+
+    real, _bind.bind = _bind.bind, spy
+    try:
+        built = fast.kernel(scn, trigger)
+    except Found:
+        return found[0]
+    finally:
+        _bind.bind = real
+    code = built.py_func.__code__  # built before in this process: the function of the same code
+    return next(f for f in vars(fast).values() if getattr(f, "__code__", None) is code)
+
+
+def kernel(scn, trigger):
+    """The fast engine's kernel with the two steps above (compiled once, cached on disk by
+    :mod:`vnsim.live.compiled`); :func:`run_vehicle` gives it to ``fast.run_chunk`` in place of its own."""
+    from vnsim.live.compiled import compiled
+
+    extra = {"link_transmission": networked_transmission, "grid_check": clocked_grid_check,
+             "deliver": protocol.reported}
+    return compiled(engine_loop(scn, trigger), scn, trigger, "vehicle", extra, top={})
+
+
+# --- the node --------------------------------------------------------------------------------------
+class Vehicle(Node):
+    """The vehicle's endpoint, one thread: sends transmissions, collects their answers, keeps the clock."""
+
+    role = "vehicle"
+
+    def __init__(self, scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
+        super().__init__(scn, trigger, path)
+        self.attach(sock)
+        self.channel = channel
+        self.lockstep, self.dt, self.step_s = bool(lockstep), float(scn.dt), float(scn.dt) * float(speed)
+        self.k_wait, self.k_done, self.answer = None, -1, {}
+        self.grid, self.start, self.misses, self.late_s, self.rtt_s = 0, None, 0, [], []
+        self.tx, self.traj, self.desync, self.error, self.first_hook = [], [], 0, None, None
+        self.miss_steps, self.tx_steps = [], []  # grid steps that missed their deadline; that transmitted
+
+    def handle(self, msg, data, addr):
+        if msg.type not in (pk.Type.ACK, pk.Type.CONTROL):
+            self.count["dropped:unexpected_type"] += 1
+            return
+        if self.k_wait is None or msg.k != self.k_wait:
+            self.count["dropped:stale" if msg.k <= self.k_done else "dropped:out_of_order"] += 1
+            return
+        key = msg.type.name.lower()
+        if key in self.answer:
+            self.count["dropped:duplicate"] += 1
+            return
+        if key == "ack":
+            R = pk.read_ack(msg.payload)
+            if R > self.packets:
+                self.count["dropped:bad_index"] += 1
+                return
+            self.answer[key] = R
+        else:
+            self.answer[key] = pk.read_control(msg.payload, self.n_tx)
+
+    def exchange(self, k, t, L, a, i, bits):
+        """Send transmission ``k`` and wait for its ACK and control message (resending on timeout)."""
+        self.k_wait, self.answer = k, {}
+        t0 = time.perf_counter()
+        flags = 0
+        while True:
+            self.send(self.message(pk.Type.GEOMETRY, k=k, flags=flags, payload=pk.geometry_payload(t, L, a, i)),
+                      self.channel)
+            for j in range(1, self.packets + 1):
+                self.send(self.message(pk.Type.DATA, k=k, j=j, flags=flags,
+                                       payload=pk.data_payload(t, i, bits[j - 1])), self.channel)
+            until = time.perf_counter() + RESEND_S
+            while len(self.answer) < 2 and (rest := until - time.perf_counter()) > 0.0:
+                self.poll(rest)
+            if len(self.answer) == 2:
+                break
+            if time.perf_counter() - t0 > GIVE_UP_S:
+                raise RuntimeError(f"no answer to transmission {k} in {GIVE_UP_S:.0f} s")
+            flags = pk.F_RESEND
+            self.count["resends"] += 1
+        self.k_done, self.k_wait = k, None
+        return self.answer["ack"], self.answer["control"], time.perf_counter() - t0
+
+    def publish(self, t, L, a, i):
+        self.send(self.message(pk.Type.GEOMETRY, k=self.k_done + 1, flags=pk.F_PUBLISH,
+                               payload=pk.geometry_payload(t, L, a, i)), self.channel)
+
+    # --- the hooks of the compiled loop (an exception stops the loop; run_vehicle raises it) ----
+    def transmit(self, k, l, t, L, a, bits, answer):
+        """Transmission ``k`` at ``t``: the R̄ packets (``bits[j]``: packet ``j+1``'s) out, ``R_k``
+        back (and the controller's ``x̂(t_k^+)``, ``U(t_k^+)`` into ``answer``); -1 stops the loop."""
+        try:
+            if self.first_hook is None:
+                self.first_hook = time.perf_counter()
+            R, (xh_c, U_c), rtt = self.exchange(int(k), float(t), float(L), float(a), self.grid, bits.tolist())
+            answer[:-1] = xh_c
+            answer[-1] = U_c
+            self.rtt_s.append(rtt)
+            return int(R)
+        except BaseException as exc:  # noqa: BLE001 — Ctrl-C included: the loop stops, run_vehicle raises
+            self.error = exc
+            return -1
+
+    def booked(self, t, R, U_before, saturated, desync):
+        self.tx.append((float(t), int(R), float(U_before), bool(saturated)))
+        self.tx_steps.append(self.grid + 1)  # in the step that ends at the next grid point
+        self.desync += bool(desync)
+
+    def clock(self, L, a, x, xh):
+        """Grid point ``i`` (counted here): the trajectory, the geometry, the deadline; 0 stops the loop."""
+        try:
+            self.grid += 1
+            t = self.grid * self.dt
+            self.traj.append((t, *x.tolist(), *xh.tolist()))
+            if self.lockstep:
+                self.poll(0.0)
+                return 1
+            self.publish(t, float(L), float(a), self.grid)
+            now = time.perf_counter()
+            if self.start is None:  # the run's clock starts with its first step (after the set-up)
+                self.start = now - self.step_s
+            deadline = self.start + self.grid * self.step_s
+            if now > deadline:
+                self.misses += 1
+                self.late_s.append(now - deadline)
+                self.miss_steps.append(self.grid)
+                self.start += now - deadline  # the schedule moves on from here: a miss is counted once
+                self.poll(0.0)
+            else:
+                self.wait_until(deadline)
+            return 1
+        except BaseException as exc:  # noqa: BLE001
+            self.error = exc
+            return 0
+
+
+def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
+    """Run one path as the vehicle; return ``(SchemeStats, live record)`` (module docstring)."""
+    from vnsim.engine import fast
+
+    node = Vehicle(scn, trigger, path, sock, channel, lockstep, speed)
+    compiled_kernel = kernel(scn, trigger)
+    runs = []
+
+    def once(*args):  # fast.run_chunk runs a kernel again if the sample log overflowed: not over a network
+        if runs:
+            raise RuntimeError("vnsim live: the transmission log of the path overflowed")
+        runs.append(1)
+        return compiled_kernel(*args)
+
+    saved = fast.kernel
+    fast.kernel = lambda scn_, trig_: once  # this process runs this one path only
+    Hooks.vehicle = node
+    wall0 = time.perf_counter()
+    try:
+        stats = fast.run_chunk(scn, trigger, [path], n_blocks=1)
+    except LoopStopped:
+        raise node.error from None
+    finally:
+        fast.kernel = saved
+        Hooks.vehicle = None
+    wall = time.perf_counter() - wall0
+    setup = (node.first_hook or wall0) - wall0
+    live = {"wall_s": wall, "setup_s": setup, "steps": node.grid, "deadline_misses": node.misses,
+            "late_s": node.late_s, "miss_steps": node.miss_steps, "tx_steps": node.tx_steps,
+            "round_trip_s": node.rtt_s, "desync": node.desync, "tx": node.tx,
+            "traj": node.traj, "state_names": list(scn.model.state_names), "n_state": int(scn.model.n_state),
+            "node": node.stats()}
+    return stats, live
