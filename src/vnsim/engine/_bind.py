@@ -13,7 +13,7 @@ An engine takes those functions *as written* and binds them:
 * :data:`LIBM` is NumPy with the functions whose NumPy implementation differs from
   the C library's in the last bit on this machine class (``exp``, ``log``, ``expm1``,
   ``log1p``, ``arctan2``: NumPy uses its own SIMD versions) replaced by
-  element-wise calls of :mod:`math` (the C library, which numba calls too). With it
+  compiled element-wise calls of the C library (:class:`_Libm`; numba calls the same). With it
   the reference engine and the compiled one do the same IEEE operations on the same
   values, so their results agree to the bit. ``sin``, ``cos`` and ``sqrt`` of NumPy
   already agree with the C library. ``hypot`` must not be used in block math: numba's is its
@@ -29,21 +29,61 @@ import types
 
 import numpy as np
 
-#: numpy functions that :data:`LIBM` replaces by the C library's (via :mod:`math`)
-_LIBM_FUNCS = {"exp": math.exp, "log": math.log, "expm1": math.expm1, "log1p": math.log1p,
-               "arctan2": math.atan2, "hypot": math.hypot}
+#: numpy functions that :data:`LIBM` replaces by the C library's (the names of :mod:`math`)
+_LIBM_FUNCS = {"exp": "exp", "log": "log", "expm1": "expm1", "log1p": "log1p", "arctan2": "atan2"}
 
 
-def _elementwise(fn, nin):
-    uf = np.frompyfunc(fn, nin, 1)
+class _Libm:
+    """``np.<name>`` as a NumPy ufunc that calls the C library's ``math.<name>`` element by element.
 
-    def call(*args):
-        if all(np.ndim(a) == 0 for a in args):
-            return np.float64(fn(*(float(a) for a in args)))
-        return uf(*args).astype(np.float64)
+    Compiled with :func:`numba.vectorize` on first use (cached on disk): a loop that calls
+    the same libm function the fast engine calls, so the values are bitwise the fast
+    engine's (and :mod:`math`'s), at a few ns per element instead of a Python call each.
+    Overflow gives ``inf`` and a domain error ``nan`` (NumPy's rules), as in compiled code.
+    """
 
-    call.__name__ = fn.__name__
-    return call
+    def __init__(self, numpy_name: str, math_name: str):
+        self.__name__ = numpy_name
+        self._math_name, self._ufunc = math_name, None
+
+    def _compile(self):
+        from numba import vectorize
+
+        nin = 2 if self._math_name == "atan2" else 1
+        sig = "float64(float64, float64)" if nin == 2 else "float64(float64)"
+        fn = _LIBM_KERNELS[self._math_name]
+        self._ufunc = vectorize([sig], cache=True)(fn)
+        return self._ufunc
+
+    def __call__(self, *args):
+        uf = self._ufunc or self._compile()
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return uf(*args)
+
+
+# one plain function per libm call, for numba.vectorize (a lambda per name would share a cache entry)
+def _libm_exp(x):
+    return math.exp(x)
+
+
+def _libm_log(x):
+    return math.log(x)
+
+
+def _libm_expm1(x):
+    return math.expm1(x)
+
+
+def _libm_log1p(x):
+    return math.log1p(x)
+
+
+def _libm_atan2(y, x):
+    return math.atan2(y, x)
+
+
+_LIBM_KERNELS = {"exp": _libm_exp, "log": _libm_log, "expm1": _libm_expm1, "log1p": _libm_log1p,
+                 "atan2": _libm_atan2}
 
 
 def _namespace(name: str, **replace) -> types.ModuleType:
@@ -60,8 +100,7 @@ def _where_python(condition, x, y):
     return np.where(condition, x, y)
 
 
-LIBM = _namespace("numpy_libm", where=_where_python,
-                  **{k: _elementwise(f, 2 if k in ("arctan2", "hypot") else 1) for k, f in _LIBM_FUNCS.items()})
+LIBM = _namespace("numpy_libm", where=_where_python, **{k: _Libm(k, f) for k, f in _LIBM_FUNCS.items()})
 
 
 def _where_scalar(condition, x, y):
