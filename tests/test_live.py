@@ -134,11 +134,14 @@ class _Capture:
         self.sent.append(pk.decode(data, 1))
 
 
+CHANNEL = ("127.0.0.1", 9)
+
+
 def _controller():
     from vnsim.live.nodes import Controller
 
     scn = _load("paper/states", 1.0)
-    node = Controller(scn, scn.triggers[1], 0, ("127.0.0.1", 9))
+    node = Controller(scn, scn.triggers[1], 0, CHANNEL)
     node.attach(_Capture())
     return node
 
@@ -152,18 +155,20 @@ def test_controller_filter_counts_and_drops():
     node = _controller()
     first = _data(0, 1, 1)
     for d in (first, first, _data(0, 2, 2, (0,)), _data(5, 1, 3), _data(0, 1, 4, link=9), b"junk", first[:-1] + b"\0"):
-        node.datagram_received(d, None)
-    node.datagram_received(_data(0, 0, 1), None)  # the channel's marker (its own sequence numbers)
+        node.datagram_received(d, CHANNEL)
+    node.datagram_received(_data(0, 3, 6), ("127.0.0.1", 10))  # well formed, but not from the channel
+    node.datagram_received(_data(0, 0, 1), CHANNEL)  # the channel's marker (its own sequence numbers)
     c = node.count
     assert c["dropped:duplicate"] == 1 and c["dropped:out_of_order"] == 1 and c["dropped:wrong_link"] == 1
+    assert c["dropped:wrong_sender"] == 1
     assert c["malformed:length"] == 1 and c["malformed:crc"] == 1 and c["errors"] == 0
     ack, control = node.transport.sent
     assert ack.type is pk.Type.ACK and pk.read_ack(ack.payload) == 2  # packets 1 and 2 arrived
     xh, U = pk.read_control(control.payload, 1)
     assert U == pytest.approx(np.pi / 2 / 4)
-    node.datagram_received(_data(0, 3, 5), None)  # after the marker: stale
+    node.datagram_received(_data(0, 3, 5), CHANNEL)  # after the marker: stale
     assert node.count["dropped:stale"] == 1
-    node.datagram_received(_data(0, 0, 2), None)  # the marker again (a resend): answered from the record
+    node.datagram_received(_data(0, 0, 2), CHANNEL)  # the marker again (a resend): answered from the record
     assert len(node.transport.sent) == 4 and pk.read_ack(node.transport.sent[2].payload) == 2
 
 

@@ -32,6 +32,9 @@ def live_command(
     latency_ms: float = typer.Option(0.0, "--latency-ms", help="Extra latency the channel adds to what it forwards."),
     jitter_ms: float = typer.Option(0.0, "--jitter-ms", help="Extra uniform jitter in [0, J] ms the channel adds."),
     force: bool = typer.Option(False, "--force", help="Replace the results already in OUT."),
+    rt_priority: int = typer.Option(0, "--rt-priority", help="Run the nodes with the real-time policy SCHED_FIFO "
+                                                              "at this priority (1..99; Linux, root or "
+                                                              "CAP_SYS_NICE); 0: the normal scheduler."),
 ):
     """Run one path with the vehicle, the channel emulator and the controller as three processes over UDP.
 
@@ -45,7 +48,8 @@ def live_command(
     from vnsim.resultdir import OutDirError
 
     try:
-        res = run_live(scenario, trigger, out, seconds, speed, lockstep, path, latency_ms, jitter_ms, force)
+        res = run_live(scenario, trigger, out, seconds, speed, lockstep, path, latency_ms, jitter_ms, force,
+                       rt_priority=rt_priority)
     except (ConfigError, OutDirError) as exc:
         fail(str(exc))
     except LiveError as exc:
@@ -85,6 +89,7 @@ def live_node_command(
     speed: float = typer.Option(1.0, "--speed", help="Vehicle: wall time per dt is dt x F."),
     latency_ms: float = typer.Option(0.0, "--latency-ms", help="Channel: extra latency (ms)."),
     jitter_ms: float = typer.Option(0.0, "--jitter-ms", help="Channel: extra jitter (ms)."),
+    rt_priority: int = typer.Option(0, "--rt-priority", help="SCHED_FIFO priority of this node (0: normal)."),
     fd: Optional[int] = typer.Option(None, "--fd", help="Use this inherited, bound UDP socket (the launcher's)."),
     out_file: Optional[str] = typer.Option(None, "--out-file", help="Write the node's results/counters here."),
     ready_file: Optional[str] = typer.Option(None, "--ready-file", help="Create this file once listening."),
@@ -92,7 +97,7 @@ def live_node_command(
     """Run one node of vnsim live alone (addresses configurable, loopback by default)."""
     from vnsim.terminal import fail
     from vnsim.config import ConfigError
-    from vnsim.live.launcher import LiveError, load
+    from vnsim.live.launcher import LiveError, check_rt_priority, load
     from vnsim.live.nodes import main_node
 
     if role not in ("vehicle", "channel", "controller"):
@@ -101,12 +106,13 @@ def live_node_command(
              "controller": _addr("--controller", controller)}
     try:
         scn, trig = load(scenario, trigger, seconds, path)
+        check_rt_priority(rt_priority)
     except (ConfigError, LiveError) as exc:
         fail(str(exc))
     addr = _addr("--bind", bind) if bind else peers[role]
     try:
         main_node(role, scn, trig, path, addr, fd, peers, out_file, ready_file, lockstep, speed, latency_ms,
-                  jitter_ms)
+                  jitter_ms, rt_priority)
     except OSError as exc:
         fail(f"{role}: {exc.strerror or exc}", 1)
     except KeyboardInterrupt:

@@ -190,13 +190,31 @@ def stop(procs: dict, timeout: float = STOP_S):
         p.wait()
 
 
+def check_rt_priority(priority: int) -> None:
+    """Refuse ``--rt-priority`` where SCHED_FIFO cannot be had (raises :class:`LiveError`); 0 is always fine.
+
+    Tried on this process and given back at once, before any node starts.
+    """
+    if priority == 0:
+        return
+    if not 1 <= priority <= 99 or not hasattr(os, "SCHED_FIFO"):
+        raise LiveError(f"--rt-priority: must be 0 (off) or 1..99 on Linux, got {priority}")
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        os.sched_setscheduler(0, old[0], old[1])
+    except PermissionError:
+        raise LiveError("--rt-priority: SCHED_FIFO is not permitted here (it needs root or CAP_SYS_NICE)") from None
+
+
 def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, lockstep: bool = False,
              path: int = 0, latency_ms: float = 0.0, jitter_ms: float = 0.0, force: bool = False,
-             on_started=None, python: str = sys.executable) -> dict:
+             on_started=None, python: str = sys.executable, rt_priority: int = 0) -> dict:
     """Run one path through three node processes; write ``out``; return ``{"summary", "live"}``.
 
     ``on_started(ports)`` (tests) is called with ``{role: port}`` once every node runs, while
     the vehicle goes on; it runs in this thread, so the vehicle's run overlaps it.
+    ``rt_priority`` > 0 runs each node with the real-time policy SCHED_FIFO at that priority.
     """
     from vnsim.resultdir import ResultDir
     from vnsim.results import RESULT_FILES, write_results
@@ -206,6 +224,7 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         raise LiveError(f"--speed: must be > 0, got {speed}")
     if latency_ms < 0 or jitter_ms < 0:
         raise LiveError("--latency-ms/--jitter-ms: must be >= 0")
+    check_rt_priority(rt_priority)
     tx = ResultDir(out, (*RESULT_FILES, *LIVE_FILES), force=force)
     tx.open()
     tmp = Path(tempfile.mkdtemp(prefix="vnsim-live-"))
@@ -230,6 +249,8 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
             common += ["--seconds", repr(float(seconds))]
         if lockstep:
             common.append("--lockstep")
+        if rt_priority:
+            common += ["--rt-priority", str(int(rt_priority))]
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         for role in ROLES:
             if role == "vehicle":
@@ -260,6 +281,7 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
                 raise LiveError(f"node {role} wrote no counters (status {procs[role].returncode})") from None
         wall = time.perf_counter() - t0
         doc = live_document(scn, trigger, path, lockstep, speed, got["live"], node_stats, wall)
+        doc["rt_priority"] = int(rt_priority)
         d = tx.stage()
         (d / "live.json").write_text(json.dumps(doc, indent=1) + "\n")
         figure(scn, got["live"], d / "live.png",

@@ -2,9 +2,11 @@
 
 Every node owns one UDP socket and a :class:`Node` receive filter: a datagram that fails
 :func:`vnsim.live.packets.decode` (length, CRC, magic, version, type, payload), names
-another link, repeats a sequence number already seen from its sender (duplicate), belongs
-to a transmission already closed (stale) or to one not open yet (out of order) is counted
-and dropped; a handler that raises is counted too (``errors``). No datagram stops a node.
+another link, does not come from the address of the node its type comes from (wrong
+sender: a well-formed message from anywhere else), repeats a sequence number already seen
+from its sender (duplicate), belongs to a transmission already closed (stale) or to one
+not open yet (out of order) is counted and dropped; a handler that raises is counted too
+(``errors``). No datagram stops a node.
 
 * :class:`Channel` decides each data packet with the scenario's channel block
   (:func:`vnsim.live.protocol.packet_fates`: the same ``deliver``, the same draws
@@ -31,9 +33,11 @@ report ready, so the first transmission does not wait for a compile).
 from __future__ import annotations
 
 import collections
+import gc
 import heapq
 import itertools
 import json
+import os
 import pickle
 import random
 import select
@@ -55,10 +59,20 @@ KEEP_RECORDS = 64
 RCVBUF = 1 << 22
 
 
+#: counter names of the message types, by type byte
+_NAMES = {int(t): t.name.lower() for t in pk.Type}
+
+
 def _origin(msg: pk.Message) -> str:
     if msg.type is pk.Type.DATA:
         return "channel" if msg.j == 0 else "vehicle"
     return "vehicle" if msg.type is pk.Type.GEOMETRY else "controller"
+
+
+def resolve(addr):
+    """``(host, port)`` as ``recvfrom`` gives the sender: the IPv4 address and the port."""
+    host, port = addr
+    return socket.gethostbyname(host), int(port)
 
 
 def largest_message(n_tx: int) -> int:
@@ -72,8 +86,10 @@ class Node:
 
     role = "node"
 
-    def __init__(self, scn, trigger, path: int):
+    def __init__(self, scn, trigger, path: int, peers=None):
         self.scn, self.trigger, self.path = scn, trigger, int(path)
+        # the peers' addresses (role → (ip, port)): a message is taken only from the node it comes from
+        self.peers = {role: resolve(addr) for role, addr in (peers or {}).items()}
         self.link = self.path & 0xFFFF
         self.n_tx = int(scn.model.n_tx)
         self.packets = int(scn.quantizer.packets)
@@ -85,6 +101,7 @@ class Node:
         self.latency_ns = collections.defaultdict(list)  # type name → one-way latencies
         self._seen = collections.defaultdict(lambda: (collections.deque(), set()))
         self._timers: list = []  # (when, order, function, args): a heap
+        self._outbox = None  # sends held back while poll handles a batch
         self._order = itertools.count()
 
     def attach(self, transport):
@@ -97,6 +114,14 @@ class Node:
         return pk.encode(type_, link=self.link, Rbar=self.packets, seq=self.seq, send_ns=time.monotonic_ns(), **kw)
 
     def send(self, data: bytes, addr, what="sent"):
+        """Send ``data`` to ``addr`` (counted as ``what``); while :meth:`poll` handles a batch of
+        datagrams, at the end of the batch."""
+        if self._outbox is not None:
+            self._outbox.append((data, addr, what))
+        else:
+            self._sendto(data, addr, what)
+
+    def _sendto(self, data: bytes, addr, what):
         try:
             self.transport.sendto(data, addr)
         except (BlockingIOError, InterruptedError):  # a full send buffer: the resend covers it
@@ -105,7 +130,7 @@ class Node:
         except OSError:  # e.g. ICMP port unreachable after a peer stopped: not ours to die of
             self.count["socket_errors"] += 1
             return
-        self.count[f"{what}:{pk.Type(data[3]).name.lower()}"] += 1
+        self.count[what + ":" + _NAMES.get(data[3], "?")] += 1
 
     def later(self, delay: float, fn, *args):
         """Call ``fn(*args)`` ``delay`` s from now (from :meth:`poll`)."""
@@ -120,15 +145,24 @@ class Node:
             wait = max(self._timers[0][0] - now, 0.0)
             timeout = wait if timeout is None else min(timeout, wait)
         ready = select.select([self.transport], [], [], None if timeout is None else max(timeout, 0.0))[0]
-        while ready:
-            try:
-                data, addr = self.transport.recvfrom(self.max_size)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                self.count["socket_errors"] += 1
-                break
-            self.datagram_received(data, addr)
+        # what the batch sends goes out together after it: a receiver woken by the first datagram
+        # finds the others queued (one wake-up per batch; on the VM measured here a wake-up costs
+        # ~0.1 ms of the sender's sendto and as much again until the receiver runs)
+        self._outbox = [] if ready else None
+        try:
+            while ready:
+                try:
+                    data, addr = self.transport.recvfrom(self.max_size)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    self.count["socket_errors"] += 1
+                    break
+                self.datagram_received(data, addr)
+        finally:
+            out, self._outbox = self._outbox, None
+            for data, addr, what in out or ():
+                self._sendto(data, addr, what)
         now = time.perf_counter()
         while self._timers and self._timers[0][0] <= now:
             _, _, fn, args = heapq.heappop(self._timers)
@@ -142,31 +176,41 @@ class Node:
     # --- receiving -----------------------------------------------------------------------------
     def datagram_received(self, data, addr):
         now = time.monotonic_ns()
+        count = self.count
         try:
-            self.count["received"] += 1
+            count["received"] += 1
             try:
                 msg = pk.decode(data, self.n_tx)
             except pk.Malformed as exc:
-                self.count[f"malformed:{exc.reason}"] += 1
+                count["malformed:" + exc.reason] += 1
                 return
             if msg.link != self.link or msg.Rbar != self.packets:
-                self.count["dropped:wrong_link"] += 1
+                count["dropped:wrong_link"] += 1
+                return
+            if self.peers.get(self.hop(msg)) != addr:
+                count["dropped:wrong_sender"] += 1
                 return
             dq, seen = self._seen[_origin(msg)]
             if msg.seq in seen:
-                self.count["dropped:duplicate"] += 1
+                count["dropped:duplicate"] += 1
                 return
             seen.add(msg.seq)
             dq.append(msg.seq)
             if len(dq) > SEQ_WINDOW:
                 seen.discard(dq.popleft())
+            name = _NAMES[msg.type]
             lat = now - msg.send_ns
             if 0 <= lat < 60_000_000_000:
-                self.latency_ns[msg.type.name.lower()].append(lat)
-            self.count[f"accepted:{msg.type.name.lower()}"] += 1
+                self.latency_ns[name].append(lat)
+            count["accepted:" + name] += 1
             self.handle(msg, data, addr)
         except Exception:  # noqa: BLE001 — bad traffic never stops a node; counted
             self.count["errors"] += 1
+
+    def hop(self, msg) -> str:
+        """The node that sends ``msg`` to this one: the channel (the vehicle and the controller
+        hear from nobody else)."""
+        return "channel"
 
     def handle(self, msg, data, addr):  # pragma: no cover - overridden
         raise NotImplementedError
@@ -182,7 +226,7 @@ class Channel(Node):
     role = "channel"
 
     def __init__(self, scn, trigger, path, vehicle, controller, latency_ms=0.0, jitter_ms=0.0, jitter_seed=0):
-        super().__init__(scn, trigger, path)
+        super().__init__(scn, trigger, path, {"vehicle": vehicle, "controller": controller})
         from vnsim.engine import rng
         from vnsim.engine.semantics import inputs
         from vnsim.live.compiled import compiled
@@ -214,6 +258,9 @@ class Channel(Node):
         else:
             self.send(data, addr, what)
         return d
+
+    def hop(self, msg) -> str:
+        return _origin(msg)  # the vehicle's and the controller's messages come straight from them
 
     def decide(self, k, t, L, a, i):
         if k == 0:
@@ -277,7 +324,7 @@ class Controller(Node):
     role = "controller"
 
     def __init__(self, scn, trigger, path, channel):
-        super().__init__(scn, trigger, path)
+        super().__init__(scn, trigger, path, {"channel": channel})
         from vnsim.engine.semantics import config, inputs
         from vnsim.live.compiled import compiled
 
@@ -358,6 +405,15 @@ def _socket(bind=None, fd=None) -> socket.socket:
     return s
 
 
+def no_gc():
+    """No cyclic garbage collection while a node runs (a full collection of the imported modules'
+    objects takes milliseconds; what a node allocates per datagram has no cycles and is freed by
+    reference counting); what was there is collected once and frozen first."""
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+
+
 class _Stop(BaseException):
     """SIGTERM or SIGINT reached a node (a BaseException: no handler counts it as bad traffic)."""
 
@@ -370,6 +426,7 @@ def serve(node: Node, sock: socket.socket, stats_path=None, ready_path=None):
 
     old = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
     node.attach(sock)
+    no_gc()
     try:
         if ready_path:
             with open(ready_path, "w") as f:
@@ -379,6 +436,7 @@ def serve(node: Node, sock: socket.socket, stats_path=None, ready_path=None):
     except _Stop:
         pass
     finally:
+        gc.enable()
         for sig, h in old.items():
             signal.signal(sig, h)
         sock.close()
@@ -388,9 +446,17 @@ def serve(node: Node, sock: socket.socket, stats_path=None, ready_path=None):
 
 
 def main_node(role, scn, trigger, path, bind, fd, peers, out_path=None, ready_path=None, lockstep=True, speed=1.0,
-              latency_ms=0.0, jitter_ms=0.0):
-    """One node as a program (``vnsim live-node``); ``peers`` maps role → ``(host, port)``."""
+              latency_ms=0.0, jitter_ms=0.0, rt_priority=0):
+    """One node as a program (``vnsim live-node``); ``peers`` maps role → ``(host, port)``.
+
+    ``rt_priority`` > 0: the node runs with SCHED_FIFO at that priority (Linux; root or
+    CAP_SYS_NICE): a woken node then runs at once instead of sharing a CPU with what else runs
+    there. The nodes sleep but for the microseconds a step or a datagram takes, and the kernel
+    keeps 5 % of each second for other tasks (``sched_rt_runtime_us``).
+    """
     sock = _socket(bind, fd)
+    if rt_priority:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(rt_priority)))
     if role == "vehicle":
         from vnsim.live.vehicle import run_vehicle
 

@@ -110,26 +110,30 @@ def _payload_size(type_: Type, j: int, n_tx: int) -> int:
     return _GEOM.size
 
 
+_TYPES = {int(t): t for t in Type}
+_FRAME = HEADER.size + CRC.size
+
+
 def decode(data: bytes, n_tx: int | None = None) -> Message:
     """Check and decode one datagram; ``n_tx`` (components) also checks the payload length.
 
     Raises :class:`Malformed`: the checks run in the order of :data:`REASONS`.
     """
-    if len(data) < HEADER.size + CRC.size:
+    n = len(data)
+    if n < _FRAME:
         raise Malformed("length")
     (magic, version, type_, flags, j, Rbar, _, link, length, seq, k, send_ns) = HEADER.unpack_from(data)
-    if len(data) != HEADER.size + length + CRC.size:
+    if n != _FRAME + length:
         raise Malformed("length")
-    if CRC.unpack_from(data, len(data) - CRC.size)[0] != zlib.crc32(data[:-CRC.size]):
+    if CRC.unpack_from(data, n - CRC.size)[0] != zlib.crc32(memoryview(data)[:-CRC.size]):
         raise Malformed("crc")
     if magic != MAGIC:
         raise Malformed("magic")
     if version != VERSION:
         raise Malformed("version")
-    try:
-        t = Type(type_)
-    except ValueError:
-        raise Malformed("type") from None
+    t = _TYPES.get(type_)
+    if t is None:
+        raise Malformed("type")
     if n_tx is not None and length != _payload_size(t, j, n_tx):
         raise Malformed("payload")
     return Message(t, flags, j, Rbar, link, seq, k, send_ns, bytes(data[HEADER.size:HEADER.size + length]))

@@ -32,6 +32,7 @@ RESEND) and answered from the nodes' records, so the result does not depend on i
 
 from __future__ import annotations
 
+import gc
 import time
 
 import numba
@@ -42,7 +43,7 @@ from vnsim.engine.semantics import grid_check as spec_grid_check
 from vnsim.engine.semantics import link_transmission as spec_link_transmission
 from vnsim.live import packets as pk
 from vnsim.live import protocol
-from vnsim.live.nodes import Node
+from vnsim.live.nodes import Node, no_gc
 from vnsim.live.protocol import cell_bits
 
 #: seconds before a transmission is sent again; and before the vehicle gives up
@@ -160,7 +161,7 @@ class Vehicle(Node):
     role = "vehicle"
 
     def __init__(self, scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
-        super().__init__(scn, trigger, path)
+        super().__init__(scn, trigger, path, {"channel": channel})
         self.attach(sock)
         self.channel = channel
         self.lockstep, self.dt, self.step_s = bool(lockstep), float(scn.dt), float(scn.dt) * float(speed)
@@ -195,6 +196,7 @@ class Vehicle(Node):
         t0 = time.perf_counter()
         flags = 0
         while True:
+            # the geometry first: the channel decides the packets' fates with it while the data follow
             self.send(self.message(pk.Type.GEOMETRY, k=k, flags=flags, payload=pk.geometry_payload(t, L, a, i)),
                       self.channel)
             for j in range(1, self.packets + 1):
@@ -283,11 +285,13 @@ def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
     fast.kernel = lambda scn_, trig_: once  # this process runs this one path only
     Hooks.vehicle = node
     wall0 = time.perf_counter()
+    no_gc()
     try:
         stats = fast.run_chunk(scn, trigger, [path], n_blocks=1)
     except LoopStopped:
         raise node.error from None
     finally:
+        gc.enable()
         fast.kernel = saved
         Hooks.vehicle = None
     wall = time.perf_counter() - wall0
