@@ -96,6 +96,7 @@ def test_deep_fade_and_disturbance(trigger):
     assert np.all(tx.R[(tx.t >= 1.5) & (tx.t < 2.1)] == 0)
 
 
+@pytest.mark.slow
 def test_failures_match():
     """Paths that fail (lost link with a bad initial bearing, L <= 0) stop at the same time, same reason."""
     model = AlphaL(alpha0=np.deg2rad(85.0), alphad=np.deg2rad(80.0), L0=3.0, Ld=0.5, K_L=2.0)

@@ -65,6 +65,7 @@ def test_max_chunk_keeps_a_chunk_within_a_quarter():
     assert memory.max_chunk(scn, available=1.0) == 1  # never zero: check() refuses what cannot run
 
 
+@pytest.mark.slow
 def test_estimate_bounds_the_measured_peak():
     """The reference engine's peak (tracemalloc sees NumPy's allocations) stays below the estimate."""
     scn = dataclasses.replace(vnsim.load_scenario("paper/states", runs=6), horizon=2.0, sample_paths=3)

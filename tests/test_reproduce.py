@@ -15,6 +15,9 @@ from typer.testing import CliRunner
 from vnsim.cli import app
 from vnsim.experiments import claims as C
 
+# one worker computes the module's reproduction fixture (``pytest -n auto --dist loadgroup``)
+pytestmark = pytest.mark.xdist_group("reproduce")
+
 FIGS = ("states", "min-ave-tracking-error", "distribution_TT", "distribution-TI-changing-formation",
         "comp_alpha_L", "sdebb-check", "tradeoff")
 

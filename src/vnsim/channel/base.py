@@ -164,9 +164,11 @@ class Channel(abc.ABC):
     # --- array wrappers for callers outside the engines (theory, tests): compiled loops over states ---
     def init_state(self, L, alpha, u):
         """Channel state at ``t = 0`` (bool array ``(P,)``) from uniforms ``u``."""
-        cp = self.params()
-        return np.array([bool(self.math.init(float(Li), float(ai), float(ui), cp))
-                         for Li, ai, ui in zip(np.ravel(L), np.ravel(alpha), np.ravel(u))], dtype=bool)
+        arrs = [np.ascontiguousarray(np.ravel(a), dtype=np.float64)
+                for a in np.broadcast_arrays(*(np.asarray(v, float) for v in (L, alpha, u)))]
+        out = np.zeros(arrs[0].shape[0], bool)
+        _loop(type(self), "init")(*arrs, self.params(), out)
+        return out
 
     def packets_received(self, L, alpha, L_prev, alpha_prev, gap, g, u):
         """Receptions ``X`` ``(P, R̄)`` and the state after the last packet, for arrays of paths."""
@@ -200,6 +202,11 @@ class Channel(abc.ABC):
         return out.reshape(L.shape + (self.packets + 1,))
 
 
+def _init_loop(L, alpha, u, cp, out):
+    for i in range(L.shape[0]):
+        out[i] = channel_init(L[i], alpha[i], u[i], cp)  # noqa: F821
+
+
 def _packets_loop(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X, g_out):
     for i in range(L.shape[0]):
         g_out[i] = channel_packets(L[i], alpha[i], L_prev[i], alpha_prev[i], gap[i], g[i], u[i], cp,  # noqa: F821
@@ -229,8 +236,9 @@ def _loop(cls, which):
         from vnsim.engine._bind import SCALAR, bind
 
         cache = cls.__module__.startswith("vnsim.")
-        fn = {"packets": _packets_loop, "deliver": _deliver_loop, "law": _law_loop}[which]
-        _LOOPS[cls, which] = bind(fn, SCALAR, {"channel_packets": cls.math.packets, "channel_law": cls.math.law},
+        fn = {"init": _init_loop, "packets": _packets_loop, "deliver": _deliver_loop, "law": _law_loop}[which]
+        roles = {"channel_init": cls.math.init, "channel_packets": cls.math.packets, "channel_law": cls.math.law}
+        _LOOPS[cls, which] = bind(fn, SCALAR, roles,
                                   jit=njit(cache=cache, error_model="numpy"), tag=cls.__name__,
                                   share=("channel-loops", cache))
     return _LOOPS[cls, which]
