@@ -181,3 +181,27 @@ def test_no_failure_in_nominal_runs():
     for kind in TRIGGER_KINDS:
         s = run(make_scenario(AlphaL(), GilbertElliott(), make_trigger(kind), runs=2, horizon=1.0))
         assert s.failed_runs == 0 and s.failure_reasons == {}
+
+
+@pytest.mark.parametrize("name, math_name, lo, hi", [("exp", "exp", -700.0, 700.0), ("log", "log", 1e-300, 1e300),
+                                                     ("expm1", "expm1", -40.0, 40.0), ("log1p", "log1p", -0.999, 1e6),
+                                                     ("arctan2", "atan2", -5.0, 5.0)])
+def test_reference_libm_is_the_c_library_bit_for_bit(name, math_name, lo, hi):
+    """``_bind.LIBM`` (the reference engine's numpy) gives :mod:`math`'s values (the C library's) to the bit,
+    on arrays and scalars; where :mod:`math` raises, it follows compiled code: overflow inf, domain nan."""
+    from vnsim.engine import _bind
+
+    rng = np.random.default_rng(7)
+    f, m = getattr(_bind.LIBM, name), getattr(math, math_name)
+    if name == "log":
+        x = np.exp(rng.uniform(np.log(lo), np.log(hi), 5000))
+    else:
+        x = rng.uniform(lo, hi, 5000)
+    args = (x, rng.uniform(lo, hi, 5000)) if name == "arctan2" else (x,)
+    want = np.array([m(*v) for v in zip(*args)])
+    assert np.array_equal(f(*args), want)
+    assert f(*(a[3] for a in args)) == want[3]
+    if name in ("exp", "expm1"):
+        assert f(np.array([1e4]))[0] == np.inf
+    if name == "log":
+        assert f(0.0) == -np.inf and np.isnan(f(-1.0))
