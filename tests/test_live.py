@@ -195,6 +195,7 @@ def test_decode_equals_box_update_with_the_true_value():
 def test_compiled_cell_bits_equal_the_quantizers():
     """The vehicle's encoder (compiled) cuts the cell index of cell_index/packet_bits, saturated and
     non-finite values included."""
+    from vnsim.codec.quantizer import cell_index
     from vnsim.live import protocol
     from vnsim.live.compiled import compiled
 
@@ -207,8 +208,9 @@ def test_compiled_cell_bits_equal_the_quantizers():
         y = xh + U * rng.uniform(-1.3, 1.3, size=3)
         if n % 50 == 0:
             y[n % 3] = (np.nan, np.inf, -np.inf)[n // 50 % 3]
-        cell_bits(y, xh, U, 4, out)
+        saturated = cell_bits(y, xh, U, 4, out)
         np.testing.assert_array_equal(out, protocol.encode(y, xh, U, 4))
+        assert saturated == cell_index(y[None, :], xh[None, :], np.array([U]), 4)[1][0]
 
 
 # --- bad traffic during a lockstep run ------------------------------------------------------------

@@ -80,14 +80,19 @@ def cell_bits(y, xh, U, packets, bits):
     """:func:`encode` for compiled code, into ``bits`` (uint8, ``(R̄, n)``): the cell index of
     :func:`~vnsim.codec.quantizer.cell_index` (the same operations; clamped to the nearest cell
     when ``y`` is outside the box, 0 when not finite), its bits MSB first as
-    :func:`~vnsim.codec.quantizer.packet_bits` cuts them."""
+    :func:`~vnsim.codec.quantizer.packet_bits` cuts them. Returns ``cell_index``'s saturation
+    flag (``y`` outside the box in some component, or not finite)."""
     n_cells = 1 << packets
+    saturated = False
     for c in range(y.shape[0]):
         s = (y[c] - xh[c] + U) / (2.0 * U)
+        if not (s >= 0.0 and s <= 1.0):
+            saturated = True
         f = np.floor((s if np.isfinite(s) else 0.0) * n_cells)
         idx = int(min(max(f, 0.0), n_cells - 1.0))
         for j in range(packets):
             bits[j, c] = (idx >> (packets - 1 - j)) & 1
+    return saturated
 
 
 def received_prefix(arrived: dict, packets: int) -> int:

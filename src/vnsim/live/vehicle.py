@@ -63,22 +63,25 @@ def networked_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, 
     lo, hi = inp.link_off[l], inp.link_off[l + 1]
     U_k = box_half_width(links[l, LK_U], t - links[l, LK_TLAST], cfg)
     bits = np.empty((cfg.packets, hi - lo), np.uint8)
-    cell_bits(y[lo:hi], xh[lo:hi], U_k, cfg.packets, bits)
+    sat = cell_bits(y[lo:hi], xh[lo:hi], U_k, cfg.packets, bits)
     k = int(links[l, LK_K])
     answer = np.empty(hi - lo + 1)  # the controller's x̂(t_k^+), U(t_k^+)
     with numba.objmode(R="int64"):
-        R = Hooks.transmit(k, l, t, L, a, bits, answer)
+        R = Hooks.transmit(k, l, t, L, a, bits, U_k, sat, answer)
     if R < 0:
         raise LoopStopped("the vehicle's node stopped the loop")
     for q in range(X.shape[0]):  # the receptions the ACK reports: its prefix R_k (protocol.reported)
         X[q] = q < R
     R_k, U_before, saturated = spec_link_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law)
-    desync = links[l, LK_U] != answer[hi - lo]
+    # the encoder's (x̂, U) after the jump must be the decoder's; the node's record (R_k, U(t_k), saturated)
+    # the simulator's
+    desync = links[l, LK_U] != answer[hi - lo] or R_k != R or U_before != U_k or saturated != sat
     for c in range(hi - lo):
         desync = desync or xh[lo + c] != answer[c]
         xh[lo + c] = answer[c]
-    with numba.objmode():
-        Hooks.booked(t, R_k, U_before, saturated, desync)
+    if desync:  # never in a correct run: only then a second call into Python
+        with numba.objmode():
+            Hooks.desync()
     return R_k, U_before, saturated
 
 
@@ -102,12 +105,12 @@ class Hooks:
     vehicle = None
 
     @staticmethod
-    def transmit(k, l, t, L, a, bits, answer):
-        return Hooks.vehicle.transmit(k, l, t, L, a, bits, answer)
+    def transmit(k, l, t, L, a, bits, U_k, saturated, answer):
+        return Hooks.vehicle.transmit(k, l, t, L, a, bits, U_k, saturated, answer)
 
     @staticmethod
-    def booked(t, R, U_before, saturated, desync):
-        Hooks.vehicle.booked(t, R, U_before, saturated, desync)
+    def desync():
+        Hooks.vehicle.desync += 1
 
     @staticmethod
     def clock(L, a, x, xh):
@@ -196,12 +199,11 @@ class Vehicle(Node):
         t0 = time.perf_counter()
         flags = 0
         while True:
-            # the geometry first: the channel decides the packets' fates with it while the data follow
-            self.send(self.message(pk.Type.GEOMETRY, k=k, flags=flags, payload=pk.geometry_payload(t, L, a, i)),
-                      self.channel)
-            for j in range(1, self.packets + 1):
-                self.send(self.message(pk.Type.DATA, k=k, j=j, flags=flags,
-                                       payload=pk.data_payload(t, i, bits[j - 1])), self.channel)
+            out = [self.message(pk.Type.GEOMETRY, k=k, flags=flags, payload=pk.geometry_payload(t, L, a, i))]
+            out += [self.message(pk.Type.DATA, k=k, j=j, flags=flags, payload=pk.data_payload(t, i, bits[j - 1]))
+                    for j in range(1, self.packets + 1)]
+            for data in out:  # back to back: the channel, woken by the first, finds the others queued
+                self.send(data, self.channel)
             until = time.perf_counter() + RESEND_S
             while len(self.answer) < 2 and (rest := until - time.perf_counter()) > 0.0:
                 self.poll(rest)
@@ -219,9 +221,11 @@ class Vehicle(Node):
                                payload=pk.geometry_payload(t, L, a, i)), self.channel)
 
     # --- the hooks of the compiled loop (an exception stops the loop; run_vehicle raises it) ----
-    def transmit(self, k, l, t, L, a, bits, answer):
+    def transmit(self, k, l, t, L, a, bits, U_k, saturated, answer):
         """Transmission ``k`` at ``t``: the R̄ packets (``bits[j]``: packet ``j+1``'s) out, ``R_k``
-        back (and the controller's ``x̂(t_k^+)``, ``U(t_k^+)`` into ``answer``); -1 stops the loop."""
+        back (and the controller's ``x̂(t_k^+)``, ``U(t_k^+)`` into ``answer``); -1 stops the loop.
+        The transmission is logged here (``t, R_k, U(t_k), saturated``); the loop checks the log
+        against the simulator's step (``desync``)."""
         try:
             if self.first_hook is None:
                 self.first_hook = time.perf_counter()
@@ -229,15 +233,12 @@ class Vehicle(Node):
             answer[:-1] = xh_c
             answer[-1] = U_c
             self.rtt_s.append(rtt)
+            self.tx.append((float(t), int(R), float(U_k), bool(saturated)))
+            self.tx_steps.append(self.grid + 1)  # in the step that ends at the next grid point
             return int(R)
         except BaseException as exc:  # noqa: BLE001 — Ctrl-C included: the loop stops, run_vehicle raises
             self.error = exc
             return -1
-
-    def booked(self, t, R, U_before, saturated, desync):
-        self.tx.append((float(t), int(R), float(U_before), bool(saturated)))
-        self.tx_steps.append(self.grid + 1)  # in the step that ends at the next grid point
-        self.desync += bool(desync)
 
     def clock(self, L, a, x, xh):
         """Grid point ``i`` (counted here): the trajectory, the geometry, the deadline; 0 stops the loop."""
