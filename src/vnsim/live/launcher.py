@@ -104,6 +104,7 @@ def live_document(scn, trigger, path, lockstep, speed, vehicle_live, node_stats,
         "lateness_ms": None if lockstep else _percentiles(vehicle_live["late_s"], 1e3),
         "setup_s": vehicle_live["setup_s"],
         "round_trip_ms": _percentiles(vehicle_live["round_trip_s"], 1e3),
+        "setup_round_trip_ms": _percentiles(vehicle_live.get("setup_round_trip_s", []), 1e3),
         "latency_ms": lat,
         "latency_note": "one-way, receive minus send time (monotonic clock of this host) per message type at "
                         "each receiving node; data at the controller and ack/control at the vehicle are end "

@@ -169,7 +169,7 @@ class Vehicle(Node):
         self.channel = channel
         self.lockstep, self.dt, self.step_s = bool(lockstep), float(scn.dt), float(scn.dt) * float(speed)
         self.k_wait, self.k_done, self.answer = None, -1, {}
-        self.grid, self.start, self.misses, self.late_s, self.rtt_s = 0, None, 0, [], []
+        self.grid, self.start, self.misses, self.late_s, self.rtt_s, self.setup_rtt_s = 0, None, 0, [], [], []
         self.tx, self.traj, self.desync, self.error, self.first_hook = [], [], 0, None, None
         self.miss_steps, self.tx_steps = [], []  # grid steps that missed their deadline; that transmitted
 
@@ -232,7 +232,9 @@ class Vehicle(Node):
             R, (xh_c, U_c), rtt = self.exchange(int(k), float(t), float(L), float(a), self.grid, bits.tolist())
             answer[:-1] = xh_c
             answer[-1] = U_c
-            self.rtt_s.append(rtt)
+            # real time: the transmissions at t = 0 come before the clock starts (and with the first
+            # calls of everything: ~0.1 s); they are kept apart from the run's round trips
+            (self.rtt_s if self.lockstep or self.start is not None else self.setup_rtt_s).append(rtt)
             self.tx.append((float(t), int(R), float(U_k), bool(saturated)))
             self.tx_steps.append(self.grid + 1)  # in the step that ends at the next grid point
             return int(R)
@@ -299,7 +301,7 @@ def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
     setup = (node.first_hook or wall0) - wall0
     live = {"wall_s": wall, "setup_s": setup, "steps": node.grid, "deadline_misses": node.misses,
             "late_s": node.late_s, "miss_steps": node.miss_steps, "tx_steps": node.tx_steps,
-            "round_trip_s": node.rtt_s, "desync": node.desync, "tx": node.tx,
+            "round_trip_s": node.rtt_s, "setup_round_trip_s": node.setup_rtt_s, "desync": node.desync, "tx": node.tx,
             "traj": node.traj, "state_names": list(scn.model.state_names), "n_state": int(scn.model.n_state),
             "node": node.stats()}
     return stats, live
