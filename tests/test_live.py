@@ -263,9 +263,12 @@ def test_fuzz_during_lockstep_leaves_the_result_unchanged(tmp_path):
             time.sleep(0.003)  # a burst, then room for the run's own datagrams
         s.close()
 
-    res = _run(tmp_path, "paper/states", "ET", 3.0, on_started=fire)
+    # the compiled vehicle runs 3 s in lockstep in a fraction of the ~1.5 s the firing takes; 40 ms of
+    # channel latency each way on ST-markov's ~50 transmissions make the run last ~4 s, so every datagram
+    # is fired while it goes (and show that extra latency leaves the result unchanged)
+    res = _run(tmp_path, "paper/states", "ST-markov", 3.0, on_started=fire, latency_ms=40.0)
     assert sent["n"] >= 10_000
-    _same_as_reference(res, _load("paper/states", 3.0), "ET")
+    _same_as_reference(res, _load("paper/states", 3.0), "ST-markov")
     counts = res["live"]["datagrams"]
     for node in ("vehicle", "channel", "controller"):
         bad = sum(v for k, v in counts[node].items() if k.startswith(("malformed:", "dropped:")))
