@@ -242,6 +242,10 @@ def _run_blocks(cfg, inp, paths, starts, acc, env_min, env_max, srows, traj, txl
                            fail_code, fail_time, fail_detail, final, alpha_end, wk)
 
 
+#: the function :func:`kernel` compiles for each variant (``vnsim live``'s vehicle compiles it with
+#: two roles of its own: :mod:`vnsim.live.vehicle`)
+KERNEL_LOOP = _run_blocks
+
 _VARIANTS: dict = {}
 
 
@@ -257,7 +261,7 @@ def kernel(scn: Scenario, trigger):
         cache = _cacheable(*classes)
         tag = "_".join(c.__name__ for c in classes)
         _VARIANTS[classes] = _bind.bind(
-            _run_blocks, _bind.SCALAR, semantics.roles(scn.model, scn.channel, trigger), tag=tag,
+            KERNEL_LOOP, _bind.SCALAR, semantics.roles(scn.model, scn.channel, trigger), tag=tag,
             share=("fast", cache),
             jit=njit(cache=cache, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True),
             top=njit(cache=cache, parallel=True, error_model="numpy"))

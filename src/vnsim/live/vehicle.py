@@ -118,33 +118,11 @@ class Hooks:
 
 
 def engine_loop(scn, trigger):
-    """The function :func:`vnsim.engine.fast.kernel` compiles (the engine's loop), found by asking it.
+    """The function :func:`vnsim.engine.fast.kernel` compiles (the engine's loop over paths),
+    which the vehicle compiles with its own two roles (:data:`vnsim.engine.fast.KERNEL_LOOP`)."""
+    from vnsim.engine import fast
 
-    That function is private to the engine (and has been renamed as the engine changed); what
-    ``fast.run_chunk`` calls it with is what it takes. So the vehicle compiles the same function
-    with its roles, whatever it is called: ``fast.kernel`` is run with
-    :func:`vnsim.engine._bind.bind` replaced by a spy that records the function and stops.
-    """
-    from vnsim.engine import _bind, fast
-
-    class Found(Exception):
-        pass
-
-    found = []
-
-    def spy(fn, *args, **kwargs):
-        found.append(fn)
-        raise Found
-
-    real, _bind.bind = _bind.bind, spy
-    try:
-        built = fast.kernel(scn, trigger)
-    except Found:
-        return found[0]
-    finally:
-        _bind.bind = real
-    code = built.py_func.__code__  # built before in this process: the function of the same code
-    return next(f for f in vars(fast).values() if getattr(f, "__code__", None) is code)
+    return fast.KERNEL_LOOP
 
 
 def kernel(scn, trigger):
