@@ -86,3 +86,23 @@ def test_sigint_during_vnsim_run_writes_partial_results(tmp_path):
     assert list(doc["schemes"]) == ["ST-sdebb"]  # interrupted in the first scheme
     assert doc["schemes"]["ST-sdebb"]["runs"] == CHUNK  # exactly the chunk that finished
     assert doc["schemes"]["ST-sdebb"]["partial"] is True
+
+
+def test_a_stop_request_ends_with_its_graceful_stop():
+    """A signal received inside ``graceful_stop`` stops its work loop (``check`` raises) and is still
+    reported afterwards (the exit status), but a later loop outside any ``graceful_stop`` (a library
+    call, the next test) is not stopped by it."""
+    import signal
+
+    from vnsim import interrupts
+
+    with interrupts.graceful_stop():
+        interrupts.finished_something()
+        os.kill(os.getpid(), signal.SIGTERM)  # recorded, not raised: something finished
+        with pytest.raises(KeyboardInterrupt):
+            interrupts.check()
+    assert interrupts.requested() == signal.SIGTERM and interrupts.exit_status() == 143
+    interrupts.check()  # outside: no stop
+    with interrupts.graceful_stop():  # a new one starts clean
+        assert interrupts.requested() is None
+        interrupts.check()

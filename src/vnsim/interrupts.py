@@ -38,8 +38,10 @@ def finished_something() -> None:
 
 
 def check() -> None:
-    """Raise ``KeyboardInterrupt`` if a stop was requested (call between units of work)."""
-    if _state.signum is not None:
+    """Raise ``KeyboardInterrupt`` if a stop was requested in the active :func:`graceful_stop`
+    (call between units of work). Outside one, a request of an earlier one (which
+    :func:`requested` still reports, for the exit status) stops nothing."""
+    if _state.active and _state.signum is not None:
         raise KeyboardInterrupt
 
 
