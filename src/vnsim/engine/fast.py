@@ -51,38 +51,49 @@ _PACKAGE_DIR = Path(__file__).resolve().parent.parent
 _KERNEL_SOURCES = ("engine", "dynamics", "channel", "codec", "triggers", "metrics.py")
 
 
-def _package_stamp() -> bytes:
+def source_stamp(names) -> bytes:
+    """The hash of the package's files ``names`` (folders: every ``.py`` below them), in order."""
     h = hashlib.sha256()
-    for name in _KERNEL_SOURCES:
+    for name in names:
         p = _PACKAGE_DIR / name
         for path in sorted(p.rglob("*.py")) if p.is_dir() else [p]:
             h.update(path.read_bytes())
     return h.digest()
 
 
-_STAMP = _package_stamp()
+def install_stamped_locators(stamp: bytes, name: str, accept=None) -> None:
+    """Put numba cache locators in front that stamp the package's functions with ``stamp``.
+
+    A function of a file of this package (and, with ``accept``, for which ``accept(py_func)``
+    is true) is cached under ``stamp`` instead of its own file's time; others go on to the
+    next locators. ``name`` names the locator classes (each install goes in front of the
+    ones before, so a narrower ``accept`` installed later wins for its functions).
+    """
+    def locator(base):
+        class Locator(base):
+            def get_source_stamp(self):
+                return stamp
+
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                if not os.path.abspath(py_file).startswith(str(_PACKAGE_DIR)):
+                    return None
+                if accept is not None and not accept(py_func):
+                    return None
+                return super().from_function(py_func, py_file)
+
+        Locator.__name__ = Locator.__qualname__ = name + base.__name__
+        return Locator
+
+    caching.CacheImpl._locator_classes = [
+        locator(b) for b in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                             caching.UserWideCacheLocator)] + list(caching.CacheImpl._locator_classes)
 
 
-def _with_package_stamp(base):
-    class Locator(base):
-        def get_source_stamp(self):
-            return _STAMP
-
-        @classmethod
-        def from_function(cls, py_func, py_file):
-            if not os.path.abspath(py_file).startswith(str(_PACKAGE_DIR)):
-                return None
-            return super().from_function(py_func, py_file)
-
-    Locator.__name__ = Locator.__qualname__ = "Vnsim" + base.__name__
-    return Locator
-
+_STAMP = source_stamp(_KERNEL_SOURCES)
 
 if not getattr(caching.CacheImpl, "_vnsim_locators", False):
-    caching.CacheImpl._locator_classes = [
-        _with_package_stamp(b)
-        for b in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator)
-    ] + list(caching.CacheImpl._locator_classes)
+    install_stamped_locators(_STAMP, "Vnsim")
     caching.CacheImpl._vnsim_locators = True
 
 

@@ -12,32 +12,19 @@ functions the fast engine compiles, so the same bits as the reference engine.
 Every copy gets the tag ``live_<variant>_<block classes>`` in its qualified name: two
 bindings with different roles (the vehicle binds the channel step to the network) never
 share a cache entry, and none is shared with the fast engine's. numba checks a cached
-function against its own file only; :class:`_Locator` stamps every ``live`` copy with
+function against its own file only; the locators installed here
+(:func:`vnsim.engine.fast.install_stamped_locators`) stamp every ``live`` copy with
 the hash of the sources it may compile code from (the blocks, the engine, the metrics
 and this package), so editing any of them recompiles.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-from pathlib import Path
-
-_PACKAGE_DIR = Path(__file__).resolve().parent.parent
 #: the sources compiled code may come from (the live modules that hold functions written for numba)
 _SOURCES = ("engine", "dynamics", "channel", "codec", "triggers", "metrics.py", "live/compiled.py",
             "live/protocol.py", "live/vehicle.py")
 #: first part of the tag of every copy compiled here (the locator recognises them by it)
 TAG = "live"
-
-
-def _stamp() -> bytes:
-    h = hashlib.sha256()
-    for name in _SOURCES:
-        p = _PACKAGE_DIR / name
-        for path in sorted(p.rglob("*.py")) if p.is_dir() else [p]:
-            h.update(path.read_bytes())
-    return h.digest()
 
 
 _LOCATORS = False
@@ -48,29 +35,10 @@ def _install_locators():
     global _LOCATORS
     if _LOCATORS:
         return
-    import vnsim.engine.fast  # noqa: F401 (installs its locators in front; ours go in front of those)
-    from numba.core import caching
+    from vnsim.engine import fast  # installs its locators in front; ours go in front of those
 
-    stamp = _stamp()
-
-    def locator(base):
-        class Locator(base):
-            def get_source_stamp(self):
-                return stamp
-
-            @classmethod
-            def from_function(cls, py_func, py_file):
-                if f"__{TAG}_" not in py_func.__qualname__ or not os.path.abspath(py_file).startswith(
-                        str(_PACKAGE_DIR)):
-                    return None
-                return super().from_function(py_func, py_file)
-
-        Locator.__name__ = Locator.__qualname__ = "VnsimLive" + base.__name__
-        return Locator
-
-    caching.CacheImpl._locator_classes = [
-        locator(b) for b in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
-                             caching.UserWideCacheLocator)] + list(caching.CacheImpl._locator_classes)
+    fast.install_stamped_locators(fast.source_stamp(_SOURCES), "VnsimLive",
+                                  accept=lambda py_func: f"__{TAG}_" in py_func.__qualname__)
     _LOCATORS = True
 
 
