@@ -29,38 +29,6 @@ import types
 
 import numpy as np
 
-#: numpy functions that :data:`LIBM` replaces by the C library's (the names of :mod:`math`)
-_LIBM_FUNCS = {"exp": "exp", "log": "log", "expm1": "expm1", "log1p": "log1p", "arctan2": "atan2"}
-
-
-class _Libm:
-    """``np.<name>`` as a NumPy ufunc that calls the C library's ``math.<name>`` element by element.
-
-    Compiled with :func:`numba.vectorize` on first use (cached on disk): a loop that calls
-    the same libm function the fast engine calls, so the values are bitwise the fast
-    engine's (and :mod:`math`'s), at a few ns per element instead of a Python call each.
-    Overflow gives ``inf`` and a domain error ``nan`` (NumPy's rules), as in compiled code.
-    """
-
-    def __init__(self, numpy_name: str, math_name: str):
-        self.__name__ = numpy_name
-        self._math_name, self._ufunc = math_name, None
-
-    def _compile(self):
-        from numba import vectorize
-
-        nin = 2 if self._math_name == "atan2" else 1
-        sig = "float64(float64, float64)" if nin == 2 else "float64(float64)"
-        fn = _LIBM_KERNELS[self._math_name]
-        self._ufunc = vectorize([sig], cache=True)(fn)
-        return self._ufunc
-
-    def __call__(self, *args):
-        uf = self._ufunc or self._compile()
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            return uf(*args)
-
-
 # one plain function per libm call, for numba.vectorize (a lambda per name would share a cache entry)
 def _libm_exp(x):
     return math.exp(x)
@@ -82,8 +50,35 @@ def _libm_atan2(y, x):
     return math.atan2(y, x)
 
 
-_LIBM_KERNELS = {"exp": _libm_exp, "log": _libm_log, "expm1": _libm_expm1, "log1p": _libm_log1p,
-                 "atan2": _libm_atan2}
+#: numpy functions that :data:`LIBM` replaces by the C library's, and the call of :mod:`math` each makes
+_LIBM_FUNCS = {"exp": _libm_exp, "log": _libm_log, "expm1": _libm_expm1, "log1p": _libm_log1p,
+               "arctan2": _libm_atan2}
+
+
+class _Libm:
+    """``np.<name>`` as a NumPy ufunc that calls the C library (``fn``: one call of :mod:`math`) element by element.
+
+    Compiled with :func:`numba.vectorize` on first use (cached on disk): a loop that calls
+    the same libm function the fast engine calls, so the values are bitwise the fast
+    engine's (and :mod:`math`'s), at a few ns per element instead of a Python call each.
+    Overflow gives ``inf`` and a domain error ``nan`` (NumPy's rules), as in compiled code.
+    """
+
+    def __init__(self, numpy_name: str, fn):
+        self.__name__ = numpy_name
+        self._fn, self._ufunc = fn, None
+
+    def _compile(self):
+        from numba import vectorize
+
+        sig = "float64(" + ", ".join(["float64"] * self._fn.__code__.co_argcount) + ")"
+        self._ufunc = vectorize([sig], cache=True)(self._fn)
+        return self._ufunc
+
+    def __call__(self, *args):
+        uf = self._ufunc or self._compile()
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return uf(*args)
 
 
 def _namespace(name: str, **replace) -> types.ModuleType:
