@@ -29,6 +29,8 @@ import types
 
 import numpy as np
 
+from vnsim.kernel import lanes
+
 # one plain function per libm call, for numba.vectorize (a lambda per name would share a cache entry)
 def _libm_exp(x):
     return math.exp(x)
@@ -123,10 +125,13 @@ def install_numba_overloads():
 
     scalar = (nbt.Boolean, nbt.Number)
 
+    lanes.install_numba_overloads()
+
     @overload(_where_scalar)
     def _where_impl(condition, x, y):
         if isinstance(condition, scalar) and isinstance(x, scalar) and isinstance(y, scalar):
-            return lambda condition, x, y: x if condition else y
+            # one select instruction, never a branch: every lane of a SIMD loop runs the same code
+            return lambda condition, x, y: lanes.select(condition, x, y)
         return lambda condition, x, y: np.where(condition, x, y)
 
     @overload(np.clip)
@@ -154,7 +159,10 @@ def _code_names(code) -> set:
 
 
 def _is_block_function(v) -> bool:
-    return isinstance(v, types.FunctionType) and not v.__module__.startswith(("numpy", "numba", "math"))
+    """A plain Python function to bind: not NumPy's, numba's or math's, and not one with numba overloads
+    (:mod:`vnsim.kernel.lanes`: numba must see the original to pick its compiled form)."""
+    return (isinstance(v, types.FunctionType) and not v.__module__.startswith(("numpy", "numba", "math"))
+            and not getattr(v, "_numba_overloaded", False))
 
 
 def _uses_roles(fn, roles: dict, seen=None) -> bool:
@@ -170,11 +178,13 @@ def _uses_roles(fn, roles: dict, seen=None) -> bool:
                if _is_block_function(v := fn.__globals__.get(n)))
 
 
-#: role-free copies shared by every binding with the same ``share`` key (compiled once)
+#: role-free copies shared by every binding with the same ``share`` key (compiled once); each entry keeps
+#: the original function alive, so its ``id`` is never reused by another
 _SHARED: dict = {}
 
 
-def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=None, _memo=None):
+def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=None, _memo=None, lane_jit=None,
+         inline_jit=None, _inline=False):
     """A copy of ``fn`` whose globals see ``np_module`` as ``np`` and ``roles`` by name.
 
     Plain functions that ``fn`` calls (through its globals or ``roles``) are bound the
@@ -184,28 +194,45 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
     on the roles, so that copies bound to different blocks never share a numba cache
     entry; copies that do not depend on them are shared by all bindings with the same
     ``share`` key (so each is compiled once).
+
+    Lane loops (functions marked by :func:`vnsim.kernel.lanes.lane_loop`) are compiled with
+    ``lane_jit`` when it is given, and every function they call, directly or not, with
+    ``inline_jit`` (numba inlines it into the loop, so LLVM sees one straight-line body it
+    can vectorise); a function called both from a lane loop and elsewhere gets one copy of each.
     """
     memo = {} if _memo is None else _memo
-    if id(fn) in memo:
-        return memo[id(fn)]
+    mkey = (id(fn), _inline)
+    if mkey in memo:
+        return memo[mkey]
+    lane = lane_jit is not None and getattr(fn, "_lane_loop", False)
     shared = share is not None and top is None and not _uses_roles(fn, roles)
-    if shared and (share, id(fn)) in _SHARED:
-        memo[id(fn)] = _SHARED[share, id(fn)]
-        return memo[id(fn)]
+    skey = (share, id(fn), _inline)
+    if shared and skey in _SHARED:
+        memo[mkey] = _SHARED[skey][1]
+        return memo[mkey]
     g = dict(fn.__globals__)
     g["np"] = np_module
     g.update(roles)
     out = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
-    out.__qualname__ = f"{fn.__qualname__}__{tag}" if tag and not shared else fn.__qualname__
+    suffix = "__inl" if _inline else ""
+    out.__qualname__ = (f"{fn.__qualname__}__{tag}" if tag and not shared else fn.__qualname__) + suffix
     out.__module__, out.__doc__ = fn.__module__, fn.__doc__
-    memo[id(fn)] = out
+    memo[mkey] = out
+    child_inline = (_inline or lane) and inline_jit is not None
     for name in _code_names(fn.__code__):
         v = g.get(name)
         if _is_block_function(v):
-            g[name] = bind(v, np_module, roles, jit, tag, None, share, memo)
-    compile_ = top if top is not None else jit
+            g[name] = bind(v, np_module, roles, jit, tag, None, share, memo, lane_jit, inline_jit, child_inline)
+    if top is not None:
+        compile_ = top
+    elif lane:
+        compile_ = lane_jit
+    elif _inline:
+        compile_ = inline_jit
+    else:
+        compile_ = jit
     result = out if compile_ is None else compile_(out)
-    memo[id(fn)] = result
+    memo[mkey] = result
     if shared:
-        _SHARED[share, id(fn)] = result
+        _SHARED[skey] = (fn, result)
     return result

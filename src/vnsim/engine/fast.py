@@ -34,8 +34,10 @@ from numba.core import caching
 from vnsim.engine import _bind, run_in_chunks, scheme_meta, semantics
 from vnsim.engine.reference import failure_reasons, lost_at_horizon
 from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream, uniform_keyed
-from vnsim.engine.semantics import (LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, grid_check,
-                                    link_fires, link_transmission, rk4_step, start_link_l)
+from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, grid_check, link_fires,
+                                    link_transmission, rk4_step, start_link_l, track)
+from vnsim.kernel import lanes
+from vnsim.kernel.lanes import lane_loop, select, stack_empty
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
 from vnsim.codec.quantizer import grow
 from vnsim.scenario import Scenario
@@ -123,6 +125,41 @@ class AccArrays(NamedTuple):
     link_saturations: np.ndarray
 
 
+class LaneWork(NamedTuple):
+    """The state of one group of ``W`` lanes (paths in lockstep), structure of arrays: ``X[c, ℓ]``."""
+
+    X: np.ndarray  # (n_state, W) true state
+    XH: np.ndarray  # (n_tx, W) estimate x̂
+    Wn: np.ndarray  # (n_dist, W) disturbance of the step
+    H: np.ndarray  # (W,) length of the step's (last) RK4 step
+    tau: np.ndarray  # (W,) time the lane has been integrated to within the step
+    tmin: np.ndarray  # (W,) earliest scheduled transmission over the lane's links
+    alive: np.ndarray  # (W,) bool: a path that has not failed (padding lanes are never alive)
+    mask: np.ndarray  # (W,) bool: lanes the step integrates
+    fire: np.ndarray  # (W,) bool: lanes whose grid test fired
+    code: np.ndarray  # (W,) int64 failure code at the grid point
+    lost: np.ndarray  # (W,) time spent outside the antenna range
+    detail: np.ndarray  # (W,) model_broken's value
+    XBAR: np.ndarray  # (n_out, W) |outputs − set-point| at the last grid point
+    XB: np.ndarray  # (n_out, W) outputs − set-point at the grid point
+    OUT: np.ndarray  # (n_out, W) outputs at the grid point (envelopes)
+    NORM: np.ndarray  # (W,) stability norm at the grid point
+    EI: np.ndarray  # (n_out, W) ∫|x̄| dt
+    ES: np.ndarray  # (n_out, W) ∫x̄² dt
+    EM: np.ndarray  # (n_out, W) max |x̄|
+    links: np.ndarray  # (W, K, LK_N) link states
+    keys: np.ndarray  # (W, K) uint64 channel-stream keys
+    knoise: np.ndarray  # (W,) uint64 noise-stream keys
+    nlog: np.ndarray  # (W,) int64 transmissions logged (sample paths)
+    x1: np.ndarray  # one lane's x, x̂, outputs and the transmission's work arrays
+    xh1: np.ndarray
+    out1: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    Xp: np.ndarray
+    law: np.ndarray
+
+
 def _log(txlog, srow, n_log, t, R, U_k, sat, l):
     """Append a transmission of link ``l`` to a sample path's log (rows past its capacity are only counted)."""
     if srow >= 0 and n_log < txlog.shape[1]:
@@ -134,123 +171,286 @@ def _log(txlog, srow, n_log, t, R, U_k, sat, l):
     return n_log + 1
 
 
-def _snapshot(cfg, traj, srow, i, t, x, xh, links):
+def _snapshot(cfg, traj, srow, i, t, wk, ln):
+    """Row ``i`` of a sample path's trajectory: ``x``, ``x̂`` and each link's ``U(t)``."""
     if srow >= 0:
-        for c in range(x.shape[0]):
-            traj[srow, i, c] = x[c]
-        for c in range(xh.shape[0]):
-            traj[srow, i, x.shape[0] + c] = xh[c]
-        for l in range(links.shape[0]):
-            traj[srow, i, x.shape[0] + xh.shape[0] + l] = grow(links[l, LK_U], t - links[l, LK_TLAST], cfg.L_e,
-                                                               cfg.L_w, cfg.M)
+        n, m = wk.X.shape[0], wk.XH.shape[0]
+        for c in range(n):
+            traj[srow, i, c] = wk.X[c, ln]
+        for c in range(m):
+            traj[srow, i, n + c] = wk.XH[c, ln]
+        for l in range(wk.links.shape[1]):
+            traj[srow, i, n + m + l] = grow(wk.links[ln, l, LK_U], t - wk.links[ln, l, LK_TLAST], cfg.L_e, cfg.L_w,
+                                            cfg.M)
 
 
-def _envelope(env_min, env_max, i, out):
-    for c in range(out.shape[0]):
-        env_min[i, c] = min(env_min[i, c], out[c])
-        env_max[i, c] = max(env_max[i, c], out[c])
+# --- lane loops: straight-line block math over the lanes of a group, vectorised by LLVM ----------
+# N_STATE, N_TX, N_DIST, N_OUT are compile-time constants of the variant (roles, see lane_roles)
+@lane_loop
+def lanes_rk4(X, XH, Wn, H, mp, mask, lo, hi):
+    """One RK4 step of length ``H[ℓ]`` (:func:`~vnsim.engine.semantics.rk4_step`) of lanes ``lo..hi−1`` where ``mask``."""
+    for i in range(lo, hi):
+        ln = np.uint64(i)  # unsigned: no wrap-around test on the index, so the loop vectorises
+        x = stack_empty(N_STATE)  # noqa: F821 (lane constants, see lane_roles)
+        xh = stack_empty(N_TX)  # noqa: F821
+        w = stack_empty(N_DIST)  # noqa: F821
+        ws = (stack_empty(N_STATE), stack_empty(N_STATE), stack_empty(N_STATE), stack_empty(N_STATE),  # noqa: F821
+              stack_empty(N_TX), stack_empty(N_TX), stack_empty(N_TX), stack_empty(N_TX),  # noqa: F821
+              stack_empty(N_STATE), stack_empty(N_TX))  # noqa: F821
+        for c in range(N_STATE):  # noqa: F821
+            x[c] = X[c, ln]
+        for c in range(N_TX):  # noqa: F821
+            xh[c] = XH[c, ln]
+        for c in range(N_DIST):  # noqa: F821
+            w[c] = Wn[c, ln]
+        rk4_step(x, xh, w, H[ln], mp, ws)
+        a = mask[ln]
+        for c in range(N_STATE):  # noqa: F821
+            X[c, ln] = select(a, x[c], X[c, ln])
+        for c in range(N_TX):  # noqa: F821
+            XH[c, ln] = select(a, xh[c], XH[c, ln])
 
 
-def _simulate_path(cfg, inp, path, j, acc, env_min, env_max, srow, traj, txlog, ntx, fail_code, fail_time,
-                   fail_detail, final, alpha_end, wk):
-    """Path ``path`` (row ``j``) over the horizon: the reference engine's loop for one path."""
-    x, xh, link, y, u, Xp, law, ws, out, xbar, xb, w, keys, e, xs = wk
-    N, dt, T_end, K = cfg.n_steps, cfg.dt, cfg.horizon, cfg.n_links
-    sp = inp.setpoint
-    for c in range(cfg.n_state):
-        x[c] = inp.x0[c]
-    for c in range(cfg.n_tx):
-        xh[c] = inp.xh0[c]
-    key_noise = key_scalar(cfg.seed, path, STREAM_NOISE)
-    key_init = key_scalar(cfg.seed, path, STREAM_INIT)
-    for l in range(K):  # link l: its own channel stream and initial counter (see vnsim.engine.rng)
-        keys[l] = key_scalar(cfg.seed, path, link_stream(l))
-        start_link_l(cfg, inp, l, x, uniform_keyed(key_init, l), link[l])
-    model_outputs(x, inp.mp, out)  # noqa: F821 (a role, see vnsim.engine._bind)
-    for c in range(cfg.n_out):
-        xbar[c] = np.abs(out[c] - sp[c])
-        acc.abs_error_max[j, c] = xbar[c]
-        xb[c] = out[c] - sp[c]
-    _envelope(env_min, env_max, 0, out)
-    book_norm(acc.stab_at, acc.stab_sup, j, 0, weighted_norm(xb, inp.weights), cfg.stab_m)
-    n_log = 0
-    for l in range(K):  # every link transmits at t = 0, in link order
-        R, U_k, sat = link_transmission(cfg, inp, l, 0.0, x, xh, link, keys, acc, j, y, u, Xp, law)
-        n_log = _log(txlog, srow, n_log, 0.0, R, U_k, sat, l)
-    _snapshot(cfg, traj, srow, 0, 0.0, x, xh, link)
+@lane_loop
+def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weights, XBAR, XB, OUT, NORM, EI, ES, EM,
+               lo, hi):
+    """The grid point of lanes ``lo..hi−1``: failure rules (:func:`~vnsim.engine.semantics.grid_check`), outputs,
+    the tracking error (:func:`~vnsim.engine.semantics.track`) and the stability norm, for lanes ``alive``."""
+    for i in range(lo, hi):
+        ln = np.uint64(i)
+        x = stack_empty(N_STATE)  # noqa: F821
+        xh = stack_empty(N_TX)  # noqa: F821
+        out = stack_empty(N_OUT)  # noqa: F821
+        xbar = stack_empty(N_OUT)  # noqa: F821
+        xb = stack_empty(N_OUT)  # noqa: F821
+        ei = stack_empty(N_OUT)  # noqa: F821
+        es = stack_empty(N_OUT)  # noqa: F821
+        em = stack_empty(N_OUT)  # noqa: F821
+        for c in range(N_STATE):  # noqa: F821
+            x[c] = X[c, ln]
+        for c in range(N_TX):  # noqa: F821
+            xh[c] = XH[c, ln]
+        for c in range(N_OUT):  # noqa: F821
+            xbar[c] = XBAR[c, ln]
+            ei[c] = EI[c, ln]
+            es[c] = ES[c, ln]
+            em[c] = EM[c, ln]
+        a = alive[ln]
+        k, lost_new, d = grid_check(x, xh, mp, lost[ln], dt, lost_link_s)
+        ok = a & (k == 0)
+        lost[ln] = select(a, lost_new, lost[ln])
+        code[ln] = select(a, k, 0)
+        detail[ln] = d
+        model_outputs(x, mp, out)  # noqa: F821
+        track(out, sp, xbar, ei, es, em, xb, dt, ok)
+        for c in range(N_OUT):  # noqa: F821
+            XBAR[c, ln] = xbar[c]
+            EI[c, ln] = ei[c]
+            ES[c, ln] = es[c]
+            EM[c, ln] = em[c]
+            XB[c, ln] = xb[c]
+            OUT[c, ln] = out[c]
+        NORM[ln] = weighted_norm(xb, weights)
+
+
+@lane_loop
+def lanes_fires(X, XH, XB, inp, l, alive, fire, lo, hi):
+    """The grid test of link ``l`` (:func:`~vnsim.engine.semantics.link_fires`) in lanes ``lo..hi−1`` that are alive."""
+    for i in range(lo, hi):
+        ln = np.uint64(i)
+        x = stack_empty(N_STATE)  # noqa: F821
+        xh = stack_empty(N_TX)  # noqa: F821
+        y = stack_empty(N_TX)  # noqa: F821
+        e = stack_empty(N_TX)  # noqa: F821
+        xb = stack_empty(N_OUT)  # noqa: F821
+        xs = stack_empty(N_XBAR)  # noqa: F821
+        for c in range(N_STATE):  # noqa: F821
+            x[c] = X[c, ln]
+        for c in range(N_TX):  # noqa: F821
+            xh[c] = XH[c, ln]
+        for c in range(N_OUT):  # noqa: F821
+            xb[c] = XB[c, ln]
+        model_measured(x, inp.mp, y)  # noqa: F821
+        f = link_fires(inp, l, y, xh, xb, e, xs)
+        fire[ln] = alive[ln] & f
+
+
+@lane_loop
+def lanes_noise(Wn, knoise, step, M, lo, hi):
+    """The disturbance of grid step ``step`` (uniform in ``[−M, M]``, SPEC 4) in lanes ``lo..hi−1``."""
+    for i in range(lo, hi):
+        ln = np.uint64(i)
+        for c in range(N_DIST):  # noqa: F821
+            Wn[c, ln] = M * (2.0 * uniform_keyed(knoise[ln], step * N_DIST + c) - 1.0)  # noqa: F821
+
+
+# --- one group of lanes over the horizon ---------------------------------------------------------
+def _transmit(cfg, inp, wk, ln, l, t, acc, j, srow, txlog):
+    """The transmission of link ``l`` of lane ``ln`` at ``t`` (SPEC 4), on the lane's state; logged."""
+    for c in range(wk.x1.shape[0]):
+        wk.x1[c] = wk.X[c, ln]
+    for c in range(wk.xh1.shape[0]):
+        wk.xh1[c] = wk.XH[c, ln]
+    R, U_k, sat = link_transmission(cfg, inp, l, t, wk.x1, wk.xh1, wk.links[ln], wk.keys[ln], acc, j, wk.y, wk.u,
+                                    wk.Xp, wk.law)
+    for c in range(wk.x1.shape[0]):  # on_reception may write states the receiver keeps
+        wk.X[c, ln] = wk.x1[c]
+    for c in range(wk.xh1.shape[0]):
+        wk.XH[c, ln] = wk.xh1[c]
+    tm = wk.links[ln, 0, LK_TNEXT]
+    for k in range(1, wk.links.shape[1]):
+        tm = min(tm, wk.links[ln, k, LK_TNEXT])
+    wk.tmin[ln] = tm
+    wk.nlog[ln] = _log(txlog, srow, wk.nlog[ln], t, R, U_k, sat, l)
+
+
+def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, wk):
+    """Lanes ``0..nl−1`` take paths ``paths[j0 : j0 + nl]`` at ``t = 0``: state, links, outputs, first transmissions."""
+    W, K, sp = wk.H.shape[0], wk.links.shape[1], inp.setpoint
+    for ln in range(W):
+        live = ln < nl
+        wk.alive[ln] = live
+        wk.tmin[ln] = np.inf
+        wk.lost[ln] = 0.0
+        wk.nlog[ln] = 0
+        for c in range(wk.X.shape[0]):
+            wk.X[c, ln] = inp.x0[c]
+        for c in range(wk.XH.shape[0]):
+            wk.XH[c, ln] = inp.xh0[c]
+        for c in range(wk.Wn.shape[0]):
+            wk.Wn[c, ln] = 0.0
+        for c in range(wk.EI.shape[0]):
+            wk.EI[c, ln] = 0.0
+            wk.ES[c, ln] = 0.0
+        if not live:
+            for c in range(wk.EM.shape[0]):
+                wk.XBAR[c, ln] = 0.0
+                wk.EM[c, ln] = 0.0
+            continue
+        j, path = j0 + ln, paths[j0 + ln]
+        wk.knoise[ln] = key_scalar(cfg.seed, path, STREAM_NOISE)
+        key_init = key_scalar(cfg.seed, path, STREAM_INIT)
+        for l in range(K):  # link l: its own channel stream and initial counter (see vnsim.engine.rng)
+            wk.keys[ln, l] = key_scalar(cfg.seed, path, link_stream(l))
+            start_link_l(cfg, inp, l, inp.x0, uniform_keyed(key_init, l), wk.links[ln, l])
+        model_outputs(inp.x0, inp.mp, wk.out1)  # noqa: F821 (a role, see vnsim.engine._bind)
+        for c in range(wk.out1.shape[0]):
+            wk.XBAR[c, ln] = np.abs(wk.out1[c] - sp[c])
+            wk.EM[c, ln] = wk.XBAR[c, ln]
+            wk.XB[c, ln] = wk.out1[c] - sp[c]
+            env_min[0, c] = min(env_min[0, c], wk.out1[c])
+            env_max[0, c] = max(env_max[0, c], wk.out1[c])
+        book_norm(acc.stab_at, acc.stab_sup, j, 0, weighted_norm(wk.XB[:, ln], inp.weights), cfg.stab_m)
+        for l in range(K):  # every link transmits at t = 0, in link order
+            _transmit(cfg, inp, wk, ln, l, 0.0, acc, j, srows[j], txlog)
+        _snapshot(cfg, traj, srows[j], 0, 0.0, wk, ln)
+
+
+def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time,
+                    fail_detail, final, alpha_end, wk):
+    """Paths ``paths[j0 : j0 + nl]`` (rows ``j0..``) in the lanes of ``wk`` over the horizon (SPEC 4).
+
+    Per grid step: the disturbance; lane by lane, the transmissions due inside the step,
+    each reached by a partial RK4 step of that lane alone (rare: a self-triggered path
+    transmits every few tens of steps); then one RK4 step of every lane to the grid
+    point (the lanes in lockstep); the failure rules, outputs, tracking error and norm of
+    every lane; the envelope, booking and failures lane by lane; the grid test.
+    """
+    N, dt, T_end, K, W = cfg.n_steps, cfg.dt, cfg.horizon, cfg.n_links, wk.H.shape[0]
+    _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, wk)
+    noisy = cfg.M != 0.0 and cfg.n_dist > 0
     for i in range(N):
         t0, t1 = i * dt, (i + 1) * dt
-        for c in range(cfg.n_dist):
-            w[c] = cfg.M * (2.0 * uniform_keyed(key_noise, i * cfg.n_dist + c) - 1.0) if cfg.M != 0.0 else 0.0
-        tau = t0
-        # integrate to the grid point, stopping exactly at scheduled transmissions
-        while True:
-            first = np.int64(0)  # the earliest due link, the first among equals (not a literal: one signature)
-            for l in range(1, K):
-                if link[l, LK_TNEXT] < link[first, LK_TNEXT]:
-                    first = l
-            t_next = link[first, LK_TNEXT]
-            due = (t_next < t1 + TIME_EPS) and (t_next < T_end - TIME_EPS)
-            target = t_next if due else t1
-            if target > tau:
-                rk4_step(x, xh, w, target - tau, inp.mp, ws)
-            tau = target
-            if not due:
-                break
-            R, U_k, sat = link_transmission(cfg, inp, first, t_next, x, xh, link, keys, acc, j, y, u, Xp, law)
-            n_log = _log(txlog, srow, n_log, t_next, R, U_k, sat, first)
+        if noisy:
+            lanes_noise(wk.Wn, wk.knoise, i, cfg.M, 0, W)
+        for ln in range(W):
+            wk.tau[ln] = t0
+            if wk.alive[ln] and wk.tmin[ln] < t1 + TIME_EPS:
+                j = j0 + ln
+                while True:  # transmissions due inside the step, reached exactly
+                    first = np.int64(0)  # the earliest due link, the first among equals
+                    for l in range(1, K):
+                        if wk.links[ln, l, LK_TNEXT] < wk.links[ln, first, LK_TNEXT]:
+                            first = l
+                    t_next = wk.links[ln, first, LK_TNEXT]
+                    if not ((t_next < t1 + TIME_EPS) and (t_next < T_end - TIME_EPS)):
+                        break
+                    if t_next > wk.tau[ln]:
+                        wk.H[ln] = t_next - wk.tau[ln]
+                        lanes_rk4(wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.alive, ln, ln + 1)
+                    wk.tau[ln] = t_next
+                    _transmit(cfg, inp, wk, ln, first, t_next, acc, j, srows[j], txlog)
+        for ln in range(W):
+            wk.H[ln] = t1 - wk.tau[ln]
+            wk.mask[ln] = wk.alive[ln] and t1 > wk.tau[ln]
+        lanes_rk4(wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.mask, 0, W)
         # grid point i + 1
-        code, lost, detail = grid_check(x, xh, inp.mp, link[0, LK_LOST], dt, cfg.lost_link_s)
-        link[0, LK_LOST] = lost
-        if code != 0:  # the path stops; a sample path keeps the state that failed, NaN after it
-            fail_code[j] = code
-            fail_time[j] = t1
-            fail_detail[j] = detail
-            _snapshot(cfg, traj, srow, i + 1, t1, x, xh, link)
-            break
-        model_outputs(x, inp.mp, out)  # noqa: F821
-        for c in range(cfg.n_out):
-            xn = np.abs(out[c] - sp[c])
-            acc.abs_error_integral[j, c] += 0.5 * (xbar[c] + xn) * dt  # trapezoid
-            acc.sq_error_integral[j, c] += 0.5 * (xbar[c] * xbar[c] + xn * xn) * dt
-            acc.abs_error_max[j, c] = max(acc.abs_error_max[j, c], xn)
-            xbar[c] = xn
-            xb[c] = out[c] - sp[c]
-        book_norm(acc.stab_at, acc.stab_sup, j, i + 1, weighted_norm(xb, inp.weights), cfg.stab_m)
-        _envelope(env_min, env_max, i + 1, out)
+        lanes_grid(wk.X, wk.XH, inp.mp, wk.lost, wk.code, wk.detail, wk.alive, dt, cfg.lost_link_s, inp.setpoint,
+                   inp.weights, wk.XBAR, wk.XB, wk.OUT, wk.NORM, wk.EI, wk.ES, wk.EM, 0, W)
+        for ln in range(W):
+            if not wk.alive[ln]:
+                continue
+            j = j0 + ln
+            if wk.code[ln] != 0:  # the path stops; a sample path keeps the state that failed, NaN after it
+                fail_code[j] = wk.code[ln]
+                fail_time[j] = t1
+                fail_detail[j] = wk.detail[ln]
+                wk.alive[ln] = False
+                _snapshot(cfg, traj, srows[j], i + 1, t1, wk, ln)
+                continue
+            for c in range(wk.OUT.shape[0]):
+                env_min[i + 1, c] = min(env_min[i + 1, c], wk.OUT[c, ln])
+                env_max[i + 1, c] = max(env_max[i + 1, c], wk.OUT[c, ln])
+            book_norm(acc.stab_at, acc.stab_sup, j, i + 1, wk.NORM[ln], cfg.stab_m)
         if cfg.checks_grid and i + 1 < N:
             for l in range(K):  # link order; a link's test reads only its own components of x̂
-                model_measured(x, inp.mp, y)  # noqa: F821
-                if link_fires(inp, l, y, xh, xb, e, xs):
-                    R, U_k, sat = link_transmission(cfg, inp, l, t1, x, xh, link, keys, acc, j, y, u, Xp, law)
-                    n_log = _log(txlog, srow, n_log, t1, R, U_k, sat, l)
-        _snapshot(cfg, traj, srow, i + 1, t1, x, xh, link)
-    for c in range(cfg.n_state):
-        if not np.isfinite(x[c]):
-            x[c] = 0.0
-    model_outputs(x, inp.mp, out)  # noqa: F821
-    for c in range(cfg.n_out):
-        final[j, c] = out[c]
-    L, a = model_channel_state(x, inp.mp)  # noqa: F821
-    alpha_end[j] = a
-    if srow >= 0:
-        ntx[srow] = n_log
+                lanes_fires(wk.X, wk.XH, wk.XB, inp, l, wk.alive, wk.fire, 0, W)
+                for ln in range(W):
+                    if wk.fire[ln]:
+                        j = j0 + ln
+                        _transmit(cfg, inp, wk, ln, l, t1, acc, j, srows[j], txlog)
+        for ln in range(W):
+            if wk.alive[ln]:
+                _snapshot(cfg, traj, srows[j0 + ln], i + 1, t1, wk, ln)
+    for ln in range(nl):
+        j = j0 + ln
+        for c in range(wk.x1.shape[0]):
+            v = wk.X[c, ln]
+            wk.x1[c] = v if np.isfinite(v) else 0.0
+        model_outputs(wk.x1, inp.mp, wk.out1)  # noqa: F821
+        for c in range(wk.out1.shape[0]):
+            final[j, c] = wk.out1[c]
+            acc.abs_error_integral[j, c] = wk.EI[c, ln]
+            acc.sq_error_integral[j, c] = wk.ES[c, ln]
+            acc.abs_error_max[j, c] = wk.EM[c, ln]
+        L, a = model_channel_state(wk.x1, inp.mp)  # noqa: F821
+        alpha_end[j] = a
+        if srows[j] >= 0:
+            ntx[srows[j]] = wk.nlog[ln]
 
 
-def _run_blocks(cfg, inp, paths, starts, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time,
+def _lane_work(cfg, W):
+    """A :class:`LaneWork` for ``W`` lanes (allocated once per block of paths)."""
+    n, m, o, K, R1 = cfg.n_state, cfg.n_tx, cfg.n_out, cfg.n_links, cfg.packets + 1
+    return LaneWork(np.zeros((n, W)), np.zeros((m, W)), np.zeros((max(cfg.n_dist, 1), W)), np.zeros(W),
+                    np.zeros(W), np.zeros(W), np.zeros(W, np.bool_), np.zeros(W, np.bool_), np.zeros(W, np.bool_),
+                    np.zeros(W, np.int64), np.zeros(W), np.zeros(W), np.zeros((o, W)), np.zeros((o, W)),
+                    np.zeros((o, W)), np.zeros(W), np.zeros((o, W)), np.zeros((o, W)), np.zeros((o, W)),
+                    np.zeros((W, K, LK_N)), np.zeros((W, K), np.uint64), np.zeros(W, np.uint64),
+                    np.zeros(W, np.int64), np.zeros(n), np.zeros(m), np.zeros(o), np.zeros(m), np.zeros(R1),
+                    np.zeros(cfg.packets, np.bool_), np.zeros(R1))
+
+
+def _run_blocks(cfg, inp, paths, starts, lanes, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time,
                 fail_detail, final, alpha_end):
-    """Blocks of paths in parallel (block ``b``: ``paths[starts[b]:starts[b+1]]``, own envelope)."""
+    """Blocks of paths in parallel (block ``b``: ``paths[starts[b]:starts[b+1]]``, own envelope), each in groups
+    of ``lanes`` paths in lockstep."""
     for b in prange(starts.shape[0] - 1):
-        n, m, R1 = cfg.n_state, cfg.n_tx, cfg.packets + 1
-        ws = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(m),
-              np.zeros(m), np.zeros(n), np.zeros(m))
-        wk = (np.zeros(n), np.zeros(m), np.zeros((cfg.n_links, LK_N)), np.zeros(m), np.zeros(R1),
-              np.zeros(cfg.packets, np.bool_), np.zeros(R1), ws, np.zeros(cfg.n_out), np.zeros(cfg.n_out),
-              np.zeros(cfg.n_out), np.zeros(max(cfg.n_dist, 1)), np.zeros(cfg.n_links, np.uint64), np.zeros(m),
-              np.zeros(cfg.n_xbar))
-        for j in range(starts[b], starts[b + 1]):
-            _simulate_path(cfg, inp, paths[j], j, acc, env_min[b], env_max[b], srows[j], traj, txlog, ntx,
-                           fail_code, fail_time, fail_detail, final, alpha_end, wk)
+        wk = _lane_work(cfg, lanes)
+        for j0 in range(starts[b], starts[b + 1], lanes):
+            nl = min(lanes, starts[b + 1] - j0)
+            _simulate_group(cfg, inp, paths, j0, nl, acc, env_min[b], env_max[b], srows, traj, txlog, ntx,
+                            fail_code, fail_time, fail_detail, final, alpha_end, wk)
 
 
 #: the function :func:`kernel` compiles for each variant (``vnsim live``'s vehicle compiles it with
@@ -265,18 +465,39 @@ def _cacheable(*classes) -> bool:
     return all(c.__module__.startswith("vnsim.") for c in classes)
 
 
+def lane_roles(scn: Scenario, trigger) -> dict:
+    """The compile-time sizes the lane loops read (component counts of the scenario's model)."""
+    m = scn.model
+    return dict(N_STATE=int(m.n_state), N_TX=int(m.n_tx), N_DIST=int(m.n_dist), N_OUT=len(m.output_names),
+                N_XBAR=int(np.shape(m.link_xbar())[1]))
+
+
+def kernel_roles(scn: Scenario, trigger) -> dict:
+    """Every role the kernel binds: the blocks' (:func:`~vnsim.engine.semantics.roles`) and the lane sizes."""
+    return {**semantics.roles(scn.model, scn.channel, trigger), **lane_roles(scn, trigger),
+            "stack_empty": lanes.compiled_stack_empty()}
+
+
+def _variant_key(scn, trigger):
+    sizes = tuple(lane_roles(scn, trigger).values())
+    return (type(scn.model), type(scn.channel), type(trigger)) + sizes
+
+
 def kernel(scn: Scenario, trigger):
-    """The compiled kernel for the block classes of ``scn`` and ``trigger`` (built on first use)."""
-    classes = (type(scn.model), type(scn.channel), type(trigger))
-    if classes not in _VARIANTS:
+    """The compiled kernel for the block classes of ``scn`` and ``trigger`` and the model's sizes (built on first use)."""
+    key = _variant_key(scn, trigger)
+    if key not in _VARIANTS:
+        classes = key[:3]
         cache = _cacheable(*classes)
-        tag = "_".join(c.__name__ for c in classes)
-        _VARIANTS[classes] = _bind.bind(
-            KERNEL_LOOP, _bind.SCALAR, semantics.roles(scn.model, scn.channel, trigger), tag=tag,
-            share=("fast", cache),
-            jit=njit(cache=cache, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True),
-            top=njit(cache=cache, parallel=True, error_model="numpy"))
-    return _VARIANTS[classes]
+        tag = "_".join([c.__name__ for c in classes] + [str(s) for s in key[3:]])
+        opts = dict(cache=cache, error_model="numpy")
+        _VARIANTS[key] = _bind.bind(
+            KERNEL_LOOP, _bind.SCALAR, kernel_roles(scn, trigger), tag=tag, share=("fast", cache),
+            jit=njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts),
+            top=njit(parallel=True, **opts),
+            lane_jit=njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False, **opts),
+            inline_jit=njit(inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts))
+    return _VARIANTS[key]
 
 
 def supports(scn: Scenario, trigger) -> bool:
@@ -284,13 +505,19 @@ def supports(scn: Scenario, trigger) -> bool:
     return all(hasattr(type(b), "math") for b in (scn.model, scn.channel, trigger))
 
 
-def _run(scn, trigger, cfg, inp, paths, cap, n_blocks):
+#: paths per group of lanes (run in lockstep); results do not depend on it
+LANES = 16
+
+
+def _run(scn, trigger, cfg, inp, paths, cap, n_blocks, lanes=None):
     P, N = len(paths), cfg.n_steps
+    W = LANES if lanes is None else int(lanes)
     stab = stability_setup(scn)
     acc = PathAccumulators(P, cfg.n_out, cfg.packets, N + 1, cfg.n_rate, n_stab=stab.n_pts, n_links=cfg.n_links)
     arrays = AccArrays(*(getattr(acc, name) for name in AccArrays._fields))
-    n_blocks = max(1, min(n_blocks, P))
-    starts = np.round(np.linspace(0, P, n_blocks + 1)).astype(np.int64)
+    groups = -(-P // W)  # blocks hold whole groups, so only the last group of a chunk has idle lanes
+    n_blocks = max(1, min(n_blocks, groups))
+    starts = np.minimum(W * np.round(np.linspace(0, groups, n_blocks + 1)).astype(np.int64), P)
     env_min = np.full((n_blocks, N + 1, cfg.n_out), np.inf)
     env_max = np.full((n_blocks, N + 1, cfg.n_out), -np.inf)
     sample = np.flatnonzero(paths < scn.sample_paths)
@@ -304,19 +531,20 @@ def _run(scn, trigger, cfg, inp, paths, cap, n_blocks):
     fail_detail = np.zeros(P)
     final = np.zeros((P, cfg.n_out))
     alpha_end = np.zeros(P)
-    kernel(scn, trigger)(cfg, inp, paths, starts, arrays, env_min, env_max, srows, traj, txlog, ntx, fail_code,
+    kernel(scn, trigger)(cfg, inp, paths, starts, W, arrays, env_min, env_max, srows, traj, txlog, ntx, fail_code,
                          fail_time, fail_detail, final, alpha_end)
     acc.env_min = env_min.min(axis=0)
     acc.env_max = env_max.max(axis=0)
     return acc, sample, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end
 
 
-def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None) -> SchemeStats:
+def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None, lanes: int | None = None) -> SchemeStats:
     """Simulate paths ``paths`` (global indices) of one scheme; return their statistics.
 
     Same signature, semantics and return value as :func:`vnsim.engine.reference.run_chunk`
     (the unit of distribution: it depends only on ``(scn, trigger, paths)``). ``n_blocks``
-    (default: 4 per numba thread) only decides how the chunk is split over threads.
+    (default: 4 per numba thread) and ``lanes`` (paths in lockstep, default :data:`LANES`) only
+    decide how the chunk is split over threads and SIMD lanes.
     """
     if not supports(scn, trigger):
         raise ValueError(f"the fast engine cannot run scheme {trigger.name!r} of scenario {scn.name!r}: "
@@ -327,9 +555,9 @@ def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None) -> Sch
         n_blocks = 4 * numba.get_num_threads()
     cap = 2 * (cfg.n_steps + 1) + 16
     acc, sample, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end = _run(
-        scn, trigger, cfg, inp, paths, cap, n_blocks)
+        scn, trigger, cfg, inp, paths, cap, n_blocks, lanes)
     if len(ntx) and ntx.max() > cap:  # more transmissions than rows: rerun the sample paths alone
-        _, _, traj, txlog, ntx, *_ = _run(scn, trigger, cfg, inp, paths[sample], int(ntx.max()), 1)
+        _, _, traj, txlog, ntx, *_ = _run(scn, trigger, cfg, inp, paths[sample], int(ntx.max()), 1, lanes)
     reasons = failure_reasons(scn.model, fail_code, fail_detail)
     failed = fail_code != 0
     failed, fail_time, reasons = lost_at_horizon(alpha_end, failed, fail_time, reasons, scn.horizon)

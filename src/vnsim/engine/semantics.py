@@ -288,6 +288,24 @@ def grid_check(x, xh, mp, lost, dt, lost_link_s):
     return code, lost_new, np.where(broken, broken * 1.0, 0.0)
 
 
+def track(out, sp, xbar, ei, es, em, xb, dt, ok):
+    """The tracking error at a grid point (SPEC 6), component-major, in place where ``ok``.
+
+    ``out`` the outputs, ``sp`` the set-point; ``xbar`` holds ``|x̄|`` at the last grid
+    point and becomes ``|x̄|`` at this one; ``ei``, ``es`` add the trapezoid of ``|x̄|`` and
+    ``x̄²`` over the step of length ``dt``, ``em`` keeps the maximum of ``|x̄|``; ``xb``
+    becomes ``x̄ = out − sp`` (everywhere: the grid test and the norm read it). ``ok`` is a
+    flag (one path) or a flag per path: the paths alive at this grid point.
+    """
+    for c in range(out.shape[0]):
+        xn = np.abs(out[c] - sp[c])
+        ei[c] = np.where(ok, ei[c] + 0.5 * (xbar[c] + xn) * dt, ei[c])  # trapezoid
+        es[c] = np.where(ok, es[c] + 0.5 * (xbar[c] * xbar[c] + xn * xn) * dt, es[c])
+        em[c] = np.where(ok, np.maximum(em[c], xn), em[c])
+        xbar[c] = np.where(ok, xn, xbar[c])
+        xb[c] = out[c] - sp[c]
+
+
 def link_fires(inp, l, y, xh, xb, e, xs):
     """The grid test of link ``l`` (component-major): ``e = y − x̂`` on its components, ``x̄`` on
     the outputs ``inp.link_xbar[l]`` (``xb = outputs − setpoint``); ``e``, ``xs`` are work values."""
@@ -317,4 +335,4 @@ def roles(model, channel, trigger) -> dict:
 
 __all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "box_half_width", "config", "grid_check",
            "inputs", "link_fires", "link_transmission", "rk4_step", "roles", "single_link_state", "start_link",
-           "start_link_l", "transmission"]
+           "start_link_l", "track", "transmission"]
