@@ -236,3 +236,26 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
     if shared:
         _SHARED[skey] = (fn, result)
     return result
+
+
+def dispatch(name: str, functions, params: tuple, selector: str = "tp"):
+    """One function ``name(*params)`` that calls ``functions[k](*params)`` where ``params[selector][0] == k``,
+    with ``params[selector][1:]`` in place of ``params[selector]``.
+
+    So one compiled kernel runs blocks of several classes (the trigger kind read at run time
+    from the first constant of its ``tp``) instead of one kernel per class: every class's
+    math is compiled once into it. The function is generated source (a chain of ``if``);
+    its code object is attributed to this file so that numba's cache finds a source for it.
+    """
+    q = "_q"
+    args = ", ".join(q if p == selector else p for p in params)
+    lines = [f"def {name}({', '.join(params)}):", f"    _k = {selector}[0]", f"    {q} = {selector}[1:]"]
+    for k in range(len(functions) - 1):
+        lines += [f"    if _k == {float(k)!r}:", f"        return _f{k}({args})"]
+    lines.append(f"    return _f{len(functions) - 1}({args})")
+    g = {f"_f{k}": fn for k, fn in enumerate(functions)}
+    g["__name__"] = __name__
+    exec(compile("\n".join(lines), __file__, "exec"), g)
+    fn = g[name]
+    fn.__qualname__ = name + "__" + "_".join(f.__qualname__.replace(".", "_") for f in functions)
+    return fn

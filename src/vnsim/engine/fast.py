@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numba.core import caching
 
 from vnsim.engine import _bind, run_in_chunks, scheme_meta, semantics
@@ -441,16 +441,39 @@ def _lane_work(cfg, W):
                     np.zeros(cfg.packets, np.bool_), np.zeros(R1))
 
 
-def _run_blocks(cfg, inp, paths, starts, lanes, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time,
-                fail_detail, final, alpha_end):
-    """Blocks of paths in parallel (block ``b``: ``paths[starts[b]:starts[b+1]]``, own envelope), each in groups
-    of ``lanes`` paths in lockstep."""
-    for b in prange(starts.shape[0] - 1):
+def _run_blocks(cfg, inp, paths, starts, b0, b1, lanes, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code,
+                fail_time, fail_detail, final, alpha_end):
+    """Blocks ``b0..b1−1`` of paths (block ``b``: ``paths[starts[b]:starts[b+1]]``, own envelope), each in groups
+    of ``lanes`` paths in lockstep. Compiled without the GIL: :func:`_drive` runs blocks on threads."""
+    for b in range(b0, b1):
         wk = _lane_work(cfg, lanes)
         for j0 in range(starts[b], starts[b + 1], lanes):
             nl = min(lanes, starts[b + 1] - j0)
             _simulate_group(cfg, inp, paths, j0, nl, acc, env_min[b], env_max[b], srows, traj, txlog, ntx,
                             fail_code, fail_time, fail_detail, final, alpha_end, wk)
+
+
+_POOL = None
+
+
+def _drive(run_blocks, n_blocks, args_before, args_after):
+    """``run_blocks(*args_before, b, b + 1, *args_after)`` for every block, on ``numba.get_num_threads()`` threads.
+
+    Python threads, not a numba ``prange``: the compiled loop releases the GIL, and numba's
+    parallel top function cost as much compile time as the whole rest of a kernel.
+    """
+    global _POOL
+    threads = min(int(numba.get_num_threads()), n_blocks)
+    if threads <= 1:
+        run_blocks(*args_before, 0, n_blocks, *args_after)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    if _POOL is None or _POOL._max_workers < threads:
+        _POOL = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="vnsim-fast")
+    futures = [_POOL.submit(run_blocks, *args_before, b, b + 1, *args_after) for b in range(n_blocks)]
+    for f in futures:
+        f.result()
 
 
 #: the function :func:`kernel` compiles for each variant (``vnsim live``'s vehicle compiles it with
@@ -472,29 +495,59 @@ def lane_roles(scn: Scenario, trigger) -> dict:
                 N_XBAR=int(np.shape(m.link_xbar())[1]))
 
 
+def trigger_classes(trigger) -> tuple:
+    """The trigger classes one kernel runs: the package's, and ``trigger``'s own if it is not one of them."""
+    from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+
+    shipped = (SelfTriggered, EventTriggered, Periodic)
+    return shipped if type(trigger) in shipped else shipped + (type(trigger),)
+
+
+def kernel_inputs(inp, trigger):
+    """``inp`` with the trigger's kind (its index in :func:`trigger_classes`) in front of its constants ``tp``."""
+    k = trigger_classes(trigger).index(type(trigger))
+    return inp._replace(tp=np.concatenate([[float(k)], inp.tp]))
+
+
+_DISPATCH: dict = {}
+
+
+def _trigger_roles(classes) -> dict:
+    if classes not in _DISPATCH:
+        _DISPATCH[classes] = dict(
+            trigger_schedule=_bind.dispatch("trigger_schedule", [c.math.schedule for c in classes],
+                                            ("t", "L", "alpha", "tp", "cp", "law")),
+            trigger_fires=_bind.dispatch("trigger_fires", [c.math.fires for c in classes], ("e", "xbar", "tp")))
+    return _DISPATCH[classes]
+
+
 def kernel_roles(scn: Scenario, trigger) -> dict:
-    """Every role the kernel binds: the blocks' (:func:`~vnsim.engine.semantics.roles`) and the lane sizes."""
-    return {**semantics.roles(scn.model, scn.channel, trigger), **lane_roles(scn, trigger),
-            "stack_empty": lanes.compiled_stack_empty()}
+    """Every role the kernel binds: the blocks' (:func:`~vnsim.engine.semantics.roles`), the triggers of
+    :func:`trigger_classes` dispatched on their kind at run time, and the lane sizes."""
+    return {**semantics.roles(scn.model, scn.channel, trigger), **_trigger_roles(trigger_classes(trigger)),
+            **lane_roles(scn, trigger), "stack_empty": lanes.compiled_stack_empty()}
 
 
 def _variant_key(scn, trigger):
     sizes = tuple(lane_roles(scn, trigger).values())
-    return (type(scn.model), type(scn.channel), type(trigger)) + sizes
+    return (type(scn.model), type(scn.channel)) + trigger_classes(trigger) + sizes
 
 
 def kernel(scn: Scenario, trigger):
-    """The compiled kernel for the block classes of ``scn`` and ``trigger`` and the model's sizes (built on first use)."""
+    """The compiled kernel for the block classes of ``scn``, the trigger classes of ``trigger`` and the
+    model's sizes (built on first use; one kernel serves every shipped trigger kind)."""
     key = _variant_key(scn, trigger)
     if key not in _VARIANTS:
-        classes = key[:3]
+        n_cls = 2 + len(trigger_classes(trigger))
+        classes = key[:n_cls]
         cache = _cacheable(*classes)
-        tag = "_".join([c.__name__ for c in classes] + [str(s) for s in key[3:]])
+        tag = "_".join([c.__name__ for c in classes[:2]] + [str(s) for s in key[n_cls:]]
+                       + ([c.__name__ for c in classes[5:]] if n_cls > 5 else []))
         opts = dict(cache=cache, error_model="numpy")
         _VARIANTS[key] = _bind.bind(
             KERNEL_LOOP, _bind.SCALAR, kernel_roles(scn, trigger), tag=tag, share=("fast", cache),
             jit=njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts),
-            top=njit(parallel=True, **opts),
+            top=njit(nogil=True, **opts),
             lane_jit=njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False, **opts),
             inline_jit=njit(inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts))
     return _VARIANTS[key]
@@ -531,8 +584,8 @@ def _run(scn, trigger, cfg, inp, paths, cap, n_blocks, lanes=None):
     fail_detail = np.zeros(P)
     final = np.zeros((P, cfg.n_out))
     alpha_end = np.zeros(P)
-    kernel(scn, trigger)(cfg, inp, paths, starts, W, arrays, env_min, env_max, srows, traj, txlog, ntx, fail_code,
-                         fail_time, fail_detail, final, alpha_end)
+    _drive(kernel(scn, trigger), n_blocks, (cfg, inp, paths, starts),
+           (W, arrays, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end))
     acc.env_min = env_min.min(axis=0)
     acc.env_max = env_max.max(axis=0)
     return acc, sample, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end
@@ -550,7 +603,7 @@ def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None, lanes:
         raise ValueError(f"the fast engine cannot run scheme {trigger.name!r} of scenario {scn.name!r}: "
                          "a block has no `math` (see the rules in its base module)")
     paths = np.asarray(paths, dtype=np.int64)
-    cfg, inp = semantics.config(scn, trigger), semantics.inputs(scn, trigger)
+    cfg, inp = semantics.config(scn, trigger), kernel_inputs(semantics.inputs(scn, trigger), trigger)
     if n_blocks is None:
         n_blocks = 4 * numba.get_num_threads()
     cap = 2 * (cfg.n_steps + 1) + 16
