@@ -60,8 +60,9 @@ def sample_sincos(rng, n):
     med = rng.uniform(-10.0, 10.0, c_med)
     small = _signs(rng, c_small) * _loguniform(rng, 2.0**-30, 1.0, c_small)
     tiny = _signs(rng, c_tiny) * _loguniform(rng, 5e-324, 2.0**-30, c_tiny)
+    c_log = c_large - c_large // 2
     large = np.concatenate([rng.uniform(-dom, dom, c_large // 2),
-                            _signs(rng, c_large - c_large // 2) * _loguniform(rng, 10.0, dom, c_large - c_large // 2)])
+                            _signs(rng, c_log) * _loguniform(rng, 10.0, dom, c_log)])
     # k*pi/2 in double is within an ulp of the nearest double: a few ulps either side cover it
     k = np.floor(_loguniform(rng, 1.0, 2.0**22, c_near))
     x0 = k * 1.5707963267948966
@@ -73,7 +74,7 @@ def sample_sincos(rng, n):
 
 
 def sample_arctan2(rng, n):
-    """Arguments ``(y, x)`` of arctan2: moderate, the whole exponent range, sub-interval edges, near the axes."""
+    """Arguments ``(y, x)`` of arctan2: moderate, all exponents, sub-interval ends, near the axes."""
     c_mod, c_wide, c_edge, c_axis, c_unit = _split(n, [0.3, 0.2, 0.2, 0.1, 0.2])
     ym = rng.standard_normal(c_mod) * _loguniform(rng, 1e-4, 1e4, c_mod)
     xm = rng.standard_normal(c_mod) * _loguniform(rng, 1e-4, 1e4, c_mod)
@@ -174,7 +175,7 @@ BEYOND_RANGES = ((trig.SIN_COS_EXACT_DOMAIN, 2.0**25), (2.0**25, 2.0**30), (2.0*
 
 
 def beyond_domain(n: int = 2000, seed: int = 3) -> list:
-    """Max absolute and ulp error of sin and cos on ``n`` log-uniform ``|x|`` in each of :data:`BEYOND_RANGES`."""
+    """Max absolute and ulp error of sin and cos on ``n`` log-uniform ``|x|`` per :data:`BEYOND_RANGES`."""
     import mpmath
 
     rng = np.random.default_rng(seed)
@@ -249,7 +250,8 @@ def speed(n: int = 100_003, seed: int = 1) -> dict:
         lanes = loop_of(_bind.bind(fn, _bind.SCALAR, {}, jit=njit(error_model="numpy", inline="always")), two)
         r = {"numpy": _best_ns(libm[name], args, n), "numpy_vnsim": _best_ns(fn, args, n, repeat=5),
              "numba_libm": _best_ns(loop_of(libm[name], two), args + (out,), n),
-             "numba_vnsim_scalar": _best_ns(loop_of(_bind.bind(fn, _bind.SCALAR, {}, jit=nj), two), args + (out,), n),
+             "numba_vnsim_scalar": _best_ns(loop_of(_bind.bind(fn, _bind.SCALAR, {}, jit=nj), two),
+                                            args + (out,), n),
              "numba_vnsim_lanes": _best_ns(lanes, args + (out,), n)}
         asm = lanes.inspect_asm(lanes.signatures[0])
         r["lanes_vmulpd"], r["lanes_ymm"] = asm.count("vmulpd"), asm.count("%ymm")
@@ -258,12 +260,13 @@ def speed(n: int = 100_003, seed: int = 1) -> dict:
 
 
 def table(result: dict) -> str:
-    """The markdown tables of a result: accuracy (:func:`measure`) and, when measured, speed (:func:`speed`)."""
+    """Markdown tables of a result: accuracy (:func:`measure`), beyond the domain, speed (:func:`speed`)."""
     lines = []
     if "functions" in result:
         lines += ["| function | domain | arguments | max ulp | mean ulp |", "|---|---|---|---|---|"]
         for name, r in result["functions"].items():
-            lines.append(f"| {name} | {r['domain']} | {r['n']:,} | {r['max_ulp']:.3f} | {r['mean_ulp']:.3f} |")
+            lines.append(f"| {name} | {r['domain']} | {r['n']:,} | {r['max_ulp']:.3f} "
+                         f"| {r['mean_ulp']:.3f} |")
     if "speed" in result:
         cols = ["numpy", "numba_libm", "numpy_vnsim", "numba_vnsim_scalar", "numba_vnsim_lanes"]
         lines += ["", "| ns / element | " + " | ".join(cols) + " | lanes vmulpd / %ymm |",
@@ -272,11 +275,12 @@ def table(result: dict) -> str:
             lines.append(f"| {name} | " + " | ".join(f"{r[c]:.1f}" for c in cols)
                          + f" | {r['lanes_vmulpd']} / {r['lanes_ymm']} |")
     if "beyond_domain" in result:
-        lines += ["", "| sin, cos beyond the domain: abs(x) in | max abs error sin / cos | max ulp sin / cos |"
-                  " max abs value |", "|---|---|---|---|"]
+        lines += ["", "| sin, cos beyond the domain: abs(x) in | max abs error sin / cos "
+                  "| max ulp sin / cos | max abs value |", "|---|---|---|---|"]
         for r in result["beyond_domain"]:
-            lines.append(f"| [{r['lo']:.3g}, {r['hi']:.3g}] | {r['sin_max_abs']:.2g} / {r['cos_max_abs']:.2g} | "
-                         f"{r['sin_max_ulp']:.2g} / {r['cos_max_ulp']:.2g} | {r['max_abs_value']:.17g} |")
+            lines.append(f"| [{r['lo']:.3g}, {r['hi']:.3g}] "
+                         f"| {r['sin_max_abs']:.2g} / {r['cos_max_abs']:.2g} "
+                         f"| {r['sin_max_ulp']:.2g} / {r['cos_max_ulp']:.2g} | {r['max_abs_value']:.17g} |")
     return "\n".join(lines)
 
 

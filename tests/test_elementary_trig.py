@@ -1,4 +1,4 @@
-"""vnsim's own sin, cos, sincos, arctan2 (:mod:`vnsim.kernel.trig`): accuracy, C99 special values, bitwise equality.
+"""vnsim's sin, cos, sincos, arctan2 (:mod:`vnsim.kernel.trig`): accuracy, C99 specials, bitwise equality.
 
 The arguments of the accuracy tests come from the samplers of
 ``benchmarks/elementary_accuracy_trig.py`` (one copy of the mix: medium, small, tiny, large,
@@ -143,7 +143,7 @@ def test_hardest_reductions_vs_mpmath():
 
 
 def _ld_ulp_errors(got, exact):
-    """Ulp error of doubles ``got`` against long-double ``exact`` (64-bit mantissa: 2**-11 of a double ulp)."""
+    """Ulp error of doubles ``got`` against long-double ``exact`` (64-bit mantissa: 2**-11 double ulp)."""
     _, e = np.frexp(exact)
     ulp = np.ldexp(np.longdouble(1.0), e - 53)
     ulp = np.where((exact == 0) | (ulp < 2.0**-1074), np.longdouble(2.0**-1074), ulp)
@@ -172,16 +172,18 @@ def test_sin_cos_special_values():
     x = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, -5e-324, 1e-300, -2.2250738585072014e-308])
     with no_fp_warnings():
         s, c = trig.sincos(x)
-    np.testing.assert_array_equal(bits(s[[0, 1, 5, 6, 7, 8]]), bits(x[[0, 1, 5, 6, 7, 8]]))  # sin x = x, sign kept
+    tiny = [0, 1, 5, 6, 7, 8]
+    np.testing.assert_array_equal(bits(s[tiny]), bits(x[tiny]))  # sin x = x, sign kept
     assert np.all(np.isnan(s[2:5])) and np.all(np.isnan(c[2:5]))
-    np.testing.assert_array_equal(bits(c[[0, 1, 5, 6, 7, 8]]), bits(np.ones(6)))
+    np.testing.assert_array_equal(bits(c[tiny]), bits(np.ones(6)))
     np.testing.assert_array_equal(bits(trig.sin(x)), bits(s))
     np.testing.assert_array_equal(bits(trig.cos(x)), bits(c))
 
 
 def test_sin_cos_huge_arguments_are_finite_and_bounded():
     rng = np.random.default_rng(3)
-    x = np.concatenate([SPECIALS[np.isfinite(SPECIALS)], acc._signs(rng, 10_000) * acc._loguniform(rng, DOM, 1.79e308, 10_000)])
+    far = acc._signs(rng, 10_000) * acc._loguniform(rng, DOM, 1.79e308, 10_000)
+    x = np.concatenate([SPECIALS[np.isfinite(SPECIALS)], far])
     with no_fp_warnings():
         s, c = trig.sincos(x)
     assert np.all(np.isfinite(s)) and np.all(np.isfinite(c))
@@ -196,7 +198,8 @@ ATAN2_C99 = [  # (y, x, atan2(y, x)), C99 F.9.1.4, each value correctly rounded
     (0.0, -1.0, PI), (-0.0, -1.0, -PI), (0.0, 1.0, 0.0), (-0.0, 1.0, -0.0),
     (0.0, -5e-324, PI), (-0.0, 5e-324, -0.0), (1.0, 0.0, PIO2), (1.0, -0.0, PIO2), (-1.0, 0.0, -PIO2),
     (-1.0, -0.0, -PIO2), (5e-324, -0.0, PIO2), (1.0, -INF, PI), (-1.0, -INF, -PI), (1.0, INF, 0.0),
-    (-1.0, INF, -0.0), (1e308, -INF, PI), (-0.0, INF, -0.0), (0.0, -INF, PI), (INF, 1.0, PIO2), (-INF, 1.0, -PIO2),
+    (-1.0, INF, -0.0), (1e308, -INF, PI), (-0.0, INF, -0.0), (0.0, -INF, PI), (INF, 1.0, PIO2),
+    (-INF, 1.0, -PIO2),
     (INF, -1.0, PIO2), (INF, 0.0, PIO2), (-INF, -0.0, -PIO2), (INF, INF, PIO4), (-INF, INF, -PIO4),
     (INF, -INF, TPIO4), (-INF, -INF, -TPIO4), (1.0, 1.0, PIO4), (-1.0, -1.0, -TPIO4),
     (1.7976931348623157e308, 1.7976931348623157e308, PIO4), (5e-324, 5e-324, PIO4),
@@ -236,7 +239,7 @@ def test_golden_bits(key):
     assert int(bits(got)) == GOLDEN[key], hex(int(bits(got)))
 
 
-# ---------------------------------------------------------------- (4) bitwise equality across the engines' forms
+# ---------------------------------------------------------------- (4) bitwise equality across the forms
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -251,13 +254,19 @@ def test_bitwise_equal_numpy_scalars_numba_lanes(name, compiled):
     def stacked(got):
         return np.stack(got, axis=-1) if name == "sincos" else got
 
-    np.testing.assert_array_equal(bits(stacked(_run_lanes(name, lanes[name], args))), bits(want))  # vectorised
-    np.testing.assert_array_equal(bits(stacked(_run_lanes(name, loops[name], args))), bits(want))  # scalar code
+    for loop in (lanes[name], loops[name]):  # vectorised, then scalar compiled code
+        np.testing.assert_array_equal(bits(stacked(_run_lanes(name, loop, args))), bits(want))
+    # bound to the reference engine's namespace (its `where` keeps scalars scalar)
+    from vnsim.engine import _bind
+
+    ref_bound = _bind.bind(fn, _bind.LIBM, {})
+    with no_fp_warnings():
+        np.testing.assert_array_equal(bits(stacked(ref_bound(*args))), bits(want))
     # called one value at a time: from Python into numba, and NumPy / Python scalars (slow: a
     # subset, the special values first)
     m = 600 if name == "arctan2" else 400
     with no_fp_warnings():
-        for conv, f in ((np.float64, scalar[name]), (np.float64, fn), (float, fn)):
+        for conv, f in ((np.float64, scalar[name]), (np.float64, fn), (float, fn), (float, ref_bound)):
             got = np.array([np.asarray(f(*(conv(a[i]) for a in args)), dtype=np.float64) for i in range(m)])
             np.testing.assert_array_equal(bits(got), bits(want[:m]))
 
