@@ -1,0 +1,339 @@
+"""Exponential, logarithm and power in float64: branch-free, table-free, the same bits everywhere.
+
+``exp``, ``expm1``, ``log``, ``log1p`` and ``power`` follow the methods of the Sun
+fdlibm library (Cody–Waite reduction by ``ln 2``, a rational or polynomial kernel in
+the reduced argument, a double-double ``log2`` for ``power``) with its published
+minimax coefficients, rewritten so that every lane runs the same instructions:
+
+* no ``if``, loop or table on a value: every case is computed and the right one kept
+  with ``np.where`` (the kernels of the cases are short, so this costs little, and a
+  SIMD unit runs all lanes at once);
+* the integer parts are int64 arithmetic on the bits (:func:`float_bits`,
+  :func:`bits_float`); ``float → int`` and ``int → float`` go through the
+  "magic number" ``1.5·2**52`` (``x + 1.5·2**52`` holds ``rint(x)`` in its low bits),
+  because AVX2 has no packed conversion between double and int64;
+* ``2**k`` is built from exponent bits, in two factors ``2**(k>>1) · 2**(k-(k>>1))``,
+  so that a subnormal result is rounded once and an overflow gives ``inf``;
+* only ``+ - * /``, comparisons, ``np.where``, ``np.abs``, ``np.floor`` and the bit
+  helpers: no libm, no fused multiply-add, no fastmath. IEEE arithmetic then fixes
+  every bit, so NumPy over arrays, Python scalars and numba-compiled code (scalar or
+  vectorised) give bitwise equal results, on every machine.
+
+Unused cases are computed on harmless substitutes (e.g. ``1.0`` for a NaN or an
+infinity) and discarded, so NumPy never raises a floating-point warning. Accuracy
+(measured against mpmath, see ``docs/elementary.md`` and
+``benchmarks/elementary_accuracy.py``) is below one ulp for every function on its
+whole domain; special values follow C99 (Annex F).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vnsim.kernel.bits import bits_float, float_bits
+
+# --- shared constants ---------------------------------------------------------------------------
+_MAGIC = 6755399441055744.0                 # 1.5 * 2**52: x + _MAGIC holds rint(x) in its low bits
+_MAGIC_BITS = 4843621399236968448           # float_bits(_MAGIC)
+_HIGH = -4294967296                         # 0xFFFFFFFF00000000: keeps the high 32 bits
+_LOW = 4294967295                           # 0x00000000FFFFFFFF
+_MANT = 4503599627370495                    # 0x000FFFFFFFFFFFFF: the 52 mantissa bits
+_TINY = 2.2250738585072014e-308             # smallest normal
+_TWO54 = 18014398509481984.0
+_TWO53 = 9007199254740992.0
+
+_INVLN2 = 1.44269504088896338700e+00        # 0x3FF71547 652B82FE
+_LN2HI = 6.93147180369123816490e-01         # 0x3FE62E42 FEE00000: k * _LN2HI is exact for |k| < 2**21
+_LN2LO = 1.90821492927058770002e-10         # 0x3DEA39EF 35793C76
+
+# exp: minimax of the Remez kernel R(r) = r (e^r + 1) / (e^r - 1) = 2 + P1 r^2 + ... on |r| <= ln2/2
+_P1 = 1.66666666666666019037e-01            # 0x3FC55555 5555553E
+_P2 = -2.77777777770155933842e-03           # 0xBF66C16C 16BEBD93
+_P3 = 6.61375632143793436117e-05            # 0x3F11566A AF25DE2C
+_P4 = -1.65339022054652515390e-06           # 0xBEBBBD41 C5D26BF1
+_P5 = 4.13813679705723846039e-08            # 0x3E663769 72BEA4D0
+
+# log, log1p: log(1+f) = 2s + s*R(s^2), s = f/(2+f), R minimax on [0, 0.1716^2]
+_LG1 = 6.666666666666735130e-01             # 0x3FE55555 55555593
+_LG2 = 3.999999999940941908e-01             # 0x3FD99999 9997FA04
+_LG3 = 2.857142874366239149e-01             # 0x3FD24924 94229359
+_LG4 = 2.222219843214978396e-01             # 0x3FCC71C5 1D8E78AF
+_LG5 = 1.818357216161805012e-01             # 0x3FC74664 96CB03DE
+_LG6 = 1.531383769920937332e-01             # 0x3FC39A09 D078C69F
+_LG7 = 1.479819860511658591e-01             # 0x3FC2F112 DF3E5244
+
+# expm1: minimax of the rational kernel in r^2/2 on |r| <= ln2/2
+_Q1 = -3.33333333333331316428e-02           # 0xBFA11111 111110F4
+_Q2 = 1.58730158725481460165e-03            # 0x3F5A01A0 19FE5585
+_Q3 = -7.93650757867487942473e-05           # 0xBF14CE19 9EAADBB7
+_Q4 = 4.00821782732936239552e-06            # 0x3ED0CFCA 86E65239
+_Q5 = -2.01099218183624371326e-07           # 0xBE8AFDB7 6E09C32D
+
+# power: log2 in double-double, (3/2)(log(x) - 2s - 2/3 s^3) = s^4 (L1 + L2 s^2 + ...)
+_L1 = 5.99999999999994648725e-01            # 0x3FE33333 33333303
+_L2 = 4.28571428578550184252e-01            # 0x3FDB6DB6 DB6FABFF
+_L3 = 3.33333329818377432918e-01            # 0x3FD55555 518F264D
+_L4 = 2.72728123808534006489e-01            # 0x3FD17460 A91D4101
+_L5 = 2.30660745775561754067e-01            # 0x3FCD864A 93C9DB65
+_L6 = 2.06975017800338417784e-01            # 0x3FCA7E28 4A454EEF
+_LG2F = 6.93147180559945286227e-01          # 0x3FE62E42 FEFA39EF = ln 2
+_LG2F_H = 6.93147182464599609375e-01        # 0x3FE62E43 00000000
+_LG2F_L = -1.90465429995776804525e-09       # 0xBE205C61 0CA86C39
+_CP = 9.61796693925975554329e-01            # 0x3FEEC709 DC3A03FD = 2/(3 ln 2)
+_CP_H = 9.61796700954437255859e-01          # 0x3FEEC709 E0000000
+_CP_L = -7.02846165095275826516e-09         # 0xBE3E2FE0 145B01F5
+_DP_H = 5.84962487220764160156e-01          # 0x3FE2B803 40000000 = log2(1.5), high part
+_DP_L = 1.35003920212974897128e-08          # 0x3E4CFDEB 43CFD006, its tail
+_Y_HUGE = 1.8446744073709552e19             # 2**64: |y| beyond it over/underflows for every x != 1
+
+
+# --- integer helpers ----------------------------------------------------------------------------
+def _rint(t):
+    """``(rint(t), int64(rint(t)))`` for ``|t| < 2**51``, without a double→int conversion instruction."""
+    m = t + _MAGIC
+    return m - _MAGIC, float_bits(m) - _MAGIC_BITS
+
+
+def _to_float(k):
+    """``float(k)`` for an int64 ``|k| < 2**51`` (exact; bit operations only, which vectorise)."""
+    return bits_float(k + _MAGIC_BITS) - _MAGIC
+
+
+def _high(x):
+    """``x`` with its low 32 mantissa bits cleared (a head whose products are exact)."""
+    return bits_float(float_bits(x) & _HIGH)
+
+
+def _ldexp(y, k):
+    """``y * 2**k`` rounded once, for ``0.5 <= y < 2`` and ``|k| <= 1100``; ``inf`` on overflow.
+
+    The factor is split in two normal powers of two, so that a subnormal result is
+    rounded only by the last product; an overflow is detected from the exponents and
+    selected, so that NumPy never sees one happen.
+    """
+    over = k + ((float_bits(y) >> 52) - 1023) >= 1024
+    ks = np.where(over, 0, k)
+    k1 = ks >> 1
+    r = y * bits_float((k1 + 1023) << 52) * bits_float((ks - k1 + 1023) << 52)
+    return np.where(over, np.inf, r)
+
+
+# --- exp --------------------------------------------------------------------------------------
+def exp(x):
+    """``e**x`` in float64, below one ulp; ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN stays NaN.
+
+    Cody–Waite reduction ``x = k ln2 + r``, ``|r| <= ln2/2`` (``ln2`` in two parts), the
+    Remez rational form ``e**r = 1 + 2r / (R(r) - r)`` with fdlibm's minimax ``R``, and
+    ``2**k`` from exponent bits (overflow to ``inf``, gradual underflow to 0).
+    """
+    xs = np.where(x > 709.8, 709.8, np.where(x < -745.2, -745.2, x))
+    xs = np.where(xs == xs, xs, 0.0)
+    kf, k = _rint(xs * _INVLN2)
+    hi = xs - kf * _LN2HI
+    lo = kf * _LN2LO
+    r = hi - lo
+    t = r * r
+    c = r - t * (_P1 + t * (_P2 + t * (_P3 + t * (_P4 + t * _P5))))
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    return np.where(x == x, _ldexp(y, k), x)
+
+
+def expm1(x):
+    """``e**x - 1`` in float64, below one ulp, accurate near 0; ``expm1(-inf) = -1``, ``expm1(±0) = ±0``.
+
+    fdlibm's method: ``x = k ln2 + r`` with the rounding error ``c`` of ``r`` kept, a
+    rational kernel for ``e**r - 1``, and for each range of ``k`` the recombination
+    that does not cancel (all computed, one selected).
+    """
+    xs = np.where(x > 709.8, 709.8, np.where(x < -40.0, -40.0, x))
+    xs = np.where(xs == xs, xs, 0.0)
+    kf, k = _rint(xs * _INVLN2)
+    hi = xs - kf * _LN2HI
+    lo = kf * _LN2LO
+    r = hi - lo
+    c = (hi - r) - lo
+    hfx = 0.5 * r
+    hxs = r * hfx
+    r1 = 1.0 + hxs * (_Q1 + hxs * (_Q2 + hxs * (_Q3 + hxs * (_Q4 + hxs * _Q5))))
+    t = 3.0 - r1 * hfx
+    e = hxs * ((r1 - t) / (6.0 - r * t))
+    res_0 = r - (r * e - hxs)                                   # k == 0 (then c == 0)
+    e = (r * (e - c) - c) - hxs
+    res_m1 = 0.5 * (r - e) - 0.5                                # k == -1
+    res_1 = np.where(r < -0.25, -2.0 * (e - (r + 0.5)), 1.0 + 2.0 * (r - e))   # k == 1
+    res_far = _ldexp(1.0 - (e - r), k) - 1.0                    # k <= -2 or k > 56: the -1 hardly matters
+    km = np.where(k > 56, 0, np.where(k < 0, 0, k))             # 0 <= km <= 56 for the two cases below
+    two_k = bits_float((km + 1023) << 52)
+    two_mk = bits_float((1023 - km) << 52)
+    res_mid = ((1.0 - two_mk) - (e - r)) * two_k                # 2 <= k < 20: 1 - 2**-k is exact
+    res_high = ((r - (e + two_mk)) + 1.0) * two_k               # 20 <= k <= 56
+    res = np.where(k < 20, res_mid, res_high)
+    res = np.where((k <= -2) | (k > 56), res_far, res)
+    res = np.where(k == 1, res_1, res)
+    res = np.where(k == -1, res_m1, res)
+    res = np.where(k == 0, res_0, res)
+    res = np.where(np.abs(x) < 5.551115123125783e-17, x, res)   # |x| < 2**-54: x itself (keeps -0)
+    return np.where(x == x, res, x)
+
+
+# --- log ---------------------------------------------------------------------------------------
+def _log_kernel(f, k, c):
+    """``k ln2 + log(1 + f) + c`` for ``sqrt(2)/2 - 1 <= f < sqrt(2) - 1`` (fdlibm's recombination)."""
+    dk = _to_float(k)
+    hfsq = 0.5 * f * f
+    s = f / (2.0 + f)
+    z = s * s
+    R = z * (_LG1 + z * (_LG2 + z * (_LG3 + z * (_LG4 + z * (_LG5 + z * (_LG6 + z * _LG7))))))
+    near_1 = f - (hfsq - s * (hfsq + R))
+    far = dk * _LN2HI - ((hfsq - (s * (hfsq + R) + (dk * _LN2LO + c))) - f)
+    return np.where(k == 0, near_1, far)
+
+
+def _split_sqrt2(b):
+    """Exponent ``k`` and mantissa bits of ``m`` in ``[sqrt(2)/2, sqrt(2))`` for the positive float bits ``b``."""
+    mant = b & _MANT
+    up = mant >= 1865452045155277                       # mantissa bits of sqrt(2): m >= sqrt(2), take m/2
+    k = (b >> 52) - 1023 + np.where(up, 1, 0)
+    return k, mant | np.where(up, 4602678819172646912, 4607182418800017408)   # exponent of 0.5 or of 1
+
+
+def log(x):
+    """Natural logarithm in float64, below one ulp, subnormal inputs included.
+
+    ``log(±0) = -inf``, ``log(x < 0) = nan``, ``log(inf) = inf``, ``log(1) = +0``.
+    ``x = 2**k m``, ``m`` in ``[sqrt(2)/2, sqrt(2))``, ``log(m) = 2s + s R(s**2)`` with
+    ``s = (m-1)/(m+1)`` and fdlibm's minimax ``R``.
+    """
+    ok = (x > 0.0) & (x < np.inf)
+    xs = np.where(ok, x, 1.0)
+    sub = xs < _TINY
+    xs = xs * np.where(sub, _TWO54, 1.0)         # scale a subnormal up (exact)
+    k, mb = _split_sqrt2(float_bits(xs))
+    k = k - np.where(sub, 54, 0)
+    res = _log_kernel(bits_float(mb) - 1.0, k, 0.0)
+    res = np.where(x == 0.0, -np.inf, np.where(x < 0.0, np.nan, res))
+    return np.where(x == np.inf, x, np.where(x == x, res, x))
+
+
+def log1p(x):
+    """``log(1 + x)`` in float64, below one ulp, accurate near 0.
+
+    ``log1p(-1) = -inf``, ``log1p(x < -1) = nan``, ``log1p(inf) = inf``, ``log1p(±0) = ±0``.
+    ``u = 1 + x`` is split like :func:`log`'s argument and the rounding error of the sum,
+    ``c = (x - (u - 1)) / u``, is added back; where ``1 + x`` is already in
+    ``[sqrt(2)/2, sqrt(2))``, ``f = x`` exactly.
+    """
+    ok = (x > -1.0) & (x < np.inf)
+    xs = np.where(ok, x, 0.0)
+    u = 1.0 + xs
+    k, mb = _split_sqrt2(float_bits(u))
+    # the rounding error of 1 + x, exactly (Sterbenz): u - x is exact for u >= 2, u - 1 below
+    c = np.where(u >= 2.0, 1.0 - (u - xs), xs - (u - 1.0)) / u
+    near = k == 0
+    f = np.where(near, xs, bits_float(mb) - 1.0)
+    res = _log_kernel(f, k, np.where(near, 0.0, c))
+    res = np.where(np.abs(x) < 5.551115123125783e-17, x, res)   # |x| < 2**-54: x itself (keeps -0)
+    res = np.where(x == -1.0, -np.inf, np.where(x < -1.0, np.nan, res))
+    return np.where(x == np.inf, x, np.where(x == x, res, x))
+
+
+# --- power -------------------------------------------------------------------------------------
+def _log2_dd(ax):
+    """``log2(ax) = t1 + t2`` in double-double for finite ``ax > 0`` (fdlibm's ``pow`` reduction).
+
+    ``ax = 2**n m`` with ``m`` in ``[1, sqrt(3))`` and ``s = (m - b)/(m + b)``, ``b`` = 1 or
+    1.5 (``log2(1.5)`` in two parts), the series part in double and the leading terms
+    as exact head × head products; ``t1`` has its low 32 bits zero.
+    """
+    sub = ax < _TINY
+    ax = ax * np.where(sub, _TWO53, 1.0)         # scale a subnormal up (exact)
+    b = float_bits(ax)
+    ix = b >> 32
+    n = (ix >> 20) - 1023 - np.where(sub, 53, 0)
+    j = ix & 1048575                                           # 0x000FFFFF
+    mid = (j > 235662) & (j < 767610)                          # 0x3988E < j < 0xBB67A: sqrt(3/2) <= m < sqrt(3)
+    big = j >= 767610                                          # m >= sqrt(3): use m/2
+    n = n + np.where(big, 1, 0)
+    ix = j | np.where(big, 1071644672, 1072693248)             # high word of m: exponent of 0.5 or of 1
+    ax = bits_float((ix << 32) | (b & _LOW))
+    bp = np.where(mid, 1.5, 1.0)
+    dp_h = np.where(mid, _DP_H, 0.0)
+    dp_l = np.where(mid, _DP_L, 0.0)
+    u = ax - bp
+    v = 1.0 / (ax + bp)
+    ss = u * v
+    s_h = _high(ss)
+    t_h = bits_float((((ix >> 1) | 536870912) + 524288 + np.where(mid, 262144, 0)) << 32)   # head of ax + bp
+    t_l = ax - (t_h - bp)
+    s_l = v * ((u - s_h * t_h) - s_h * t_l)
+    s2 = ss * ss
+    r = s2 * s2 * (_L1 + s2 * (_L2 + s2 * (_L3 + s2 * (_L4 + s2 * (_L5 + s2 * _L6)))))
+    r = r + s_l * (s_h + ss)
+    s2 = s_h * s_h
+    t_h = _high(3.0 + s2 + r)
+    t_l = r - ((t_h - 3.0) - s2)
+    u = s_h * t_h
+    v = s_l * t_h + t_l * ss
+    p_h = _high(u + v)
+    p_l = v - (p_h - u)
+    z_h = _CP_H * p_h
+    z_l = _CP_L * p_h + p_l * _CP + dp_l
+    t = _to_float(n)
+    t1 = _high(((z_h + z_l) + dp_h) + t)
+    t2 = z_l - (((t1 - t) - dp_h) - z_h)
+    return t1, t2
+
+
+def _exp2_dd(p_h, p_l):
+    """``2**(p_h + p_l)`` for ``|p_h + p_l| <= 1100`` (0 or ``inf`` beyond the float range)."""
+    nf, n = _rint(p_h + p_l)
+    p_h = p_h - nf                                             # exact: nf is next to p_h
+    t = _high(p_l + p_h)
+    u = t * _LG2F_H
+    v = (p_l - (t - p_h)) * _LG2F + t * _LG2F_L
+    z = u + v
+    w = v - (z - u)
+    t = z * z
+    t1 = z - t * (_P1 + t * (_P2 + t * (_P3 + t * (_P4 + t * _P5))))
+    r = (z * t1) / (t1 - 2.0) - (w + z * w)
+    return _ldexp(1.0 - (r - z), n)
+
+
+def power(x, y):
+    """``x**y`` in float64 (C99 ``pow``), below one ulp.
+
+    ``|x|**y = 2**(y log2|x|)`` with ``log2`` and the product in double-double, so the
+    error stays below one ulp however large ``y log|x|`` is; for ``x < 0`` and an
+    integer ``y`` the sign is ``(-1)**y``, for ``x < 0`` and a non-integer ``y`` the
+    result is NaN. Integer powers of 2 are exact (``power(2.0, -r)``). Special values as
+    C99: ``x**±0 = 1`` and ``1**y = 1`` (also for NaN), ``±0**y`` is ``±0``/``+0`` for
+    ``y > 0`` and ``±inf``/``+inf`` for ``y < 0`` (sign kept for odd integer ``y``),
+    ``(-1)**±inf = 1``, ``x**±inf`` and ``±inf**y`` by ``|x| <> 1`` and the sign of ``y``.
+    """
+    ax0 = np.abs(x)
+    ay = np.abs(y)
+    y_int = np.floor(y) == y
+    y_odd = y_int & (np.floor(y * 0.5) != y * 0.5)
+    neg = x < 0.0
+    finite_x = (ax0 > 0.0) & (ax0 < np.inf)
+    ys = np.where(ay < _Y_HUGE, y, np.where(y > 0.0, _Y_HUGE, -_Y_HUGE))
+    t1, t2 = _log2_dd(np.where(finite_x, ax0, 1.0))
+    y1 = _high(ys)
+    p_l = (ys - y1) * t1 + ys * t2
+    p_h = y1 * t1
+    z = p_l + p_h
+    huge = z > 1100.0
+    tiny = z < -1100.0
+    keep = (z <= 1100.0) & (z >= -1100.0)
+    mag = _exp2_dd(np.where(keep, p_h, 0.0), np.where(keep, p_l, 0.0))
+    mag = np.where(huge, np.inf, np.where(tiny, 0.0, mag))
+    # |x| = 0 or inf: 0 or inf by the sign of y (and of log|x|)
+    zero_inf = np.where((y < 0.0) == (ax0 == 0.0), np.inf, 0.0)
+    mag = np.where(finite_x, mag, zero_inf)
+    res = np.where(neg & y_odd, -mag, mag)
+    res = np.where(neg & (np.floor(y) != y) & finite_x, np.nan, res)
+    # y = ±inf: 1 for |x| = 1, else 0 or inf by |x| <> 1 and the sign of y
+    y_inf = np.where(ax0 == 1.0, 1.0, np.where((ax0 > 1.0) == (y > 0.0), np.inf, 0.0))
+    res = np.where(ay == np.inf, y_inf, res)
+    res = np.where((x != x) | (y != y), x + y, res)
+    return np.where((x == 1.0) | (y == 0.0), 1.0, res)
