@@ -314,7 +314,7 @@ def power(x, y):
     ay = np.abs(y)
     y_int = np.floor(y) == y
     y_odd = y_int & (np.floor(y * 0.5) != y * 0.5)
-    neg = x < 0.0
+    neg = float_bits(x) < 0                                    # the sign bit: -0.0 counts (C99)
     finite_x = (ax0 > 0.0) & (ax0 < np.inf)
     ys = np.where(ay < _Y_HUGE, y, np.where(y > 0.0, _Y_HUGE, -_Y_HUGE))
     t1, t2 = _log2_dd(np.where(finite_x, ax0, 1.0))
@@ -335,5 +335,6 @@ def power(x, y):
     # y = ±inf: 1 for |x| = 1, else 0 or inf by |x| <> 1 and the sign of y
     y_inf = np.where(ax0 == 1.0, 1.0, np.where((ax0 > 1.0) == (y > 0.0), np.inf, 0.0))
     res = np.where(ay == np.inf, y_inf, res)
-    res = np.where((x != x) | (y != y), x + y, res)
+    res = np.where(y != y, y, res)
+    res = np.where(x != x, x, res)
     return np.where((x == 1.0) | (y == 0.0), 1.0, res)
