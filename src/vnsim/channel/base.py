@@ -98,7 +98,7 @@ def prefix_law(p_first, p_next, packets, out):
     given its predecessor arrived, w.p. ``p_next``: ``P(R ≥ j) = p_first p_next^{j−1}``."""
     prev = 1.0
     for j in range(1, packets + 1):
-        ge = p_first * p_next ** float(j - 1)
+        ge = p_first * np.power(p_next, float(j - 1))
         out[j - 1] = prev - ge
         prev = ge
     out[packets] = prev

@@ -58,7 +58,7 @@ def n_step_good(good, p12, p21, n):
     ``P(G | G) = π_G + (1 − π_G) λ^n`` and ``P(G | B) = π_G (1 − λ^n)``.
     """
     pi = stationary_good(p12, p21)
-    lam_n = (1.0 - p12 - p21) ** n
+    lam_n = np.power(1.0 - p12 - p21, n)
     return np.where(good, pi + (1.0 - pi) * lam_n, pi * (1.0 - lam_n))
 
 

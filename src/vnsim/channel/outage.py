@@ -21,7 +21,7 @@ def reception_probability(L, alpha, power, threshold, nu):
     """``ϖ(x)`` of eq:probability-reception; 0 outside the antenna range (no NaN)."""
     ok = in_antenna_range(alpha)
     cos = np.where(ok, np.cos(alpha), 1.0)
-    return np.where(ok, np.exp(-threshold * np.abs(L) ** nu / (power * cos)), 0.0)
+    return np.where(ok, np.exp(-threshold * np.power(np.abs(L), nu) / (power * cos)), 0.0)
 
 
 def _w(L, alpha, cp):
@@ -48,7 +48,7 @@ def outage_law(L, alpha, cp, out):
     if cp[C_COUNT] != 0.0:
         comb = 1.0  # C(R̄, r), updated in place (scipy's binom.pmf up to round-off)
         for r in range(packets + 1):
-            out[r] = comb * w ** float(r) * (1.0 - w) ** float(packets - r)
+            out[r] = comb * np.power(w, float(r)) * np.power(1.0 - w, float(packets - r))
             comb = comb * (packets - r) / (r + 1)
     else:
         prefix_law(w, w, packets, out)

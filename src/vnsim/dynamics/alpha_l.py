@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vnsim.dynamics.base import ErrorBound, ModelMath, VehicleModel
+from vnsim.kernel.trig import sincos
 
 
 def closed_loop(L, alpha, alpha_hat, n1, n2, Ld, alphad, K_L, K_alpha, kv, kw):
@@ -23,9 +24,11 @@ def closed_loop(L, alpha, alpha_hat, n1, n2, Ld, alphad, K_L, K_alpha, kv, kw):
     (dL/dt, dα/dt)
     """
     v1 = kv * L + n1
-    dL = K_L * (Ld - L) + v1 * (np.cos(alpha) - np.cos(alpha_hat))
+    s_a, c_a = sincos(alpha)  # one range reduction for sin and cos of each angle (vnsim.kernel.trig)
+    s_h, c_h = sincos(alpha_hat)
+    dL = K_L * (Ld - L) + v1 * (c_a - c_h)
     dalpha = (
-        v1 / L * (np.sin(alpha_hat) - np.sin(alpha))
+        v1 / L * (s_h - s_a)
         + K_alpha * (alphad - alpha_hat)
         + kw * alpha
         + n2

@@ -10,77 +10,34 @@ An engine takes those functions *as written* and binds them:
   recursively, for every plain function it calls. The reference engine runs the copies
   in Python; the fast engine compiles them with :func:`numba.njit`. So a new model,
   channel or trigger needs no edit in either engine.
-* :data:`LIBM` is NumPy with the functions whose NumPy implementation differs from
-  the C library's in the last bit on this machine class (``exp``, ``log``, ``expm1``,
-  ``log1p``, ``arctan2``: NumPy uses its own SIMD versions) replaced by
-  compiled element-wise calls of the C library (:class:`_Libm`; numba calls the same). With it
-  the reference engine and the compiled one do the same IEEE operations on the same
-  values, so their results agree to the bit. ``sin``, ``cos`` and ``sqrt`` of NumPy
-  already agree with the C library. ``hypot`` must not be used in block math: numba's is its
-  own, not the C library's (``sqrt(x*x + y*y)`` is the same everywhere).
-* :data:`SCALAR` is NumPy with a ``where`` that returns a scalar for scalar arguments
-  (numba's allocates a 0-d array), for compiled code.
+* In both namespaces the transcendental functions are vnsim's own
+  (:data:`ELEMENTARY`: ``sin``, ``cos``, ``exp``, ``expm1``, ``log``, ``log1p``,
+  ``arctan2``, ``power``; :mod:`vnsim.kernel.trig`, :mod:`vnsim.kernel.explog`), written
+  in plain ``+ − × ÷``, comparisons and selects: NumPy evaluates them over arrays in the
+  reference engine, numba compiles them into the fast engine's SIMD lane loops, and both
+  do the same IEEE operations in the same order. So the engines agree to the bit, and a
+  result does not depend on the machine's C library (``sqrt``, ``floor``, ``abs``,
+  ``fmod`` are exact IEEE operations everywhere). Block math writes ``np.power(x, y)``
+  for a power with a non-integer or large exponent (the operator ``**`` is not bound);
+  ``2.0 ** -k`` (an exact power of two) is fine. ``hypot`` must not be used in block math:
+  ``sqrt(x*x + y*y)`` is the same everywhere.
+* :data:`LIBM` is the reference engine's namespace (NumPy, a ``where`` that keeps scalars
+  scalar, :data:`ELEMENTARY`); :data:`SCALAR` the compiled engine's (a ``where`` that is one
+  ``select`` instruction on scalars, :data:`ELEMENTARY` compiled by numba, set by
+  :func:`install_numba_overloads`).
 """
 
 from __future__ import annotations
 
-import math
 import types
 
 import numpy as np
 
-from vnsim.kernel import lanes
+from vnsim.kernel import bits, explog, lanes, trig
 
-# one plain function per libm call, for numba.vectorize (a lambda per name would share a cache entry)
-def _libm_exp(x):
-    return math.exp(x)
-
-
-def _libm_log(x):
-    return math.log(x)
-
-
-def _libm_expm1(x):
-    return math.expm1(x)
-
-
-def _libm_log1p(x):
-    return math.log1p(x)
-
-
-def _libm_atan2(y, x):
-    return math.atan2(y, x)
-
-
-#: numpy functions that :data:`LIBM` replaces by the C library's, and the call of :mod:`math` each makes
-_LIBM_FUNCS = {"exp": _libm_exp, "log": _libm_log, "expm1": _libm_expm1, "log1p": _libm_log1p,
-               "arctan2": _libm_atan2}
-
-
-class _Libm:
-    """``np.<name>`` as a NumPy ufunc that calls the C library (``fn``: one call of :mod:`math`) element by element.
-
-    Compiled with :func:`numba.vectorize` on first use (cached on disk): a loop that calls
-    the same libm function the fast engine calls, so the values are bitwise the fast
-    engine's (and :mod:`math`'s), at a few ns per element instead of a Python call each.
-    Overflow gives ``inf`` and a domain error ``nan`` (NumPy's rules), as in compiled code.
-    """
-
-    def __init__(self, numpy_name: str, fn):
-        self.__name__ = numpy_name
-        self._fn, self._ufunc = fn, None
-
-    def _compile(self):
-        from numba import vectorize
-
-        sig = "float64(" + ", ".join(["float64"] * self._fn.__code__.co_argcount) + ")"
-        self._ufunc = vectorize([sig], cache=True)(self._fn)
-        return self._ufunc
-
-    def __call__(self, *args):
-        uf = self._ufunc or self._compile()
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            return uf(*args)
+#: NumPy's name -> vnsim's own implementation, bound by every engine in place of NumPy's
+ELEMENTARY = {"sin": trig.sin, "cos": trig.cos, "arctan2": trig.arctan2, "exp": explog.exp, "expm1": explog.expm1,
+              "log": explog.log, "log1p": explog.log1p, "power": explog.power}
 
 
 def _namespace(name: str, **replace) -> types.ModuleType:
@@ -97,13 +54,14 @@ def _where_python(condition, x, y):
     return np.where(condition, x, y)
 
 
-LIBM = _namespace("numpy_libm", where=_where_python, **{k: _Libm(k, f) for k, f in _LIBM_FUNCS.items()})
+LIBM = _namespace("numpy_libm", where=_where_python, **ELEMENTARY)
 
 
 def _where_scalar(condition, x, y):
     return np.where(condition, x, y)
 
 
+#: the compiled engine's namespace; install_numba_overloads puts the compiled ELEMENTARY in it
 SCALAR = _namespace("numpy_scalar", where=_where_scalar)
 
 
@@ -147,6 +105,16 @@ def install_numba_overloads():
             return impl
         return None
 
+    bits.install_numba_overloads()
+    # vnsim's elementary functions, compiled on scalars (inlined where they are called, so LLVM
+    # vectorises them in the lane loops and shares the reduction of sin(x) and cos(x))
+    from numba import njit
+
+    jit = njit(cache=True, error_model="numpy", inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+    memo: dict = {}
+    base = _namespace("numpy_scalar_base", where=_where_scalar)
+    for name, fn in ELEMENTARY.items():
+        setattr(SCALAR, name, bind(fn, base, {}, jit=jit, _memo=memo))
     _NUMBA_READY = True
 
 

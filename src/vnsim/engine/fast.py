@@ -50,7 +50,7 @@ _bind.install_numba_overloads()
 # module the kernels compile code from (the blocks, the engine, the metrics), so editing any of
 # them recompiles the kernels.
 _PACKAGE_DIR = Path(__file__).resolve().parent.parent
-_KERNEL_SOURCES = ("engine", "dynamics", "channel", "codec", "triggers", "metrics.py")
+_KERNEL_SOURCES = ("kernel", "engine", "dynamics", "channel", "codec", "triggers", "metrics.py")
 
 
 def source_stamp(names) -> bytes:
