@@ -20,6 +20,10 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
+    from vnsim.engine import fast
+
+    # one line on stderr before a kernel compiles, on a terminal or not (logs, CI, a cluster job)
+    fast.COMPILE_NOTICE = lambda msg: err_console.print(escape(msg), highlight=False, soft_wrap=True)
     try:
         scn = api.load_scenario(scenario, runs=runs, overrides=overrides)
     except ConfigError as exc:
@@ -323,6 +327,26 @@ def sweep(
         pts = sorted({f["point"] for f in res.failed})
         labels = "; ".join(f"point {i} ({spec.points[i].label()})" for i in pts)
         fail(f"{len(res.failed)} task(s) failed, at {len(pts)} point(s): {labels} (see sweep.json)", 1)
+
+
+@app.command()
+def warmup(
+    scenarios_: Optional[list[str]] = typer.Argument(None, metavar="[SCENARIO]...",
+                                                     help="Scenario files or bundled names (default: every bundled "
+                                                          "scenario)."),
+):
+    """Compile the fast engine's kernels of these scenarios ahead of time (numba caches them on disk).
+
+    A container image or a cluster node runs it once; later runs load the kernels in about a second.
+    """
+    from vnsim.engine import fast
+
+    names = scenarios_ or [str(p) for p in bundled_scenarios()]
+    for name in names:
+        scn = _load(name, runs=1)
+        for variant, fresh, secs in fast.warmup(scn):
+            console.print(f"{escape(Path(name).stem if Path(name).exists() else name)}: {escape(variant)}: "
+                          f"{'compiled' if fresh else 'cached'} in {secs:.1f} s")
 
 
 def _register_robots():

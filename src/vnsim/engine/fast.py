@@ -1,22 +1,63 @@
-"""The fast engine: the steps of the reference simulator compiled with numba, one path at a time.
+"""The fast engine: the reference simulator's steps compiled with numba, paths in SIMD lockstep.
 
 :func:`run_chunk` gives the same results as :func:`vnsim.engine.reference.run_chunk` on
-the same draws: the kernel runs the *same* functions — :mod:`vnsim.engine.semantics`
-(:func:`~vnsim.engine.semantics.rk4_step`, :func:`~vnsim.engine.semantics.transmission`,
-:func:`~vnsim.engine.semantics.grid_check`) and the block math they call — bound to the
-scenario's blocks by :mod:`vnsim.engine._bind` and compiled with :func:`numba.njit`.
-What this module decides is only how paths are looped: each numba thread takes blocks
-of paths (``prange``) and runs each path over the horizon alone, in the order of SPEC 4
-(RK4 to the grid point or to the transmission due inside the step; the transmission;
-at the grid point the failure rules, the tracking error, the envelope, the stability
-norm and the grid test). The reference engine does the same operations on arrays over
-paths, with the C library's ``exp``, ``log``, … (:data:`~vnsim.engine._bind.LIBM`),
-so the two agree to the bit (tests check it over the full horizon).
+the same draws, to the bit: the kernel runs the *same* functions — :mod:`vnsim.engine.semantics`
+(:func:`~vnsim.engine.semantics.rk4_step`, :func:`~vnsim.engine.semantics.link_transmission`,
+:func:`~vnsim.engine.semantics.grid_check`, :func:`~vnsim.engine.semantics.track`) and the
+block math they call, with vnsim's own elementary functions (:mod:`vnsim.kernel`) — bound to
+the scenario's blocks by :mod:`vnsim.engine._bind` and compiled with :func:`numba.njit`.
+What this module decides is only how paths are looped.
 
-Every model, channel and trigger whose math follows the rules of its base module runs
-here; each combination of block classes is one compiled variant (cached on disk by
-numba for the package's own blocks). Memory grows with the paths of one chunk, grid
+Lanes
+-----
+A block of paths runs in groups of ``W`` paths (:data:`LANES`) in lockstep, structure of
+arrays (:class:`LaneWork`: component ``c`` of lane ``ℓ`` is ``X[c, ℓ]``). Per grid step, in
+the order of SPEC 4:
+
+1. the disturbance of every lane (:func:`lanes_noise`);
+2. lane by lane, the transmissions due inside the step: the lane alone is integrated to
+   ``t_k`` by a partial RK4 step and the transmission sequence runs for it (scalar code;
+   a self-triggered path transmits every few tens of steps);
+3. one RK4 step of every lane to the grid point (:func:`lanes_rk4`);
+4. the failure rules, the outputs, the tracking error and the stability norm of every lane
+   (:func:`lanes_grid`); then lane by lane the failures, the envelope and the booking;
+5. the grid test of every lane (:func:`lanes_fires`, event-triggered schemes) and, lane by
+   lane, the transmissions it fires.
+
+The ``lanes_*`` functions are *lane loops* (:func:`vnsim.kernel.lanes.lane_loop`): a loop
+over lanes whose body copies one lane into stack arrays of compile-time length
+(:func:`~vnsim.kernel.lanes.stack_empty`; the model's sizes are constants of the variant,
+:func:`lane_roles`), calls the block math as written, and writes the lane back through a
+``select`` where it is masked (failed, finished or padding lanes). :func:`vnsim.engine._bind.bind`
+compiles them without numba's runtime and inlines everything they call, so LLVM sees one
+straight-line body of ``+ − × ÷``, comparisons and selects (the elementary functions are
+branch-free) and vectorises it across lanes. No fast-math and no FMA contraction anywhere:
+a vector lane does the IEEE operations of the scalar code, in the same order, so neither
+``W``, the grouping of paths nor the threads change a bit (tests check it).
+
+One kernel serves every trigger kind of the package (:func:`trigger_classes`: the trigger's
+``schedule`` and ``fires`` are dispatched on its kind, the first constant of its ``tp``),
+so a scenario compiles one kernel per model × channel × model sizes (cached on disk by numba
+for the package's own blocks). Blocks of paths run on ``numba.get_num_threads()`` Python
+threads (the compiled loop releases the GIL). Memory grows with the paths of one chunk, grid
 length × blocks (envelopes) and sample paths, never with paths × steps.
+
+A GPU engine
+------------
+The lane loops are already what a CUDA kernel needs: no Python object, no allocation (the
+runtime is off), fixed-size per-lane state, and straight-line block math. A ``numba-cuda``
+engine would compile the same bound functions with ``cuda.jit(device=True)`` and run one
+path per thread (a lane loop's body with ``ℓ`` the thread index). What it needs besides:
+(1) the scalar transmission sequence per thread, with its work arrays (``u``, ``law``,
+``Xp``) in local memory and ``count_law``'s work arrays passed in instead of allocated;
+(2) the per-path accumulators in global memory (``acc[j, …]``, already one row per path)
+and the envelope as per-block partial minima/maxima reduced afterwards in path order (a
+reduction in another order may flip the sign of a zero); (3) the stack arrays as
+``cuda.local.array`` of the same constant sizes; (4) the counter-based draws
+(:mod:`vnsim.engine.rng`, pure uint64 arithmetic) as they are; (5) divergence at
+transmissions kept rare by the same structure (one partial step, then rejoin). IEEE
+``+ − × ÷`` and ``sqrt`` are exact on the GPU too, so with FMA contraction disabled
+(``fastmath=False``, and ``--fmad=false`` for NVVM) it would give the same bits.
 """
 
 from __future__ import annotations
@@ -553,6 +594,71 @@ def kernel(scn: Scenario, trigger):
     return _VARIANTS[key]
 
 
+#: called with one line before a kernel is compiled (not when numba loads it from its cache); the CLI
+#: prints it on stderr, the library logs it (``logging.getLogger("vnsim")``, level INFO)
+COMPILE_NOTICE = None
+_NOTICED: set = set()
+
+
+def cached_on_disk(dispatcher) -> bool:
+    """Whether numba holds a compiled copy of ``dispatcher`` on disk for its current sources.
+
+    Reads numba's cache index (``Dispatcher._cache``, numba's own cache class; the supported
+    numba range is pinned in ``pyproject.toml`` and a test checks this against a real compile).
+    Anything unexpected counts as "not cached", so at worst the notice is shown once too often.
+    """
+    try:
+        return bool(dispatcher._cache._cache_file._load_index())
+    except Exception:  # noqa: BLE001 (a private API: never let it break a run)
+        return False
+
+
+def variant_name(scn: Scenario, trigger) -> str:
+    """The kernel variant of ``scn`` and ``trigger`` in words, e.g. ``alpha-L × gilbert-elliott × (self, event, periodic)``."""
+    from vnsim import registry
+
+    def tag(family, cls):
+        return next((k.tag for k in registry.kinds(family) if k.block is cls), cls.__name__)
+
+    kinds = ", ".join(getattr(c, "kind", None) or tag("trigger", c) for c in trigger_classes(trigger))
+    return f"{tag('model', type(scn.model))} × {tag('channel', type(scn.channel))} × ({kinds})"
+
+
+def _notice_compile(scn, trigger, k):
+    key = _variant_key(scn, trigger)
+    if key in _NOTICED or cached_on_disk(k):
+        return
+    _NOTICED.add(key)
+    msg = (f"compiling kernels for {variant_name(scn, trigger)} (first run only, ~20-60 s; "
+           "`vnsim warmup` does it ahead of time)")
+    if COMPILE_NOTICE is not None:
+        COMPILE_NOTICE(msg)
+    else:
+        import logging
+
+        logging.getLogger("vnsim").info(msg)
+
+
+def warmup(scn: Scenario) -> list[tuple[str, bool, float]]:
+    """Compile (or load) the kernel of every distinct variant of ``scn``'s triggers; return
+    ``(variant, compiled, seconds)`` each. One path over one step: only the compile matters."""
+    import dataclasses
+    import time
+
+    short = dataclasses.replace(scn, horizon=scn.dt, runs=1, sample_paths=1)
+    done, out = set(), []
+    for trig in scn.triggers:
+        if not supports(scn, trig) or _variant_key(scn, trig) in done:
+            continue
+        done.add(_variant_key(scn, trig))
+        k = kernel(scn, trig)
+        fresh = not k.signatures and not cached_on_disk(k)
+        t0 = time.perf_counter()
+        run_chunk(short, trig, [0])
+        out.append((variant_name(scn, trig), fresh, time.perf_counter() - t0))
+    return out
+
+
 def supports(scn: Scenario, trigger) -> bool:
     """Whether this engine runs the scheme: every block whose math follows its base module's rules."""
     return all(hasattr(type(b), "math") for b in (scn.model, scn.channel, trigger))
@@ -584,7 +690,10 @@ def _run(scn, trigger, cfg, inp, paths, cap, n_blocks, lanes=None):
     fail_detail = np.zeros(P)
     final = np.zeros((P, cfg.n_out))
     alpha_end = np.zeros(P)
-    _drive(kernel(scn, trigger), n_blocks, (cfg, inp, paths, starts),
+    k = kernel(scn, trigger)
+    if not k.signatures:
+        _notice_compile(scn, trigger, k)
+    _drive(k, n_blocks, (cfg, inp, paths, starts),
            (W, arrays, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end))
     acc.env_min = env_min.min(axis=0)
     acc.env_max = env_max.max(axis=0)

@@ -57,7 +57,7 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
         _BOUND[classes] = SimpleNamespace(
             rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),
             grid_check=b(semantics.grid_check), start_link=b(semantics.start_link_l),
-            link_fires=b(semantics.link_fires),
+            link_fires=b(semantics.link_fires), track=b(semantics.track),
             grow=b(grow), outputs=b(roles["model_outputs"]), measured=b(roles["model_measured"]),
             channel_state=b(roles["model_channel_state"]), fires=b(roles["trigger_fires"]))
     return _BOUND[classes]
@@ -146,8 +146,8 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
                 traj[j][i] = np.concatenate([X[:, j], XH[:, j], U_t])
 
     out = _outputs(F, X, inp.mp, n_out)
-    xbar = np.abs(out - sp)
-    acc.abs_error_max[:] = xbar.T
+    xbar = np.abs(out - sp)  # |x̄| at the last grid point; the tracking error's sums, component-major
+    EI, ES, EM = np.zeros((n_out, P)), np.zeros((n_out, P)), xbar.copy()
     acc.record_grid(0, out.T, alive)
     book_norm(acc.stab_at, acc.stab_sup, np.arange(P), 0, weighted_norm(out - sp, inp.weights), stab.m)
     for l in range(K):  # every link transmits at t = 0, in link order
@@ -187,22 +187,21 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
         alive &= ~new
         live = np.flatnonzero(alive)
         out = _outputs(F, X[:, live], inp.mp, n_out)
-        xbar_new = np.abs(out - sp)
-        acc.abs_error_integral[live] += (0.5 * (xbar[:, live] + xbar_new) * dt).T  # trapezoid
-        acc.sq_error_integral[live] += (0.5 * (xbar[:, live] * xbar[:, live] + xbar_new * xbar_new) * dt).T
-        acc.abs_error_max[live] = np.maximum(acc.abs_error_max[live], xbar_new.T)
-        xbar[:, live] = xbar_new
-        book_norm(acc.stab_at, acc.stab_sup, live, i + 1, weighted_norm(out - sp, inp.weights), stab.m)
+        xb, xbar_l, ei, es, em = np.empty_like(out), xbar[:, live], EI[:, live], ES[:, live], EM[:, live]
+        F.track(out, sp, xbar_l, ei, es, em, xb, dt, True)  # the tracking error (the fast engine's lanes too)
+        xbar[:, live], EI[:, live], ES[:, live], EM[:, live] = xbar_l, ei, es, em
+        book_norm(acc.stab_at, acc.stab_sup, live, i + 1, weighted_norm(xb, inp.weights), stab.m)
         acc.record_grid(i + 1, out.T, np.ones(live.size, bool))
         if cfg.checks_grid and i + 1 < N and live.size:
             ym = np.empty((m, live.size))
             F.measured(X[:, live], inp.mp, ym)
             e, xs = np.empty((m, live.size)), np.empty((cfg.n_xbar, live.size))
             for l in range(K):  # link order; a link's test reads only its own components of x̂
-                fire = live[np.asarray(F.link_fires(inp, l, ym, XH[:, live], out - sp, e, xs), bool)]
+                fire = live[np.asarray(F.link_fires(inp, l, ym, XH[:, live], xb, e, xs), bool)]
                 transmit(fire, t1, l)
         snapshot(i + 1, t1, set(np.flatnonzero(new)))
 
+    acc.abs_error_integral[:], acc.sq_error_integral[:], acc.abs_error_max[:] = EI.T, ES.T, EM.T
     Xf = np.where(np.isfinite(X), X, 0.0)
     final = _outputs(F, Xf, inp.mp, n_out).T
     _, alpha_end = F.channel_state(Xf, inp.mp)

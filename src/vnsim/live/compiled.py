@@ -21,7 +21,7 @@ and this package), so editing any of them recompiles.
 from __future__ import annotations
 
 #: the sources compiled code may come from (the live modules that hold functions written for numba)
-_SOURCES = ("engine", "dynamics", "channel", "codec", "triggers", "metrics.py", "live/compiled.py",
+_SOURCES = ("kernel", "engine", "dynamics", "channel", "codec", "triggers", "metrics.py", "live/compiled.py",
             "live/protocol.py", "live/vehicle.py")
 #: first part of the tag of every copy compiled here (the locator recognises them by it)
 TAG = "live"

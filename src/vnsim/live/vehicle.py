@@ -130,9 +130,13 @@ def kernel(scn, trigger):
     :mod:`vnsim.live.compiled`); :func:`run_vehicle` gives it to ``fast.run_chunk`` in place of its own."""
     from vnsim.live.compiled import compiled
 
-    extra = {"link_transmission": networked_transmission, "grid_check": clocked_grid_check,
-             "deliver": protocol.reported}
-    return compiled(engine_loop(scn, trigger), scn, trigger, "vehicle", extra, top={})
+    from vnsim.engine import fast
+
+    # the kernel's own roles (trigger kinds dispatched at run time, the lane sizes), then the two steps above
+    extra = {**fast.kernel_roles(scn, trigger), "link_transmission": networked_transmission,
+             "grid_check": clocked_grid_check, "deliver": protocol.reported}
+    variant = "vehicle_" + "_".join(str(v) for v in fast.lane_roles(scn, trigger).values())
+    return compiled(engine_loop(scn, trigger), scn, trigger, variant, extra, top={})
 
 
 # --- the node --------------------------------------------------------------------------------------
@@ -268,7 +272,7 @@ def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
     wall0 = time.perf_counter()
     no_gc()
     try:
-        stats = fast.run_chunk(scn, trigger, [path], n_blocks=1)
+        stats = fast.run_chunk(scn, trigger, [path], n_blocks=1, lanes=1)  # one lane: the clock runs once a step
     except LoopStopped:
         raise node.error from None
     finally:
