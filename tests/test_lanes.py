@@ -1,0 +1,151 @@
+"""The fast engine's SIMD lanes: results do not depend on the lane count, the loops vectorise,
+and a run gives the same bits on any machine (vnsim's own elementary functions, no libm).
+
+The golden values below are bit patterns of results computed on one machine (x86-64, AVX2)
+when the lanes landed. They are not "expected outputs" of an independent model: they pin the
+promise that the same seed gives the same bits on any x86-64 or ARM machine, with any NumPy
+and any C library (the engines call no libm function whose last bit may differ: see
+:mod:`vnsim.engine._bind`). A change of the block math or of the elementary functions
+changes them on purpose; then they are regenerated with :func:`golden_bits`, and the commit
+says why.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import platform
+
+import numpy as np
+import pytest
+
+from vnsim.channel import SDEBB, GilbertElliott
+from vnsim.codec import BoxQuantizer
+from vnsim.dynamics import AlphaL
+from vnsim.engine import _bind, fast, reference
+from vnsim.scenario import Scenario
+from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+
+ST = SelfTriggered("ST-markov", "markov", 3.0, 1.0, 3.33, 0.001, SDEBB())
+ET = EventTriggered("ET", 0.1591)
+PER = Periodic("P", 0.04)
+
+
+def scenario(horizon=0.5, runs=11, seed=5, model=None):
+    return Scenario("lanes", model or AlphaL(), GilbertElliott(), BoxQuantizer(), (ST, ET, PER), horizon=horizon,
+                    runs=runs, seed=seed, sample_paths=2)
+
+
+def bits(v) -> bytes:
+    """The bytes of a value: so that ``-0.0 != 0.0`` and NaN payloads count (``==`` would hide both)."""
+    return np.ascontiguousarray(np.asarray(v)).tobytes()
+
+
+def assert_bitwise(a, b):
+    """Two :class:`~vnsim.metrics.SchemeStats` equal byte for byte, field by field (samples included)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "samples":
+            assert len(x) == len(y)
+            for sx, sy in zip(x, y):
+                for key in ("path", "state", "tx", "tx_link", "failed", "fail_time", "fail_reason"):
+                    assert bits(sx[key]) == bits(sy[key]) if key != "fail_reason" else sx[key] == sy[key], key
+        elif isinstance(x, (np.ndarray, float, int)):
+            assert bits(x) == bits(y), f.name
+        else:
+            assert x == y, f.name
+
+
+@pytest.mark.parametrize("trigger", [ST, ET, PER], ids=lambda t: t.name)
+def test_lane_count_grouping_and_threads_change_no_bit(trigger):
+    """W = 1, 3, 16 and 64 lanes, one or several blocks: the same bytes, and the reference engine's."""
+    scn = scenario()
+    paths = np.arange(scn.runs)
+    ref = reference.run_chunk(scn, trigger, paths)
+    for lanes, blocks in ((1, 1), (3, 1), (16, 1), (64, 1), (3, 4)):
+        assert_bitwise(ref, fast.run_chunk(scn, trigger, paths, n_blocks=blocks, lanes=lanes))
+
+
+def test_a_lane_that_fails_leaves_its_neighbours_alone():
+    """Some paths of a group fail (lost link) while the others go on: each path's trajectory and
+    transmissions in the group are those of the path run alone (one lane), byte for byte."""
+    model = AlphaL(alpha0=np.deg2rad(-80.0))  # starts near the antenna's edge: some paths lose the link
+    scn = dataclasses.replace(scenario(horizon=1.5, runs=8, model=model), sample_paths=8)
+    group = fast.run_chunk(scn, ST, np.arange(8), lanes=8)
+    assert_bitwise(reference.run_chunk(scn, ST, np.arange(8)), group)
+    assert 0 < group.failed_runs < 8
+    for p in range(8):
+        alone = fast.run_chunk(scn, ST, [p], lanes=1).samples[0]
+        assert alone["failed"] == group.samples[p]["failed"]
+        assert bits(alone["state"]) == bits(group.samples[p]["state"]), p
+        assert bits(alone["tx"]) == bits(group.samples[p]["tx"]), p
+
+
+def _lane_loop_ir(fn, scn, trigger):
+    roles = fast.kernel_roles(scn, trigger)
+    from numba import njit
+
+    opts = dict(error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+    lane = _bind.bind(fn, _bind.SCALAR, roles, tag="irtest", jit=njit(**opts), lane_jit=njit(_nrt=False, **opts),
+                      inline_jit=njit(inline="always", **opts))
+    return lane
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="checks x86 vector instructions")
+def test_the_rk4_lane_loop_is_vectorised():
+    """LLVM turns the RK4 lane loop of α–L (8 sincos, 4 right-hand sides) into packed double-precision code.
+
+    A branch, a libm call or an allocation in the block math would make it scalar (the engine
+    stays correct, only slower): this test says which.
+    """
+    scn = scenario()
+    lane = _lane_loop_ir(fast.lanes_rk4, scn, ST)
+    from numba import njit
+
+    @njit
+    def call(X, XH, Wn, H, mp, mask):  # the lane loop has no CPython wrapper: call it from compiled code
+        lane(X, XH, Wn, H, mp, mask, 0, X.shape[1])
+
+    W = 16
+    X = np.vstack([np.full(W, 15.0), np.linspace(-0.5, 0.5, W)])
+    call(X, np.zeros((1, W)), np.zeros((2, W)), np.full(W, 1e-3), scn.model.params(), np.ones(W, np.bool_))
+    ir = lane.inspect_llvm(lane.signatures[0])
+    assert "<4 x double>" in ir or "<2 x double>" in ir or "<8 x double>" in ir, "lanes_rk4 is not vectorised"
+    body = ir[ir.index("define "):]
+    assert "NRT_" not in body.split("\n}\n")[0], "the lane loop calls numba's runtime"
+
+
+# --- golden bits: the same seed gives the same bits on any machine --------------------------------
+def golden_bits(scn, trigger):
+    """What :data:`GOLDEN` pins of one run: counts, the exact tracking-error sums, and a SHA-256 of the
+    sample paths' trajectories and transmissions and of the envelopes (every float's bytes)."""
+    import hashlib
+
+    s = fast.run_chunk(scn, trigger, np.arange(scn.runs))
+    h = hashlib.sha256()
+    for smp in s.samples:
+        h.update(bits(smp["state"]))
+        h.update(bits(smp["tx"]))
+    h.update(bits(s.env_min))
+    h.update(bits(s.env_max))
+    h.update(bits(s.final_min))
+    h.update(bits(s.final_max))
+    return dict(transmissions=int(s.transmissions), failed=int(s.failed_runs),
+                err_sum_fx=[int(v) for v in s.err_sum_fx], digest=h.hexdigest()[:32])
+
+
+GOLDEN = {
+    "ST-markov": {"transmissions": 130, "failed": 0, "err_sum_fx": [109972764631283208192, 8739614680348942848],
+                  "digest": "3f0531f7b515f3be8570710dd20c31c2"},
+    "ET": {"transmissions": 17, "failed": 0, "err_sum_fx": [108321045376421236736, 10104149107390083072],
+           "digest": "5988e5665e969154b213a71489e26318"},
+    "P": {"transmissions": 143, "failed": 0, "err_sum_fx": [109960779108840439808, 8744279241276124672],
+          "digest": "298fb89d7ae48450c01a5b184ae315ba"},
+}
+
+
+@pytest.mark.parametrize("trigger", [ST, ET, PER], ids=lambda t: t.name)
+def test_golden_bits(trigger):
+    """fig:states' α–L × Gilbert–Elliott, 11 paths × 0.5 s, seed 5: these exact bits on every machine."""
+    expected = GOLDEN[trigger.name]
+    got = golden_bits(scenario(), trigger)
+    assert got == expected, f"golden bits of {trigger.name} changed: {got}"
