@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vnsim.kernel.lanes import inline_in_kernel
+
 #: Interval histogram of SPEC 6: 0.01 s bins over [0, 0.1] plus one overflow bin.
 INTERVAL_EDGES = np.round(np.linspace(0.0, 0.1, 11), 10)
 #: Transmission-rate bins (s) for the rate-over-time curve.
@@ -637,11 +639,17 @@ def book_norm(stab_at, stab_sup, j, i, v, m):
     ``stab_sup[j, b]`` the supremum over the fine points in ``(b * step, (b + 1) * step]``.
     Together they give ``sup_{t >= τ}`` on the fine grid for any τ on the stability grid.
     """
-    if i % m == 0:
-        stab_at[j, i // m] = v
-    if i > 0:
-        b = (i - 1) // m
-        stab_sup[j, b] = np.fmax(stab_sup[j, b], v)
+    book_norm_at(stab_at, stab_sup, j, i // m if i % m == 0 else -1, (i - 1) // m if i > 0 else -1, v)
+
+
+def book_norm_at(stab_at, stab_sup, j, at, sup, v):
+    """:func:`book_norm` with its columns given: ``at`` of ``stab_at`` (``-1``: not a point of the
+    stability grid), ``sup`` of ``stab_sup`` (``-1``: none). The compiled engine computes them once a
+    grid step for all its lanes (two integer divisions per lane and step were a tenth of its time)."""
+    if at >= 0:
+        stab_at[j, at] = v
+    if sup >= 0:
+        stab_sup[j, sup] = np.fmax(stab_sup[j, sup], v)
 
 
 #: Limb width (bits) of :func:`exact_moments`: limb products stay below 2**48, so int64
@@ -711,6 +719,7 @@ def interval_bin_of(T):
     return min(int(np.floor(T / 0.01 + _EPS)), 10)
 
 
+@inline_in_kernel
 def book_transmission(acc, j, t, R, interval, has_interval, saturated, outside_T):
     """Book a transmission of path row ``j`` at ``t`` with ``R`` packets usable (SPEC 6).
 
@@ -733,6 +742,7 @@ def book_transmission(acc, j, t, R, interval, has_interval, saturated, outside_T
         acc.interval_hist[j, interval_bin_of(interval)] += 1
 
 
+@inline_in_kernel
 def book_link(acc, j, l, R, interval, has_interval, saturated):
     """Book the same transmission on link ``l`` of path row ``j`` (the ``link_*`` arrays, SPEC 6 per link)."""
     acc.link_transmissions[j, l] += 1

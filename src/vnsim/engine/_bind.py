@@ -110,7 +110,7 @@ def install_numba_overloads():
     # vectorises them in the lane loops and shares the reduction of sin(x) and cos(x))
     from numba import njit
 
-    jit = njit(cache=True, error_model="numpy", inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+    jit = njit(cache=True, error_model="numpy", inline="always")  # callable from Python too
     memo: dict = {}
     base = _namespace("numpy_scalar_base", where=_where_scalar)
     for name, fn in ELEMENTARY.items():
@@ -195,7 +195,7 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
         compile_ = top
     elif lane:
         compile_ = lane_jit
-    elif _inline:
+    elif _inline or (inline_jit is not None and getattr(fn, "_kernel_inline", False)):
         compile_ = inline_jit
     else:
         compile_ = jit

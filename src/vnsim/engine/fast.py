@@ -79,7 +79,7 @@ from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, gr
                                     link_transmission, rk4_step, start_link_l, track)
 from vnsim.kernel import lanes
 from vnsim.kernel.lanes import lane_loop, select, stack_empty
-from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
+from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, book_norm_at, stability_setup, weighted_norm
 from vnsim.codec.quantizer import grow
 from vnsim.scenario import Scenario
 
@@ -178,6 +178,7 @@ class LaneWork(NamedTuple):
     alive: np.ndarray  # (W,) bool: a path that has not failed (padding lanes are never alive)
     mask: np.ndarray  # (W,) bool: lanes the step integrates
     fire: np.ndarray  # (W,) bool: lanes whose grid test fired
+    one: np.ndarray  # (W,) bool: all False but the lane of a partial step
     code: np.ndarray  # (W,) int64 failure code at the grid point
     lost: np.ndarray  # (W,) time spent outside the antenna range
     detail: np.ndarray  # (W,) model_broken's value
@@ -326,23 +327,25 @@ def lanes_noise(Wn, knoise, step, M, lo, hi):
 
 
 # --- one group of lanes over the horizon ---------------------------------------------------------
-def _transmit(cfg, inp, wk, ln, l, t, acc, j, srow, txlog):
-    """The transmission of link ``l`` of lane ``ln`` at ``t`` (SPEC 4), on the lane's state; logged."""
-    for c in range(wk.x1.shape[0]):
-        wk.x1[c] = wk.X[c, ln]
-    for c in range(wk.xh1.shape[0]):
-        wk.xh1[c] = wk.XH[c, ln]
-    R, U_k, sat = link_transmission(cfg, inp, l, t, wk.x1, wk.xh1, wk.links[ln], wk.keys[ln], acc, j, wk.y, wk.u,
-                                    wk.Xp, wk.law)
-    for c in range(wk.x1.shape[0]):  # on_reception may write states the receiver keeps
-        wk.X[c, ln] = wk.x1[c]
-    for c in range(wk.xh1.shape[0]):
-        wk.XH[c, ln] = wk.xh1[c]
-    tm = wk.links[ln, 0, LK_TNEXT]
-    for k in range(1, wk.links.shape[1]):
-        tm = min(tm, wk.links[ln, k, LK_TNEXT])
-    wk.tmin[ln] = tm
-    wk.nlog[ln] = _log(txlog, srow, wk.nlog[ln], t, R, U_k, sat, l)
+def _transmit(cfg, inp, X, XH, links, keys, tmin, nlog, x1, xh1, y, u, Xp, law, ln, l, t, acc, j, srow, txlog):
+    """The transmission of link ``l`` of lane ``ln`` at ``t`` (SPEC 4), on the lane's state; logged.
+
+    Takes the lane arrays one by one, not the whole :class:`LaneWork`: numba passes a tuple of
+    arrays by value, field by field, and this runs at every transmission."""
+    for c in range(x1.shape[0]):
+        x1[c] = X[c, ln]
+    for c in range(xh1.shape[0]):
+        xh1[c] = XH[c, ln]
+    R, U_k, sat = link_transmission(cfg, inp, l, t, x1, xh1, links[ln], keys[ln], acc, j, y, u, Xp, law)
+    for c in range(x1.shape[0]):  # on_reception may write states the receiver keeps
+        X[c, ln] = x1[c]
+    for c in range(xh1.shape[0]):
+        XH[c, ln] = xh1[c]
+    tm = links[ln, 0, LK_TNEXT]
+    for k in range(1, links.shape[1]):
+        tm = min(tm, links[ln, k, LK_TNEXT])
+    tmin[ln] = tm
+    nlog[ln] = _log(txlog, srow, nlog[ln], t, R, U_k, sat, l)
 
 
 def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, wk):
@@ -383,7 +386,7 @@ def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, tx
             env_max[0, c] = max(env_max[0, c], wk.out1[c])
         book_norm(acc.stab_at, acc.stab_sup, j, 0, weighted_norm(wk.XB[:, ln], inp.weights), cfg.stab_m)
         for l in range(K):  # every link transmits at t = 0, in link order
-            _transmit(cfg, inp, wk, ln, l, 0.0, acc, j, srows[j], txlog)
+            _transmit(cfg, inp, wk.X, wk.XH, wk.links, wk.keys, wk.tmin, wk.nlog, wk.x1, wk.xh1, wk.y, wk.u, wk.Xp, wk.law, ln, l, 0.0, acc, j, srows[j], txlog)
         _snapshot(cfg, traj, srows[j], 0, 0.0, wk, ln)
 
 
@@ -400,6 +403,10 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
     N, dt, T_end, K, W = cfg.n_steps, cfg.dt, cfg.horizon, cfg.n_links, wk.H.shape[0]
     _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, wk)
     noisy = cfg.M != 0.0 and cfg.n_dist > 0
+    n_sample = 0  # rows j0.. below this may be sample paths
+    for ln in range(nl):
+        if srows[j0 + ln] >= 0:
+            n_sample = j0 + nl
     for i in range(N):
         t0, t1 = i * dt, (i + 1) * dt
         if noisy:
@@ -417,10 +424,15 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
                     if not ((t_next < t1 + TIME_EPS) and (t_next < T_end - TIME_EPS)):
                         break
                     if t_next > wk.tau[ln]:
+                        # the lane alone, in an aligned window of VECTOR lanes: one pass of the SIMD loop
+                        # (the scalar remainder loop costs several times more), the others masked
                         wk.H[ln] = t_next - wk.tau[ln]
-                        lanes_rk4(wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.alive, ln, ln + 1)
+                        wk.one[ln] = True
+                        lo = (ln // VECTOR) * VECTOR
+                        lanes_rk4(wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.one, lo, min(lo + VECTOR, W))
+                        wk.one[ln] = False
                     wk.tau[ln] = t_next
-                    _transmit(cfg, inp, wk, ln, first, t_next, acc, j, srows[j], txlog)
+                    _transmit(cfg, inp, wk.X, wk.XH, wk.links, wk.keys, wk.tmin, wk.nlog, wk.x1, wk.xh1, wk.y, wk.u, wk.Xp, wk.law, ln, first, t_next, acc, j, srows[j], txlog)
         for ln in range(W):
             wk.H[ln] = t1 - wk.tau[ln]
             wk.mask[ln] = wk.alive[ln] and t1 > wk.tau[ln]
@@ -428,6 +440,8 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
         # grid point i + 1
         lanes_grid(wk.X, wk.XH, inp.mp, wk.lost, wk.code, wk.detail, wk.alive, dt, cfg.lost_link_s, inp.setpoint,
                    inp.weights, wk.XBAR, wk.XB, wk.OUT, wk.NORM, wk.EI, wk.ES, wk.EM, 0, W)
+        at = (i + 1) // cfg.stab_m if (i + 1) % cfg.stab_m == 0 else -1  # book_norm's columns, once a step
+        sup = i // cfg.stab_m
         for ln in range(W):
             if not wk.alive[ln]:
                 continue
@@ -437,22 +451,24 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
                 fail_time[j] = t1
                 fail_detail[j] = wk.detail[ln]
                 wk.alive[ln] = False
-                _snapshot(cfg, traj, srows[j], i + 1, t1, wk, ln)
+                if srows[j] >= 0:
+                    _snapshot(cfg, traj, srows[j], i + 1, t1, wk, ln)
                 continue
             for c in range(wk.OUT.shape[0]):
                 env_min[i + 1, c] = min(env_min[i + 1, c], wk.OUT[c, ln])
                 env_max[i + 1, c] = max(env_max[i + 1, c], wk.OUT[c, ln])
-            book_norm(acc.stab_at, acc.stab_sup, j, i + 1, wk.NORM[ln], cfg.stab_m)
+            book_norm_at(acc.stab_at, acc.stab_sup, j, at, sup, wk.NORM[ln])
         if cfg.checks_grid and i + 1 < N:
             for l in range(K):  # link order; a link's test reads only its own components of x̂
                 lanes_fires(wk.X, wk.XH, wk.XB, inp, l, wk.alive, wk.fire, 0, W)
                 for ln in range(W):
                     if wk.fire[ln]:
                         j = j0 + ln
-                        _transmit(cfg, inp, wk, ln, l, t1, acc, j, srows[j], txlog)
-        for ln in range(W):
-            if wk.alive[ln]:
-                _snapshot(cfg, traj, srows[j0 + ln], i + 1, t1, wk, ln)
+                        _transmit(cfg, inp, wk.X, wk.XH, wk.links, wk.keys, wk.tmin, wk.nlog, wk.x1, wk.xh1, wk.y, wk.u, wk.Xp, wk.law, ln, l, t1, acc, j, srows[j], txlog)
+        if j0 < n_sample:  # only the first paths keep trajectories (calls pass the whole LaneWork: not per lane-step)
+            for ln in range(W):
+                if wk.alive[ln] and srows[j0 + ln] >= 0:
+                    _snapshot(cfg, traj, srows[j0 + ln], i + 1, t1, wk, ln)
     for ln in range(nl):
         j = j0 + ln
         for c in range(wk.x1.shape[0]):
@@ -475,6 +491,7 @@ def _lane_work(cfg, W):
     n, m, o, K, R1 = cfg.n_state, cfg.n_tx, cfg.n_out, cfg.n_links, cfg.packets + 1
     return LaneWork(np.zeros((n, W)), np.zeros((m, W)), np.zeros((max(cfg.n_dist, 1), W)), np.zeros(W),
                     np.zeros(W), np.zeros(W), np.zeros(W, np.bool_), np.zeros(W, np.bool_), np.zeros(W, np.bool_),
+                    np.zeros(W, np.bool_),
                     np.zeros(W, np.int64), np.zeros(W), np.zeros(W), np.zeros((o, W)), np.zeros((o, W)),
                     np.zeros((o, W)), np.zeros(W), np.zeros((o, W)), np.zeros((o, W)), np.zeros((o, W)),
                     np.zeros((W, K, LK_N)), np.zeros((W, K), np.uint64), np.zeros(W, np.uint64),
@@ -666,6 +683,8 @@ def supports(scn: Scenario, trigger) -> bool:
 
 #: paths per group of lanes (run in lockstep); results do not depend on it
 LANES = 16
+#: doubles per SIMD register the lane loops are vectorised for (AVX2: 4); a partial step runs this many lanes
+VECTOR = 4
 
 
 def _run(scn, trigger, cfg, inp, paths, cap, n_blocks, lanes=None):

@@ -35,6 +35,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from vnsim.kernel.lanes import inline_in_kernel
+
 from vnsim.channel.base import HALF_PI, deliver, in_antenna_range
 from vnsim.codec.quantizer import Q_BOUND, box_update, grow, quantizer_params
 from vnsim.engine.rng import uniform_keyed
@@ -218,6 +220,7 @@ def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
     return _sequence(cfg, inp, 0, t, L, a, L_tr, a_tr, y, xh, inp.bounds, link, key_ch, acc, j, u, X, law)
 
 
+@inline_in_kernel
 def link_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law):
     """:func:`transmission` on link ``l``: ``links[l]`` its link state, ``keys[l]`` its channel-stream key.
 
@@ -238,6 +241,7 @@ def no_reception_hook(x, p, l, R, U):
     return None
 
 
+@inline_in_kernel
 def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc, j, u, X, law):
     """SPEC 4 at ``t_k`` on one link, given what the encoder reads: the channel state ``(L, α)``,
     the trigger's ``(L_tr, α_tr)`` and the transmitted values ``y`` (``xh``, ``bounds`` the link's)."""

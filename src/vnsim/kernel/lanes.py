@@ -31,6 +31,16 @@ def lane_loop(fn):
     return fn
 
 
+def inline_in_kernel(fn):
+    """Mark ``fn`` to be inlined (numba IR) wherever the compiled engine calls it.
+
+    For functions that take the engine's big tuples of arrays (the accumulators, the inputs):
+    numba passes a tuple field by field, so a call costs hundreds of stores, which at every
+    transmission was most of its time."""
+    fn._kernel_inline = True
+    return fn
+
+
 def stack_empty(n):
     """An uninitialised float64 array of ``n`` elements (on the stack in compiled code)."""
     return np.empty(n)

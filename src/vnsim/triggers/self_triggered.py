@@ -90,9 +90,10 @@ class SelfTriggered:
 
     def G_value(self, channel: Channel, L, alpha):
         """``G(x)`` at the channel states ``(L, α)`` (arrays); 1 outside the antenna range."""
-        from vnsim.engine._bind import SCALAR, bind
+        from vnsim.engine._bind import LIBM, bind
 
-        fn = bind(G_at, SCALAR, {"channel_law": channel.math.law})
+        # the reference engine's namespace (NumPy and vnsim's elementary functions, in Python): its bits
+        fn = bind(G_at, LIBM, {"channel_law": channel.math.law})
         L, alpha = np.broadcast_arrays(np.asarray(L, float), np.asarray(alpha, float))
         tp, cp, law = self.params(), channel.params(), np.zeros(channel.packets + 1)
         out = np.zeros(L.shape)
