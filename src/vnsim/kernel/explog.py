@@ -118,6 +118,23 @@ def _ldexp(y, k):
     return np.where(over, np.inf, r)
 
 
+def _ldexp_dd(s, t, k):
+    """``(s + t) * 2**k`` for a double-double ``s + t`` in ``[0.5, 2)``, ``|k| <= 1100``, rounded once.
+
+    Normal results: ``s + t`` rounded, then :func:`_ldexp`. Subnormal results would be
+    rounded twice that way (to 53 bits, then to the subnormal grid), so there the sum is
+    first scaled by ``2**(k + 1022)`` (exact) and rounded to a multiple of ``2**-52`` by
+    adding and removing 1 (one rounding), and the result scaled by ``2**-1022`` (exact).
+    """
+    y = s + t
+    sub = k + ((float_bits(y) >> 52) - 1023) < -1022
+    sc = bits_float((np.where(sub, k + 1022, 0) + 1023) << 52)
+    ys = s * sc
+    h = 1.0 + ys
+    v = ((h + (((1.0 - h) + ys) + t * sc)) - 1.0) * _TINY
+    return np.where(sub, v, _ldexp(y, np.where(sub, 0, k)))
+
+
 # --- exp --------------------------------------------------------------------------------------
 def exp(x):
     """``e**x`` in float64, below one ulp; ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN stays NaN.
@@ -134,8 +151,10 @@ def exp(x):
     r = hi - lo
     t = r * r
     c = r - t * (_P1 + t * (_P2 + t * (_P3 + t * (_P4 + t * _P5))))
-    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
-    return np.where(x == x, _ldexp(y, k), x)
+    # e**r = 1 + hi + q; 1 + hi as an exact double-double (|hi| < 1), so only the last sum rounds
+    q = (r * c) / (2.0 - c) - lo
+    s = 1.0 + hi
+    return np.where(x == x, _ldexp_dd(s, ((1.0 - s) + hi) + q, k), x)
 
 
 def expm1(x):
@@ -178,15 +197,28 @@ def expm1(x):
 
 # --- log ---------------------------------------------------------------------------------------
 def _log_kernel(f, k, c):
-    """``k ln2 + log(1 + f) + c`` for ``sqrt(2)/2 - 1 <= f < sqrt(2) - 1`` (fdlibm's recombination)."""
+    """``k ln2 + log(1 + f) + c`` for ``sqrt(2)/2 - 1 <= f < sqrt(2) - 1``.
+
+    ``log(1 + f) = f - f**2/2 + s (f**2/2 + R(s**2))``, ``s = f/(2 + f)``, ``R`` fdlibm's
+    minimax. ``f**2/2`` is split into an exact head (a 21-bit head of ``f``, squared) and a
+    small tail, ``f - head`` and ``k ln2_hi + (f - head)`` are kept as exact double-doubles,
+    and every rounding error below the last sum is a small fraction of an ulp.
+    """
     dk = _to_float(k)
-    hfsq = 0.5 * f * f
     s = f / (2.0 + f)
     z = s * s
     R = z * (_LG1 + z * (_LG2 + z * (_LG3 + z * (_LG4 + z * (_LG5 + z * (_LG6 + z * _LG7))))))
-    near_1 = f - (hfsq - s * (hfsq + R))
-    far = dk * _LN2HI - ((hfsq - (s * (hfsq + R) + (dk * _LN2LO + c))) - f)
-    return np.where(k == 0, near_1, far)
+    fh = _high(f)
+    fl = f - fh
+    hh = 0.5 * fh * fh                                          # exact
+    hl = 0.5 * fl * (f + fh)                                    # f**2/2 = hh + hl
+    p = f - hh
+    pe = (f - p) - hh                                           # exact error of p (|hh| < |f|)
+    corr = s * ((hh + hl) + R) - hl
+    a = dk * _LN2HI                                             # exact
+    sm = a + p
+    se = (a - sm) + p                                           # exact error of sm (|p| < |a| or a = 0)
+    return sm + (se + ((pe + corr) + (dk * _LN2LO + c)))
 
 
 def _split_sqrt2(b):
@@ -296,7 +328,8 @@ def _exp2_dd(p_h, p_l):
     t = z * z
     t1 = z - t * (_P1 + t * (_P2 + t * (_P3 + t * (_P4 + t * _P5))))
     r = (z * t1) / (t1 - 2.0) - (w + z * w)
-    return _ldexp(1.0 - (r - z), n)
+    s = 1.0 + z                                                # 1 + z - r, 1 + z exact as in exp
+    return _ldexp_dd(s, ((1.0 - s) + z) - r, n)
 
 
 def power(x, y):

@@ -1,0 +1,93 @@
+"""ns per element of vnsim's exp/expm1/log/log1p/power in a numba lane loop, against libm and NumPy.
+
+Run ``python benchmarks/elementary_speed.py`` (about a minute). For each function it
+times, on 10^4 float64 arguments, best of 7:
+
+* ``for i in range(n): out[i] = f(x[i])`` compiled with ``njit(error_model="numpy")``, ``f``
+  the kernel bound as the compiled engine binds it (``_bind.SCALAR``), once with
+  ``inline="never"`` (numba's default: LLVM decides) and once with ``inline="always"``;
+  with the number of packed AVX2 instructions in the loop's assembly;
+* the same loop calling the C library (``math.exp`` etc.; ``a ** b`` for power);
+* the NumPy ufunc on the array, and vnsim's function run by NumPy on the array.
+
+Prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "src"))
+
+from numba import njit  # noqa: E402
+
+from vnsim.engine import _bind  # noqa: E402
+from vnsim.kernel import bits, explog  # noqa: E402
+
+N = 10_000
+
+
+def _loop(f, arity):
+    if arity == 2:
+        def loop(a, b, out):
+            for i in range(a.shape[0]):
+                out[i] = f(a[i], b[i])
+    else:
+        def loop(a, out):
+            for i in range(a.shape[0]):
+                out[i] = f(a[i])
+    return njit(error_model="numpy")(loop)
+
+
+def _best(f, *args, reps=200):
+    times = []
+    for _ in range(7):
+        t = time.perf_counter()
+        for _ in range(reps):
+            f(*args)
+        times.append(time.perf_counter() - t)
+    return min(times) / reps / N * 1e9
+
+
+def _packed(loop):
+    asm = loop.inspect_asm(loop.signatures[0])
+    return sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd", "vblendvpd"))
+
+
+def main():
+    _bind.install_numba_overloads()
+    bits.install_numba_overloads()
+    rng = np.random.default_rng(0)
+    cases = {
+        "exp": ((rng.uniform(-700.0, 700.0, N),), lambda v: math.exp(v), np.exp),
+        "expm1": ((rng.uniform(-2.0, 2.0, N),), lambda v: math.expm1(v), np.expm1),
+        "log": ((np.exp(rng.uniform(-700.0, 700.0, N)),), lambda v: math.log(v), np.log),
+        "log1p": ((rng.uniform(-0.9, 10.0, N),), lambda v: math.log1p(v), np.log1p),
+        "power": ((rng.uniform(0.0, 10.0, N), rng.uniform(-10.0, 10.0, N)), lambda a, b: a ** b, np.power),
+    }
+    print("| function | vnsim loop, inline never (ns) | packed ops | vnsim loop, inline always (ns) | packed ops "
+          "| libm loop (ns) | NumPy ufunc (ns) | vnsim by NumPy (ns) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, (args, libm, ufunc) in cases.items():
+        out = np.empty(N)
+        row = [name]
+        for inline in ("never", "always"):
+            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=njit(error_model="numpy", inline=inline))
+            loop = _loop(c, len(args))
+            loop(*args, out)
+            row += [f"{_best(loop, *args, out):.2f}", str(_packed(loop))]
+        lib = _loop(njit(error_model="numpy")(libm), len(args))
+        lib(*args, out)
+        row += [f"{_best(lib, *args, out):.2f}", f"{_best(ufunc, *args):.2f}",
+                f"{_best(getattr(explog, name), *args, reps=20):.1f}"]
+        print("| " + " | ".join(row) + " |")
+
+
+if __name__ == "__main__":
+    main()
