@@ -174,15 +174,24 @@ def _lane_loop(c, arity, njit):
     return njit(error_model="numpy")(loop)
 
 
+#: kernels too large for LLVM's inliner: a lane loop vectorises only with numba's inline="always"
+NEEDS_INLINE = {"expm1", "power"}
+
+
 @pytest.fixture(scope="module")
 def compiled():
+    """Per function and inline mode: the kernel bound as the compiled engine binds it, and a lane loop over it.
+
+    ``"never"`` (numba's default) for every function; ``"always"`` only where LLVM would
+    not inline the kernel by itself (the other functions vectorise without it).
+    """
     from numba import njit
 
     _bind.install_numba_overloads()
     bits.install_numba_overloads()
     out = {}
     for name in NAMES:
-        for inline in ("never", "always"):
+        for inline in ("never", "always") if name in NEEDS_INLINE else ("never",):
             c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=njit(error_model="numpy", inline=inline))
             out[name, inline] = (c, _lane_loop(c, 2 if name == "power" else 1, njit))
     return out
@@ -203,7 +212,7 @@ def test_bitwise_equal_across_engines(name, compiled):
     assert np.array_equal(_bits(ref_bound(*args)), ref)
     got = np.array([ref_bound(*r) for r in zip(*(a[:n_py].tolist() for a in args))])
     assert np.array_equal(_bits(got), ref[:n_py])
-    for inline in ("never", "always"):
+    for inline in ("never", "always") if name in NEEDS_INLINE else ("never",):
         c, loop = compiled[name, inline]
         out = np.empty(args[0].size)
         loop(*args, out)
@@ -229,8 +238,8 @@ def _host_has_avx2():
 @pytest.mark.skipif(not _host_has_avx2(), reason="packed-op check written for AVX2")
 @pytest.mark.parametrize("name", NAMES)
 def test_lane_loop_vectorises(name, compiled):
-    """With the kernel inlined into the loop (``inline="always"``), LLVM emits packed AVX2 double ops."""
-    _, loop = compiled[name, "always"]
+    """With the kernel inlined into the loop, LLVM emits packed AVX2 double ops."""
+    _, loop = compiled[name, "always" if name in NEEDS_INLINE else "never"]
     asm = loop.inspect_asm(loop.signatures[0])
     packed = sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd"))
     assert packed >= 8 and asm.count("%ymm") >= 50, (packed, asm.count("%ymm"))
@@ -270,3 +279,39 @@ def test_power_monotone_in_x(x, y):
 @given(st.integers(-1074, 1023))
 def test_power_of_two_exact(k):
     assert _bits(explog.power(2.0, float(k))) == _bits(math.ldexp(1.0, k))
+
+
+# --- golden bits: the same on every machine -------------------------------------------------------
+def _golden_arguments(name):
+    """Deterministic arguments (no RNG stream involved): a Weyl sequence over each function's range."""
+    u = (np.arange(1, 4097) * 0.6180339887498949) % 1.0
+    lo, hi = {"exp": (-745.2, 709.8), "expm1": (-40.0, 709.7), "log": (-750.0, 709.0),
+              "log1p": (-1.0, 3.0), "power": (0.0, 10.0)}[name]
+    x = lo + (hi - lo) * u
+    if name == "log":
+        x = explog.exp(x)                                       # positive, subnormal to huge
+    if name == "power":
+        return x, 60.0 * u[::-1] - 30.0
+    return (x,)
+
+
+GOLDEN = {
+    "exp": "507e8d59be01bdb94e92f10b768ae0f6",
+    "expm1": "7b34381ce9ab91e63292f45cf33d857b",
+    "log": "5b299ae5ccb847c1fd9be5fd066d4725",
+    "log1p": "a0f01b54c5c2755db9ae4f5857cf93ee",
+    "power": "db4563b7b8742276f5a18f3acca76fba",
+}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_golden_bits(name):
+    """sha256 of 4096 results: a change of any bit (another machine, a changed kernel) fails here.
+
+    Changing the functions changes simulation results: update these digests deliberately
+    and record the change in the changelog.
+    """
+    import hashlib
+
+    got = _no_warnings(getattr(explog, name), *_golden_arguments(name))
+    assert hashlib.sha256(_bits(got).tobytes()).hexdigest()[:32] == GOLDEN[name]
