@@ -140,8 +140,10 @@ def exp(x):
     """``e**x`` in float64, below one ulp; ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN stays NaN.
 
     Cody–Waite reduction ``x = k ln2 + r``, ``|r| <= ln2/2`` (``ln2`` in two parts), the
-    Remez rational form ``e**r = 1 + 2r / (R(r) - r)`` with fdlibm's minimax ``R``, and
-    ``2**k`` from exponent bits (overflow to ``inf``, gradual underflow to 0).
+    Remez rational form ``e**r = 1 + 2r / (R(r) - r)`` with fdlibm's minimax ``R``, summed
+    as ``(1 + hi) + q`` with ``1 + hi`` kept as an exact double-double, and ``2**k`` from
+    exponent bits (:func:`_ldexp_dd`: one rounding, subnormal results included; overflow
+    to ``inf``).
     """
     xs = np.where(x > 709.8, 709.8, np.where(x < -745.2, -745.2, x))
     xs = np.where(xs == xs, xs, 0.0)
