@@ -168,7 +168,7 @@ def ulp_errors(got, mp_fn, args) -> np.ndarray:
                 else:
                     lo[i] = float(exact - h)
     m, e = np.frexp(hi)
-    below = (np.abs(m) == 0.5) & (np.sign(lo) == -np.sign(hi))               # |exact| just under the power of 2 hi
+    below = (np.abs(m) == 0.5) & (np.sign(lo) == -np.sign(hi))  # |exact| just under the power of 2 hi
     ulp = np.ldexp(1.0, np.maximum(e - 1 - below - 52, -1074))
     with np.errstate(invalid="ignore", over="ignore"):
         err = np.abs((got - hi) - lo) / ulp

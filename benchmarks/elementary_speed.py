@@ -71,14 +71,15 @@ def main():
         "log1p": ((rng.uniform(-0.9, 10.0, N),), lambda v: math.log1p(v), np.log1p),
         "power": ((rng.uniform(0.0, 10.0, N), rng.uniform(-10.0, 10.0, N)), lambda a, b: a ** b, np.power),
     }
-    print("| function | vnsim loop, inline never (ns) | packed ops | vnsim loop, inline always (ns) | packed ops "
-          "| libm loop (ns) | NumPy ufunc (ns) | vnsim by NumPy (ns) |")
+    print("| function | vnsim loop, inline never (ns) | packed ops | vnsim loop, inline always (ns) "
+          "| packed ops | libm loop (ns) | NumPy ufunc (ns) | vnsim by NumPy (ns) |")
     print("|---|---|---|---|---|---|---|---|")
     for name, (args, libm, ufunc) in cases.items():
         out = np.empty(N)
         row = [name]
         for inline in ("never", "always"):
-            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=njit(error_model="numpy", inline=inline))
+            jit = njit(error_model="numpy", inline=inline)
+            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=jit)
             loop = _loop(c, len(args))
             loop(*args, out)
             row += [f"{_best(loop, *args, out):.2f}", str(_packed(loop))]

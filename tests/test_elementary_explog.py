@@ -14,8 +14,8 @@ from vnsim.engine import _bind
 from vnsim.kernel import bits, explog
 from vnsim.kernel.bits import bits_float, float_bits
 
-_spec = importlib.util.spec_from_file_location(
-    "elementary_accuracy", os.path.join(os.path.dirname(__file__), "..", "benchmarks", "elementary_accuracy.py"))
+_ACC_PATH = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "elementary_accuracy.py")
+_spec = importlib.util.spec_from_file_location("elementary_accuracy", _ACC_PATH)
 acc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(acc)
 
@@ -59,7 +59,7 @@ LONGDOUBLE = {"exp": np.exp, "expm1": np.expm1, "log": np.log, "log1p": np.log1p
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="long double is not the x87 64-bit format here")
+@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="long double is not the x87 64-bit format")
 @pytest.mark.parametrize("name", NAMES)
 def test_accuracy_against_longdouble(name):
     fn, _, sampler = acc.FUNCTIONS[name]
@@ -80,11 +80,13 @@ def test_accuracy_against_longdouble(name):
 TINY = 5e-324
 SPECIAL_1 = {
     "exp": [(0.0, 1.0), (-0.0, 1.0), (INF, INF), (-INF, 0.0), (NAN, NAN), (710.0, INF), (-746.0, 0.0),
-            (1e308, INF), (-1e308, 0.0), (709.782712893384, 1.7976931348622732e308), (-745.1332191019411, TINY),
+            (1e308, INF), (-1e308, 0.0), (709.782712893384, 1.7976931348622732e308),
+            (-745.1332191019411, TINY),
             (1e-300, 1.0)],
     "expm1": [(0.0, 0.0), (-0.0, -0.0), (INF, INF), (-INF, -1.0), (NAN, NAN), (-50.0, -1.0), (710.0, INF),
               (TINY, TINY), (-TINY, -TINY), (1e-300, 1e-300)],
-    "log": [(0.0, -INF), (-0.0, -INF), (1.0, 0.0), (INF, INF), (-INF, NAN), (-1.0, NAN), (-TINY, NAN), (NAN, NAN),
+    "log": [(0.0, -INF), (-0.0, -INF), (1.0, 0.0), (INF, INF), (-INF, NAN), (-1.0, NAN), (-TINY, NAN),
+            (NAN, NAN),
             (TINY, -744.4400719213812), (2.0, 0.6931471805599453)],
     "log1p": [(0.0, 0.0), (-0.0, -0.0), (-1.0, -INF), (-1.5, NAN), (-INF, NAN), (INF, INF), (NAN, NAN),
               (TINY, TINY), (-TINY, -TINY), (1.7976931348623157e308, 709.782712893384)],
@@ -94,13 +96,15 @@ SPECIAL_POWER = [
     (NAN, 0.0, 1.0), (NAN, -0.0, 1.0), (INF, 0.0, 1.0), (1.0, NAN, 1.0), (1.0, INF, 1.0), (1.0, -INF, 1.0),
     (NAN, 1.0, NAN), (2.0, NAN, NAN),
     # ±0
-    (0.0, 3.0, 0.0), (-0.0, 3.0, -0.0), (-0.0, 2.0, 0.0), (-0.0, 0.5, 0.0), (0.0, -3.0, INF), (-0.0, -3.0, -INF),
+    (0.0, 3.0, 0.0), (-0.0, 3.0, -0.0), (-0.0, 2.0, 0.0), (-0.0, 0.5, 0.0), (0.0, -3.0, INF),
+    (-0.0, -3.0, -INF),
     (-0.0, -2.0, INF), (-0.0, -0.5, INF), (0.0, INF, 0.0), (0.0, -INF, INF),
     # y = ±inf
     (-1.0, INF, 1.0), (-1.0, -INF, 1.0), (0.5, INF, 0.0), (0.5, -INF, INF), (-0.5, INF, 0.0), (2.0, INF, INF),
     (-2.0, INF, INF), (2.0, -INF, 0.0), (-2.0, -INF, 0.0),
     # x = ±inf
-    (INF, 2.0, INF), (INF, -2.0, 0.0), (-INF, 3.0, -INF), (-INF, 2.0, INF), (-INF, 0.5, INF), (-INF, -3.0, -0.0),
+    (INF, 2.0, INF), (INF, -2.0, 0.0), (-INF, 3.0, -INF), (-INF, 2.0, INF), (-INF, 0.5, INF),
+    (-INF, -3.0, -0.0),
     (-INF, -2.0, 0.0),
     # x < 0
     (-2.0, 0.5, NAN), (-1.0, 0.5, NAN), (-2.0, 3.0, -8.0), (-2.0, -3.0, -0.125), (-2.0, 2.0, 4.0),
@@ -143,13 +147,14 @@ def test_integer_powers_exact():
 # --- (4) bitwise equal: NumPy arrays, scalars, numba scalar, numba vectorised loop ------------------
 def _arguments():
     rng = np.random.default_rng(5)
-    special = np.array([0.0, -0.0, INF, -INF, NAN, 1.0, -1.0, 2.0, 0.5, -0.5, TINY, -TINY, 2.2250738585072014e-308,
-                        1.7976931348623157e308, -1.7976931348623157e308, 709.782712893384, 709.79, -745.1332191019411,
-                        -745.2, -40.0, 1e-300, -1e-300, 3.0, -3.0, 1e6, -1e6, 2.0**53, 2.0**64, -2.0**64, 0.25,
+    special = np.array([0.0, -0.0, INF, -INF, NAN, 1.0, -1.0, 2.0, 0.5, -0.5, TINY, -TINY,
+                        2.2250738585072014e-308, 1.7976931348623157e308, -1.7976931348623157e308,
+                        709.782712893384, 709.79, -745.1332191019411, -745.2, -40.0, 1e-300, -1e-300,
+                        3.0, -3.0, 1e6, -1e6, 2.0**53, 2.0**64, -2.0**64, 0.25,
                         1.0 - 2**-53, 1.0 + 2**-52])
     raw = rng.integers(-2**63, 2**63 - 1, 40_000, dtype=np.int64)
     nan = (raw & 0x7FF0000000000000) == 0x7FF0000000000000
-    raw = np.where(nan, raw | 0x8000000000000, raw)            # signalling NaNs are outside the domain: quiet them
+    raw = np.where(nan, raw | 0x8000000000000, raw)            # signalling NaNs are outside the domain
     xs = np.concatenate([special, raw.view(np.float64), rng.uniform(-800.0, 800.0, 40_000),
                          rng.uniform(-2.0, 2.0, 20_000)])
     gx, gy = np.meshgrid(special, special)
@@ -162,7 +167,7 @@ ARGS = _arguments()
 
 
 def _lane_loop(c, arity, njit):
-    """``out[i] = c(x[i], ...)`` compiled the way a lane loop is (``c`` a frozen global, so it can be inlined)."""
+    """``out[i] = c(x[i], ...)`` compiled as a lane loop is (``c`` a frozen global: it can be inlined)."""
     if arity == 2:
         def loop(a, b, out):
             for i in range(a.shape[0]):
@@ -180,7 +185,7 @@ NEEDS_INLINE = {"expm1", "power"}
 
 @pytest.fixture(scope="module")
 def compiled():
-    """Per function and inline mode: the kernel bound as the compiled engine binds it, and a lane loop over it.
+    """Per function and inline mode: the kernel bound as the compiled engine binds it, and a loop over it.
 
     ``"never"`` (numba's default) for every function; ``"always"`` only where LLVM would
     not inline the kernel by itself (the other functions vectorise without it).
@@ -192,7 +197,8 @@ def compiled():
     out = {}
     for name in NAMES:
         for inline in ("never", "always") if name in NEEDS_INLINE else ("never",):
-            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=njit(error_model="numpy", inline=inline))
+            jit = njit(error_model="numpy", inline=inline)
+            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=jit)
             out[name, inline] = (c, _lane_loop(c, 2 if name == "power" else 1, njit))
     return out
 
@@ -202,7 +208,7 @@ def test_bitwise_equal_across_engines(name, compiled):
     fn = getattr(explog, name)
     args = ARGS[name]
     ref = _bits(_no_warnings(fn, *args))
-    n_py = 400                                                  # Python calls one by one: a subset (specials first)
+    n_py = 400                                                  # Python calls one by one: specials and some
     for mode, rows in [("numpy scalars", zip(*(a[:n_py] for a in args))),
                        ("python floats", zip(*(a[:n_py].tolist() for a in args)))]:
         got = np.array([_no_warnings(fn, *r) for r in rows])
@@ -224,7 +230,7 @@ def test_bitwise_equal_across_engines(name, compiled):
 
 def test_bound_kernels_use_the_bit_overloads(compiled):
     c, _ = compiled["exp", "never"]
-    assert c.py_func.__globals__["float_bits"] is float_bits     # left alone by bind: numba's overload applies
+    assert c.py_func.__globals__["float_bits"] is float_bits     # left alone by bind: the overload applies
 
 
 def _host_has_avx2():
