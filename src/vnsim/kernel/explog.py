@@ -224,7 +224,7 @@ def _log_kernel(f, k, c):
 
 
 def _split_sqrt2(b):
-    """``k`` and the bits of ``m`` in ``[sqrt(2)/2, sqrt(2))`` with ``2**k m`` the positive float of bits ``b``."""
+    """``k`` and the bits of ``m`` in ``[sqrt(2)/2, sqrt(2))``, ``2**k m`` the positive float of bits ``b``."""
     mant = b & _MANT
     up = mant >= 1865452045155277                       # mantissa bits of sqrt(2): m >= sqrt(2), take m/2
     k = (b >> 52) - 1023 + np.where(up, 1, 0)
@@ -285,7 +285,7 @@ def _log2_dd(ax):
     ix = b >> 32
     n = (ix >> 20) - 1023 - np.where(sub, 53, 0)
     j = ix & 1048575                                           # 0x000FFFFF
-    mid = (j > 235662) & (j < 767610)                          # 0x3988E < j < 0xBB67A: sqrt(1.5) <= m < 3**0.5
+    mid = (j > 235662) & (j < 767610)                          # 0x3988E < j < 0xBB67A: 1.22 <= m < 1.73
     big = j >= 767610                                          # m >= sqrt(3): use m/2
     n = n + np.where(big, 1, 0)
     ix = j | np.where(big, 1071644672, 1072693248)             # high word of m: exponent of 0.5 or of 1
