@@ -224,7 +224,7 @@ def _log_kernel(f, k, c):
 
 
 def _split_sqrt2(b):
-    """``k`` and the bits of ``m`` in ``[sqrt(2)/2, sqrt(2))``, ``2**k m`` the positive float of bits ``b``."""
+    """``k`` and the bits of ``m`` in ``[sqrt(2)/2, sqrt(2))``, ``2**k m`` the float (> 0) of bits ``b``."""
     mant = b & _MANT
     up = mant >= 1865452045155277                       # mantissa bits of sqrt(2): m >= sqrt(2), take m/2
     k = (b >> 52) - 1023 + np.where(up, 1, 0)
