@@ -43,6 +43,21 @@ def test_bits_round_trip_and_scalars():
     assert isinstance(bits_float(0x4000000000000000), np.float64) and bits_float(0x4000000000000000) == 2.0
 
 
+def test_bits_compiled():
+    from numba import njit
+
+    bits.install_numba_overloads()
+
+    @njit
+    def both(x, a):
+        return float_bits(x), bits_float(float_bits(x) + 1), float_bits(a), bits_float(float_bits(a))
+
+    x = np.array([1.0, -0.0, INF, 5e-324])
+    i, up, ia, back = both(-0.0, x)
+    assert i == -2**63 and up == -5e-324
+    assert np.array_equal(ia, float_bits(x)) and np.array_equal(_bits(back), _bits(x))
+
+
 # --- (1) accuracy against mpmath ------------------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 def test_accuracy_against_mpmath(name):
