@@ -195,7 +195,7 @@ def _lane_loop(c, arity, njit):
 
 
 #: kernels too large for LLVM's inliner: a lane loop vectorises only with numba's inline="always"
-NEEDS_INLINE = {"expm1", "power"}
+NEEDS_INLINE = {"exp", "expm1", "power"}
 
 
 @pytest.fixture(scope="module")
@@ -317,11 +317,11 @@ def _golden_arguments(name):
 
 
 GOLDEN = {
-    "exp": "507e8d59be01bdb94e92f10b768ae0f6",
-    "expm1": "7b34381ce9ab91e63292f45cf33d857b",
+    "exp": "8d8e0f674c2f30cd0ff147a21b9634d1",
+    "expm1": "cfa731cb7fd1ddfbf629803575de86af",
     "log": "5b299ae5ccb847c1fd9be5fd066d4725",
     "log1p": "a0f01b54c5c2755db9ae4f5857cf93ee",
-    "power": "db4563b7b8742276f5a18f3acca76fba",
+    "power": "1e19223915b3f97bd31747ea92fd5b57",
 }
 
 

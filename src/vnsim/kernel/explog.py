@@ -46,13 +46,6 @@ _INVLN2 = 1.44269504088896338700e+00        # 0x3FF71547 652B82FE
 _LN2HI = 6.93147180369123816490e-01         # 0x3FE62E42 FEE00000: k * _LN2HI is exact for |k| < 2**21
 _LN2LO = 1.90821492927058770002e-10         # 0x3DEA39EF 35793C76
 
-# exp: minimax of the Remez kernel R(r) = r (e^r + 1) / (e^r - 1) = 2 + P1 r^2 + ... on |r| <= ln2/2
-_P1 = 1.66666666666666019037e-01            # 0x3FC55555 5555553E
-_P2 = -2.77777777770155933842e-03           # 0xBF66C16C 16BEBD93
-_P3 = 6.61375632143793436117e-05            # 0x3F11566A AF25DE2C
-_P4 = -1.65339022054652515390e-06           # 0xBEBBBD41 C5D26BF1
-_P5 = 4.13813679705723846039e-08            # 0x3E663769 72BEA4D0
-
 # log, log1p: log(1+f) = 2s + s*R(s^2), s = f/(2+f), R minimax on [0, 0.1716^2]
 _LG1 = 6.666666666666735130e-01             # 0x3FE55555 55555593
 _LG2 = 3.999999999940941908e-01             # 0x3FD99999 9997FA04
@@ -123,15 +116,17 @@ def _ldexp_dd(s, t, k):
 
     Normal results: ``s + t`` rounded, then :func:`_ldexp`. Subnormal results would be
     rounded twice that way (to 53 bits, then to the subnormal grid), so there the sum is
-    first scaled by ``2**(k + 1022)`` (exact) and rounded to a multiple of ``2**-52`` by
-    adding and removing 1 (one rounding), and the result scaled by ``2**-1022`` (exact).
+    first scaled by ``2**(k + 1022)`` (exact) and rounded once to a multiple of ``2**-52``
+    by adding 1; the bits of that sum less those of 1.0 are the bits of the subnormal
+    result. (No subnormal arithmetic: a subnormal operand or result costs a microcode
+    assist, ~100 cycles, in every lane that computes it, also where it is thrown away.)
     """
     y = s + t
     sub = k + ((float_bits(y) >> 52) - 1023) < -1022
     sc = bits_float((np.where(sub, k + 1022, 0) + 1023) << 52)
     ys = s * sc
     h = 1.0 + ys
-    v = ((h + (((1.0 - h) + ys) + t * sc)) - 1.0) * _TINY
+    v = bits_float(float_bits(h + (((1.0 - h) + ys) + t * sc)) - 4607182418800017408)   # - float_bits(1.0)
     return np.where(sub, v, _ldexp(y, np.where(sub, 0, k)))
 
 
@@ -139,11 +134,10 @@ def _ldexp_dd(s, t, k):
 def exp(x):
     """``e**x`` in float64, below one ulp; ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN stays NaN.
 
-    Cody–Waite reduction ``x = k ln2 + r``, ``|r| <= ln2/2`` (``ln2`` in two parts), the
-    Remez rational form ``e**r = 1 + 2r / (R(r) - r)`` with fdlibm's minimax ``R``, summed
-    as ``(1 + hi) + q`` with ``1 + hi`` kept as an exact double-double, and ``2**k`` from
-    exponent bits (:func:`_ldexp_dd`: one rounding, subnormal results included; overflow
-    to ``inf``).
+    Cody–Waite reduction ``x = k ln2 + r``, ``|r| <= ln2/2`` (``ln2`` in two parts, the
+    rounding error of ``r`` kept), ``e**r = 1 + em`` with ``em`` from
+    :func:`_expm1_kernel` as an exact double-double, and ``2**k`` from exponent bits
+    (:func:`_ldexp_dd`: one rounding, subnormal results included; overflow to ``inf``).
     """
     xs = np.where(x > 709.8, 709.8, np.where(x < -745.2, -745.2, x))
     xs = np.where(xs == xs, xs, 0.0)
@@ -151,20 +145,41 @@ def exp(x):
     hi = xs - kf * _LN2HI
     lo = kf * _LN2LO
     r = hi - lo
-    t = r * r
-    c = r - t * (_P1 + t * (_P2 + t * (_P3 + t * (_P4 + t * _P5))))
-    # e**r = 1 + hi + q; 1 + hi as an exact double-double (|hi| < 1), so only the last sum rounds
-    q = (r * c) / (2.0 - c) - lo
-    s = 1.0 + hi
-    return np.where(x == x, _ldexp_dd(s, ((1.0 - s) + hi) + q, k), x)
+    p, small = _expm1_kernel(r, (hi - r) - lo)
+    s = 1.0 + p                                                 # e**r = s + t exactly as a double-double
+    return np.where(x == x, _ldexp_dd(s, ((1.0 - s) + p) + small, k), x)
+
+
+def _expm1_kernel(r, c):
+    """``e**(r + c) - 1 = p + small`` as a double-double, for ``|r| <= 0.35`` and a tiny ``c``.
+
+    fdlibm's rational kernel for ``expm1`` (minimax in ``r**2/2``) gives
+    ``e**r - 1 = r + r**2/2 - r e``; ``r + r**2/2`` is summed with an exact head of
+    ``r**2/2`` (a 21-bit head of ``r``, squared) and its error kept (Fast2Sum), the rest goes
+    into ``small``, with ``c (1 + p)`` for the tail ``c`` of the argument.
+    """
+    hfx = 0.5 * r
+    hxs = r * hfx
+    r1 = 1.0 + hxs * (_Q1 + hxs * (_Q2 + hxs * (_Q3 + hxs * (_Q4 + hxs * _Q5))))
+    t = 3.0 - r1 * hfx
+    e = hxs * ((r1 - t) / (6.0 - r * t))
+    rh = _high(r)
+    rl = r - rh
+    hh = 0.5 * rh * rh                                          # exact
+    hl = 0.5 * rl * (r + rh)                                    # r**2/2 = hh + hl
+    p = r + hh
+    return p, ((r - p) + hh) + ((hl - r * e) + c * (1.0 + p))
 
 
 def expm1(x):
     """``e**x - 1`` in float64, below one ulp, accurate near 0; ``expm1(-inf) = -1``, ``expm1(±0) = ±0``.
 
-    fdlibm's method: ``x = k ln2 + r`` with the rounding error ``c`` of ``r`` kept, a
-    rational kernel for ``e**r - 1``, and for each range of ``k`` the recombination
-    that does not cancel (all computed, one selected).
+    ``x = k ln2 + r`` (``c`` the rounding error of ``r``), fdlibm's rational kernel for
+    ``em = e**r - 1`` carried as a double-double (``r + r**2/2`` with an exact head of
+    ``r**2/2``, the rest and the ``c`` correction in a small tail), then
+    ``e**x - 1 = (2**k - 1) + 2**k em`` with ``2**k - 1`` and the leading sum exact
+    (TwoSum, Fast2Sum), so only the last sum rounds. For ``k > 56`` the ``-1`` no longer
+    matters: ``2**k (1 + em) - 1``.
     """
     xs = np.where(x > 709.8, 709.8, np.where(x < -40.0, -40.0, x))
     xs = np.where(xs == xs, xs, 0.0)
@@ -173,26 +188,17 @@ def expm1(x):
     lo = kf * _LN2LO
     r = hi - lo
     c = (hi - r) - lo
-    hfx = 0.5 * r
-    hxs = r * hfx
-    r1 = 1.0 + hxs * (_Q1 + hxs * (_Q2 + hxs * (_Q3 + hxs * (_Q4 + hxs * _Q5))))
-    t = 3.0 - r1 * hfx
-    e = hxs * ((r1 - t) / (6.0 - r * t))
-    res_0 = r - (r * e - hxs)                                   # k == 0 (then c == 0)
-    e = (r * (e - c) - c) - hxs
-    res_m1 = 0.5 * (r - e) - 0.5                                # k == -1
-    res_1 = np.where(r < -0.25, -2.0 * (e - (r + 0.5)), 1.0 + 2.0 * (r - e))   # k == 1
-    res_far = _ldexp(1.0 - (e - r), k) - 1.0                    # k <= -2 or k > 56: the -1 hardly matters
-    km = np.where(k > 56, 0, np.where(k < 0, 0, k))             # 0 <= km <= 56 for the two cases below
-    two_k = bits_float((km + 1023) << 52)
-    two_mk = bits_float((1023 - km) << 52)
-    res_mid = ((1.0 - two_mk) - (e - r)) * two_k                # 2 <= k < 20: 1 - 2**-k is exact
-    res_high = ((r - (e + two_mk)) + 1.0) * two_k               # 20 <= k <= 56
-    res = np.where(k < 20, res_mid, res_high)
-    res = np.where((k <= -2) | (k > 56), res_far, res)
-    res = np.where(k == 1, res_1, res)
-    res = np.where(k == -1, res_m1, res)
-    res = np.where(k == 0, res_0, res)
+    p, small = _expm1_kernel(r, c)
+    two_k = bits_float((np.where(k > 56, 0, k) + 1023) << 52)
+    a = two_k - 1.0
+    bb = a - two_k
+    ae = (two_k - (a - bb)) + (-1.0 - bb)                       # 2**k - 1 = a + ae exactly (TwoSum)
+    b = two_k * p                                               # exact
+    sm = a + b
+    se = (a - sm) + b                                           # exact: |a| >= |b| for every k
+    res = sm + (se + (ae + two_k * small))
+    s = 1.0 + p
+    res = np.where(k > 56, _ldexp_dd(s, ((1.0 - s) + p) + small, k) - 1.0, res)
     res = np.where(np.abs(x) < 5.551115123125783e-17, x, res)   # |x| < 2**-54: x itself (keeps -0)
     return np.where(x == x, res, x)
 
@@ -326,12 +332,10 @@ def _exp2_dd(p_h, p_l):
     u = t * _LG2F_H
     v = (p_l - (t - p_h)) * _LG2F + t * _LG2F_L
     z = u + v
-    w = v - (z - u)
-    t = z * z
-    t1 = z - t * (_P1 + t * (_P2 + t * (_P3 + t * (_P4 + t * _P5))))
-    r = (z * t1) / (t1 - 2.0) - (w + z * w)
-    s = 1.0 + z                                                # 1 + z - r, 1 + z exact as in exp
-    return _ldexp_dd(s, ((1.0 - s) + z) - r, n)
+    w = v - (z - u)                                            # (p_h + p_l) ln 2 = z + w
+    q, small = _expm1_kernel(z, w)
+    s = 1.0 + q
+    return _ldexp_dd(s, ((1.0 - s) + q) + small, n)
 
 
 def power(x, y):
