@@ -14,6 +14,9 @@ minimax coefficients, rewritten so that every lane runs the same instructions:
   because AVX2 has no packed conversion between double and int64;
 * ``2**k`` is built from exponent bits, in two factors ``2**(k>>1) · 2**(k-(k>>1))``,
   so that a subnormal result is rounded once and an overflow gives ``inf``;
+* the last steps are carried in double-double (exact heads of squares, Fast2Sum and
+  TwoSum), so that only the final addition rounds noticeably: the worst error is below
+  0.65 ulp, where fdlibm's own arrangement reaches 0.8-0.9 ulp;
 * only ``+ - * /``, comparisons, ``np.where``, ``np.abs``, ``np.floor`` and the bit
   helpers: no libm, no fused multiply-add, no fastmath. IEEE arithmetic then fixes
   every bit, so NumPy over arrays, Python scalars and numba-compiled code (scalar or
