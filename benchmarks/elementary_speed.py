@@ -1,7 +1,8 @@
 """ns per element of vnsim's exp/expm1/log/log1p/power in a numba lane loop, against libm and NumPy.
 
 Run ``python benchmarks/elementary_speed.py`` (about a minute). For each function it
-times, on 10^4 float64 arguments, best of 7:
+times, on 10^4 float64 arguments, the best of 15 rounds in which the variants alternate
+(so that all see the same load):
 
 * ``for i in range(n): out[i] = f(x[i])`` compiled with ``njit(error_model="numpy")``, ``f``
   the kernel bound as the compiled engine binds it (``_bind.SCALAR``), once with
@@ -45,14 +46,11 @@ def _loop(f, arity):
     return njit(error_model="numpy")(loop)
 
 
-def _best(f, *args, reps=200):
-    times = []
-    for _ in range(7):
-        t = time.perf_counter()
-        for _ in range(reps):
-            f(*args)
-        times.append(time.perf_counter() - t)
-    return min(times) / reps / N * 1e9
+def _time(f, *args, reps):
+    t = time.perf_counter()
+    for _ in range(reps):
+        f(*args)
+    return (time.perf_counter() - t) / reps / N * 1e9
 
 
 def _packed(loop):
@@ -60,7 +58,7 @@ def _packed(loop):
     return sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd", "vblendvpd"))
 
 
-def main():
+def main(rounds: int = 15):
     _bind.install_numba_overloads()
     bits.install_numba_overloads()
     rng = np.random.default_rng(0)
@@ -76,17 +74,22 @@ def main():
     print("|---|---|---|---|---|---|---|---|")
     for name, (args, libm, ufunc) in cases.items():
         out = np.empty(N)
-        row = [name]
+        loops = []
         for inline in ("never", "always"):
             jit = njit(error_model="numpy", inline=inline)
             c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=jit)
-            loop = _loop(c, len(args))
-            loop(*args, out)
-            row += [f"{_best(loop, *args, out):.2f}", str(_packed(loop))]
+            loops.append(_loop(c, len(args)))
+            loops[-1](*args, out)
         lib = _loop(njit(error_model="numpy")(libm), len(args))
         lib(*args, out)
-        row += [f"{_best(lib, *args, out):.2f}", f"{_best(ufunc, *args):.2f}",
-                f"{_best(getattr(explog, name), *args, reps=20):.1f}"]
+        # the variants alternate, best of each over the rounds: they see the same load
+        timed = [(loops[0], (*args, out), 100), (loops[1], (*args, out), 100), (lib, (*args, out), 100),
+                 (ufunc, args, 100), (getattr(explog, name), args, 5)]
+        best = [math.inf] * len(timed)
+        for _ in range(rounds):
+            best = [min(b, _time(f, *a, reps=r)) for b, (f, a, r) in zip(best, timed)]
+        row = [name, f"{best[0]:.2f}", str(_packed(loops[0])), f"{best[1]:.2f}", str(_packed(loops[1])),
+               f"{best[2]:.2f}", f"{best[3]:.2f}", f"{best[4]:.1f}"]
         print("| " + " | ".join(row) + " |")
 
 
