@@ -198,31 +198,54 @@ def _lane_loop(c, arity, njit):
 NEEDS_INLINE = {"exp", "expm1", "power"}
 
 
-@pytest.fixture(scope="module")
-def compiled():
-    """Per function and inline mode: the kernel bound as the compiled engine binds it, and a loop over it.
+class _Compiled:
+    """Per (function, inline mode): the kernel bound as the compiled engine binds it, and a lane loop.
 
-    ``"never"`` (numba's default) for every function; ``"always"`` only where LLVM would
-    not inline the kernel by itself (the other functions vectorise without it).
+    Compiled on first use: ``"never"`` (numba's default) in the default tier, ``"always"``
+    (what a lane loop of the large kernels needs) in the slow tier.
     """
-    from numba import njit
 
-    _bind.install_numba_overloads()
-    bits.install_numba_overloads()
-    out = {}
-    for name in NAMES:
-        for inline in ("never", "always") if name in NEEDS_INLINE else ("never",):
+    def __init__(self):
+        self._done = {}
+
+    def __getitem__(self, key):
+        if key not in self._done:
+            from numba import njit
+
+            _bind.install_numba_overloads()
+            bits.install_numba_overloads()
+            name, inline = key
             jit = njit(error_model="numpy", inline=inline)
             c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=jit)
-            out[name, inline] = (c, _lane_loop(c, 2 if name == "power" else 1, njit))
-    return out
+            self._done[key] = (c, _lane_loop(c, 2 if name == "power" else 1, njit))
+        return self._done[key]
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    return _Compiled()
+
+
+def _check_engines(name, inline, compiled):
+    fn = getattr(explog, name)
+    args = ARGS[name]
+    ref = _bits(_no_warnings(fn, *args))
+    c, loop = compiled[name, inline]
+    out = np.empty(args[0].size)
+    loop(*args, out)
+    assert np.array_equal(_bits(out), ref), ("loop", inline)
+    n_c = 6000                                                  # called from Python one by one: a subset
+    got = np.array([c(*r) for r in zip(*(a[:n_c].tolist() for a in args))])
+    assert np.array_equal(_bits(got), ref[:n_c]), ("scalar", inline)
+    return ref
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_bitwise_equal_across_engines(name, compiled):
+    """NumPy arrays = NumPy and Python scalars = the reference binding = numba scalar = numba loop."""
     fn = getattr(explog, name)
     args = ARGS[name]
-    ref = _bits(_no_warnings(fn, *args))
+    ref = _check_engines(name, "never", compiled)
     n_py = 400                                                  # Python calls one by one: specials and some
     for mode, rows in [("numpy scalars", zip(*(a[:n_py] for a in args))),
                        ("python floats", zip(*(a[:n_py].tolist() for a in args)))]:
@@ -233,14 +256,13 @@ def test_bitwise_equal_across_engines(name, compiled):
     assert np.array_equal(_bits(ref_bound(*args)), ref)
     got = np.array([ref_bound(*r) for r in zip(*(a[:n_py].tolist() for a in args))])
     assert np.array_equal(_bits(got), ref[:n_py])
-    for inline in ("never", "always") if name in NEEDS_INLINE else ("never",):
-        c, loop = compiled[name, inline]
-        out = np.empty(args[0].size)
-        loop(*args, out)
-        assert np.array_equal(_bits(out), ref), ("loop", inline)
-        n_c = 6000                                              # called from Python one by one: a subset
-        got = np.array([c(*r) for r in zip(*(a[:n_c].tolist() for a in args))])
-        assert np.array_equal(_bits(got), ref[:n_c]), ("scalar", inline)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(NEEDS_INLINE))
+def test_bitwise_equal_inlined_lane_loop(name, compiled):
+    """The same bits from the vectorised loop over the kernel inlined by numba (inline="always")."""
+    _check_engines(name, "always", compiled)
 
 
 def test_bound_kernels_use_the_bit_overloads(compiled):
@@ -257,7 +279,8 @@ def _host_has_avx2():
 
 
 @pytest.mark.skipif(not _host_has_avx2(), reason="packed-op check written for AVX2")
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [n if n not in NEEDS_INLINE else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in NAMES])
 def test_lane_loop_vectorises(name, compiled):
     """With the kernel inlined into the loop, LLVM emits packed AVX2 double ops."""
     _, loop = compiled[name, "always" if name in NEEDS_INLINE else "never"]
