@@ -182,7 +182,7 @@ def _measure_chunk(job):
     name, seed, n = job
     fn, mp_fn, sampler = ALL_FUNCTIONS[name]
     args = sampler(np.random.default_rng(seed), n)
-    args = (args,) if isinstance(args, np.ndarray) else tuple(args)   # a one-argument sampler may return the array
+    args = (args,) if isinstance(args, np.ndarray) else tuple(args)   # or a bare array for one argument
     err = ulp_errors(fn(*args), mp_fn, args)
     worst = int(np.argmax(err))
     return name, float(err.max()), float(err.sum()), len(err), [float(a[worst]) for a in args]
