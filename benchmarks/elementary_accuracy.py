@@ -168,7 +168,7 @@ def ulp_errors(got, mp_fn, args) -> np.ndarray:
                 else:
                     lo[i] = float(exact - h)
     m, e = np.frexp(hi)
-    below = (np.abs(m) == 0.5) & (np.sign(lo) == -np.sign(hi))               # |exact| just under the power of 2 hi
+    below = (np.abs(m) == 0.5) & (np.sign(lo) == -np.sign(hi))  # |exact| just under the power of 2 hi
     ulp = np.ldexp(1.0, np.maximum(e - 1 - below - 52, -1074))
     with np.errstate(invalid="ignore", over="ignore"):
         err = np.abs((got - hi) - lo) / ulp
@@ -182,6 +182,7 @@ def _measure_chunk(job):
     name, seed, n = job
     fn, mp_fn, sampler = ALL_FUNCTIONS[name]
     args = sampler(np.random.default_rng(seed), n)
+    args = (args,) if isinstance(args, np.ndarray) else tuple(args)   # or a bare array for one argument
     err = ulp_errors(fn(*args), mp_fn, args)
     worst = int(np.argmax(err))
     return name, float(err.max()), float(err.sum()), len(err), [float(a[worst]) for a in args]

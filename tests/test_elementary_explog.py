@@ -14,8 +14,8 @@ from vnsim.engine import _bind
 from vnsim.kernel import bits, explog
 from vnsim.kernel.bits import bits_float, float_bits
 
-_spec = importlib.util.spec_from_file_location(
-    "elementary_accuracy", os.path.join(os.path.dirname(__file__), "..", "benchmarks", "elementary_accuracy.py"))
+_ACC_PATH = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "elementary_accuracy.py")
+_spec = importlib.util.spec_from_file_location("elementary_accuracy", _ACC_PATH)
 acc = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(acc)
 
@@ -43,6 +43,21 @@ def test_bits_round_trip_and_scalars():
     assert isinstance(bits_float(0x4000000000000000), np.float64) and bits_float(0x4000000000000000) == 2.0
 
 
+def test_bits_compiled():
+    from numba import njit
+
+    bits.install_numba_overloads()
+
+    @njit
+    def both(x, a):
+        return float_bits(x), bits_float(float_bits(x) + 1), float_bits(a), bits_float(float_bits(a))
+
+    x = np.array([1.0, -0.0, INF, 5e-324])
+    i, up, ia, back = both(-0.0, x)
+    assert i == -2**63 and up == -5e-324
+    assert np.array_equal(ia, float_bits(x)) and np.array_equal(_bits(back), _bits(x))
+
+
 # --- (1) accuracy against mpmath ------------------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 def test_accuracy_against_mpmath(name):
@@ -59,7 +74,7 @@ LONGDOUBLE = {"exp": np.exp, "expm1": np.expm1, "log": np.log, "log1p": np.log1p
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="long double is not the x87 64-bit format here")
+@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="long double is not the x87 64-bit format")
 @pytest.mark.parametrize("name", NAMES)
 def test_accuracy_against_longdouble(name):
     fn, _, sampler = acc.FUNCTIONS[name]
@@ -80,11 +95,13 @@ def test_accuracy_against_longdouble(name):
 TINY = 5e-324
 SPECIAL_1 = {
     "exp": [(0.0, 1.0), (-0.0, 1.0), (INF, INF), (-INF, 0.0), (NAN, NAN), (710.0, INF), (-746.0, 0.0),
-            (1e308, INF), (-1e308, 0.0), (709.782712893384, 1.7976931348622732e308), (-745.1332191019411, TINY),
+            (1e308, INF), (-1e308, 0.0), (709.782712893384, 1.7976931348622732e308),
+            (-745.1332191019411, TINY),
             (1e-300, 1.0)],
     "expm1": [(0.0, 0.0), (-0.0, -0.0), (INF, INF), (-INF, -1.0), (NAN, NAN), (-50.0, -1.0), (710.0, INF),
               (TINY, TINY), (-TINY, -TINY), (1e-300, 1e-300)],
-    "log": [(0.0, -INF), (-0.0, -INF), (1.0, 0.0), (INF, INF), (-INF, NAN), (-1.0, NAN), (-TINY, NAN), (NAN, NAN),
+    "log": [(0.0, -INF), (-0.0, -INF), (1.0, 0.0), (INF, INF), (-INF, NAN), (-1.0, NAN), (-TINY, NAN),
+            (NAN, NAN),
             (TINY, -744.4400719213812), (2.0, 0.6931471805599453)],
     "log1p": [(0.0, 0.0), (-0.0, -0.0), (-1.0, -INF), (-1.5, NAN), (-INF, NAN), (INF, INF), (NAN, NAN),
               (TINY, TINY), (-TINY, -TINY), (1.7976931348623157e308, 709.782712893384)],
@@ -94,13 +111,15 @@ SPECIAL_POWER = [
     (NAN, 0.0, 1.0), (NAN, -0.0, 1.0), (INF, 0.0, 1.0), (1.0, NAN, 1.0), (1.0, INF, 1.0), (1.0, -INF, 1.0),
     (NAN, 1.0, NAN), (2.0, NAN, NAN),
     # ±0
-    (0.0, 3.0, 0.0), (-0.0, 3.0, -0.0), (-0.0, 2.0, 0.0), (-0.0, 0.5, 0.0), (0.0, -3.0, INF), (-0.0, -3.0, -INF),
+    (0.0, 3.0, 0.0), (-0.0, 3.0, -0.0), (-0.0, 2.0, 0.0), (-0.0, 0.5, 0.0), (0.0, -3.0, INF),
+    (-0.0, -3.0, -INF),
     (-0.0, -2.0, INF), (-0.0, -0.5, INF), (0.0, INF, 0.0), (0.0, -INF, INF),
     # y = ±inf
     (-1.0, INF, 1.0), (-1.0, -INF, 1.0), (0.5, INF, 0.0), (0.5, -INF, INF), (-0.5, INF, 0.0), (2.0, INF, INF),
     (-2.0, INF, INF), (2.0, -INF, 0.0), (-2.0, -INF, 0.0),
     # x = ±inf
-    (INF, 2.0, INF), (INF, -2.0, 0.0), (-INF, 3.0, -INF), (-INF, 2.0, INF), (-INF, 0.5, INF), (-INF, -3.0, -0.0),
+    (INF, 2.0, INF), (INF, -2.0, 0.0), (-INF, 3.0, -INF), (-INF, 2.0, INF), (-INF, 0.5, INF),
+    (-INF, -3.0, -0.0),
     (-INF, -2.0, 0.0),
     # x < 0
     (-2.0, 0.5, NAN), (-1.0, 0.5, NAN), (-2.0, 3.0, -8.0), (-2.0, -3.0, -0.125), (-2.0, 2.0, 4.0),
@@ -143,13 +162,14 @@ def test_integer_powers_exact():
 # --- (4) bitwise equal: NumPy arrays, scalars, numba scalar, numba vectorised loop ------------------
 def _arguments():
     rng = np.random.default_rng(5)
-    special = np.array([0.0, -0.0, INF, -INF, NAN, 1.0, -1.0, 2.0, 0.5, -0.5, TINY, -TINY, 2.2250738585072014e-308,
-                        1.7976931348623157e308, -1.7976931348623157e308, 709.782712893384, 709.79, -745.1332191019411,
-                        -745.2, -40.0, 1e-300, -1e-300, 3.0, -3.0, 1e6, -1e6, 2.0**53, 2.0**64, -2.0**64, 0.25,
+    special = np.array([0.0, -0.0, INF, -INF, NAN, 1.0, -1.0, 2.0, 0.5, -0.5, TINY, -TINY,
+                        2.2250738585072014e-308, 1.7976931348623157e308, -1.7976931348623157e308,
+                        709.782712893384, 709.79, -745.1332191019411, -745.2, -40.0, 1e-300, -1e-300,
+                        3.0, -3.0, 1e6, -1e6, 2.0**53, 2.0**64, -2.0**64, 0.25,
                         1.0 - 2**-53, 1.0 + 2**-52])
     raw = rng.integers(-2**63, 2**63 - 1, 40_000, dtype=np.int64)
     nan = (raw & 0x7FF0000000000000) == 0x7FF0000000000000
-    raw = np.where(nan, raw | 0x8000000000000, raw)            # signalling NaNs are outside the domain: quiet them
+    raw = np.where(nan, raw | 0x8000000000000, raw)            # signalling NaNs are outside the domain
     xs = np.concatenate([special, raw.view(np.float64), rng.uniform(-800.0, 800.0, 40_000),
                          rng.uniform(-2.0, 2.0, 20_000)])
     gx, gy = np.meshgrid(special, special)
@@ -162,7 +182,7 @@ ARGS = _arguments()
 
 
 def _lane_loop(c, arity, njit):
-    """``out[i] = c(x[i], ...)`` compiled the way a lane loop is (``c`` a frozen global, so it can be inlined)."""
+    """``out[i] = c(x[i], ...)`` compiled as a lane loop is (``c`` a frozen global: it can be inlined)."""
     if arity == 2:
         def loop(a, b, out):
             for i in range(a.shape[0]):
@@ -174,26 +194,59 @@ def _lane_loop(c, arity, njit):
     return njit(error_model="numpy")(loop)
 
 
+#: kernels too large for LLVM's inliner: a lane loop vectorises only with numba's inline="always"
+NEEDS_INLINE = {"exp", "expm1", "power"}
+
+
+class _Compiled:
+    """Per (function, inline mode): the kernel bound as the compiled engine binds it, and a lane loop.
+
+    Compiled on first use: ``"never"`` (numba's default) in the default tier, ``"always"``
+    (what a lane loop of the large kernels needs) in the slow tier.
+    """
+
+    def __init__(self):
+        self._done = {}
+
+    def __getitem__(self, key):
+        if key not in self._done:
+            from numba import njit
+
+            _bind.install_numba_overloads()
+            bits.install_numba_overloads()
+            name, inline = key
+            jit = njit(error_model="numpy", inline=inline)
+            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=jit)
+            self._done[key] = (c, _lane_loop(c, 2 if name == "power" else 1, njit))
+        return self._done[key]
+
+
 @pytest.fixture(scope="module")
 def compiled():
-    from numba import njit
+    return _Compiled()
 
-    _bind.install_numba_overloads()
-    bits.install_numba_overloads()
-    out = {}
-    for name in NAMES:
-        for inline in ("never", "always"):
-            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=njit(error_model="numpy", inline=inline))
-            out[name, inline] = (c, _lane_loop(c, 2 if name == "power" else 1, njit))
-    return out
+
+def _check_engines(name, inline, compiled):
+    fn = getattr(explog, name)
+    args = ARGS[name]
+    ref = _bits(_no_warnings(fn, *args))
+    c, loop = compiled[name, inline]
+    out = np.empty(args[0].size)
+    loop(*args, out)
+    assert np.array_equal(_bits(out), ref), ("loop", inline)
+    n_c = 6000                                                  # called from Python one by one: a subset
+    got = np.array([c(*r) for r in zip(*(a[:n_c].tolist() for a in args))])
+    assert np.array_equal(_bits(got), ref[:n_c]), ("scalar", inline)
+    return ref
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_bitwise_equal_across_engines(name, compiled):
+    """NumPy arrays = NumPy and Python scalars = the reference binding = numba scalar = numba loop."""
     fn = getattr(explog, name)
     args = ARGS[name]
-    ref = _bits(_no_warnings(fn, *args))
-    n_py = 400                                                  # Python calls one by one: a subset (specials first)
+    ref = _check_engines(name, "never", compiled)
+    n_py = 400                                                  # Python calls one by one: specials and some
     for mode, rows in [("numpy scalars", zip(*(a[:n_py] for a in args))),
                        ("python floats", zip(*(a[:n_py].tolist() for a in args)))]:
         got = np.array([_no_warnings(fn, *r) for r in rows])
@@ -203,19 +256,18 @@ def test_bitwise_equal_across_engines(name, compiled):
     assert np.array_equal(_bits(ref_bound(*args)), ref)
     got = np.array([ref_bound(*r) for r in zip(*(a[:n_py].tolist() for a in args))])
     assert np.array_equal(_bits(got), ref[:n_py])
-    for inline in ("never", "always"):
-        c, loop = compiled[name, inline]
-        out = np.empty(args[0].size)
-        loop(*args, out)
-        assert np.array_equal(_bits(out), ref), ("loop", inline)
-        n_c = 6000                                              # called from Python one by one: a subset
-        got = np.array([c(*r) for r in zip(*(a[:n_c].tolist() for a in args))])
-        assert np.array_equal(_bits(got), ref[:n_c]), ("scalar", inline)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(NEEDS_INLINE))
+def test_bitwise_equal_inlined_lane_loop(name, compiled):
+    """The same bits from the vectorised loop over the kernel inlined by numba (inline="always")."""
+    _check_engines(name, "always", compiled)
 
 
 def test_bound_kernels_use_the_bit_overloads(compiled):
     c, _ = compiled["exp", "never"]
-    assert c.py_func.__globals__["float_bits"] is float_bits     # left alone by bind: numba's overload applies
+    assert c.py_func.__globals__["float_bits"] is float_bits     # left alone by bind: the overload applies
 
 
 def _host_has_avx2():
@@ -227,10 +279,11 @@ def _host_has_avx2():
 
 
 @pytest.mark.skipif(not _host_has_avx2(), reason="packed-op check written for AVX2")
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [n if n not in NEEDS_INLINE else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in NAMES])
 def test_lane_loop_vectorises(name, compiled):
-    """With the kernel inlined into the loop (``inline="always"``), LLVM emits packed AVX2 double ops."""
-    _, loop = compiled[name, "always"]
+    """With the kernel inlined into the loop, LLVM emits packed AVX2 double ops."""
+    _, loop = compiled[name, "always" if name in NEEDS_INLINE else "never"]
     asm = loop.inspect_asm(loop.signatures[0])
     packed = sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd"))
     assert packed >= 8 and asm.count("%ymm") >= 50, (packed, asm.count("%ymm"))
@@ -270,3 +323,39 @@ def test_power_monotone_in_x(x, y):
 @given(st.integers(-1074, 1023))
 def test_power_of_two_exact(k):
     assert _bits(explog.power(2.0, float(k))) == _bits(math.ldexp(1.0, k))
+
+
+# --- golden bits: the same on every machine -------------------------------------------------------
+def _golden_arguments(name):
+    """Deterministic arguments (no RNG stream involved): a Weyl sequence over each function's range."""
+    u = (np.arange(1, 4097) * 0.6180339887498949) % 1.0
+    lo, hi = {"exp": (-745.2, 709.8), "expm1": (-40.0, 709.7), "log": (-750.0, 709.0),
+              "log1p": (-1.0, 3.0), "power": (0.0, 10.0)}[name]
+    x = lo + (hi - lo) * u
+    if name == "log":
+        x = explog.exp(x)                                       # positive, subnormal to huge
+    if name == "power":
+        return x, 60.0 * u[::-1] - 30.0
+    return (x,)
+
+
+GOLDEN = {
+    "exp": "8d8e0f674c2f30cd0ff147a21b9634d1",
+    "expm1": "cfa731cb7fd1ddfbf629803575de86af",
+    "log": "5b299ae5ccb847c1fd9be5fd066d4725",
+    "log1p": "a0f01b54c5c2755db9ae4f5857cf93ee",
+    "power": "1e19223915b3f97bd31747ea92fd5b57",
+}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_golden_bits(name):
+    """sha256 of 4096 results: a change of any bit (another machine, a changed kernel) fails here.
+
+    Changing the functions changes simulation results: update these digests deliberately
+    and record the change in the changelog.
+    """
+    import hashlib
+
+    got = _no_warnings(getattr(explog, name), *_golden_arguments(name))
+    assert hashlib.sha256(_bits(got).tobytes()).hexdigest()[:32] == GOLDEN[name]
