@@ -270,3 +270,39 @@ def test_antenna_bound_intersects_at_receptions_only():
     assert up.U[0] == pytest.approx(u / 2) and up.xhat[0, 0] == pytest.approx(c + u / 2)  # 0.3 > c: upper half
     same = refine(y, xhat, U, np.array([0]), q, bounds)
     assert same.U[0] == 3.0 and same.xhat[0, 0] == 2.0
+
+
+def test_a_box_that_misses_the_range_is_a_saturation_with_or_without_the_bound():
+    """Issue 19: y = 0.5, box 3 ± 1 misses (−π/2, π/2): saturated with the antenna bound too (never hidden)."""
+    half = np.pi / 2
+    bounds = np.array([[-half, half]])
+    y, xhat, U = np.array([[0.5]]), np.array([[3.0]]), np.array([1.0])
+    for q in (BoxQuantizer(packets=4), BoxQuantizer(packets=4, bound="antenna")):
+        for R in (0, 1, 4):
+            assert refine(y, xhat, U, np.array([R]), q, bounds).saturated[0], (q.bound, R)
+    # inside the box: no saturation with the bound, and the cut keeps y inside the new box
+    inside = refine(np.array([[2.5]]), np.array([[2.0]]), np.array([1.0]), np.array([1]),
+                    BoxQuantizer(packets=4, bound="antenna"), np.array([[-3.0, 3.0]]))
+    assert not inside.saturated[0]
+
+
+def test_always_bounded_cut_at_every_transmission_keeps_the_estimate_when_nothing_arrives():
+    """qp[Q_BOUND] = 2 (tx_always_bounded, the platoon links): R = 0 shrinks U around x̂, R >= 1 intersects."""
+    from vnsim.codec.quantizer import Q_BOUND, box_update, quantizer_params
+
+    qp = quantizer_params(BoxQuantizer(packets=4))
+    qp[Q_BOUND] = 2.0
+    bounds = np.array([[-8.0, 2.5]])
+    xh = np.array([1.0])
+    U, sat = box_update(np.array([-2.0]), xh, 40.0, 0, qp, bounds)  # a silent link's box of 40 m/s²
+    assert xh[0] == 1.0 and U == 9.0 and not sat  # max(1 − (−8), 2.5 − 1): centred at x̂, holds the range
+    xh = np.array([1.0])
+    U, sat = box_update(np.array([-2.0]), xh, 40.0, 1, qp, bounds)
+    assert U == pytest.approx(10.5 / 4) and not sat  # the range [−8, 2.5], halved
+    assert abs(-2.0 - xh[0]) <= U
+    xh = np.array([30.0])  # the box 30 ± 1 misses the range: counted, at R = 0 too
+    assert box_update(np.array([-2.0]), xh, 1.0, 0, qp, bounds)[1]
+    # mode 1 (antenna) does nothing at R = 0
+    qp[Q_BOUND] = 1.0
+    xh = np.array([1.0])
+    assert box_update(np.array([-2.0]), xh, 40.0, 0, qp, bounds) == (40.0, False) and xh[0] == 1.0

@@ -34,7 +34,8 @@ class BoxQuantizer:
     zoom_factor : growth of ``U`` per zoom-out step, ``> 1``
     bound : ``"none"`` (the paper's quantizer, default) or ``"antenna"``: at every
         reception (``R_k >= 1``) both ends intersect the α box ``α̂ ± U`` with the
-        antenna range ``(−π/2, π/2)`` before the refinement (SPEC 8.8).
+        antenna range ``(−π/2, π/2)`` before the refinement (SPEC 8.8). A state outside
+        the box it was sent in is a saturation with or without the bound (issue 19).
 
     Notes
     -----
@@ -77,7 +78,11 @@ MAX_ZOOM_STEPS = 2000
 
 
 def quantizer_params(q: BoxQuantizer) -> np.ndarray:
-    """The constants ``qp`` that :func:`box_update` reads (``zoom = 0``: count saturations only)."""
+    """The constants ``qp`` that :func:`box_update` reads (``zoom = 0``: count saturations only).
+
+    ``qp[Q_BOUND]``: 0 no cut, 1 the antenna cut at receptions; the engines set 2 (cut at every
+    transmission) for a model with ``tx_always_bounded`` (:func:`vnsim.engine.semantics.inputs`).
+    """
     return np.array([q.packets, q.U_min, q.zoom_factor if q.on_saturation == "zoom-out" else 0.0,
                      1.0 if q.bound == "antenna" else 0.0], dtype=np.float64)
 
@@ -87,11 +92,21 @@ def box_update(y, xh, U, R, qp, bounds):
 
     The box is ``xh ± U`` in every transmitted component. In order:
 
-    1. ``bound = "antenna"`` and ``R >= 1``: both ends know that ``y`` lies in
-       ``bounds[c] = [lo, hi]`` (a reception proves it), so the box becomes the
-       smallest common box around its intersection with that range (the range itself
-       if the intersection is empty);
-    2. saturation: ``y`` outside the box in some component (or not finite). With
+    0. saturation is judged on the box as it arrived (``y`` outside ``xh ± U`` in some
+       component, or not finite), before the cut of step 1, so that no cut can hide one:
+       a box that misses the range entirely is a saturation even though the range it is
+       reset to holds ``y``;
+    1. the cut, ``qp[Q_BOUND]``: ``1`` (``bound = "antenna"``) at ``R >= 1`` only, ``2`` (a
+       model whose transmitted values always lie in ``bounds``, ``tx_always_bounded``) at
+       every transmission. With ``R >= 1`` both ends know that ``y`` lies in
+       ``bounds[c] = [lo, hi]``, so the box becomes the smallest common box around its
+       intersection with that range (the range itself if the intersection is empty).
+       With ``R = 0`` (mode 2 only) the decoder received nothing and must not move
+       ``x̂``, so only ``U`` shrinks: to the smallest half-width centred at ``x̂`` that
+       holds the intersection. Sound (both ends compute it from what both hold, and the
+       state, which lies in the range, is in the cut box iff it was in the box);
+    2. the saturation flag also rises if ``y`` is outside the cut box (possible only if
+       ``y`` is outside ``bounds``, which the cut's premise excludes). With
        ``zoom-out`` and ``R >= 1`` the box grows by the zoom factor until ``y`` is inside;
        the number of steps reaches the decoder with the first packet (our protocol
        assumption, as in Brockett & Liberzon's zoom-out); with ``R = 0`` nothing changes;
@@ -103,18 +118,28 @@ def box_update(y, xh, U, R, qp, bounds):
     """
     packets = int(qp[Q_PACKETS])
     n = xh.shape[0]
-    if R > 0 and qp[Q_BOUND] != 0.0:
+    # saturation is judged on the box the encoder sent in, before any cut: a state outside it
+    # is a saturation whatever the cut does next (a box that misses the range entirely is reset
+    # to the range below, and y may lie inside that; the miss is still counted)
+    saturated = False
+    for c in range(n):
+        s = (y[c] - xh[c] + U) / (2.0 * U)
+        if not (s >= 0.0 and s <= 1.0):
+            saturated = True
+    if (R > 0 and qp[Q_BOUND] != 0.0) or qp[Q_BOUND] == 2.0:
         half = 0.0
         for c in range(n):
             lo = max(xh[c] - U, bounds[c, 0])
             hi = min(xh[c] + U, bounds[c, 1])
             if not lo <= hi:  # the box missed the range: all that is known is the range
                 lo, hi = bounds[c, 0], bounds[c, 1]
-            xh[c] = 0.5 * (lo + hi)
-            half = max(half, 0.5 * (hi - lo))
+            if R > 0:  # both ends know R >= 1: recentre on the intersection
+                xh[c] = 0.5 * (lo + hi)
+                half = max(half, 0.5 * (hi - lo))
+            else:  # nothing arrived: x̂ must stay; the smallest box centred at x̂ that holds [lo, hi]
+                half = max(half, max(xh[c] - lo, hi - xh[c]))
         U = half
-    saturated = False
-    for c in range(n):
+    for c in range(n):  # the cut box (the state may still be outside it: not in the range)
         s = (y[c] - xh[c] + U) / (2.0 * U)
         if not (s >= 0.0 and s <= 1.0):
             saturated = True

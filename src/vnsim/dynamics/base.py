@@ -191,9 +191,9 @@ class VehicleModel(abc.ABC):
         """
         return np.tile([-np.inf, np.inf], (self.n_tx, 1))
 
-    #: a reception proves :meth:`tx_bounds` on any channel (the transmitted quantity is physically in that
-    #: range, e.g. a saturated command): ``box_update`` then bounds the box at every reception, as
-    #: ``[quantizer] bound = "antenna"`` does for α (SPEC 8.8)
+    #: the transmitted quantity always lies in :meth:`tx_bounds` (physically, e.g. a saturated command),
+    #: which both ends know without a packet: ``box_update`` then cuts the box to that range at every
+    #: transmission, reception or not (``qp[Q_BOUND] = 2``; the antenna bound cuts at receptions only)
     tx_always_bounded: ClassVar[bool] = False
 
     @property

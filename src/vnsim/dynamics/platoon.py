@@ -45,12 +45,22 @@ holds ``ẑ`` between receptions (ZOH: the predictor is ``dẑ/dt = 0``), so the
 
 Both ``q`` (saturated) and ``ẑ`` lie in ``[u_min, u_max]`` — ``ẑ(0^−) = 0`` does, and
 every decoded ``ẑ`` is a cell centre of a box that :func:`~vnsim.codec.quantizer.box_update`
-has intersected with ``[u_min, u_max]`` at the reception (``tx_always_bounded``: a
-reception proves the range on any channel, because ``z`` is physically in it) — so
+has intersected with ``[u_min, u_max]`` at the reception — so
 ``|q − ẑ| <= u_max − u_min`` and the default is ``D = (u_max − u_min)/h``, certified by
 construction. (``|ė| <= D`` with ``L_e = 0`` holds too and is tighter; the issue asks
 for the ``L_e = 1/h`` form, the one (TI) is calibrated with.) A smaller
 ``drive_bound`` may be given; the saturation count then says whether it held.
+
+The box is cut to ``[u_min, u_max]`` at every transmission (``tx_always_bounded``; issue 19).
+Soundness: ``z = sat(u)`` lies in the range at every instant, a fact of the model that both
+ends know without any packet; both hold the same ``(ẑ, U)`` and learn the same ``R_k`` (ACK),
+so both compute the same cut, and the state, being in the range, is in the cut box exactly
+when it was in the box (the cut hides no saturation and adds none; a box that misses the
+range entirely is counted as a saturation before it is reset). At a reception (``R_k >= 1``)
+the box becomes the intersection and the cells are cut from it; with ``R_k = 0`` the
+receiver got nothing, so ``ẑ`` stays and only ``U`` shrinks to the smallest half-width
+centred at ``ẑ`` that holds the intersection (at most ``u_max − u_min``): without it a
+silent link's box grew far past the range (40 m/s² for ST) before a reception bounded it.
 
 Channel. Link ``ℓ`` (vehicle ``ℓ → ℓ+1``) sees the scenario's channel at
 ``L = d_{ℓ+1}`` (the gap), ``α = 0`` (a straight road): a larger gap is a worse channel.

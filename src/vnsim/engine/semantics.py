@@ -115,8 +115,8 @@ def inputs(scn, trigger) -> Inputs:
     """:class:`Inputs` of ``trigger`` on ``scn``."""
     m = scn.model
     qp = quantizer_params(scn.quantizer)
-    if type(m).tx_always_bounded:  # a reception proves tx_bounds() whatever the channel (rule of the model)
-        qp[Q_BOUND] = 1.0
+    if type(m).tx_always_bounded:  # tx_bounds() holds at every transmission (rule of the model): cut always
+        qp[Q_BOUND] = 2.0
     return Inputs(
         mp=np.ascontiguousarray(m.params(), dtype=np.float64),
         cp=np.ascontiguousarray(scn.channel.params(), dtype=np.float64),
