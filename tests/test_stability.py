@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import numba
 import numpy as np
@@ -19,7 +20,7 @@ from helpers import make_scenario, make_trigger, run, stats_differences
 from scipy.stats import binom, binomtest
 
 from vnsim.channel import GilbertElliott, IIDOutage, Ideal
-from vnsim.ci_target import check_targets, half_width, parse_cli, run_to_target
+from vnsim.ci_target import check_targets, half_width, intervals, parse_cli, run_to_target, stage_two_runs
 from vnsim.config import ConfigError, parse_config, read_toml, resolve_scenario
 from vnsim.engine import reference, run_in_chunks
 from vnsim.records import SamplePaths
@@ -291,34 +292,52 @@ def test_ci_target_names_are_checked():
         parse_cli(["nohalfwidth"])
 
 
-def test_ci_target_stops_where_the_prefix_says_and_equals_fixed_runs():
-    block, cap = 3, 12
+def test_stage_two_runs_is_steins_rule():
+    from scipy.stats import t as student
+
+    pad = (student.ppf(0.975, 9) / 1.96) ** 2
+    assert stage_two_runs(10, 0.2, 0.1, 10**6) == math.ceil(10 * 4 * pad)  # (h0/h)² = 4
+    assert stage_two_runs(10, 0.2, 0.1, 30) == 30  # capped by the room left
+    assert stage_two_runs(10, 0.01, 0.1, 10**6) == 10  # at least the pilot's size
+    assert stage_two_runs(10, float("nan"), 0.1, 500) == 500  # undefined: all the room
+    assert stage_two_runs(10, 0.2, 0.1, 0) == 0
+
+
+def test_ci_target_two_stages_interval_from_the_second_alone_and_equals_fixed_runs():
+    block, cap = 3, 40
     scn = _scn(GilbertElliott(), trigger=make_trigger("event"), runs=block, horizon=0.2, sample_paths=1,
                spec=StabilitySpec(step=0.1, tau=(0.1,), eps=(0.05, 9.9)))
     trig = scn.triggers[0]
     metric = "tracking_error.alpha_deg"
-    # half-widths of the prefixes 0..3k-1, from one fixed-runs pass
-    fixed = run_in_chunks(reference.run_chunk, scn, trig, runs=cap, chunk=block)
-    prefixes, acc = [], None
-    for k in range(cap // block):
-        part = reference.run_chunk(scn, trig, np.arange(k * block, (k + 1) * block))
-        acc = part if acc is None else acc.merge(part)
-        prefixes.append(half_width(acc, metric))
-    assert stats_differences(acc, fixed) == []
-    # a target first met at the second block or later
-    k_stop = next(k for k in range(1, len(prefixes)) if prefixes[k] < min(prefixes[:k]))
-    target = 0.5 * (prefixes[k_stop] + min(prefixes[:k_stop]))
+    pilot = reference.run_chunk(scn, trig, np.arange(block))
+    h0 = half_width(pilot, metric)
+    target = h0 / 1.5  # asks for 3 × 1.5² × (t_2/1.96)² = 33 more paths
+    n2 = stage_two_runs(block, h0, target, cap - block)
+    assert block < n2 < cap - block
     got = run_to_target(reference.run_chunk, scn, trig, {metric: target}, max_runs=cap, chunk=2)
-    n_stop = block * (k_stop + 1)
-    assert got.runs == n_stop and got.ci_target["runs_used"] == n_stop
-    assert got.ci_target["all_met"] is True and got.ci_target["met"] == {metric: True}
-    same_runs = run_in_chunks(reference.run_chunk, scn, trig, runs=n_stop, chunk=5)
+    rep = got.ci_target
+    assert got.runs == block + n2 and rep["runs_used"] == block + n2 and rep["interval_runs"] == n2
+    assert rep["pilot_runs"] == block and rep["pilot_half_width"][metric] == h0
+    # the interval is the second stage's alone (paths block..block+n2-1), a fixed-n interval
+    second = run_in_chunks(reference.run_chunk, scn, trig, chunk=5, paths=range(block, block + n2))
+    assert rep["half_width"][metric] == half_width(second, metric)
+    est, lo, hi = intervals(second, metric)[0]
+    assert rep["estimate"][metric] == est and rep["ci"][metric] == [lo, hi]
+    assert rep["met"][metric] == (rep["half_width"][metric] <= target)
+    # the statistics are over every path, bit for bit a fixed-runs run of that many
+    same_runs = run_in_chunks(reference.run_chunk, scn, trig, runs=block + n2, chunk=5)
     assert stats_differences(got, same_runs, skip=("ci_target",)) == []
-    # unreachable target: stops at max_runs (not a multiple of the block), target not met
+    # unreachable target: the second stage fills max_runs, target not met
     capped = run_to_target(reference.run_chunk, scn, trig, {metric: 1e-9, "stability.P1": 1e-9}, max_runs=7)
-    assert capped.runs == 7 and capped.ci_target["all_met"] is False
+    assert capped.runs == 7 and capped.ci_target["interval_runs"] == 4 and capped.ci_target["all_met"] is False
+    assert capped.ci_target["estimate"]["stability.P1"] is None  # a table has no single estimate
     assert stats_differences(capped, run_in_chunks(reference.run_chunk, scn, trig, runs=7),
                              skip=("ci_target",)) == []
+    # max_runs <= block: a fixed-runs run and its own interval
+    fixed = run_to_target(reference.run_chunk, scn, trig, {metric: 1e-9}, max_runs=3)
+    assert fixed.runs == 3 and fixed.ci_target["half_width"][metric] == h0
+    with pytest.raises(ValueError, match="block"):
+        run_to_target(reference.run_chunk, scn, trig, {metric: 1.0}, block=1)
 
 
 # --- the command line ------------------------------------------------------------------------------

@@ -170,11 +170,12 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     on_chunk : ``on_chunk(name, stats_so_far, chunk_stats)`` after every chunk of scheme
         ``name``, once the chunk is kept; raising ``KeyboardInterrupt`` there stops like Ctrl-C
     ci_target : ``{metric: 95% CI half-width}``, e.g. ``{"tracking_error.alpha_deg": 0.05}``: run each
-        scheme in blocks of ``block`` paths (default ``scn.runs``) until every half-width is at most its
-        target, or ``max_runs`` paths (default :data:`vnsim.ci_target.DEFAULT_MAX_RUNS`); the metrics and
-        the stopping rule are in :mod:`vnsim.ci_target`. Each scheme's summary gets ``"ci_target"``
-        (runs used, half-widths, which targets were met); the result equals a fixed-runs run with
-        the same runs. A bad metric name raises ``ValueError`` before anything runs.
+        scheme by Stein's two-stage rule: a pilot of ``block`` paths (default ``scn.runs``) sizes a second
+        stage (at most ``max_runs`` paths in all, default :data:`vnsim.ci_target.DEFAULT_MAX_RUNS`) whose
+        interval alone is reported (:mod:`vnsim.ci_target`). Each scheme's summary gets ``"ci_target"``
+        (runs used, the second stage's estimates, CIs and half-widths, which targets were met); the
+        statistics equal a fixed-runs run with the same runs. A bad metric name raises ``ValueError``
+        before anything runs.
 
     Returns
     -------

@@ -74,7 +74,7 @@ def run(
     force: bool = typer.Option(False, "--force", help="Replace the results already in OUT."),
     ci_target: Optional[list[str]] = typer.Option(
         None, "--ci-target", help="METRIC=HALFWIDTH (repeatable), e.g. tracking_error.alpha_deg=0.05: run each "
-        "scheme in blocks of --runs paths until every 95% CI half-width is at most its target (README).",
+        "scheme in two stages (Stein): a pilot of --runs paths sizes a second stage, whose 95% CI is reported (README).",
         show_default=False),
     max_runs: Optional[int] = typer.Option(None, "--max-runs", min=1, max=MAX_RUNS,
                                            help="With --ci-target: the most runs per scheme (default 100000)."),
@@ -140,7 +140,7 @@ def run(
     for name, s in doc["schemes"].items():
         ct = s.get("ci_target")
         if ct:
-            console.print(f"{name}: {ct['runs_used']} runs; " + ", ".join(
+            console.print(f"{name}: {ct['runs_used']} runs ({ct['procedure']}; CI from {ct['interval_runs']}); " + ", ".join(
                 f"{k} ±{_fmt(ct['half_width'][k])} ({'met' if ct['met'][k] else 'NOT met'}, target {v:g})"
                 for k, v in ct["targets"].items()), highlight=False)
     console.print(f"wrote {tx.path}/summary.json, manifest.json, samples.parquet, transmissions.parquet, "
