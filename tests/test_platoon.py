@@ -194,3 +194,44 @@ def test_bundled_scenarios_load():
         assert [t.kind for t in scn.triggers] == ["self", "event", "periodic", "periodic"]
         assert type(scn.channel) is GilbertElliott
         assert scn.model.error_bound().M == pytest.approx((2.5 + 8.0) / 0.5)
+
+
+def test_a_saturating_leader_is_accepted_with_a_warning_that_says_what_it_does():
+    """Issue 19: A = 2.5 m/s at 0.25 Hz asks for q_0 up to 6.35 m/s² > u_max = 2.5: clipped 7.4 of 20 s,
+    the leader slows to 4.4 m/s. Checked against the analytic amplitude, the arccos fraction and an
+    independent DOP853 integration of the clipped leader."""
+    m = Platoon(vehicles=3, profile="sinusoid", amplitude=2.5, frequency=0.25, v0=25.0)
+    c = m.leader_check(20.0)
+    w = 2 * np.pi * 0.25
+    a = 2.5 * w * np.hypot(1 - 0.25 * w * w, 1.0 * w)
+    assert c["saturated"] and c["analytic_peak"] == pytest.approx(a) and a == pytest.approx(6.349, abs=1e-3)
+    assert c["peak_q"][0] == pytest.approx(a, rel=1e-6) and c["peak_q"][1] == pytest.approx(-a, rel=1e-6)
+    assert c["analytic_clip_fraction"] == pytest.approx(np.arccos(2.5 / a) / np.pi)  # -a > u_min: one side only
+    assert c["clip_fraction"] == pytest.approx(c["analytic_clip_fraction"], abs=2e-4)  # 5 whole periods
+    assert c["clip_fraction"] * 20 == pytest.approx(7.42, abs=0.01)
+
+    def f(t, z):
+        q = 2.5 * w * ((1 - 0.25 * w * w) * np.cos(w * t) - w * np.sin(w * t))
+        return [z[1], (z[2] - z[1]) / 0.5, (min(max(q, -8.0), 2.5) - z[2]) / 0.5]
+
+    sol = solve_ivp(f, (0, 20), [25.0, 0, 0], method="DOP853", rtol=1e-10, atol=1e-10, max_step=0.01)
+    assert c["final_speed"] == pytest.approx(sol.y[0, -1], abs=2e-3) and c["final_speed"] == pytest.approx(4.40, abs=0.01)
+    assert c["nominal_final_speed"] == pytest.approx(25 - 2.5 * w * 1.0, abs=1e-3)  # v0 + A sin(10π) − Aω(h+τ)
+    msg = m.leader_warning(20.0)
+    assert "vehicle.leader" in msg and "37.1%" in msg and "4.4 m/s" in msg
+    # the bundled profiles are not clipped: no warning, and the same answer as unclipped
+    for name in ("sinusoid", "brake"):
+        scn = load_scenario(BUNDLED / f"{name}.toml")
+        assert scn.model.leader_warning(scn.horizon) is None
+        assert not any("vehicle.leader" in w for w in scn.config.likely_mistakes())
+        assert scn.model.leader_check(scn.horizon)["clip_fraction"] == 0.0
+
+
+def test_the_config_warns_about_a_clipped_leader(tmp_path):
+    src = (BUNDLED / "sinusoid.toml").read_text().replace("amplitude = 1.0", "amplitude = 2.5").replace(
+        "frequency = 0.2", "frequency = 0.25")
+    f = tmp_path / "clip.toml"
+    f.write_text(src)
+    scn = load_scenario(f)
+    msgs = [w for w in scn.config.likely_mistakes() if w.startswith("vehicle.leader")]
+    assert len(msgs) == 1 and "clipped for" in msgs[0]

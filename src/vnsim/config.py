@@ -402,6 +402,8 @@ class ScenarioConfig(_Strict):
             if isinstance(t, SelfTrigger) and t.T_floor is not None and t.T_floor >= h:
                 out.append(f"trigger[{i}].T_floor: {t.T_floor} s is not shorter than the horizon ({h} s); "
                            f"{t.name!r} transmits only at t = 0")
+        if isinstance(self.vehicle, PlatoonVehicle) and (msg := self.vehicle.build().leader_warning(h, self.scenario.dt)):
+            out.append(msg)  # accepted, with what the clipped leader does instead (issue 19)
         if "zoom_factor" in self.quantizer.model_fields_set and self.quantizer.on_saturation != "zoom-out":
             out.append("quantizer.zoom_factor: has no effect unless quantizer.on_saturation = \"zoom-out\"")
         return out

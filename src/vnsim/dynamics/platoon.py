@@ -88,6 +88,8 @@ at ``1 + 4N + ℓ``. Estimates: ``x̂[ℓ] = ẑ_{ℓ+1}``.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,14 +109,18 @@ def _sat(q, p):
 
 def leader_q(t, p):
     """The leader's filter input ``q_0(t)`` (module docstring), saturated."""
+    return _sat(leader_q_asked(t, p), p)
+
+
+def leader_q_asked(t, p):
+    """The leader's filter input ``q_0(t)`` that the profile asks for, before the saturation."""
     w = 2.0 * np.pi * p[P_FREQ]
     A, h, tau = p[P_AMP], p[P_H], p[P_TAU]
     c, s = np.cos(w * t), np.sin(w * t)
     sinus = A * w * (c - (h + tau) * w * s - h * tau * w * w * c)
     end = p[P_AT] + (p[P_V0] - p[P_TO]) / p[P_DECEL]
     brake = np.where((t >= p[P_AT]) & (t < end), -p[P_DECEL], 0.0)
-    q = np.where(p[P_PROFILE] == 1.0, sinus, np.where(p[P_PROFILE] == 2.0, brake, 0.0 * t))
-    return _sat(q, p)
+    return np.where(p[P_PROFILE] == 1.0, sinus, np.where(p[P_PROFILE] == 2.0, brake, 0.0 * t))
 
 
 def gap(x, p, i):
@@ -335,6 +341,83 @@ class Platoon(VehicleModel):
             return f"collision (vehicle {int(detail)})"
         return reason
 
+    def leader_check(self, horizon: float, step: float = 0.001) -> dict:
+        """:func:`_leader_check` (cached: the CLI's warning and every scheme's summary ask for it)."""
+        return dict(_leader_check(self, float(horizon), float(step)))
+
+    def _leader_check(self, horizon: float, step: float = 0.001) -> dict:
+        """Does the leader's profile ask for a filter input outside ``[u_min, u_max]`` (issue 19)?
+
+        A saturated leader does not follow its profile (a sinusoid clipped on one side has a
+        negative mean acceleration and slows down), so such a scenario is accepted with a
+        warning (``likely_mistakes``; the ``"leader"`` entry of the summary's ``"platoon"``
+        block) that gives what it does instead. Returned:
+
+        ``peak_q``: the largest and smallest ``q_0`` asked over ``[0, horizon]`` (on a grid of
+        ``step``, at most 1 ms); ``analytic_peak``: for the sinusoid the amplitude of ``q_0``,
+        ``Aω √((1 − hτω²)² + ((h + τ)ω)²)``, for the brake ``−decel``, else 0; ``saturated``:
+        some ``q_0`` outside the range on the grid; ``clip_fraction``: the fraction of the
+        horizon at the clip (grid); ``analytic_clip_fraction``: for the sinusoid, the fraction
+        of a period at the clip, ``(arccos(u_max/a) + arccos(−u_min/a))/π`` for each level the
+        amplitude ``a`` passes (equal to the grid's over whole periods); ``final_speed``: the
+        leader's speed at the horizon with the clip (its three states integrated alone by RK4,
+        step ≤ 10 ms: they do not depend on the followers); ``nominal_final_speed``: the same
+        without the clip.
+        """
+        p = self.params()
+        dt = min(float(step), 1e-3)
+        t = np.linspace(0.0, horizon, int(round(horizon / dt)) + 1)
+        q = leader_q_asked(t, p)
+        out_of = (q > self.u_max) | (q < self.u_min)
+        w = 2.0 * np.pi * self.frequency
+        if self.profile == "sinusoid":
+            a = self.amplitude * w * math.hypot(1.0 - self.h * self.tau * w * w, (self.h + self.tau) * w)
+            peak = a
+            frac = sum(math.acos(c / a) for c in (self.u_max, -self.u_min) if a > c) / math.pi
+        else:
+            peak = -self.decel if self.profile == "brake" else 0.0
+            frac = None
+
+        def speed(clip: bool) -> float:
+            n = max(1, int(math.ceil(horizon / 0.01 - 1e-9)))
+            h = horizon / n
+            x = np.array([self.v0, 0.0, 0.0])  # v, a, u as initial_state
+
+            def f(tt, x):
+                qq = leader_q(tt, p) if clip else leader_q_asked(tt, p)
+                return np.array([x[1], (min(max(x[2], self.u_min), self.u_max) if clip else x[2]) - x[1],
+                                 qq - x[2]]) / np.array([1.0, self.tau, self.h])
+            for k in range(n):
+                tt = k * h
+                k1 = f(tt, x)
+                k2 = f(tt + h / 2, x + h / 2 * k1)
+                k3 = f(tt + h / 2, x + h / 2 * k2)
+                k4 = f(tt + h, x + h * k3)
+                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return float(x[0])
+
+        sat = bool(out_of.any())
+        return {"saturated": sat, "peak_q": [float(q.max()), float(q.min())], "analytic_peak": float(peak),
+                "range": [self.u_min, self.u_max], "clip_fraction": float(out_of.mean()),
+                "analytic_clip_fraction": frac, "final_speed": speed(True) if sat else speed(False),
+                "nominal_final_speed": speed(False)}
+
+    def leader_warning(self, horizon: float, step: float = 0.001) -> str | None:
+        """The one-line warning of :meth:`leader_check` (``None`` when the profile is not clipped)."""
+        c = self.leader_check(horizon, step)
+        if not c["saturated"]:
+            return None
+        return (f"vehicle.leader: the {self.profile} profile asks for a filter input q_0 in "
+                f"[{c['peak_q'][1]:.3g}, {c['peak_q'][0]:.3g}] m/s^2, outside [u_min, u_max] = "
+                f"[{self.u_min:g}, {self.u_max:g}]: clipped for {c['clip_fraction']:.1%} of the horizon "
+                f"({c['clip_fraction'] * horizon:.3g} of {horizon:g} s); the leader ends at "
+                f"{c['final_speed']:.3g} m/s instead of the profile's {c['nominal_final_speed']:.3g} m/s")
+
+
+@functools.lru_cache(maxsize=32)
+def _leader_check(model: Platoon, horizon: float, step: float) -> dict:
+    return model._leader_check(horizon, step)
+
 
 def _ratio(num, den):
     return float(num / den) if den > 0 else float("nan")
@@ -351,7 +434,7 @@ def platoon_summary(model: Platoon, s) -> dict:
     reason is a collision) by vehicle; with a fallback, the mean time per run each follower
     spent in it (s). Per link ``i`` (``i−1 → i``): transmissions per second and run, the
     shortest interval ``T_min``, the fraction of intervals below 10 ms, the law of ``R`` and
-    the saturations.
+    the saturations. ``"leader"``: :meth:`Platoon.leader_check` (is the leader's profile clipped?).
     """
     n = model.vehicles - 1
     emax, emax_ci = s.error_max()
@@ -386,6 +469,7 @@ def platoon_summary(model: Platoon, s) -> dict:
         "collisions": sum(collisions.values()),
         "collisions_by_vehicle": collisions,
         "links": links,
+        "leader": model.leader_check(s.horizon, s.dt),
         "fallback_time": (
             (np.asarray(s.tracking_error()[0], float)[3 * n:4 * n] * s.horizon).tolist()
             if model.fallback is not None else None),
