@@ -22,7 +22,7 @@ for proportions):
   pool** instead of rerunning the simulator; the truth is the pool's mean, exact for the
   resampled law and within the pool's own standard error of the simulator's mean.
 
-``python benchmarks/ci_coverage.py`` (``--reps`` 2000 by default) writes
+``python benchmarks/ci_coverage.py`` (``--reps`` 5000 by default) writes
 ``benchmarks/ci_coverage.json`` and prints the table that the README quotes.
 """
 
@@ -139,7 +139,7 @@ def vnsim_pool(n):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reps", type=int, default=2000)
+    ap.add_argument("--reps", type=int, default=5000)
     ap.add_argument("--pool", type=int, default=POOL)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "ci_coverage.json"))
     a = ap.parse_args(argv)
@@ -159,6 +159,13 @@ def main(argv=None):
     # a loose target (about 100 draws): the limit of the normal interval itself on a skewed law
     rows.append(study("lognormal(0,1) mean, loose target", lognormal, mean_interval, math.exp(0.5), 10, 0.5,
                       a.reps, 5))
+    # the fixed-n normal interval on the same law (no stopping rule at all), for reference
+    fixed = []
+    rng = np.random.default_rng(6)
+    for n in (20, 100, 1000, 7000):
+        cov = sum(int(abs(m - math.exp(0.5)) <= 0.5 * (hi - lo))
+                  for m, lo, hi in (mean_interval(lognormal(rng, n)) for _ in range(a.reps)))
+        fixed.append({"n": n, "coverage": cov / a.reps, "coverage_ci95": list(wilson_interval(cov, a.reps))})
     t1 = time.perf_counter()
     pool = vnsim_pool(a.pool)
     t_pool = time.perf_counter() - t1
@@ -173,7 +180,8 @@ def main(argv=None):
         rows.append(study("vnsim ET tracking_error.alpha_deg (alphad-20, 2 s; pool of %d paths)" % len(pool),
                           from_pool, mean_interval, truth, n0, target, a.reps, 4))
     doc = {"reps": a.reps, "pool_paths": len(pool), "pool_mean": truth, "pool_sd": sd,
-           "pool_seconds": t_pool, "seconds": time.perf_counter() - t0, "rows": rows}
+           "pool_seconds": t_pool, "seconds": time.perf_counter() - t0, "rows": rows,
+           "lognormal_fixed_n": fixed}
     Path(a.out).write_text(json.dumps(doc, indent=1))
     print("| case | pilot n0 | target ± | two-stage coverage [95% CI] | mean runs | met | bias | old rule coverage |")
     print("|---|---|---|---|---|---|---|---|")
@@ -182,6 +190,8 @@ def main(argv=None):
         print(f"| {r['case']} | {r['n0']} | {r['target']:g} | {s['coverage']:.1%} "
               f"[{s['coverage_ci95'][0]:.1%}, {s['coverage_ci95'][1]:.1%}] | {s['mean_runs']:.0f} | {s['met']:.0%} | "
               f"{s['bias']:+.2g} | " + (f"{o['coverage']:.1%}" if o else "—") + " |")
+    print("fixed-n normal interval, lognormal(0,1) mean: " + ", ".join(
+        f"n = {f['n']}: {f['coverage']:.1%}" for f in fixed))
     print(f"({a.reps} repetitions each; pool {len(pool)} paths in {t_pool:.0f} s; total {doc['seconds']:.0f} s)")
 
 

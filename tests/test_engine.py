@@ -144,27 +144,44 @@ def test_failure_L_reaches_zero_at_hand_time():
 
 
 def test_failure_lost_link_at_hand_time():
-    """K_α = −1, α(0) = 30°, α_d = 20°: with α̂ = α, α = α_d + 10° e^t reaches 90° at t = ln 7; the
-    path fails after lost_link_s = 1 s more outside the antenna, at ln 7 + 1 ≈ 2.946 s."""
-    scn = exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-1.0), 3.5, runs=2)
+    """K_α = −1/2, α(0) = 30°, α_d = 20°: with α̂ = α, α = α_d + 10° e^{t/2} reaches 90° at t = 2 ln 7;
+    the path fails after lost_link_s = 1 s more outside the antenna, at 2 ln 7 + 1 ≈ 4.892 s (α = 135°
+    then, inside the model's ±180°)."""
+    scn = exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-0.5), 5.2, runs=2)
     s = run(scn)
     assert s.failed_runs == 2
     assert s.failure_reasons == {"lost link": 2}
     for t in s.failure_times:
-        assert abs(t - (math.log(7.0) + 1.0)) <= 2 * DT
+        assert abs(t - (2 * math.log(7.0) + 1.0)) <= 2 * DT
 
 
 def test_failure_lost_link_at_horizon():
-    """The same path with the horizon at 2.5 s: it left the antenna range at ln 7 ≈ 1.946 s, less
+    """The same path with the horizon at 4.5 s: it left the antenna range at 2 ln 7 ≈ 3.892 s, less
     than lost_link_s before the end, so it fails at the horizon ("lost link at horizon")."""
-    scn = exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-1.0), 2.5, runs=2)
+    scn = exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-0.5), 4.5, runs=2)
     s = run(scn)
     assert s.failed_runs == 2 and s.survivors == 0
     assert s.failure_reasons == {"lost link at horizon": 2}
-    assert s.failure_times == [2.5, 2.5]
+    assert s.failure_times == [4.5, 4.5]
     assert s.samples[0]["failed"]
-    # a horizon before the exit (ln 7) leaves it a survivor
-    assert run(exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-1.0), 1.9, runs=1)).failed_runs == 0
+    # a horizon before the exit (2 ln 7) leaves it a survivor
+    assert run(exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-0.5), 3.8, runs=1)).failed_runs == 0
+
+
+def test_failure_where_the_model_stops_meaning_anything_both_engines():
+    """Issue 19: K_α = −1, α = α_d + 10° e^t passes 180° at t = ln 16 ≈ 2.773 s, before the lost-link
+    grace ends (ln 7 + 1 ≈ 2.946 s): the path stops at the first grid point past ±180°, reason
+    "bearing beyond ±180°", in both engines; the envelope holds nothing past that point."""
+    from vnsim.engine import fast
+
+    scn = exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-1.0), 3.5, runs=2)
+    s = run(scn)
+    assert s.failure_reasons == {"bearing beyond ±180°": 2}
+    for t in s.failure_times:
+        assert math.log(16.0) <= t <= math.log(16.0) + DT + 1e-9
+    f = fast.run_chunk(scn, scn.triggers[0], np.arange(2))
+    assert f.failure_reasons == s.failure_reasons and f.failure_times == s.failure_times
+    assert np.nanmax(np.degrees(s.env_max[:, 1])) <= 180.0 + 1.0  # one 1 ms step past the bound at most
 
 
 def test_failure_mixed_with_survivors_metrics_over_survivors():

@@ -72,9 +72,22 @@ def alpha_l_channel_state(x, p):
     return x[0], x[1]
 
 
+#: The bearing beyond which the reduced model means nothing (rad): ``α`` is an angle of the relative
+#: pose, in ``(−π, π]``; eq:closed-loop does not wrap it, and past ±180° its unwrapped value (which the
+#: leader's turn law ``ω1 = kw α`` multiplies) is no longer the geometry's bearing (issue 19).
+ALPHA_MAX = float(np.pi)
+#: values of :func:`alpha_l_broken`
+BROKEN_L, BROKEN_ALPHA = 1.0, 2.0
+
+
 def alpha_l_broken(x, p):
-    """``ModelMath.broken``: the model is undefined at ``L <= 0``."""
-    return x[0] <= 0.0
+    """``ModelMath.broken``: undefined at ``L <= 0`` (1) and past the bearing bound ``|α| > ALPHA_MAX`` (2).
+
+    A path that left the antenna range and whose α runs away (issue 19 saw 10^5 degrees within the
+    1 s lost-link grace) stops at the first grid point past ±180°, in both engines (they call this
+    through ``grid_check``), with the reason ``"bearing beyond ±180°"``; 0 where defined.
+    """
+    return np.where(x[0] <= 0.0, BROKEN_L, np.where(np.abs(x[1]) > ALPHA_MAX, BROKEN_ALPHA, 0.0 * x[0]))
 
 
 def certified_L_e(kv: float, kw: float, M: float, L_min: float) -> float:
@@ -151,6 +164,12 @@ class AlphaLFormation(VehicleModel):
     def error_bound(self):
         return ErrorBound(L_e=certified_L_e(self.kv, self.kw, self.M, self.L_min),
                           L_x=0.0, L_w=1.0, w1=1.0, w2=1.0, M=self.M)
+
+    def failure_reason(self, reason: str, detail: float) -> str:
+        """``"bearing beyond ±180°"`` where :func:`alpha_l_broken` says so; else the engine's reason."""
+        if reason == "undefined" and detail == BROKEN_ALPHA:
+            return "bearing beyond ±180°"
+        return reason
 
 
 
