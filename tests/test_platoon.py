@@ -235,3 +235,46 @@ def test_the_config_warns_about_a_clipped_leader(tmp_path):
     scn = load_scenario(f)
     msgs = [w for w in scn.config.likely_mistakes() if w.startswith("vehicle.leader")]
     assert len(msgs) == 1 and "clipped for" in msgs[0]
+
+
+def test_string_stability_growth_rate_and_verdicts():
+    """Issue 19: the slope of log max|e_i| against i, fitted per run (np.polyfit), mean with a 95% t interval."""
+    from scipy.stats import t as student
+
+    from vnsim.dynamics.platoon import string_stability
+
+    rng = np.random.default_rng(3)
+    i = np.arange(1, 8)
+    for rate, want in ((-0.1, "string stable"), (0.1, "string unstable"), (0.0, "not resolved")):
+        e = 0.05 * np.exp(rate * i)[None, :] * np.exp(rng.normal(0, 0.05, (30, 7)))
+        b = string_stability(e)
+        slopes = [np.polyfit(i, np.log(row), 1)[0] for row in e]
+        h = student.ppf(0.975, 29) * np.std(slopes, ddof=1) / np.sqrt(30)
+        assert b["growth_rate"] == pytest.approx(np.mean(slopes))
+        assert b["growth_rate_ci95"] == pytest.approx([np.mean(slopes) - h, np.mean(slopes) + h])
+        assert b["verdict"] == want, (rate, b["growth_rate_ci95"])
+        r = e[:, 3] / e[:, 2]
+        assert b["pair_ratio"]["4"]["mean"] == pytest.approx(r.mean()) and b["runs"] == 30
+    # errors that fall steadily along the platoon while one noisy pair exceeds 1 (issue 19's 100 Hz case)
+    e = np.tile([0.039, 0.030, 0.031, 0.025, 0.022, 0.020, 0.019], (20, 1)) * np.exp(rng.normal(0, 0.02, (20, 7)))
+    b = string_stability(e)
+    assert b["pair_ratio"]["3"]["mean"] > 1 and b["verdict"] == "string stable"
+    # a run with a zero maximum has no logarithm: left out and counted
+    e[0, 2] = 0.0
+    assert string_stability(e)["runs_left_out"] == 1 and string_stability(e)["runs"] == 19
+
+
+def test_per_run_max_spacing_is_what_the_engine_books():
+    """The per-run maxima read off the sample paths average to the engine's error_max (all runs sampled)."""
+    from vnsim.dynamics.platoon import per_run_max_spacing
+
+    m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.0, frequency=0.3)
+    scn = scenario(m, GilbertElliott(packets=4), [Periodic(name="p", period=0.05)], horizon=2.0, dt=0.01, runs=3,
+                   sample_paths=3)
+    s = reference.run_chunk(scn, scn.triggers[0], np.arange(3))
+    e = per_run_max_spacing(m, s.samples)
+    assert e.shape == (3, 3)
+    assert e.mean(axis=0) == pytest.approx(s.error_max()[0][:3], rel=1e-12)
+    blk = platoon_summary(m, s)["string_stability"]
+    assert blk["runs"] == 3 and blk["source"].startswith("every run") and blk["verdict"] in (
+        "string stable", "string unstable", "not resolved")
