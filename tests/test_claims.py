@@ -118,6 +118,10 @@ def c4_partly(inp):
     _set_st(inp, "err_alpha_deg", lambda a, v: 0.5 * v, ("ST-sdebb",))
 
 
+def c4_partly_overlap_is_not_equivalence(inp):  # overlapping CIs that do not show equivalence: undecided
+    _set_st(inp, "err_alpha_deg_ci", lambda a, v: 3.0, ("ST-sdebb",))
+
+
 def _const_T(inp, Ts):
     for a, T in zip(ALPHAS, Ts):
         d = inp["alphad"][a]["ST-sdebb"]
@@ -131,6 +135,13 @@ def c5_fail(inp):
 
 def c5_partly(inp):
     _const_T(inp, [0.065, 0.065, 0.065, 0.067, 0.055, 0.05])  # 30° goes up, then down: not monotone
+
+
+def c5_partly_drop_ci_below_margin(inp):  # a 6.1% drop whose CI reaches below the 5% margin (but not 0)
+    for a, T in zip(ALPHAS, [0.065, 0.065, 0.06273, 0.06202, 0.06082, 0.0589]):
+        d = inp["alphad"][a]["ST-sdebb"]
+        d["interval_mean"] = T
+        d["run_interval_mean"] = list(T + 0.004 * np.random.default_rng(int(a)).standard_normal(RUNS))
 
 
 def c6_fail(inp):
@@ -167,8 +178,8 @@ CASES = [
     (c2_fail, "C2", C.FAILS), (c2_partly, "C2", C.PARTLY), (c2_partly_just_above_min, "C2", C.PARTLY),
     (c2_fail_just_below_min, "C2", C.FAILS), (c2_fail_tiny_growth, "C2", C.FAILS),
     (c3_fail, "C3", C.FAILS), (c3_partly, "C3", C.PARTLY),
-    (c4_fail, "C4", C.FAILS), (c4_partly, "C4", C.PARTLY),
-    (c5_fail, "C5", C.FAILS), (c5_partly, "C5", C.PARTLY),
+    (c4_fail, "C4", C.FAILS), (c4_partly, "C4", C.PARTLY), (c4_partly_overlap_is_not_equivalence, "C4", C.PARTLY),
+    (c5_fail, "C5", C.FAILS), (c5_partly, "C5", C.PARTLY), (c5_partly_drop_ci_below_margin, "C5", C.PARTLY),
     (c6_fail, "C6", C.FAILS), (c6_partly_only_at_0_counted, "C6", C.PARTLY),
     (c6_partly_only_at_0, "C6", C.PARTLY),
     (c7_fail, "C7", C.FAILS), (c7_partly, "C7", C.PARTLY), (c7_failures_count_as_large, "C7", C.HOLDS),
@@ -211,18 +222,63 @@ def test_claim_rows_carry_rule_statement_and_ci():
     assert all(r.verdict in C.VERDICTS for r in rows)
 
 
-def test_c8_from_the_robots_summary():
-    """The summary written by ``vnsim robots``: the verdict follows its computed ``c8.holds``."""
-    def summary(holds, clean_holds):
-        return {"schemes": {"event": {"rate_before": 1.0, "rate_after": 40.0, "peak_window_rate_after": 49},
-                            "self": {"rate_before": 1.5, "rate_after": 1.3, "peak_window_rate_after": 2}},
-                "c8": {"holds": holds, "event_rises_to_max": holds, "self_falls": True, "rule": "R"},
-                "sensitivity": {"noise_free": {"c8": {"holds": clean_holds, "event_rises_to_max": clean_holds,
-                                                      "self_falls": True}}}}
-    row = C.claim_c8(summary(True, False))
-    assert row.verdict == C.HOLDS and "40.00" in row.measured and "without sensor noise" in row.why
-    assert "does not hold" in row.why
-    assert C.claim_c8(summary(False, False)).verdict == C.FAILS
+def _robot_summary(seed, et=(1.0, 40.0, 49), st=(1.5, 1.3, 2), holds=True):
+    return {"scenario": {"seed": seed, "sample_s": 0.02},
+            "schemes": {"event": dict(zip(("rate_before", "rate_after", "peak_window_rate_after"), et)),
+                        "self": dict(zip(("rate_before", "rate_after", "peak_window_rate_after"), st))},
+            "c8": {"holds": holds, "event_rises_to_max": holds, "self_falls": True, "rule": "R"},
+            "sensitivity": {"noise_free": {"schemes": {
+                "event": {"rate_before": 1.0, "rate_after": 30.0, "peak_window_rate_after": 40},
+                "self": {"rate_before": 1.5, "rate_after": 1.3, "peak_window_rate_after": 2}}}}}
+
+
+def test_c8_needs_five_seeds_and_gives_a_ci():
+    """C8's rule in RULES: >= 5 runs with different seeds, geometric-mean ratios with Student CIs."""
+    from scipy.stats import t as student
+
+    one = C.claim_c8(_robot_summary(0))
+    assert one.verdict == C.NOT_RUN and "seed 0: holds" in one.measured and "at least 5" in one.why
+    assert C.claim_c8([_robot_summary(k) for k in range(4)]).verdict == C.NOT_RUN
+    rng = np.random.default_rng(0)
+    runs = [_robot_summary(k, et=(1.0, 40.0 * np.exp(0.1 * rng.standard_normal()), 49),
+                           st=(1.5, 1.3 * np.exp(0.05 * rng.standard_normal()), 2)) for k in range(5)]
+    row = C.claim_c8(runs)
+    assert row.verdict == C.HOLDS and row.rule == C.RULES["C8"] and "5 runs" in row.measured
+    logs = np.log([r["schemes"]["event"]["rate_after"] for r in runs])
+    h = student.ppf(0.975, 4) * logs.std(ddof=1) / np.sqrt(5)
+    assert row.value == pytest.approx(np.exp(logs.mean()))
+    assert row.ci == pytest.approx((np.exp(logs.mean() - h), np.exp(logs.mean() + h)))
+    assert "without sensor noise" in row.why and "at its maximum in 0/5" in row.why  # 40/s < 45/s
+    # ET below its maximum in one run: ET does not rise by the rule, ST falls → partly
+    runs[2]["schemes"]["event"]["peak_window_rate_after"] = 30
+    assert C.claim_c8(runs).verdict == C.PARTLY
+    # ST rising too: neither → does not hold
+    for r in runs:
+        r["schemes"]["self"]["rate_after"] = 3.0
+    assert C.claim_c8(runs).verdict == C.FAILS
+    with pytest.raises(ValueError, match="different seeds"):
+        C.claim_c8([_robot_summary(1)] * 5)
+
+
+def test_every_rule_has_a_history_and_the_claim_rows_carry_it():
+    for k in list(C.RULES) + list(C.FINDING_RULES):
+        h = C.RULE_HISTORY[k]
+        assert h and all(len(v) == 4 for v in h), k
+        assert C.rule_fixed(k) == f"{h[-1][0]}, {h[-1][1]}"
+    assert "1.05" in C.rule_history("C2") and "after results were seen" in C.rule_history("C2")
+    assert "[25%, 35%]" in C.rule_history("C6") and "TOST" in C.rule_history("C4")
+    row = C.evaluate_claims(holding_inputs(), ST)[0]
+    assert row.history == C.rule_history("C1") and row.to_dict()["fixed"] == C.rule_fixed("C1")
+
+
+def test_c4_is_a_tost_equivalence_test():
+    # ratio 1, tight CIs: equivalent; same ratio, CIs wide enough to overlap anything: undecided
+    assert C.c4_class(1.0, 0.01, 1.0, 0.01) == "equivalent"
+    assert C.c4_class(1.0, 0.9, 1.0, 0.9) == "undecided"
+    # ratio 1.2 (inside the margin) with a 90% CI reaching past 1.25: not equivalent; above 1 → ST-worse
+    assert C.c4_class(1.2, 0.05, 1.0, 0.05) == "ST-worse"
+    assert C.c4_class(1.2, 0.005, 1.0, 0.005) == "equivalent"
+    assert C.c4_class(0.5, 0.01, 1.0, 0.01) == "ST-better"
 
 
 def test_c8_hook():

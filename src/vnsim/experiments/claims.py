@@ -2,9 +2,12 @@
 
 Everything here is a pure function of plain numbers (a JSON-able dict built by
 :func:`vnsim.experiments.reproduce.data.claim_inputs`), so it can be tested on
-synthetic statistics. The rules were written before any result was looked at;
-each one is the text in :data:`RULES` and the code right below it — change
-both together, never one to make a claim pass.
+synthetic statistics. Each rule is the text in :data:`RULES` and the code right
+below it — change both together, never one to make a claim pass. Not every rule
+was fixed before a result was seen: :data:`RULE_HISTORY` gives, per rule, the
+commit and date of each version and whether a claims table had been generated
+before it (the first one was, in the README, on 2026-12-13 at 22:58, commit
+cbd5ab0); the report prints it beside the rule.
 
 Input layout (``inputs``)
 -------------------------
@@ -53,6 +56,13 @@ C2_MIN_GROWTH = 1.05
 CONSTRUCTION_RTOL = 0.01
 #: C6: the paper's "nearly 30%" and the distance (fraction) a value may be from it and still be "nearly".
 C6_TARGET, C6_TOL = 0.30, 0.05
+#: C4: the equivalence margin of the ST/ET tracking-error ratio (TOST on the log ratio, each one-sided test
+#: at 5%, i.e. the 90% CI inside the margin): within [1/C4_MARGIN, C4_MARGIN] the errors are "similar".
+C4_MARGIN = 1.25
+#: C5: the smallest drop 1 − T̄(50°)/T̄(20°) that counts as a decrease (our margin: 5% of the mean interval).
+C5_MARGIN = 0.05
+#: C8: the fewest robot runs (seeds) a verdict needs.
+C8_MIN_RUNS = 5
 #: C7: the fade window (s) and what counts as a large excursion (deg).
 C7_WINDOW = (3.0, 5.0)
 C7_LARGE_DEG = 5.0
@@ -84,16 +94,19 @@ RULES = {
            f"{CONSTRUCTION_RTOL:.0%} of T(x(0)) of the design (the interval c was calibrated to give, SPEC 8.1) "
            "and ET's T_min is the event-check grid dt — the ratio is then T(x(0))/dt, fixed before any run. "
            "Otherwise holds: ratio ≥ 20; partly: ≥ 5; does not hold: < 5."),
-    "C4": ("For each α_d = 0°..50° and each of L and α: similar = ST/ET tracking-error ratio in [0.8, 1.25] or "
-           "the two 95% CIs overlap; ST-better = ratio < 0.8 with disjoint CIs; ST-worse = ratio > 1.25 with "
-           "disjoint CIs. holds: all 12 pairs similar; partly: no pair ST-worse (some ST-better); "
-           "does not hold: any pair ST-worse. Measured: the ratio (delta-method 95% CI) of the pair farthest "
-           "from 1. Errors are over surviving runs (the paper's footnote); where a scheme has failed runs the "
-           "same rule is also applied to the all-runs errors and a different outcome is stated."),
-    "C5": ("ST mean interval T̄ at α_d = 20°, 30°, 40°, 50° (95% CI over runs). drop = 1 − T̄(50°)/T̄(20°), "
-           "significant if the CIs of T̄(50°) and T̄(20°) are disjoint. holds: T̄ strictly decreasing over "
-           "20°→30°→40°→50° and a significant drop ≥ 5%; partly: a significant drop ≥ 5% but not monotone; "
-           "does not hold: otherwise."),
+    "C4": (f"For each α_d = 0°..50° and each of L and α, the ST/ET tracking-error ratio r with a delta-method "
+           f"CI on log r. equivalent (TOST, margin ±log {C4_MARGIN:g}): the 90% CI of r lies inside "
+           f"[{1 / C4_MARGIN:g}, {C4_MARGIN:g}] (both one-sided tests reject at 5%); ST-better: not equivalent and the "
+           "95% CI of r lies below 1; ST-worse: not equivalent and it lies above 1; undecided: otherwise (no "
+           "difference detected is not equivalence). holds: all 12 pairs equivalent; does not hold: any pair "
+           "ST-worse; partly: otherwise. Measured: the ratio (delta-method 95% CI) of the pair farthest from 1. "
+           "Errors are over surviving runs (the paper's footnote); where a scheme has failed runs the same rule "
+           "is also applied to the all-runs errors and a different outcome is stated."),
+    "C5": (f"ST mean interval T̄ at α_d = 20°, 30°, 40°, 50° (95% CI over runs). drop = 1 − T̄(50°)/T̄(20°) with a "
+           f"delta-method 95% CI; margin: a drop counts as a decrease when its CI lower bound is ≥ {C5_MARGIN:.0%} "
+           f"(our margin, 5% of the mean interval). holds: T̄ strictly decreasing over 20°→30°→40°→50° and the "
+           f"drop's CI lower bound ≥ {C5_MARGIN:.0%}; partly: the drop's CI lower bound > 0 (a significant drop) "
+           "but not both; does not hold: otherwise."),
     "C6": ("Fraction of intervals < 10 ms over surviving runs (95% CI clustered by run; Wilson on pooled "
            "intervals when no short interval or no per-run data). Two parts, one row each. ET (row 'ET'): "
            f"consistent with the paper's 'nearly 30%' at an α_d if its 95% CI contains a value within "
@@ -103,12 +116,68 @@ RULES = {
            f"interval < 10 ms and its T_min is within {CONSTRUCTION_RTOL:.0%} of the designed T(x(0)) ≥ 10 ms "
            "(its shortest interval is the calibrated one, SPEC 8.1); holds: no interval < 10 ms at every α_d "
            "(not by construction); partly: none at α_d = 0° only; does not hold: otherwise."),
+    "C8": (f"Per robot run (`vnsim robots`, one seed): ratio = transmissions per second after the formation is "
+           "reached / before, for ET and for ST; ET reaches its maximum in a run if its peak 1-s window rate after "
+           "the formation is ≥ 90% of 1/sample. Measured over the runs with different seeds (at least "
+           f"{C8_MIN_RUNS}): the mean of log ratio per scheme with its 95% Student CI, shown as a ratio, and the runs "
+           "in which ET reaches its maximum (Wilson 95% CI). ET rises: its ratio's CI lower bound > 1 and it reaches "
+           "its maximum in every run; ST falls: its ratio's CI upper bound < 1. holds: both; partly: one; does not "
+           f"hold: neither; not run: fewer than {C8_MIN_RUNS} runs (one run's verdict is shown beside it)."),
     "C7": (f"Per run, excursion = max |α − α_d| over t ∈ [{C7_WINDOW[0]:g}, {C7_WINDOW[1]:g}] s minus "
            f"|α(3 s) − α_d| (clipped at 0); large if > {C7_LARGE_DEG:g}° (a failed run counts as large). "
            "Measured: fraction of runs with a large excursion, Wilson 95% CI, for ET and ST. "
            "holds: ET ≥ 0.5, ST ≤ 0.05 and the CIs are disjoint; partly: ET's mean excursion exceeds ST's "
            "with disjoint 95% CIs; does not hold: otherwise."),
 }
+
+#: The first claims table (README, commit cbd5ab0, 2026-12-13 22:58 UTC): after it, results had been seen.
+FIRST_TABLE = "cbd5ab0 (2026-12-13 22:58 UTC)"
+_AFTER = f"after results were seen (first claims table {FIRST_TABLE})"
+_BEFORE = f"before any claims table ({FIRST_TABLE})"
+_I19 = ("issue 19 (2026-12-17)", "2026-12-17")
+#: Per rule, its versions: ``(commit, date, what changed, seen)``; the last one is the rule in force. Found
+#: with ``git log -p src/vnsim/experiments/claims.py`` and the README's history (``git log -S C2 README.md``).
+RULE_HISTORY = {
+    "C1": [("31d226c", "2026-12-13", "written", _BEFORE)],
+    "C2": [("31d226c", "2026-12-13", "written: partly at a CI lower bound > 1", _BEFORE),
+           ("3040db8", "2026-12-14", "partly needs a CI lower bound ≥ 1.05 (was > 1; stricter: ST-sdebb's 1.001, "
+            "'partly' in the first table, became 'does not hold'); surviving runs only, failures beside", _AFTER)],
+    "C3": [("31d226c", "2026-12-13", "written", _BEFORE),
+           ("3040db8", "2026-12-14", "'by construction' added (ST's T_min is the calibrated T(x(0)), ET's the grid)",
+            _AFTER)],
+    "C4": [("31d226c", "2026-12-13", "written: similar = ratio in [0.8, 1.25] or overlapping 95% CIs", _BEFORE),
+           ("3040db8", "2026-12-14", "the same rule also on the all-runs errors where runs failed", _AFTER),
+           (*_I19, "TOST equivalence with the margin [0.8, 1.25]; overlapping CIs no longer count as similar "
+            "(no difference detected is not equivalence); an 'undecided' class", _AFTER)],
+    "C5": [("31d226c", "2026-12-13", "written: a drop ≥ 5% (point value) with disjoint CIs of T̄(20°), T̄(50°)",
+            _BEFORE),
+           (*_I19, "the margin stated and applied to the drop's CI lower bound (ST-markov had held on a 6.1% "
+            "point drop against the 5% threshold)", _AFTER)],
+    "C6": [("31d226c", "2026-12-13", "written: ET's CI overlaps [20%, 40%] and ST has none < 10 ms", _BEFORE),
+           ("3040db8", "2026-12-14", "band [25%, 35%] (±5 points of 30%; stricter); ET and ST rows apart; ST "
+            "'by construction'", _AFTER),
+           (*_I19, "ST's by-construction text corrected: T_floor allows intervals below 10 ms; none occurred",
+            _AFTER)],
+    "C7": [("31d226c", "2026-12-13", "written", _BEFORE)],
+    "C8": [("f9fc9c2", "2026-12-13", "the rule of `vnsim robots` (robots/summary.py), one run, outside RULES",
+            _BEFORE),
+           (*_I19, f"in RULES: at least {C8_MIN_RUNS} runs with different seeds, ratios with CIs", _AFTER)],
+    "A1": [("3040db8", "2026-12-14", "written", _AFTER)],
+    "A2": [("3040db8", "2026-12-14", "written", _AFTER)],
+    "T1": [("3040db8", "2026-12-14", "written", _AFTER)],
+}
+
+
+def rule_history(cid: str) -> str:
+    """One line per version of rule ``cid`` (:data:`RULE_HISTORY`), the rule in force last."""
+    return "; ".join(f"{c} {d}: {what} — {seen}" for c, d, what, seen in RULE_HISTORY.get(cid, []))
+
+
+def rule_fixed(cid: str) -> str:
+    """The commit and date at which the rule in force was fixed."""
+    h = RULE_HISTORY.get(cid)
+    return f"{h[-1][0]}, {h[-1][1]}" if h else "—"
+
 
 #: Rules of the findings that are not claims of the paper: two arguments computed from the scenario (A1, A2)
 #: and one sentence of the text (T1). Same discipline as RULES.
@@ -165,6 +234,14 @@ class Claim:
     why: str
     rule: str
     figure: str
+    #: the rule's versions (:func:`rule_history`) and when the one in force was fixed (:func:`rule_fixed`)
+    history: str = ""
+    fixed: str = ""
+
+    def __post_init__(self):
+        if not self.history and self.id in RULE_HISTORY:
+            object.__setattr__(self, "history", rule_history(self.id))
+            object.__setattr__(self, "fixed", rule_fixed(self.id))
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -336,6 +413,28 @@ def _ratio_ci(a, ha, b, hb):
     return r, (r * (1 - rel), r * (1 + rel))
 
 
+def _log_ratio_se(a, ha, b, hb) -> float:
+    """Standard error of ``log(a/b)`` from the two 95% half-widths (delta method, independent samples)."""
+    if a <= 0 or b <= 0:
+        return float("inf")
+    return math.sqrt((ha / 1.96 / a) ** 2 + (hb / 1.96 / b) ** 2)
+
+
+def c4_class(es, hs, ee, he) -> str:
+    """C4's class of one pair (:data:`RULES`): TOST equivalence on the log ratio with margin ``C4_MARGIN``."""
+    if es <= 0 or ee <= 0:
+        return "undecided"
+    lr, se = math.log(es / ee), _log_ratio_se(es, hs, ee, he)
+    d = math.log(C4_MARGIN)
+    if lr - 1.6449 * se > -d and lr + 1.6449 * se < d:  # both one-sided tests at 5%
+        return "equivalent"
+    if lr + 1.96 * se < 0:
+        return "ST-better"
+    if lr - 1.96 * se > 0:
+        return "ST-worse"
+    return "undecided"
+
+
 def _c4_pairs(inputs, st, et, suffix=""):
     """Classified (α_d, output) pairs of C4 from the errors ``err_*{suffix}`` (``""``: survivors, ``"_all"``)."""
     pairs = []
@@ -348,22 +447,20 @@ def _c4_pairs(inputs, st, et, suffix=""):
             es, hs = d[st][k], d[st][k + "_ci"]
             ee, he = d[et][k], d[et][k + "_ci"]
             r, rci = _ratio_ci(es, hs, ee, he)
-            overlap = _overlap((es - hs, es + hs), (ee - he, ee + he))
-            if 0.8 <= r <= 1.25 or overlap:
-                cls = "similar"
-            elif r < 0.8:
-                cls = "ST-better"
-            else:
-                cls = "ST-worse"
-            pairs.append((cls, r, rci, a, key))
+            pairs.append((c4_class(es, hs, ee, he), r, rci, a, key))
     return pairs
 
 
 def _c4_verdict(pairs):
-    counts = {c: sum(p[0] == c for p in pairs) for c in ("similar", "ST-better", "ST-worse")}
-    if counts["similar"] == len(pairs):
+    counts = {c: sum(p[0] == c for p in pairs) for c in ("equivalent", "ST-better", "ST-worse", "undecided")}
+    if counts["equivalent"] == len(pairs):
         return HOLDS, counts
-    return (PARTLY if counts["ST-worse"] == 0 else FAILS), counts
+    return (FAILS if counts["ST-worse"] else PARTLY), counts
+
+
+def _c4_counts(c) -> str:
+    return (f"{c['equivalent']} equivalent, {c['ST-better']} ST better, {c['ST-worse']} ST worse, "
+            f"{c['undecided']} undecided")
 
 
 def claim_c4(inputs: dict, st: str, et: str = "ET") -> Claim:
@@ -373,8 +470,7 @@ def claim_c4(inputs: dict, st: str, et: str = "ET") -> Claim:
     far = max(pairs, key=lambda p: abs(math.log(p[1])) if p[1] > 0 and np.isfinite(p[1]) else float("inf"))
     v, counts = _c4_verdict(pairs)
     what = "L" if far[4] == "err_L" else "α"
-    why = (f"{counts['similar']} similar, {counts['ST-better']} ST better, {counts['ST-worse']} ST worse "
-           f"of {len(pairs)} (α_d, output) pairs")
+    why = f"{_c4_counts(counts)} of {len(pairs)} (α_d, output) pairs (TOST margin ×/÷ {C4_MARGIN:g})"
     failed = {(a, x): inputs["alphad"][a][x].get("failed", 0) for a in _alphads(inputs) for x in (st, et)}
     fails = ", ".join(f"{x} {k} at α_d = {a}°" for (a, x), k in failed.items() if k)
     measured = f"farthest: {what} at α_d = {far[3]}°, ST/ET = {far[1]:.3g}, CI {_ci_str(far[2])}"
@@ -383,8 +479,7 @@ def claim_c4(inputs: dict, st: str, et: str = "ET") -> Claim:
         every = _c4_pairs(inputs, st, et, "_all")
         if every:
             v_all, c_all = _c4_verdict(every)
-            why += (f"; on all runs (failed runs held at their last value): {c_all['similar']} similar, "
-                    f"{c_all['ST-better']} ST better, {c_all['ST-worse']} ST worse → "
+            why += (f"; on all runs (failed runs held at their last value): {_c4_counts(c_all)} → "
                     + ("the same verdict" if v_all == v else v_all))
     return _mk("C4", st, measured, far[1], far[2], v, why)
 
@@ -407,18 +502,23 @@ def claim_c5(inputs: dict, st: str) -> Claim:
         T.append(m)
         CI.append(ci)
     drop = 1 - T[3] / T[0]
-    significant = _disjoint(CI[0], CI[3])
+    r, rci = _ratio_ci(T[3], (CI[3][1] - CI[3][0]) / 2, T[0], (CI[0][1] - CI[0][0]) / 2)
+    dci = (1 - rci[1], 1 - rci[0])  # the drop's delta-method 95% CI
+    lo = dci[0] if np.isfinite(dci[0]) else drop
     monotone = all(T[i] > T[i + 1] for i in range(3))
-    if monotone and significant and drop >= 0.05:
-        v, why = HOLDS, "T̄ falls at every step from 20° to 50°"
-    elif significant and drop >= 0.05:
-        v, why = PARTLY, "T̄(50°) is clearly below T̄(20°), but not monotone in between"
+    if monotone and lo >= C5_MARGIN:
+        v, why = HOLDS, f"T̄ falls at every step from 20° to 50° and the drop's CI lower bound {lo:.1%} ≥ {C5_MARGIN:.0%}"
+    elif lo > 0:
+        v, why = PARTLY, ("a significant drop" + (f", but its CI lower bound {lo:.1%} < the {C5_MARGIN:.0%} margin"
+                                                  if lo < C5_MARGIN else "") + ("" if monotone else
+                                                                                 ", not monotone in between"))
     else:
-        v, why = FAILS, (f"drop {drop:.1%}" + ("" if significant else " (not significant)")
+        v, why = FAILS, (f"drop {drop:.1%}, CI lower bound {lo:.1%} ≤ 0 (not significant)"
                          + ("" if monotone else ", not monotone"))
     seq = ", ".join(f"{a}°: {t:.4g}" for a, t in zip(need, T))
     fails = "".join(_failed_note(inputs["alphad"][a][st]).replace("; ", f"; α_d = {a}°: ") for a in need)
-    return _mk("C5", st, f"T̄ (s) {seq}; drop 20°→50° = {drop:.1%}{fails}", drop, None, v, why)
+    return _mk("C5", st, f"T̄ (s) {seq}; drop 20°→50° = {drop:.1%}, CI {_ci_str(dci, '{:.1%}')} "
+                         f"(margin {C5_MARGIN:.0%}){fails}", drop, dci, v, why)
 
 
 def _frac_below(d, suffix=""):
@@ -477,8 +577,12 @@ def claim_c6(inputs: dict, st: str, et: str = "ET") -> Claim:
     built = built and float(design["T_x0"][st]) >= 0.01
     a0 = "0" if "0" in alphas else alphas[0]
     if built:
+        floor = (design.get("T_floor") or {}).get(st)
         v, why = BY_CONSTRUCTION, (f"{st}'s shortest interval is T(x(0)) = {design['T_x0'][st]:.4g} s at every α_d, "
-                                   "the interval c was calibrated to give (SPEC 8.1): none can be < 10 ms")
+                                   "the interval c was calibrated to give (SPEC 8.1), so no interval < 10 ms "
+                                   "occurred; shorter ones were possible ("
+                                   + (f"its floor T_floor = {floor:g} s" if floor is not None else "its floor")
+                                   + " is below 10 ms): the 0% is measured, the calibration is why it was expected")
     elif all(zero.values()):
         v, why = HOLDS, f"{st} has no interval < 10 ms at any α_d"
     elif zero[a0]:
@@ -651,33 +755,83 @@ def tradeoff_notes(points: list[dict], et: str = "ET", sigma_small: float = 0.04
     return notes
 
 
-def _c8_from_robots(summary: dict) -> Claim:
-    """C8 from the summary that ``vnsim robots`` writes (keys ``schemes``, ``c8``, ``sensitivity``)."""
-    c8 = summary["c8"]
-    sch = summary["schemes"]
+def _robot_runs(summaries) -> list[dict]:
+    return [r for r in summaries if isinstance(r, dict) and isinstance(r.get("c8"), dict) and "schemes" in r]
 
-    def rates(name):
-        r = sch.get(name) or {}
-        if r.get("rate_before") is None or r.get("rate_after") is None:
-            return f"{name}: formation not reached"
-        return (f"{name} {r['rate_before']:.2f} → {r['rate_after']:.2f} /s"
-                f" (peak 1-s window {r.get('peak_window_rate_after', float('nan')):.0f} /s)")
 
-    verdict = NOT_RUN if c8.get("holds") is None else (HOLDS if c8["holds"] else FAILS)
-    clean = (summary.get("sensitivity", {}).get("noise_free", {}) or {}).get("c8", {})
-    why = (f"ET rises to its maximum: {c8.get('event_rises_to_max')}; ST falls: {c8.get('self_falls')}"
-           f" (transmission rates before → after the formation is reached)")
-    if clean:
-        why += (f"; without sensor noise: ET rises to its maximum: {clean.get('event_rises_to_max')},"
-                f" ST falls: {clean.get('self_falls')} → C8 {'holds' if clean.get('holds') else 'does not hold'}")
-    return Claim("C8", "ST vs ET", STATEMENTS["C8"], f"{rates('event')}; {rates('self')}", None, None,
-                 verdict, why, str(c8.get("rule", "")), FIGURES["C8"])
+def _c8_stats(runs: list[dict], key=None):
+    """Per scheme, the per-run ratios after/before and whether ET reached its maximum (``key``: a sensitivity)."""
+    from vnsim.experiments.robots.summary import MAX_FRACTION
+
+    ratio = {"event": [], "self": []}
+    top = []
+    for r in runs:
+        sch = r["schemes"] if key is None else (r.get("sensitivity", {}).get(key, {}) or {}).get("schemes", {})
+        grid_max = 1.0 / float(r.get("scenario", {}).get("sample_s", 0.02))
+        for name in ratio:
+            d = sch.get(name) or {}
+            if d.get("rate_before") and d.get("rate_after") is not None and d["rate_before"] > 0 and d["rate_after"] > 0:
+                ratio[name].append(d["rate_after"] / d["rate_before"])
+        e = sch.get("event") or {}
+        if e.get("peak_window_rate_after") is not None:
+            top.append(bool(e["peak_window_rate_after"] >= MAX_FRACTION * grid_max))
+    return ratio, top
+
+
+def _log_mean_ci(values):
+    """Geometric mean of positive ``values`` and its 95% Student CI (from the mean and spread of the logs)."""
+    from scipy.special import stdtrit
+
+    v = np.log(np.asarray(values, float))
+    if v.size < 2:
+        return float(np.exp(v.mean())) if v.size else float("nan"), (float("nan"), float("nan"))
+    h = float(stdtrit(v.size - 1, 0.975)) * float(v.std(ddof=1)) / math.sqrt(v.size)
+    return float(np.exp(v.mean())), (float(np.exp(v.mean() - h)), float(np.exp(v.mean() + h)))
+
+
+def _c8_verdict(ratio, top):
+    g_et, ci_et = _log_mean_ci(ratio["event"])
+    g_st, ci_st = _log_mean_ci(ratio["self"])
+    rises = bool(np.isfinite(ci_et[0]) and ci_et[0] > 1 and top and all(top))
+    falls = bool(np.isfinite(ci_st[1]) and ci_st[1] < 1)
+    v = HOLDS if rises and falls else PARTLY if rises or falls else FAILS
+    return v, rises, falls, (g_et, ci_et), (g_st, ci_st)
+
+
+def claim_c8_runs(summaries) -> Claim:
+    """C8 by its rule in :data:`RULES` from the summaries of several ``vnsim robots`` runs (one per seed)."""
+    runs = _robot_runs(summaries)
+    seeds = sorted({r.get("scenario", {}).get("seed") for r in runs}, key=str)
+    if len(runs) != len(seeds):
+        raise ValueError(f"C8: the robot runs must have different seeds (got seeds {seeds} for {len(runs)} runs)")
+    if len(runs) < C8_MIN_RUNS:
+        one = "; ".join(f"seed {r.get('scenario', {}).get('seed')}: "
+                        + {True: "holds", False: "does not hold", None: "undetermined"}[r["c8"].get("holds")]
+                        for r in runs)
+        return _mk("C8", "ST vs ET", f"{len(runs)} robot run(s)" + (f" ({one} by the one-run rule of "
+                   "`vnsim robots`)" if runs else ""), None, None, NOT_RUN,
+                   f"C8 needs at least {C8_MIN_RUNS} robot runs with different seeds (vnsim robots --seed K)")
+    ratio, top = _c8_stats(runs)
+    v, rises, falls, (g_et, ci_et), (g_st, ci_st) = _c8_verdict(ratio, top)
+    k = sum(top)
+    wci = wilson_interval(k, len(top)) if top else (float("nan"), float("nan"))
+    measured = (f"{len(runs)} runs (seeds {', '.join(map(str, seeds))}): rate after/before formation ET "
+                f"{g_et:.3g}× CI {_ci_str(ci_et)}, ST {g_st:.3g}× CI {_ci_str(ci_st)}; ET at its maximum in "
+                f"{k}/{len(top)} runs, CI {_ci_str(wci, '{:.0%}')}")
+    why = f"ET rises to its maximum: {rises}; ST falls: {falls}"
+    clean = _c8_stats(runs, "noise_free")
+    if clean[0]["event"] or clean[0]["self"]:
+        cv, cr, cf, (ce, cce), (cs, ccs) = _c8_verdict(*clean)
+        why += (f"; without sensor noise: ET {ce:.3g}× CI {_ci_str(cce)}, at its maximum in {sum(clean[1])}/"
+                f"{len(clean[1])} runs; ST {cs:.3g}× CI {_ci_str(ccs)} → {cv}")
+    return _mk("C8", "ST vs ET", measured, g_et, ci_et, v, why)
 
 
 def claim_c8(robots_summary: dict | None) -> Claim:
-    """C8 from ``robots/robots_summary.json`` (built by ``vnsim robots``), or "not run".
+    """C8 from ``vnsim robots`` summaries: a list of them (one per seed, :func:`claim_c8_runs`, the rule in
+    :data:`RULES`), one of them (then "not run": one run is not enough), or "not run".
 
-    Accepted shapes: ``{"claims": {"C8": {...}}}``, ``{"claims": [{"id": "C8", ...}]}``,
+    Other accepted shapes (a row computed elsewhere): ``{"claims": {"C8": {...}}}``, ``{"claims": [{"id": "C8", ...}]}``,
     ``{"C8": {...}}`` or a top-level ``{"verdict": ...}``; the row's ``verdict``,
     ``measured`` (or ``value``) and ``why`` are copied as they are.
     """
@@ -685,8 +839,10 @@ def claim_c8(robots_summary: dict | None) -> Claim:
     if robots_summary is None:
         return Claim("C8", "ST vs ET", STATEMENTS["C8"], "—", None, None, NOT_RUN,
                      "not run (vnsim robots)", rule, FIGURES["C8"])
+    if isinstance(robots_summary, list):  # several `vnsim robots` runs: C8's rule in RULES
+        return claim_c8_runs(robots_summary)
     if isinstance(robots_summary.get("c8"), dict) and "schemes" in robots_summary:
-        return _c8_from_robots(robots_summary)
+        return claim_c8_runs([robots_summary])  # one run: not enough for the rule
     row = robots_summary
     c = robots_summary.get("claims")
     if isinstance(c, dict) and "C8" in c:

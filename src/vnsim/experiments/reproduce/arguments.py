@@ -96,7 +96,8 @@ def c0_argument(scn) -> dict:
 
 
 def design_inputs(scn) -> dict:
-    """``{"dt": s, "T_x0": {scheme: s}}``: the event-check grid and each ST scheme's designed first interval.
+    """``{"dt": s, "T_x0": {scheme: s}, "T_floor": {scheme: s}}``: the event-check grid, each ST scheme's
+    designed first interval and its floor.
 
     ``T_x0`` is the scheduler's own ``T(x(0))`` (floor included) with the scenario's calibrated ``c``
     (SPEC 8.1); C3 and C6 compare the measured ``T_min`` with it.
@@ -105,4 +106,5 @@ def design_inputs(scn) -> dict:
     L0, a0 = np.array([float(x0[0])]), np.array([float(x0[1])])
     return {"dt": float(scn.dt),
             "T_x0": {t.name: float(interval_at(t, scn.channel, L0, a0)[0])
-                     for t in scn.triggers if isinstance(t, SelfTriggered)}}
+                     for t in scn.triggers if isinstance(t, SelfTriggered)},
+            "T_floor": {t.name: float(t.T_floor) for t in scn.triggers if isinstance(t, SelfTriggered)}}

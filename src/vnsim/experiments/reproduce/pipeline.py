@@ -10,7 +10,7 @@ Steps (one rich console line each, with its wall time):
 4. the SD-EBB check on a grid of (L, α) (no simulation of the loop);
 5. the trade-off sweep: the states scenario with the margin c (ST), σ (ET) and the period varied,
    and ET's σ values once more with ``[quantizer] bound = "antenna"`` (SPEC 8.8);
-6. claims C1–C7 (:mod:`vnsim.experiments.claims`), C8 from ``DIR/robots/robots_summary.json`` if present;
+6. claims C1–C7 (:mod:`vnsim.experiments.claims`), C8 from every ``DIR/robots/**/robots_summary.json`` (one per seed);
 7. ``report.md``, ``report.html`` (self-contained), ``claims.json``.
 
 ``--quick`` keeps the horizon at 10 s and every α_d, with 8 runs, 3-point sweeps
@@ -332,14 +332,14 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     }
     verdicts = C.evaluate_claims(inputs, ST_SCHEMES, "ET")
     findings = C.evaluate_findings(inputs, ST_SCHEMES, "ET")
-    robots_path = out / "robots" / "robots_summary.json"
-    robots = None
-    if robots_path.exists():
+    # C8: every `vnsim robots` summary under DIR/robots (robots/robots_summary.json and robots/*/…, one per seed)
+    robots = []
+    for robots_path in sorted((out / "robots").glob("**/robots_summary.json")):
         try:
-            robots = json.loads(robots_path.read_text())
+            robots.append(json.loads(robots_path.read_text()))
         except (OSError, json.JSONDecodeError) as exc:
-            con.print(f"      [yellow]cannot read {robots_path}: {exc}; C8 listed as not run[/]")
-    verdicts.append(C.claim_c8(robots))
+            con.print(f"      [yellow]cannot read {robots_path}: {exc}; left out of C8[/]")
+    verdicts.append(C.claim_c8(robots if robots else None))
     log.done(", ".join(f"{v.id}/{v.scheme}: {v.verdict}" for v in verdicts))
 
     # 7. report -------------------------------------------------------------------------------
@@ -359,6 +359,9 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
         "reused": reused,
         "claims": [v.to_dict() for v in verdicts],
         "rules": C.RULES,
+        "rule_history": {k: C.rule_history(k) for k in C.RULE_HISTORY},
+        "rule_fixed": {k: C.rule_fixed(k) for k in C.RULE_HISTORY},
+        "first_table": C.FIRST_TABLE,
         "findings": [f.to_dict() for f in findings],
         "finding_rules": C.FINDING_RULES,
         "all_runs": C.ALL_RUNS,

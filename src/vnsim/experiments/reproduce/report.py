@@ -245,11 +245,14 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         rows.append([c["id"], c["scheme"], c["statement"], c["measured"], Verdict(c["verdict"]),
                      c["why"]])
     B.append(("table", ["id", "scheme", "the paper says", "we measure (95% CI)", "verdict", "why"], rows))
-    B.append(("p", "**Rules** — fixed before any result was looked at, applied by "
-                   "`vnsim.experiments.claims` (a pure function of the statistics, tested on synthetic data where "
-                   "each claim must hold and must fail). ST = each self-triggered variant in turn."))
-    B.append(("ul", [f"**{k}**: {v}" for k, v in doc["rules"].items()]
-              + ["**C8**: computed by `vnsim robots` and read from `robots/robots_summary.json` when present."]))
+    B.append(("p", "**Rules** — applied by `vnsim.experiments.claims` (a pure function of the statistics, tested "
+                   "on synthetic data where each claim must hold and must fail). ST = each self-triggered variant in "
+                   "turn. Not every rule was fixed before a result was seen: each rule's history says when each "
+                   "version was written and whether a claims table existed then (the first one: "
+                   f"{doc.get('first_table', 'cbd5ab0')})."))
+    hist = doc.get("rule_history", {})
+    B.append(("ul", [f"**{k}** (fixed {doc.get('rule_fixed', {}).get(k, '—')}): {v}"
+                     + (f" *History*: {hist[k]}." if k in hist else "") for k, v in doc["rules"].items()]))
     B.append(("p", "**Verdicts**: holds / partly / does not hold, as each rule says; **by construction**: the "
                    "measured value is fixed by how the scenario was set up (the calibration of c, the event-check "
                    "grid), so agreeing with the paper says nothing about the system; not run: the data is missing. "
@@ -262,7 +265,8 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         B.append(("table", ["id", "scheme", "statement", "computed", "verdict", "why"],
                   [[f["id"], f["scheme"], f["statement"], f["measured"], Verdict(f["verdict"]), f["why"]]
                    for f in doc["findings"]]))
-        B.append(("ul", [f"**{k}**: {v}" for k, v in doc.get("finding_rules", {}).items()]))
+        B.append(("ul", [f"**{k}**: {v}" + (f" *History*: {hist[k]}." if k in hist else "")
+                         for k, v in doc.get("finding_rules", {}).items()]))
 
     # SD-EBB
     s, x0 = doc["sdebb"]["setpoint"], doc["sdebb"]["x0"]

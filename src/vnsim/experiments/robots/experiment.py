@@ -22,7 +22,8 @@ def check_mujoco() -> str:
     return mujoco.__version__
 
 
-def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, animate: bool = True) -> dict:
+def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, animate: bool = True,
+               figures: bool = True) -> dict:
     """Run the MobileSim-style robot experiment in MuJoCo and write its outputs to ``out``.
 
     Parameters
@@ -32,6 +33,8 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     seconds : simulated time (s), > 0
     seed : root of every random draw (channel and sensor noise)
     animate : also write the GIF animation (and MP4 if ffmpeg exists)
+    figures : write the snapshot figures (``False``: the summary and the ``.npz`` only, e.g. for the
+        several seeds that claim C8 needs)
 
     Returns
     -------
@@ -66,8 +69,9 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
         schemes[name] = scheme_summary(run, scn)
         np.savez_compressed(out / f"robots_{name}.npz", **run.arrays())
         t0 = time.perf_counter()
-        files += snapshot_figures(run, scn, out)
-        if animate:
+        if figures:
+            files += snapshot_figures(run, scn, out)
+        if animate and figures:
             files += animation(run, scn, out)
         timing[f"plots_{name}_s"] = time.perf_counter() - t0
     # sensitivity: the same run with perfect sensors (see docs/robots.md)
