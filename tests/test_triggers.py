@@ -183,3 +183,53 @@ def test_engine_intervals_never_below_floor(seed, G):
     assert s.interval_min >= 0.02 - 1e-12
     assert s.interval_min == pytest.approx(0.02, rel=1e-9)
     assert s.time_outside_omega == 0.0  # the floor is not the fallback
+
+
+def test_event_trigger_weights_off_by_default_and_the_weighted_norm_when_given():
+    """Issue 19: ``weights`` (one per component of x̄) make the threshold σ max_c w_c |x̄_c|; None: the paper's."""
+    from vnsim.triggers.event_triggered import event_fires
+
+    e = np.array([[0.02]])  # α − α̂ (rad)
+    xbar = np.array([[11.0, 0.1]])  # (L − L_d, α − α_d): the 11 m error dominates the paper's norm
+    paper = EventTriggered("ET", 0.1591)
+    assert paper.params().tolist() == [0.1591] and paper.weights is None
+    assert not paper.fires(e, xbar)[0]  # 0.02 < 0.1591 × 11
+    alpha_only = EventTriggered("ETw", 0.1591, weights=(0, 1))
+    assert alpha_only.params().tolist() == [0.1591, 0.0, 1.0]
+    assert alpha_only.fires(e, xbar)[0]  # 0.02 > 0.1591 × 0.1
+    assert event_fires(e.T, xbar.T, np.array([0.1591, 1.0, 1.0]))[0] == paper.fires(e, xbar)[0]
+    with pytest.raises(ValueError, match="weights"):
+        EventTriggered("bad", weights=(0, 0))
+
+
+def test_weighted_event_trigger_config_and_rate(tmp_path):
+    from vnsim.config import ConfigError, load_scenario
+    from vnsim.engine import reference
+
+    runs = {}
+    for w in (None, (0.0, 1.0)):
+        trig = EventTriggered("ET", 0.1591, weights=w)
+        scn = make_scenario(AlphaL(), GilbertElliott(), trig, horizon=1.0, runs=1)
+        runs[w] = reference.run_chunk(scn, trig, np.arange(1)).transmissions
+    assert runs[(0.0, 1.0)] > runs[None]  # without the 11 m distance error in the norm the threshold is lower
+    src = ("[scenario]\nname = 'w'\nhorizon = 0.2\n[vehicle]\nmodel = 'alpha-L'\n[channel]\nmodel = 'ideal'\n"
+           "[[trigger]]\nname = 'ET'\nkind = 'event'\nweights = {w}\n")
+    f = tmp_path / "w.toml"
+    f.write_text(src.format(w="[0, 1]"))
+    assert load_scenario(f).triggers[0].weights == (0.0, 1.0)
+    for bad in ("[1]", "[0, 0]", "[-1, 1]"):
+        f.write_text(src.format(w=bad))
+        with pytest.raises(ConfigError, match="weights"):
+            load_scenario(f)
+
+
+@pytest.mark.slow
+def test_weighted_event_trigger_fast_equals_reference():
+    from helpers import stats_differences
+
+    from vnsim.engine import fast, reference
+
+    trig = EventTriggered("ETw", 0.1591, weights=(0.0, 1.0))
+    scn = make_scenario(AlphaL(), GilbertElliott(), trig, horizon=1.0, runs=2)
+    a, b = reference.run_chunk(scn, trig, np.arange(2)), fast.run_chunk(scn, trig, np.arange(2))
+    assert a.transmissions > 2 and stats_differences(a, b, skip=("samples",)) == []

@@ -300,9 +300,14 @@ class EventTrigger(_Strict):
     name: str
     kind: Literal["event"]
     sigma: Pos = 0.1591
+    weights: list[NonNeg] | None = None  # one per component of x̄ (issue 19); None: the paper's |x̄|∞
 
     def build(self, model, sdebb, dt):
-        return EventTriggered(name=self.name, sigma=self.sigma)
+        if self.weights is not None and len(self.weights) != model.link_xbar().shape[1]:
+            names = [model.output_names[int(i)] for i in model.link_xbar()[0]]
+            raise ValueError(f"weights: needs one weight per component of x̄ {names} (got {len(self.weights)})")
+        return EventTriggered(name=self.name, sigma=self.sigma,
+                              weights=None if self.weights is None else tuple(self.weights))
 
 
 class PeriodicTrigger(_Strict):

@@ -7,6 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from vnsim.metrics import weighted_norm
 from vnsim.triggers.base import TriggerMath
 
 
@@ -36,26 +37,44 @@ def event_schedule(t, L, alpha, tp, cp, law):
 
 
 def event_fires(e, xbar, tp):
-    """``TriggerMath.fires``: :func:`event_condition` with ``σ = tp[0]``."""
+    """``TriggerMath.fires``: :func:`event_condition` with ``σ = tp[0]``; with weights (``tp[1:]``, one per
+    component of ``x̄``) the threshold reads the weighted norm ``max_c w_c |x̄_c|`` instead (issue 19)."""
+    if tp.shape[0] > 1:  # a constant of the trigger, not a value of the state
+        return inf_norm(e) > tp[0] * weighted_norm(xbar, tp[1:])
     return event_condition(e, xbar, tp[0])
 
 
 @dataclass(frozen=True)
 class EventTriggered:
-    """Checked on the ``dt`` grid; at most one transmission per grid point, so ``T_min = dt``."""
+    """Checked on the ``dt`` grid; at most one transmission per grid point, so ``T_min = dt``.
+
+    ``weights`` (optional, off by default = the paper's rule): one weight ``>= 0`` (not all 0) per
+    component of ``x̄`` (the model's outputs; a platoon link's ``link_xbar``), so that the threshold
+    is ``σ max_c w_c |x̄_c|``. The paper's ``|x̄|_∞`` adds metres and radians as if they were one
+    unit: for α–L at x(0) the 11 m distance error dominates it, and σ barely moves the rate
+    (issue 19); ``weights = [0, 1]`` compares the α error with the α deviation only, both in rad.
+    """
 
     name: str
     sigma: float = 0.1591
     kind: str = "event"
+    weights: tuple | None = None
     math: ClassVar[TriggerMath] = TriggerMath(schedule=event_schedule, fires=event_fires)
     checks_grid: ClassVar[bool] = True
 
+    def __post_init__(self):
+        if self.weights is not None:
+            w = tuple(float(v) for v in self.weights)
+            if not w or min(w) < 0 or max(w) <= 0 or not all(np.isfinite(w)):
+                raise ValueError(f"weights: must be finite, >= 0 and not all 0 (got {list(w)})")
+            object.__setattr__(self, "weights", w)
+
     def params(self) -> np.ndarray:
-        return np.array([self.sigma], dtype=np.float64)
+        return np.array([self.sigma, *(self.weights or ())], dtype=np.float64)
 
     def schedule(self, channel, t, L, alpha):
         return np.full(np.shape(t), np.inf), np.zeros(np.shape(t), dtype=bool)
 
     def fires(self, e, xbar):
         """``(P, n)`` arrays → flags ``(P,)``."""
-        return event_condition(np.asarray(e).T, np.asarray(xbar).T, self.sigma)
+        return event_fires(np.asarray(e).T, np.asarray(xbar).T, self.params())
