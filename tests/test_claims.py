@@ -499,3 +499,20 @@ def test_tradeoff_notes_sigma_and_bound():
     pts[0] = _pt(0.04, 3.0, 4.9, 0.3)  # 1.5× the rate, overlapping errors
     notes = C.tradeoff_notes(pts)
     assert "not the same" in notes[0] and "not clearly smaller" in notes[0]
+
+
+def test_et_scaling_notes_explain_the_units_and_set_the_weighted_rule_beside():
+    from vnsim.config import load_scenario, resolve_scenario
+
+    scn = load_scenario(resolve_scenario("paper/states"))
+    pts = [{"family": "ET", "sigma": s, "bound": "none", "rate": r, "err": e, "ci": 0.1}
+           for s, r, e in ((0.1591, 1.87, 1.0), (0.32, 1.89, 1.4))]
+    point = {"rate": 1.9, "err_alpha_deg": 1.0, "err_alpha_deg_ci": 0.1, "err_L": 0.5, "err_L_ci": 0.01,
+             "failed": 0, "runs": 10}
+    scaling = {"0": {"paper": {**point, "metres_dominate": 0.8}, "weighted": {**point, "rate": 9.0}}}
+    notes = C.et_scaling_notes(pts, scaling, (0.0, 1.0), scn)
+    assert len(notes) == 3
+    assert "σ = 0.32: 1.89 transmissions/s" in notes[0]
+    assert "11 m" in notes[1] and "metres and radians" in notes[1] and "0: 80%" not in notes[1]
+    assert "0°: 80%" in notes[1] and f"{np.log(2) / 3:.3g} s" in notes[1]
+    assert "rate 1.9 → 9 /s" in notes[2] and "weights = [0.0, 1.0]" in notes[2]

@@ -755,6 +755,55 @@ def tradeoff_notes(points: list[dict], et: str = "ET", sigma_small: float = 0.04
     return notes
 
 
+def et_scaling_notes(points: list[dict], et_scaling: dict, weights, scn, et: str = "ET") -> list[str]:
+    """Why ET's rate barely moves with σ, and ET with a weighted norm beside the paper's rule (issue 19).
+
+    ``points``: the trade-off sweep (``tradeoff.json``); ``et_scaling``: per α_d ``{"paper": {...},
+    "weighted": {...}}`` (rate, errors, ``metres_dominate``); ``scn``: the states scenario (x(0), L_e, σ).
+    """
+    notes = []
+    et_pts = sorted((p for p in points if p["family"] == et and p.get("bound", "none") == "none"),
+                    key=lambda p: p["sigma"])
+    if et_pts:
+        notes.append("ET over the σ sweep (paper's norm): " + ", ".join(
+            f"σ = {p['sigma']:g}: {p['rate']:.3g} transmissions/s, α error {p['err']:.3g} ± {p['ci']:.2g}°"
+            for p in et_pts) + ".")
+    m = scn.model
+    x0, sp = np.asarray(m.initial_state(), float), np.asarray(m.setpoint, float)
+    et_trig = next((t for t in scn.triggers if t.name == et), None)
+    L_e = float(m.error_bound().L_e)
+    if et_trig is not None and x0.size >= 2:
+        dL, da = abs(x0[0] - sp[0]), abs(x0[1] - sp[1])
+        thr = et_trig.sigma * max(dL, da)
+        dom = {a: d["paper"].get("metres_dominate") for a, d in et_scaling.items()}
+        dom_txt = ", ".join(f"{a}°: {v:.0%}" for a, v in sorted(dom.items(), key=lambda kv: float(kv[0]))
+                            if v is not None)
+        notes.append(
+            f"Why σ barely moves ET's rate: ET sends when |α − α̂| > σ|x̄|∞ with x̄ = (L − L_d, α − α_d), metres and "
+            f"radians in one norm. At x(0) the distance error is {dL:.3g} m and the bearing error {da:.3g} rad "
+            f"({np.degrees(da):.3g}°), so the norm is the metres' and the threshold on the α error is "
+            f"σ·{dL:.3g} = {thr:.3g} rad ({np.degrees(thr):.3g}°) at σ = {et_trig.sigma:g}: a bearing error that "
+            "large is reached only by a path that has already lost track. The distance error is the larger "
+            "component of the norm at " + (f"this fraction of ET's grid points (per α_d): {dom_txt}; " if dom_txt
+                                           else "most grid points; ")
+            + f"it decays at the controller's own rate, whatever σ is. Between events the estimation error grows "
+            f"about as e^(L_e τ) (L_e = {L_e:g}/s) from the cell half-width, so the time to reach a threshold θ is "
+            f"about (1/L_e) ln(θ/e⁺): doubling σ lengthens an interval by at most ln 2/L_e = "
+            f"{math.log(2) / L_e:.3g} s, while the α error, which the threshold does not read in its own unit, "
+            "grows with σ.")
+    rows = []
+    for a, d in sorted(et_scaling.items(), key=lambda kv: float(kv[0])):
+        p, w = d.get("paper"), d.get("weighted")
+        if p and w:
+            rows.append(f"α_d = {a}°: rate {p['rate']:.3g} → {w['rate']:.3g} /s, α error {p['err_alpha_deg']:.3g} ± "
+                        f"{p['err_alpha_deg_ci']:.2g}° → {w['err_alpha_deg']:.3g} ± {w['err_alpha_deg_ci']:.2g}°, "
+                        f"L error {p['err_L']:.3g} → {w['err_L']:.3g} m, failed {p['failed']} → {w['failed']}")
+    if rows:
+        notes.append(f"ET with `weights = {list(weights)}` (only the α deviation, in rad, sets the threshold) beside "
+                     "the paper's rule (paper → weighted): " + "; ".join(rows) + ".")
+    return notes
+
+
 def _robot_runs(summaries) -> list[dict]:
     return [r for r in summaries if isinstance(r, dict) and isinstance(r.get("c8"), dict) and "schemes" in r]
 

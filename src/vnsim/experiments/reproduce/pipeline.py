@@ -124,6 +124,36 @@ def _write_json(path: Path, doc):
     write_json(path, doc)
 
 
+#: ET with a weighted norm beside the paper's rule on the α_d sweep (issue 19): the α component only
+#: (x̄ = (L − L_d, α − α_d); weight 0 on metres, 1 on radians), so the threshold compares radians with radians.
+ET_WEIGHTS = (0.0, 1.0)
+
+
+def _et_point(s, scn) -> dict:
+    """Rate (transmissions per second per surviving run) and tracking errors of one ET result."""
+    mean, ci = s.tracking_error()
+    return {"rate": float(s.transmissions / (s.survivors * s.horizon)) if s.survivors else float("nan"),
+            "err_L": float(mean[0]), "err_L_ci": float(ci[0]),
+            "err_alpha_deg": float(np.degrees(mean[1])), "err_alpha_deg_ci": float(np.degrees(ci[1])),
+            "failed": int(s.failed_runs), "runs": int(s.runs), "saturations": int(s.saturations),
+            "interval_mean": float(s.interval_mean)}
+
+
+def _metres_dominate(s, scn) -> float | None:
+    """Over the sample paths' grid points (alive), the fraction where |L − L_d| (m) > |α − α_d| (rad):
+    where the paper's |x̄|∞ is the distance error's."""
+    if not s.samples:
+        return None
+    Ld, ad = scn.model.setpoint
+    k = n = 0
+    for sp in s.samples:
+        x = np.asarray(sp["state"], float)[:, :2]
+        ok = np.all(np.isfinite(x), axis=1)
+        k += int(np.sum(np.abs(x[ok, 0] - Ld) > np.abs(x[ok, 1] - ad)))
+        n += int(ok.sum())
+    return k / n if n else None
+
+
 def _tradeoff_scenario(scn, plan: Plan):
     """The states scenario with one trigger per sweep point (names carry the parameter)."""
     from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
@@ -237,7 +267,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     # 2. α_d sweep --------------------------------------------------------------------------------
     log.start(f"fig:min-ave-tracking-error, fig:distribution_TT, fig:distribution-TI-changing-formation — "
               f"paper/alphad-00..50, {plan.runs} runs each")
-    sweep, sweep_inputs, reused = {}, {}, []
+    sweep, sweep_inputs, reused, et_scaling = {}, {}, [], {}
     key_states = _config_key(cfg_states)
     for ad in ALPHAD:
         name = f"paper/alphad-{ad:02d}"
@@ -250,6 +280,17 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
             stats, used = _simulate(scn, engine, cache)
             engines.add(used)
             rm = {n: D.run_metrics(s, scn.model.setpoint) for n, s in stats.items()}
+        # ET with the weighted norm beside the paper's rule (issue 19): same system, seed and runs
+        from vnsim.triggers import EventTriggered
+
+        scn_base = cfg.build(runs=plan.runs)
+        et = next(t for t in scn_base.triggers if t.name == "ET")
+        et_scaling[str(ad)] = {"paper": {**_et_point(stats["ET"], scn_base),
+                                         "metres_dominate": _metres_dominate(stats["ET"], scn_base)}}
+        w_stats, used = _simulate(replace(scn_base, sample_paths=0, triggers=(
+            EventTriggered("ET-weighted", sigma=et.sigma, weights=ET_WEIGHTS),)), engine, cache)
+        engines.add(used)
+        et_scaling[str(ad)]["weighted"] = _et_point(w_stats["ET-weighted"], scn_base)
         _write_json(data / f"paper-alphad-{ad:02d}.json", _summaries(stats))
         sweep[float(ad)] = {n: D.slim(s, keep=0) for n, s in stats.items()}
         sweep_inputs[str(ad)] = {n: D.scheme_inputs(s, rm[n]) for n, s in stats.items()}
@@ -366,6 +407,8 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
         "finding_rules": C.FINDING_RULES,
         "all_runs": C.ALL_RUNS,
         "tradeoff_notes": C.tradeoff_notes(points),
+        "et_scaling": {"weights": list(ET_WEIGHTS), "alphad": et_scaling,
+                       "notes": C.et_scaling_notes(points, et_scaling, ET_WEIGHTS, scn_states)},
         "sdebb": sdebb,
         "tradeoff": points,
         "quantizer": quantizer,

@@ -340,6 +340,17 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
                 f"{p['failed']}/{p['runs']}", p["saturations"]] for p in doc["tradeoff"]]))
     if doc.get("tradeoff_notes"):
         B.append(("ul", doc["tradeoff_notes"]))
+    es = doc.get("et_scaling")
+    if es and es.get("alphad"):
+        B.append(("h", 2, "ET's threshold: the paper's |x̄|∞ and a weighted norm"))
+        B.append(("ul", es.get("notes", [])))
+        rows = []
+        for a, d in sorted(es["alphad"].items(), key=lambda kv: float(kv[0])):
+            for name, x in (("ET (paper: |x̄|∞)", d["paper"]), (f"ET, weights {es['weights']}", d["weighted"])):
+                rows.append([f"{a}°", name, f"{x['rate']:.3g}", f"{x['err_alpha_deg']:.3g} ± {x['err_alpha_deg_ci']:.2g}",
+                             f"{x['err_L']:.3g} ± {x['err_L_ci']:.2g}", f"{x['failed']}/{x['runs']}"])
+        B.append(("table", ["α_d", "scheme", "transmissions/s", "α error (°, 95% CI)", "L error (m, 95% CI)",
+                            "failed"], rows))
 
     # constants
     B.append(("h", 2, "Scenario and constants"))
