@@ -287,6 +287,8 @@ def test_ci_target_names_are_checked():
                 {"stability.P2[1]": 1}, {"tracking_error.L": 0}, {}):
         with pytest.raises(ValueError, match="ci_target"):
             check_targets(scn, bad)
+    with pytest.raises(ValueError, match="at least 2"):
+        check_targets(dataclasses.replace(scn, runs=1), {"tracking_error.alpha_deg": 1})
     assert parse_cli(["a.b=0.5", "stability.P1[2,0.1]=0.01"]) == {"a.b": 0.5, "stability.P1[2,0.1]": 0.01}
     with pytest.raises(ValueError, match="--ci-target"):
         parse_cli(["nohalfwidth"])

@@ -104,6 +104,9 @@ def check_targets(scn, targets: Mapping[str, float]) -> dict[str, float]:
     """Validate ``targets`` (metric name → half-width > 0) against ``scn``; ``ValueError`` names the metric."""
     if not targets:
         raise ValueError("ci_target: give at least one METRIC=HALFWIDTH")
+    if scn.runs < 2:
+        raise ValueError(f"ci_target: the pilot is --runs paths and needs at least 2 to estimate a spread "
+                         f"(got {scn.runs})")
     setup = stability_setup(scn)
     out = {}
     for name, hw in targets.items():
