@@ -131,10 +131,10 @@ RULES = {
 }
 
 #: The first claims table (README, commit cbd5ab0, 2026-12-13 22:58 UTC): after it, results had been seen.
-FIRST_TABLE = "cbd5ab0 (2026-12-13 22:58 UTC)"
-_AFTER = f"after results were seen (first claims table {FIRST_TABLE})"
-_BEFORE = f"before any claims table ({FIRST_TABLE})"
-_I19 = ("issue 19 (2026-12-17)", "2026-12-17")
+FIRST_TABLE = "cbd5ab0, 2026-12-13 22:58 UTC"
+_AFTER = "after results were seen (the first claims table was generated before)"
+_BEFORE = "before any claims table"
+_I19 = ("issue 19", "2026-12-17")
 #: Per rule, its versions: ``(commit, date, what changed, seen)``; the last one is the rule in force. Found
 #: with ``git log -p src/vnsim/experiments/claims.py`` and the README's history (``git log -S C2 README.md``).
 RULE_HISTORY = {
