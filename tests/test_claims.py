@@ -288,6 +288,7 @@ def test_c8_hook():
     assert (row.verdict, row.measured, row.why) == ("holds", "ET 50/s, ST 5/s", "w")
     assert C.claim_c8({"claims": [{"id": "C8", "verdict": "partly"}]}).verdict == "partly"
     assert C.claim_c8({"verdict": "does not hold"}).verdict == "does not hold"
+    assert C.claim_c8([{"claims": {"C8": {"verdict": "partly"}}}]).verdict == "partly"  # what the pipeline passes
 
 
 def test_cluster_fraction_ci():

@@ -889,7 +889,9 @@ def claim_c8(robots_summary: dict | None) -> Claim:
         return Claim("C8", "ST vs ET", STATEMENTS["C8"], "—", None, None, NOT_RUN,
                      "not run (vnsim robots)", rule, FIGURES["C8"])
     if isinstance(robots_summary, list):  # several `vnsim robots` runs: C8's rule in RULES
-        return claim_c8_runs(robots_summary)
+        if _robot_runs(robots_summary) or len(robots_summary) != 1:
+            return claim_c8_runs(robots_summary)
+        robots_summary = robots_summary[0]  # one row computed elsewhere (the shapes below)
     if isinstance(robots_summary.get("c8"), dict) and "schemes" in robots_summary:
         return claim_c8_runs([robots_summary])  # one run: not enough for the rule
     row = robots_summary
