@@ -102,8 +102,9 @@ def box_update(y, xh, U, R, qp, bounds):
        ``bounds[c] = [lo, hi]``, so the box becomes the smallest common box around its
        intersection with that range (the range itself if the intersection is empty).
        With ``R = 0`` (mode 2 only) the decoder received nothing and must not move
-       ``x̂``, so only ``U`` shrinks: to the smallest half-width centred at ``x̂`` that
-       holds the intersection. Sound (both ends compute it from what both hold, and the
+       ``x̂``, so only ``U`` changes: to the smallest half-width centred at ``x̂`` that
+       holds the intersection (never more than ``U`` when ``x̂`` lies in the range, as a
+       decoded estimate does; the whole range when the box missed it). Sound (both ends compute it from what both hold, and the
        state, which lies in the range, is in the cut box iff it was in the box);
     2. the saturation flag also rises if ``y`` is outside the cut box (possible only if
        ``y`` is outside ``bounds``, which the cut's premise excludes). With
