@@ -194,3 +194,87 @@ def test_bundled_scenarios_load():
         assert [t.kind for t in scn.triggers] == ["self", "event", "periodic", "periodic"]
         assert type(scn.channel) is GilbertElliott
         assert scn.model.error_bound().M == pytest.approx((2.5 + 8.0) / 0.5)
+
+
+def test_a_saturating_leader_is_accepted_with_a_warning_that_says_what_it_does():
+    """Issue 19: A = 2.5 m/s at 0.25 Hz asks for q_0 up to 6.35 m/s² > u_max = 2.5: clipped 7.4 of 20 s,
+    the leader slows to 4.4 m/s. Checked against the analytic amplitude, the arccos fraction and an
+    independent DOP853 integration of the clipped leader."""
+    m = Platoon(vehicles=3, profile="sinusoid", amplitude=2.5, frequency=0.25, v0=25.0)
+    c = m.leader_check(20.0)
+    w = 2 * np.pi * 0.25
+    a = 2.5 * w * np.hypot(1 - 0.25 * w * w, 1.0 * w)
+    assert c["saturated"] and c["analytic_peak"] == pytest.approx(a) and a == pytest.approx(6.349, abs=1e-3)
+    assert c["peak_q"][0] == pytest.approx(a, rel=1e-6) and c["peak_q"][1] == pytest.approx(-a, rel=1e-6)
+    assert c["analytic_clip_fraction"] == pytest.approx(np.arccos(2.5 / a) / np.pi)  # -a > u_min: one side only
+    assert c["clip_fraction"] == pytest.approx(c["analytic_clip_fraction"], abs=2e-4)  # 5 whole periods
+    assert c["clip_fraction"] * 20 == pytest.approx(7.42, abs=0.01)
+
+    def f(t, z):
+        q = 2.5 * w * ((1 - 0.25 * w * w) * np.cos(w * t) - w * np.sin(w * t))
+        return [z[1], (z[2] - z[1]) / 0.5, (min(max(q, -8.0), 2.5) - z[2]) / 0.5]
+
+    sol = solve_ivp(f, (0, 20), [25.0, 0, 0], method="DOP853", rtol=1e-10, atol=1e-10, max_step=0.01)
+    assert c["final_speed"] == pytest.approx(sol.y[0, -1], abs=2e-3) and c["final_speed"] == pytest.approx(4.40, abs=0.01)
+    assert c["nominal_final_speed"] == pytest.approx(25 - 2.5 * w * 1.0, abs=1e-3)  # v0 + A sin(10π) − Aω(h+τ)
+    msg = m.leader_warning(20.0)
+    assert "vehicle.leader" in msg and "37.1%" in msg and "4.4 m/s" in msg
+    # the bundled profiles are not clipped: no warning, and the same answer as unclipped
+    for name in ("sinusoid", "brake"):
+        scn = load_scenario(BUNDLED / f"{name}.toml")
+        assert scn.model.leader_warning(scn.horizon) is None
+        assert not any("vehicle.leader" in w for w in scn.config.likely_mistakes())
+        assert scn.model.leader_check(scn.horizon)["clip_fraction"] == 0.0
+
+
+def test_the_config_warns_about_a_clipped_leader(tmp_path):
+    src = (BUNDLED / "sinusoid.toml").read_text().replace("amplitude = 1.0", "amplitude = 2.5").replace(
+        "frequency = 0.2", "frequency = 0.25")
+    f = tmp_path / "clip.toml"
+    f.write_text(src)
+    scn = load_scenario(f)
+    msgs = [w for w in scn.config.likely_mistakes() if w.startswith("vehicle.leader")]
+    assert len(msgs) == 1 and "clipped for" in msgs[0]
+
+
+def test_string_stability_growth_rate_and_verdicts():
+    """Issue 19: the slope of log max|e_i| against i, fitted per run (np.polyfit), mean with a 95% t interval."""
+    from scipy.stats import t as student
+
+    from vnsim.dynamics.platoon import string_stability
+
+    rng = np.random.default_rng(3)
+    i = np.arange(1, 8)
+    for rate, want in ((-0.1, "string stable"), (0.1, "string unstable"), (0.0, "not resolved")):
+        e = 0.05 * np.exp(rate * i)[None, :] * np.exp(rng.normal(0, 0.05, (30, 7)))
+        b = string_stability(e)
+        slopes = [np.polyfit(i, np.log(row), 1)[0] for row in e]
+        h = student.ppf(0.975, 29) * np.std(slopes, ddof=1) / np.sqrt(30)
+        assert b["growth_rate"] == pytest.approx(np.mean(slopes))
+        assert b["growth_rate_ci95"] == pytest.approx([np.mean(slopes) - h, np.mean(slopes) + h])
+        assert b["verdict"] == want, (rate, b["growth_rate_ci95"])
+        r = e[:, 3] / e[:, 2]
+        assert b["pair_ratio"]["4"]["mean"] == pytest.approx(r.mean()) and b["runs"] == 30
+    # errors that fall steadily along the platoon while one noisy pair exceeds 1 (issue 19's 100 Hz case)
+    e = np.tile([0.039, 0.030, 0.031, 0.025, 0.022, 0.020, 0.019], (20, 1)) * np.exp(rng.normal(0, 0.02, (20, 7)))
+    b = string_stability(e)
+    assert b["pair_ratio"]["3"]["mean"] > 1 and b["verdict"] == "string stable"
+    # a run with a zero maximum has no logarithm: left out and counted
+    e[0, 2] = 0.0
+    assert string_stability(e)["runs_left_out"] == 1 and string_stability(e)["runs"] == 19
+
+
+def test_per_run_max_spacing_is_what_the_engine_books():
+    """The per-run maxima read off the sample paths average to the engine's error_max (all runs sampled)."""
+    from vnsim.dynamics.platoon import per_run_max_spacing
+
+    m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.0, frequency=0.3)
+    scn = scenario(m, GilbertElliott(packets=4), [Periodic(name="p", period=0.05)], horizon=2.0, dt=0.01, runs=3,
+                   sample_paths=3)
+    s = reference.run_chunk(scn, scn.triggers[0], np.arange(3))
+    e = per_run_max_spacing(m, s.samples)
+    assert e.shape == (3, 3)
+    assert e.mean(axis=0) == pytest.approx(s.error_max()[0][:3], rel=1e-12)
+    blk = platoon_summary(m, s)["string_stability"]
+    assert blk["runs"] == 3 and blk["source"].startswith("every run") and blk["verdict"] in (
+        "string stable", "string unstable", "not resolved")

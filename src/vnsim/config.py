@@ -300,9 +300,14 @@ class EventTrigger(_Strict):
     name: str
     kind: Literal["event"]
     sigma: Pos = 0.1591
+    weights: list[NonNeg] | None = None  # one per component of x̄ (issue 19); None: the paper's |x̄|∞
 
     def build(self, model, sdebb, dt):
-        return EventTriggered(name=self.name, sigma=self.sigma)
+        if self.weights is not None and len(self.weights) != model.link_xbar().shape[1]:
+            names = [model.output_names[int(i)] for i in model.link_xbar()[0]]
+            raise ValueError(f"weights: needs one weight per component of x̄ {names} (got {len(self.weights)})")
+        return EventTriggered(name=self.name, sigma=self.sigma,
+                              weights=None if self.weights is None else tuple(self.weights))
 
 
 class PeriodicTrigger(_Strict):
@@ -402,6 +407,8 @@ class ScenarioConfig(_Strict):
             if isinstance(t, SelfTrigger) and t.T_floor is not None and t.T_floor >= h:
                 out.append(f"trigger[{i}].T_floor: {t.T_floor} s is not shorter than the horizon ({h} s); "
                            f"{t.name!r} transmits only at t = 0")
+        if isinstance(self.vehicle, PlatoonVehicle) and (msg := self.vehicle.build().leader_warning(h, self.scenario.dt)):
+            out.append(msg)  # accepted, with what the clipped leader does instead (issue 19)
         if "zoom_factor" in self.quantizer.model_fields_set and self.quantizer.on_saturation != "zoom-out":
             out.append("quantizer.zoom_factor: has no effect unless quantizer.on_saturation = \"zoom-out\"")
         return out

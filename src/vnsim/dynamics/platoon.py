@@ -45,12 +45,22 @@ holds ``ẑ`` between receptions (ZOH: the predictor is ``dẑ/dt = 0``), so the
 
 Both ``q`` (saturated) and ``ẑ`` lie in ``[u_min, u_max]`` — ``ẑ(0^−) = 0`` does, and
 every decoded ``ẑ`` is a cell centre of a box that :func:`~vnsim.codec.quantizer.box_update`
-has intersected with ``[u_min, u_max]`` at the reception (``tx_always_bounded``: a
-reception proves the range on any channel, because ``z`` is physically in it) — so
+has intersected with ``[u_min, u_max]`` at the reception — so
 ``|q − ẑ| <= u_max − u_min`` and the default is ``D = (u_max − u_min)/h``, certified by
 construction. (``|ė| <= D`` with ``L_e = 0`` holds too and is tighter; the issue asks
 for the ``L_e = 1/h`` form, the one (TI) is calibrated with.) A smaller
 ``drive_bound`` may be given; the saturation count then says whether it held.
+
+The box is cut to ``[u_min, u_max]`` at every transmission (``tx_always_bounded``; issue 19).
+Soundness: ``z = sat(u)`` lies in the range at every instant, a fact of the model that both
+ends know without any packet; both hold the same ``(ẑ, U)`` and learn the same ``R_k`` (ACK),
+so both compute the same cut, and the state, being in the range, is in the cut box exactly
+when it was in the box (the cut hides no saturation and adds none; a box that misses the
+range entirely is counted as a saturation before it is reset). At a reception (``R_k >= 1``)
+the box becomes the intersection and the cells are cut from it; with ``R_k = 0`` the
+receiver got nothing, so ``ẑ`` stays and only ``U`` shrinks to the smallest half-width
+centred at ``ẑ`` that holds the intersection (at most ``u_max − u_min``): without it a
+silent link's box grew far past the range (40 m/s² for ST) before a reception bounded it.
 
 Channel. Link ``ℓ`` (vehicle ``ℓ → ℓ+1``) sees the scenario's channel at
 ``L = d_{ℓ+1}`` (the gap), ``α = 0`` (a straight road): a larger gap is a worse channel.
@@ -78,6 +88,8 @@ at ``1 + 4N + ℓ``. Estimates: ``x̂[ℓ] = ẑ_{ℓ+1}``.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,14 +109,18 @@ def _sat(q, p):
 
 def leader_q(t, p):
     """The leader's filter input ``q_0(t)`` (module docstring), saturated."""
+    return _sat(leader_q_asked(t, p), p)
+
+
+def leader_q_asked(t, p):
+    """The leader's filter input ``q_0(t)`` that the profile asks for, before the saturation."""
     w = 2.0 * np.pi * p[P_FREQ]
     A, h, tau = p[P_AMP], p[P_H], p[P_TAU]
     c, s = np.cos(w * t), np.sin(w * t)
     sinus = A * w * (c - (h + tau) * w * s - h * tau * w * w * c)
     end = p[P_AT] + (p[P_V0] - p[P_TO]) / p[P_DECEL]
     brake = np.where((t >= p[P_AT]) & (t < end), -p[P_DECEL], 0.0)
-    q = np.where(p[P_PROFILE] == 1.0, sinus, np.where(p[P_PROFILE] == 2.0, brake, 0.0 * t))
-    return _sat(q, p)
+    return np.where(p[P_PROFILE] == 1.0, sinus, np.where(p[P_PROFILE] == 2.0, brake, 0.0 * t))
 
 
 def gap(x, p, i):
@@ -325,6 +341,163 @@ class Platoon(VehicleModel):
             return f"collision (vehicle {int(detail)})"
         return reason
 
+    def leader_check(self, horizon: float, step: float = 0.001) -> dict:
+        """:func:`_leader_check` (cached: the CLI's warning and every scheme's summary ask for it)."""
+        return dict(_leader_check(self, float(horizon), float(step)))
+
+    def _leader_check(self, horizon: float, step: float = 0.001) -> dict:
+        """Does the leader's profile ask for a filter input outside ``[u_min, u_max]`` (issue 19)?
+
+        A saturated leader does not follow its profile (a sinusoid clipped on one side has a
+        negative mean acceleration and slows down), so such a scenario is accepted with a
+        warning (``likely_mistakes``; the ``"leader"`` entry of the summary's ``"platoon"``
+        block) that gives what it does instead. Returned:
+
+        ``peak_q``: the largest and smallest ``q_0`` asked over ``[0, horizon]`` (on a grid of
+        ``step``, at most 1 ms); ``analytic_peak``: for the sinusoid the amplitude of ``q_0``,
+        ``Aω √((1 − hτω²)² + ((h + τ)ω)²)``, for the brake ``−decel``, else 0; ``saturated``:
+        some ``q_0`` outside the range on the grid; ``clip_fraction``: the fraction of the
+        horizon at the clip (grid); ``analytic_clip_fraction``: for the sinusoid, the fraction
+        of a period at the clip, ``(arccos(u_max/a) + arccos(−u_min/a))/π`` for each level the
+        amplitude ``a`` passes (equal to the grid's over whole periods); ``final_speed``: the
+        leader's speed at the horizon with the clip (its three states integrated alone by RK4,
+        step ≤ 10 ms: they do not depend on the followers); ``nominal_final_speed``: the same
+        without the clip.
+        """
+        p = self.params()
+        dt = min(float(step), 1e-3)
+        t = np.linspace(0.0, horizon, int(round(horizon / dt)) + 1)
+        q = leader_q_asked(t, p)
+        out_of = (q > self.u_max) | (q < self.u_min)
+        w = 2.0 * np.pi * self.frequency
+        if self.profile == "sinusoid":
+            a = self.amplitude * w * math.hypot(1.0 - self.h * self.tau * w * w, (self.h + self.tau) * w)
+            peak = a
+            frac = sum(math.acos(c / a) for c in (self.u_max, -self.u_min) if a > c) / math.pi
+        else:
+            peak = -self.decel if self.profile == "brake" else 0.0
+            frac = None
+
+        def speed(clip: bool) -> float:
+            n = max(1, int(math.ceil(horizon / 0.01 - 1e-9)))
+            h = horizon / n
+            x = np.array([self.v0, 0.0, 0.0])  # v, a, u as initial_state
+
+            def f(tt, x):
+                qq = leader_q(tt, p) if clip else leader_q_asked(tt, p)
+                return np.array([x[1], (min(max(x[2], self.u_min), self.u_max) if clip else x[2]) - x[1],
+                                 qq - x[2]]) / np.array([1.0, self.tau, self.h])
+            for k in range(n):
+                tt = k * h
+                k1 = f(tt, x)
+                k2 = f(tt + h / 2, x + h / 2 * k1)
+                k3 = f(tt + h / 2, x + h / 2 * k2)
+                k4 = f(tt + h, x + h * k3)
+                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return float(x[0])
+
+        sat = bool(out_of.any())
+        return {"saturated": sat, "peak_q": [float(q.max()), float(q.min())], "analytic_peak": float(peak),
+                "range": [self.u_min, self.u_max], "clip_fraction": float(out_of.mean()),
+                "analytic_clip_fraction": frac, "final_speed": speed(True) if sat else speed(False),
+                "nominal_final_speed": speed(False)}
+
+    def leader_warning(self, horizon: float, step: float = 0.001) -> str | None:
+        """The one-line warning of :meth:`leader_check` (``None`` when the profile is not clipped)."""
+        c = self.leader_check(horizon, step)
+        if not c["saturated"]:
+            return None
+        return (f"vehicle.leader: the {self.profile} profile asks for a filter input q_0 in "
+                f"[{c['peak_q'][1]:.3g}, {c['peak_q'][0]:.3g}] m/s^2, outside [u_min, u_max] = "
+                f"[{self.u_min:g}, {self.u_max:g}]: clipped for {c['clip_fraction']:.1%} of the horizon "
+                f"({c['clip_fraction'] * horizon:.3g} of {horizon:g} s); the leader ends at "
+                f"{c['final_speed']:.3g} m/s instead of the profile's {c['nominal_final_speed']:.3g} m/s")
+
+
+def _string_block(model: Platoon, s) -> dict | None:
+    """:func:`string_stability` over the runs kept as sample paths (all of them with ``sample_paths >= runs``)."""
+    if not s.samples:
+        return None
+    out = string_stability(per_run_max_spacing(model, s.samples))
+    out["source"] = (f"the {len(s.samples)} sample paths (paths {s.samples[0]['path']}..{s.samples[-1]['path']}) "
+                     f"of {s.runs} runs, failed ones left out" if len(s.samples) < s.runs else
+                     "every run (all are sample paths), failed ones left out")
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _leader_check(model: Platoon, horizon: float, step: float) -> dict:
+    return model._leader_check(horizon, step)
+
+
+def per_run_max_spacing(model: Platoon, samples) -> np.ndarray:
+    """``max_t |e_i|`` per surviving sample path and follower, shape ``(runs, N−1)``.
+
+    The sample paths hold the full grid, so this is the value the engine books per run
+    (``PathAccumulators.abs_error_max``) for the runs that are sample paths.
+    """
+    n = model.vehicles - 1
+    rows = []
+    for sp in samples:
+        if sp.get("failed"):
+            continue
+        x = np.asarray(sp["state"], float)[:, :model.n_state]
+        rows.append(np.max(np.abs(model.outputs(x)[:, :n]), axis=0))
+    return np.array(rows, float).reshape(-1, n)
+
+
+def _t95(k: int) -> float:
+    from scipy.special import stdtrit
+
+    return float(stdtrit(k - 1, 0.975)) if k >= 2 else float("nan")
+
+
+def _mean_ci(v) -> tuple[float, list]:
+    """Mean of ``v`` and its 95% Student interval over the runs (NaN with fewer than 2)."""
+    v = np.asarray(v, float)
+    if v.size == 0:
+        return float("nan"), [float("nan"), float("nan")]
+    m = float(v.mean())
+    h = _t95(v.size) * float(v.std(ddof=1)) / np.sqrt(v.size) if v.size >= 2 else float("nan")
+    return m, [m - h, m + h]
+
+
+def string_stability(emax) -> dict:
+    """String stability from per-run ``max_t |e_i|`` (``emax``: runs × followers; issue 19).
+
+    * ``pair_ratio[i]`` (``i = 2..N−1``): the mean over runs of ``max|e_i| / max|e_{i−1}|``, each run's
+      own ratio, with its 95% Student interval over runs;
+    * ``growth_rate``: per run, the least-squares slope of ``log max|e_i|`` against ``i``
+      (``e^slope`` is the per-vehicle growth factor of a geometric fit), then the mean over runs
+      with its 95% Student interval. A run with a zero maximum has no logarithm and is left out
+      (counted in ``runs_left_out``);
+    * ``verdict``: ``"string stable"`` when the growth rate's upper bound is ≤ 0, ``"string
+      unstable"`` when its lower bound is > 0, ``"not resolved"`` otherwise (or with < 2 runs).
+
+    The slope reads every vehicle at once, so it is not fooled by one noisy pair as
+    ``max_i e_i/e_{i−1}`` on means was (which picked the largest of six noisy ratios).
+    """
+    e = np.asarray(emax, float)
+    n = e.shape[1] if e.ndim == 2 else 0
+    ok = np.all(e > 0, axis=1) & np.all(np.isfinite(e), axis=1) if e.size else np.zeros(0, bool)
+    good = e[ok]
+    i = np.arange(1, n + 1, dtype=float)
+    slopes = (np.log(good) @ (i - i.mean())) / float(((i - i.mean()) ** 2).sum()) if n >= 2 else np.zeros(0)
+    g, gci = _mean_ci(slopes)
+    if np.isfinite(gci[0]) and gci[1] <= 0:
+        verdict = "string stable"
+    elif np.isfinite(gci[0]) and gci[0] > 0:
+        verdict = "string unstable"
+    else:
+        verdict = "not resolved"
+    pairs = {}
+    for k in range(1, n):
+        m, ci = _mean_ci(good[:, k] / good[:, k - 1])
+        pairs[str(k + 1)] = {"mean": m, "ci95": ci}
+    return {"runs": int(good.shape[0]), "runs_left_out": int((~ok).sum()),
+            "growth_rate": g, "growth_rate_ci95": gci, "growth_factor": float(np.exp(g)) if np.isfinite(g) else g,
+            "verdict": verdict, "pair_ratio": pairs}
+
 
 def _ratio(num, den):
     return float(num / den) if den > 0 else float("nan")
@@ -341,7 +514,11 @@ def platoon_summary(model: Platoon, s) -> dict:
     reason is a collision) by vehicle; with a fallback, the mean time per run each follower
     spent in it (s). Per link ``i`` (``i−1 → i``): transmissions per second and run, the
     shortest interval ``T_min``, the fraction of intervals below 10 ms, the law of ``R`` and
-    the saturations.
+    the saturations. ``"leader"``: :meth:`Platoon.leader_check` (is the leader's profile clipped?).
+    ``"string_stability"``: :func:`string_stability` over the runs kept as sample paths (set
+    ``[scenario] sample_paths`` to ``runs`` for every run; ``None`` without sample paths): per-pair
+    ratios and the growth rate with CIs over runs, and the verdict. The ratios ``string_stability_inf``
+    and ``_l2`` on the means are kept for comparison; the verdict is the growth rate's.
     """
     n = model.vehicles - 1
     emax, emax_ci = s.error_max()
@@ -376,6 +553,8 @@ def platoon_summary(model: Platoon, s) -> dict:
         "collisions": sum(collisions.values()),
         "collisions_by_vehicle": collisions,
         "links": links,
+        "leader": model.leader_check(s.horizon, s.dt),
+        "string_stability": _string_block(model, s),
         "fallback_time": (
             (np.asarray(s.tracking_error()[0], float)[3 * n:4 * n] * s.horizon).tolist()
             if model.fallback is not None else None),

@@ -245,11 +245,14 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         rows.append([c["id"], c["scheme"], c["statement"], c["measured"], Verdict(c["verdict"]),
                      c["why"]])
     B.append(("table", ["id", "scheme", "the paper says", "we measure (95% CI)", "verdict", "why"], rows))
-    B.append(("p", "**Rules** — fixed before any result was looked at, applied by "
-                   "`vnsim.experiments.claims` (a pure function of the statistics, tested on synthetic data where "
-                   "each claim must hold and must fail). ST = each self-triggered variant in turn."))
-    B.append(("ul", [f"**{k}**: {v}" for k, v in doc["rules"].items()]
-              + ["**C8**: computed by `vnsim robots` and read from `robots/robots_summary.json` when present."]))
+    B.append(("p", "**Rules** — applied by `vnsim.experiments.claims` (a pure function of the statistics, tested "
+                   "on synthetic data where each claim must hold and must fail). ST = each self-triggered variant in "
+                   "turn. Not every rule was fixed before a result was seen: each rule's history says when each "
+                   "version was written and whether a claims table existed then (the first one: "
+                   f"{doc.get('first_table', 'cbd5ab0')})."))
+    hist = doc.get("rule_history", {})
+    B.append(("ul", [f"**{k}** (fixed {doc.get('rule_fixed', {}).get(k, '—')}): {v}"
+                     + (f" *History*: {hist[k]}." if k in hist else "") for k, v in doc["rules"].items()]))
     B.append(("p", "**Verdicts**: holds / partly / does not hold, as each rule says; **by construction**: the "
                    "measured value is fixed by how the scenario was set up (the calibration of c, the event-check "
                    "grid), so agreeing with the paper says nothing about the system; not run: the data is missing. "
@@ -262,7 +265,8 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         B.append(("table", ["id", "scheme", "statement", "computed", "verdict", "why"],
                   [[f["id"], f["scheme"], f["statement"], f["measured"], Verdict(f["verdict"]), f["why"]]
                    for f in doc["findings"]]))
-        B.append(("ul", [f"**{k}**: {v}" for k, v in doc.get("finding_rules", {}).items()]))
+        B.append(("ul", [f"**{k}**: {v}" + (f" *History*: {hist[k]}." if k in hist else "")
+                         for k, v in doc.get("finding_rules", {}).items()]))
 
     # SD-EBB
     s, x0 = doc["sdebb"]["setpoint"], doc["sdebb"]["x0"]
@@ -336,6 +340,17 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
                 f"{p['failed']}/{p['runs']}", p["saturations"]] for p in doc["tradeoff"]]))
     if doc.get("tradeoff_notes"):
         B.append(("ul", doc["tradeoff_notes"]))
+    es = doc.get("et_scaling")
+    if es and es.get("alphad"):
+        B.append(("h", 2, "ET's threshold: the paper's |x̄|∞ and a weighted norm"))
+        B.append(("ul", es.get("notes", [])))
+        rows = []
+        for a, d in sorted(es["alphad"].items(), key=lambda kv: float(kv[0])):
+            for name, x in (("ET (paper: |x̄|∞)", d["paper"]), (f"ET, weights {es['weights']}", d["weighted"])):
+                rows.append([f"{a}°", name, f"{x['rate']:.3g}", f"{x['err_alpha_deg']:.3g} ± {x['err_alpha_deg_ci']:.2g}",
+                             f"{x['err_L']:.3g} ± {x['err_L_ci']:.2g}", f"{x['failed']}/{x['runs']}"])
+        B.append(("table", ["α_d", "scheme", "transmissions/s", "α error (°, 95% CI)", "L error (m, 95% CI)",
+                            "failed"], rows))
 
     # constants
     B.append(("h", 2, "Scenario and constants"))
