@@ -1,9 +1,12 @@
-/* Scalar C reference of the fig:states ST-markov scheme (scenarios/paper/states.toml).
+/* Scalar C reference of the fig:states ST-markov and ET schemes (scenarios/paper/states.toml).
  *
- * What a C programmer would write for this one scheme, one path at a time, with the C
+ * What a C programmer would write for these schemes, one path at a time, with the C
  * library's sin/cos/exp/expm1/log1p/pow: the same operations, in the same order, as
  * vnsim's block math and SPEC 4 sequence (src/vnsim/engine/semantics.py and the blocks it
- * binds), so that its results equal the Python engines' to round-off:
+ * binds), so that its results equal the Python engines' to round-off. Built with
+ * -DVNSIM_OWN_MATH (and -ffp-contract=off) it calls vnsim's own elementary functions instead
+ * (vnsim_elementary.h, the C port of vnsim.kernel.trig/explog, which both engines bind), and
+ * then its results equal the engines' to the bit:
  *
  *   - alpha-L model, eq:closed-loop with g_v(L) = kv L, g_w(alpha) = kw alpha, no disturbance
  *     (vnsim/dynamics/alpha_l.py), predictor eq:pre_alpha;
@@ -14,16 +17,23 @@
  *     range (vnsim/channel/gilbert_elliott.py, channel/base.py deliver);
  *   - box quantizer, R-bit refinement, U+ = max(2^-R U, U_min), growth e^{L_e tau} U
  *     (vnsim/codec/quantizer.py box_update, grow);
- *   - self-triggered (TI) with the exact G = E[2^-R] of the chain at stationarity, T_floor
- *     (vnsim/triggers/self_triggered.py);
+ *   - scheme=ST-markov: self-triggered (TI) with the exact G = E[2^-R] of the chain at
+ *     stationarity, T_floor (vnsim/triggers/self_triggered.py);
+ *   - scheme=ET: event-triggered, |e|_inf > sigma |xbar|_inf on the dt grid (e = alpha - alpha_hat,
+ *     xbar = (L - Ld, alpha - alphad)), checked after the grid point's failure rules and booking,
+ *     not at the last grid point; a transmission at t = 0 (vnsim/triggers/event_triggered.py,
+ *     the grid test of engine/fast.py and engine/reference.py);
  *   - SplitMix64 counter-based draws (seed, path, stream, counter) exactly as
  *     vnsim/engine/rng.py;
  *   - per path what the fast engine books per step and per transmission: failure rules,
  *     trapezoid tracking error, envelopes, the stability norm, transmission statistics
  *     (vnsim/metrics.py book_transmission, book_norm); no sample-path trajectories.
  *
- * Build: cc -O2 -o states_st_markov states_st_markov.c -lm (benchmarks/bench.py does this).
+ * Build: cc -O2 -o states_st_markov states_st_markov.c -lm (benchmarks/bench.py does this);
+ *        cc -O2 -ffp-contract=off -DVNSIM_OWN_MATH -o states_own states_st_markov.c -lm (bitwise equal
+ *        to the engines; only floor, fabs, sqrt, ldexp, fmax, whose results IEEE fixes, come from libm).
  * Usage: states_st_markov [key=value ...]
+ *   scheme=ST-markov|ET  the trigger (default ST-markov; ET reads sigma=, default 0.1591)
  *   first=P0 paths=N   paths P0 .. P0+N-1 (default 0, 100)
  *   repeat=K           simulate the paths K times, report the best wall time (default 1)
  *   log=P              also print path P's transmissions (t, R, U_before, saturated) as hex floats
@@ -49,12 +59,29 @@
 #define BOOK_EPS 1e-9
 #define HALF_PI 1.5707963267948966 /* float(np.pi / 2) */
 
+/* ---- elementary functions: the C library's, or vnsim's own (bitwise equal to the engines) ---- */
+#ifdef VNSIM_OWN_MATH
+#include "vnsim_elementary.h"
+#define COS vn_cos
+#define EXP vn_exp
+#define EXPM1 vn_expm1
+#define LOG1P vn_log1p
+#define POW vn_power
+#else
+#define COS cos
+#define EXP exp
+#define EXPM1 expm1
+#define LOG1P log1p
+#define POW pow
+#endif
+
 /* ---- constants (states.toml defaults; bench.py overrides each with the loaded value) ---- */
 static double seed = 1, n_steps = 10000, dt = 0.001, horizon = 10.0, lost_link_s = 1.0;
 static double n_rate = 100, U0 = 1.5707963267948966, L_e_box = 3.0, L_w = 1.0, M = 0.0, stab_m = 100;
 static double Ld = 4.0, alphad = 0.3490658503988659, K_L = 1.0, K_alpha = 1.0, kv = 0.8, kw = 2.2;
 static double power = 8.0, packets = 4, slot = 0.001, U_min = 1e-9;
-static double L_e = 3.0, rho = 1.0, c = 3.33717, T_floor = 0.001;
+static double L_e = 3.0, rho = 1.0, c = 3.33717, T_floor = 0.001, sigma = 0.1591;
+static int scheme_et = 0; /* scheme=ET */
 static double L0 = 15.0, alpha0 = -0.5235987755982988, w_L = 1.0, w_alpha = 1.0;
 
 static struct { const char *name; double *v; } KEYS[] = {
@@ -64,7 +91,7 @@ static struct { const char *name; double *v; } KEYS[] = {
     {"K_L", &K_L}, {"K_alpha", &K_alpha}, {"kv", &kv}, {"kw", &kw}, {"power", &power},
     {"packets", &packets}, {"slot", &slot}, {"U_min", &U_min}, {"L_e", &L_e}, {"rho", &rho},
     {"c", &c}, {"T_floor", &T_floor}, {"L0", &L0}, {"alpha0", &alpha0}, {"w_L", &w_L},
-    {"w_alpha", &w_alpha},
+    {"w_alpha", &w_alpha}, {"sigma", &sigma},
 };
 
 /* ---- draws: vnsim/engine/rng.py ---------------------------------------------------------------- */
@@ -92,8 +119,16 @@ static inline double uniform_keyed(uint64_t k, uint64_t counter) {
 static inline void rhs(double L, double a, double ah, double *dL, double *da, double *dah) {
     const double n1 = 0.0, n2 = 0.0; /* no disturbance (M = 0): the engines add w = 0 */
     double v1 = kv * L + n1;
+#ifdef VNSIM_OWN_MATH
+    double s_a, c_a, s_h, c_h; /* one range reduction per angle, as vnsim.dynamics.alpha_l.closed_loop */
+    vn_sincos(a, &s_a, &c_a);
+    vn_sincos(ah, &s_h, &c_h);
+    *dL = K_L * (Ld - L) + v1 * (c_a - c_h);
+    *da = v1 / L * (s_h - s_a) + K_alpha * (alphad - ah) + kw * a + n2 - kw * ah;
+#else
     *dL = K_L * (Ld - L) + v1 * (cos(a) - cos(ah));
     *da = v1 / L * (sin(ah) - sin(a)) + K_alpha * (alphad - ah) + kw * a + n2 - kw * ah;
+#endif
     *dah = K_alpha * (alphad - ah);
 }
 
@@ -118,12 +153,12 @@ static inline double clip01(double v) { return v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : 
 
 static void transition_probs(double L, double a, double *p12, double *p21) {
     int ok = in_range(a);
-    double cs = ok ? cos(a) : 1.0;
+    double cs = ok ? COS(a) : 1.0;
     double r = ok ? L / (power * cs) : INFINITY;
     int finite = isfinite(r) && r > 0;
     double rs = finite ? r : 1.0;
     double q12 = 0.08 * sqrt(M_PI * rs / 2.0);
-    double q21 = 0.08 * sqrt(M_PI / 2.0) * sqrt(rs) * exp(-0.25 * rs) / -expm1(-0.25 * rs);
+    double q21 = 0.08 * sqrt(M_PI / 2.0) * sqrt(rs) * EXP(-0.25 * rs) / -EXPM1(-0.25 * rs);
     *p12 = finite ? clip01(q12) : (r <= 0 ? 0.0 : 1.0);
     *p21 = finite ? clip01(q21) : (r <= 0 ? 1.0 : 0.0);
 }
@@ -135,7 +170,7 @@ static inline double stationary_good(double p12, double p21) {
 
 static inline double n_step_good(int good, double p12, double p21, double n) {
     double pi = stationary_good(p12, p21);
-    double lam_n = pow(1.0 - p12 - p21, n);
+    double lam_n = POW(1.0 - p12 - p21, n);
     return good ? pi + (1.0 - pi) * lam_n : pi * (1.0 - lam_n);
 }
 
@@ -173,7 +208,7 @@ static double G_markov(double L, double a, int P) {
         transition_probs(L, a, &p12, &p21);
         double p_first = stationary_good(p12, p21), p_next = 1.0 - p12, prev = 1.0;
         for (int j = 1; j <= P; j++) {
-            double ge = p_first * pow(p_next, (double)(j - 1));
+            double ge = p_first * POW(p_next, (double)(j - 1));
             law[j - 1] = prev - ge;
             prev = ge;
         }
@@ -186,12 +221,16 @@ static double G_markov(double L, double a, int P) {
 
 /* ---- (TI) ------------------------------------------------------------------------------------- */
 static double schedule(double t, double L, double a, int P, int *outside) {
+    if (scheme_et) { /* event_schedule: only the grid test transmits */
+        *outside = 0;
+        return INFINITY;
+    }
     double G = G_markov(L, a, P);
     *outside = rho * G >= 1.0;
     double num = 1.0 - rho * G, den = rho * G + c;
     int unbounded = den <= num * 1e-300;
     double arg = num / (unbounded ? 1.0 : den);
-    double T = num > 0 ? (unbounded ? INFINITY : log1p(arg) / L_e) : 0.0;
+    double T = num > 0 ? (unbounded ? INFINITY : LOG1P(arg) / L_e) : 0.0;
     if (*outside) T = T_floor;
     else if (T < T_floor) T = T_floor;
     return t + T;
@@ -199,7 +238,7 @@ static double schedule(double t, double L, double a, int P, int *outside) {
 
 /* ---- box quantizer (bound "none", on_saturation "count") ---------------------------------------- */
 static inline double grow(double U_plus, double tau) {
-    double g = exp(L_e_box * tau);
+    double g = EXP(L_e_box * tau);
     if (L_e_box == 0.0) return g * U_plus + tau * (L_w * M);
     return g * U_plus + (g - 1.0) * (L_w * M / L_e_box);
 }
@@ -266,6 +305,13 @@ static void transmission(double t, double *x, Link *lk, uint64_t key_ch, Acc *ac
 
 static inline double nan_max(double a, double b) { return (isnan(a) || isnan(b)) ? NAN : (a > b ? a : b); }
 
+/* event_fires: |e|_inf > sigma |xbar|_inf, e = y - x_hat on the transmitted alpha, xbar = outputs - set-point
+ * (inf_norm: |v[0]|, then np.maximum with each next |v[c]|, NaN propagating) */
+static inline int et_fires(const double *x, const double *xb) {
+    double e = x[1] - x[2];
+    return fabs(e) > sigma * nan_max(fabs(xb[0]), fabs(xb[1]));
+}
+
 static void book_norm(Acc *acc, long i, double v, long m) {
     if (i % m == 0) acc->stab_at[i / m] = v;
     if (i > 0) {
@@ -331,6 +377,8 @@ static int simulate_path(uint64_t path, Acc *acc, double *env_min, double *env_m
             if (x[k] < mn[k]) mn[k] = x[k];
             if (x[k] > mx[k]) mx[k] = x[k];
         }
+        /* the grid test (checks_grid triggers), not at the last grid point */
+        if (scheme_et && i + 1 < N && et_fires(x, xb)) transmission(t1, x, &lk, key_ch, acc, P);
     }
     for (int k = 0; k < 2; k++) {
         if (!isfinite(x[k])) x[k] = 0.0;
@@ -360,6 +408,14 @@ int main(int argc, char **argv) {
         if (!strcmp(k, "paths")) { n_paths = atol(v); continue; }
         if (!strcmp(k, "repeat")) { repeat = atol(v); continue; }
         if (!strcmp(k, "log")) { log_path = atol(v); continue; }
+        if (!strcmp(k, "scheme")) {
+            if (strcmp(v, "ST-markov") && strcmp(v, "ET")) {
+                fprintf(stderr, "scheme: ST-markov or ET, not %s\n", v);
+                return 2;
+            }
+            scheme_et = !strcmp(v, "ET");
+            continue;
+        }
         size_t j = 0;
         for (; j < sizeof KEYS / sizeof KEYS[0]; j++)
             if (!strcmp(k, KEYS[j].name)) { *KEYS[j].v = strtod(v, NULL); break; }
