@@ -1,23 +1,37 @@
 """Speed, compile time and memory of the fast engine, against a scalar C reference, the reference engine and solve_ivp.
 
-Run ``python benchmarks/bench.py`` (full mode; its memory runs of 1e5 and 1e6 paths take most
-of the time, pass ``--memory-counts`` or ``--skip-memory`` for a shorter run) or
-``python benchmarks/bench.py --quick`` (a few minutes: fewer paths, shorter horizons, each
-marked in the results). Writes ``benchmarks/results.json``; ``benchmarks/table.py`` renders it
-as the README's table.
+Run ``python benchmarks/bench.py`` (full mode, about 5–10 minutes on 2 idle cores; it measures
+1e6 ST-markov paths only where 1e5 paths say that takes at most ``--million-budget`` seconds,
+else it extrapolates from 1e5, marked so) or ``python benchmarks/bench.py --quick`` (a few
+minutes: fewer paths, shorter horizons, each marked in the results). Writes
+``benchmarks/results.json``; ``benchmarks/table.py`` renders it as the README's table, with the
+numbers of ``benchmarks/results_9b6f09b.json`` (the last full run before the lane engine) beside
+the new ones.
 
 Set-up: fig:states (``scenarios/paper/states.toml``: α–L defaults, Gilbert–Elliott, ST with
-G = markov / sdebb, ET σ = 0.1591, periodic 0.04 s). A *sample-step* is one path advanced by
-one ``dt`` = 1 ms; *path-seconds per second* is simulated time × paths / wall time.
+G = markov / sdebb, ET σ = 0.1591, periodic 0.04 s). A *sample-step* (path-step) is one path
+advanced by one ``dt`` = 1 ms; *path-seconds per second* is simulated time × paths / wall time.
 
-(a) The fast engine (``vnsim.engine.fast.run_chunk``), with 1 and 2 numba threads.
+(a) The fast engine (``vnsim.engine.fast.run_scheme``), with 1 and 2 numba threads.
 
-(C) ``c_reference/states_st_markov.c``: the ST-markov scheme written in scalar C, one path at
-a time with the C library's sin/cos (built here with the system compiler, ``cc -O2 ... -lm``,
-into a temporary directory). It is first checked against the fast engine path by path (same
-transmissions and R_k, tracking errors and final states), then timed against the fast engine
-with one numba thread on the same paths, alternating C and fast runs so that both see the same
-load; the ratio reported is C time / fast time per core (above 1: the fast engine is faster).
+(C) ``c_reference/states_st_markov.c``: the ST-markov and ET schemes written in scalar C, one
+path at a time (``scheme=``), built here with the system compiler (``$CC``, default ``cc``) into
+a temporary directory, four ways:
+
+* ``-DVNSIM_OWN_MATH -ffp-contract=off`` at ``-O2`` and at ``-O3 -march=native``: vnsim's own
+  elementary functions in C (``c_reference/vnsim_elementary.h``), which both engines bind. These
+  are checked against the fast engine path by path, on ``--check-paths`` paths of each scheme
+  (every transmission's time, R_k, U and saturation, the R_k counts, failures, tracking errors,
+  final states: equal to the bit), and as totals on a harsher variant with lost-link failures;
+* libm, "as a user would write it", ``-O2`` and ``-O3 -march=native`` (GCC's default
+  ``-ffp-contract=fast``: FMA where the CPU has it). These are timed: in a child process with
+  ``NUMBA_NUM_THREADS=1``, C and fast runs alternate on the same paths (so both see the same
+  load), for ST-markov and ET; the ratio reported is C time / fast time per core (above 1: the
+  fast engine is faster), best of the rounds each;
+* the same as a user sees it: ``vnsim run`` of 10 000 paths of fig:states ST-markov (a copy of
+  states.toml with that trigger only) on one core (``taskset -c 0`` where present,
+  ``NUMBA_NUM_THREADS=1``), warm numba cache, the whole process (start-up, writing the results)
+  against the whole C process on the same paths, alternating.
 
 (b) The reference engine (NumPy, vectorised over the paths of a chunk).
 
@@ -27,10 +41,17 @@ one transmission to the next, the same blocks at each ``t_k`` (the SPEC 4 sequen
 from ``t_eval`` on the 1 ms grid; for ET one ``solve_ivp`` call per 1 ms grid interval (the
 condition is checked on the grid).
 
-Compile time: an empty numba cache (``NUMBA_CACHE_DIR`` a fresh temporary directory), the
-first call of each trigger kind (self, event, periodic: one compiled variant each) in a fresh
-process; then the same with that cache, and the wall time of the whole ``vnsim run
-states.toml --runs 1`` process with it.
+Many paths: ST-markov, 1e5 (and 1e6, see above) paths × 10 s with every core (numba's default
+threads) through the API (``fast.run_scheme``), wall time and peak RSS in a fresh process.
+
+Compile time: every trigger kind of a model × channel shares one compiled kernel, so the cold
+compile is the first ``vnsim run paper/states --runs 1`` in a fresh process with an empty numba
+cache (``NUMBA_CACHE_DIR`` a new temporary directory): the wall time of that whole process. Then
+the cached start-up: the same command with that cache, best of 3.
+
+Accuracy of the elementary functions: read from ``elementary_accuracy.json`` (exp … power) and
+``elementary_accuracy_trig.json`` (sin, cos, arctan2) where present (written by
+``elementary_accuracy.py`` / ``elementary_accuracy_trig.py``: ~5 minutes each, not rerun here).
 
 The machine may be shared: the load average is recorded at every stage (``load_average``).
 """
@@ -42,6 +63,7 @@ import dataclasses
 import json
 import os
 import platform
+import re
 import resource
 import shutil
 import subprocess
@@ -52,10 +74,26 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 SCENARIO = ROOT / "scenarios" / "paper" / "states.toml"
-C_SOURCE = Path(__file__).resolve().parent / "c_reference" / "states_st_markov.c"
-C_SCHEME = "ST-markov"
+C_DIR = HERE / "c_reference"
+C_SOURCE = C_DIR / "states_st_markov.c"
+C_SCHEMES = ("ST-markov", "ET")
+#: the C builds: flags after ``$CC``; "own-*" use vnsim's elementary functions (checked to the bit),
+#: "libm-*" the C library's, as a user would write it (timed)
+C_BUILDS = {
+    "own-O2": ["-O2", "-ffp-contract=off", "-DVNSIM_OWN_MATH"],
+    "own-O3-native": ["-O3", "-march=native", "-ffp-contract=off", "-DVNSIM_OWN_MATH"],
+    "libm-O2": ["-O2"],
+    "libm-O3-native": ["-O3", "-march=native"],
+}
+CHECK_BUILDS = ("own-O2", "own-O3-native")
+TIME_BUILDS = ("libm-O2", "libm-O3-native")
+#: the last full run before the lane engine and vnsim's own elementary functions (its results.json)
+BEFORE = HERE / "results_9b6f09b.json"
+BEFORE_COMMIT = "9b6f09b"
+ACCURACY_FILES = ("elementary_accuracy.json", "elementary_accuracy_trig.json")
 PY = sys.executable
 
 
@@ -128,64 +166,79 @@ def bench_fast(scn, runs, repeat):
 
 
 # --- (C) the scalar C reference of ST-markov ----------------------------------------------------------
+
+
+# --- (C) the scalar C reference of ST-markov and ET -------------------------------------------------
 def c_arguments(scn, trig) -> list[str]:
-    """The C program's ``key=value`` arguments: the loaded scenario's constants, as hex floats (exact).
+    """The C program's ``key=value`` arguments: the scheme and the loaded scenario's constants, as hex floats (exact).
 
     Refuses a scenario that is not the one the C program implements (α–L without disturbance,
-    Gilbert–Elliott "prefix" without fades, box quantizer "count"/"none", ST with G = markov).
+    Gilbert–Elliott "prefix" without fades, box quantizer "count"/"none", ST with G = markov or ET).
     """
     from vnsim.channel.base import C_POWER, C_SLOT
-    from vnsim.dynamics.alpha_l import P_ALPHAD, P_KALPHA, P_KL, P_KV, P_KW, P_LD, AlphaL
     from vnsim.channel.gilbert_elliott import GilbertElliott
     from vnsim.codec.quantizer import Q_UMIN
+    from vnsim.dynamics.alpha_l import P_ALPHAD, P_KALPHA, P_KL, P_KV, P_KW, P_LD, AlphaL
     from vnsim.engine import semantics
+    from vnsim.triggers import EventTriggered
     from vnsim.triggers.self_triggered import T_C, T_FLOOR, T_LE, T_RHO, SelfTriggered
     cfg, inp = semantics.config(scn, trig), semantics.inputs(scn, trig)
     q = scn.quantizer
+    st = type(trig) is SelfTriggered and trig.G == "markov"
+    et = type(trig) is EventTriggered
     ok = (type(scn.model) is AlphaL and cfg.M == 0.0 and type(scn.channel) is GilbertElliott
           and scn.channel.received == "prefix" and not scn.channel.fades and q.bound == "none"
-          and q.on_saturation == "count" and type(trig) is SelfTriggered and trig.G == "markov"
-          and not np.any(inp.xh0) and len(inp.weights) == 2 and cfg.packets <= 16)
+          and q.on_saturation == "count" and (st or et) and not np.any(inp.xh0) and len(inp.weights) == 2
+          and cfg.packets <= 16)
     if not ok:
-        raise ValueError(f"the C reference implements fig:states {C_SCHEME} only, not {trig.name!r} of {scn.name!r}")
+        raise ValueError(f"the C reference implements fig:states {' and '.join(C_SCHEMES)} only, "
+                         f"not {trig.name!r} of {scn.name!r}")
     mp, cp, tp = inp.mp, inp.cp, inp.tp
     vals = dict(seed=cfg.seed, n_steps=cfg.n_steps, dt=cfg.dt, horizon=cfg.horizon, lost_link_s=cfg.lost_link_s,
                 n_rate=cfg.n_rate, U0=cfg.U0, L_e_box=cfg.L_e, L_w=cfg.L_w, M=cfg.M, stab_m=cfg.stab_m,
                 Ld=mp[P_LD], alphad=mp[P_ALPHAD], K_L=mp[P_KL], K_alpha=mp[P_KALPHA], kv=mp[P_KV], kw=mp[P_KW],
                 power=cp[C_POWER], packets=cfg.packets, slot=cp[C_SLOT], U_min=inp.qp[Q_UMIN],
-                L_e=tp[T_LE], rho=tp[T_RHO], c=tp[T_C], T_floor=tp[T_FLOOR], L0=inp.x0[0], alpha0=inp.x0[1],
-                w_L=inp.weights[0], w_alpha=inp.weights[1])
-    return [f"{k}={float(v).hex()}" for k, v in vals.items()]
+                L0=inp.x0[0], alpha0=inp.x0[1], w_L=inp.weights[0], w_alpha=inp.weights[1])
+    if st:
+        vals |= dict(L_e=tp[T_LE], rho=tp[T_RHO], c=tp[T_C], T_floor=tp[T_FLOOR])
+    else:
+        vals["sigma"] = tp[0]
+    return [f"scheme={'ST-markov' if st else 'ET'}"] + [f"{k}={float(v).hex()}" for k, v in vals.items()]
 
 
-def build_c(outdir: Path) -> tuple[Path, dict]:
-    """Compile the C reference with the system C compiler (``$CC``, default ``cc``) into ``outdir``."""
-    cc = os.environ.get("CC", "cc")
-    exe = outdir / "states_st_markov"
-    cmd = [cc, "-O2", "-o", str(exe), str(C_SOURCE), "-lm"]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+def _compiler():
+    return os.environ.get("CC", "cc")
+
+
+def build_c(outdir: Path, name: str) -> tuple[Path, dict]:
+    """Compile build ``name`` of :data:`C_BUILDS` of the C reference into ``outdir``."""
+    cc, flags = _compiler(), C_BUILDS[name]
+    exe = outdir / f"states_{name}"
+    subprocess.run([cc, *flags, "-o", str(exe), str(C_SOURCE), "-lm"], check=True, capture_output=True, text=True,
+                   cwd=C_DIR)
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[:1]
-    return exe, {"command": " ".join([cc, "-O2", "-o", exe.name, C_SOURCE.name, "-lm"]),
+    return exe, {"command": " ".join([cc, *flags, "-o", exe.name, C_SOURCE.name, "-lm"]),
                  "compiler": version[0] if version else cc}
 
 
 def run_c(exe, args, first, n, log=None):
-    """Per-path rows, the wall and CPU time of the C program's simulation loop (not its start-up), path ``log``'s
-    transmissions."""
+    """Per-path rows, the wall and CPU time of the C program's simulation loop (not its start-up), and the
+    transmissions it logged (``log``: a path or ``"all"``) as ``{path: array (k, 4): t, R, U_before, saturated}``."""
     cmd = [str(exe), *args, f"first={first}", f"paths={n}"] + ([f"log={log}"] if log is not None else [])
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.splitlines()
     cols = ("path", "n_tx", "failed", "code", "fail_time", "err_L", "err_alpha", "L_end", "alpha_end")
-    rows = []
+    rows, tx = [], {}
     for line in out:
         if line[:1].isdigit():
             v = line.split()
             rows.append(dict(zip(cols, map(float, v[:9]))) | {"R_counts": [int(r) for r in v[9:-1]],
                                                               "saturations": int(v[-1])})
+        elif line.startswith("tx "):
+            _, p, t, R, U, sat = line.split()
+            tx.setdefault(int(p), []).append([float.fromhex(t), int(R), float.fromhex(U), int(sat)])
     wall = float(next(line.split()[1] for line in out if line.startswith("wall_s")))
     cpu = float(next(line.split()[1] for line in out if line.startswith("cpu_s")))
-    tx = np.array([[float.fromhex(a), int(b), float.fromhex(c), int(d)]
-                   for _, a, b, c, d in (line.split() for line in out if line.startswith("tx "))]).reshape(-1, 4)
-    return rows, (wall, cpu), tx
+    return rows, (wall, cpu), {p: np.array(v, dtype=np.float64).reshape(-1, 4) for p, v in tx.items()}
 
 
 def _rel(a, b):
@@ -193,99 +246,217 @@ def _rel(a, b):
     return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300))) if a.size else 0.0
 
 
-def check_c(exe, scn, trig, n_paths):
-    """Paths ``0..n_paths-1`` of the C program against the fast engine, one path at a time."""
+def _bits_equal(a, b) -> bool:
+    """Equal to the bit (any NaN equals any NaN: C prints "nan")."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if a.shape != b.shape:
+        return False
+    both_nan = np.isnan(a) & np.isnan(b)
+    return bool(np.all(both_nan | (a.view(np.uint64) == b.view(np.uint64))))
+
+
+def check_c(exes, scn, trig, n_paths):
+    """Paths ``0..n_paths-1`` of each C build in ``exes`` against the fast engine, one path at a time, to the bit."""
     from vnsim.engine import fast
     scn_s = dataclasses.replace(scn, sample_paths=n_paths)  # every path keeps its transmission log
-    rows, _, tx_c = run_c(exe, c_arguments(scn, trig), 0, n_paths, log=0)
-    same_tx = same_R = same_fail = True
-    err_c, err_f, fin_c, fin_f = [], [], [], []
-    tx_f = None
-    for r in rows:
-        p = int(r["path"])
+    mine = []
+    for p in range(n_paths):
         s = fast.run_chunk(scn_s, trig, np.array([p]))
         smp = s.samples[0]
-        same_tx &= len(smp["tx"]) == r["n_tx"]
-        same_fail &= bool(smp["failed"]) == bool(r["failed"])
-        if p == 0:
-            tx_f = smp["tx"]
-        if not smp["failed"]:
-            same_R &= list(s.R_counts) == r["R_counts"]
-            err_c.append([r["err_L"] / scn.horizon, r["err_alpha"] / scn.horizon])
-            err_f.append(s.err_sum)  # (1/T) ∫|x_i − x_i^d| dt of the one path (to 2**-60)
-            fin_c.append([r["L_end"], r["alpha_end"]])
-            fin_f.append(s.final_min)
-    log_ok = tx_f is not None and tx_f.shape == tx_c.shape
-    out = {"paths": n_paths, "transmission_counts_equal": bool(same_tx), "R_counts_equal": bool(same_R),
-           "failures_equal": bool(same_fail), "max_rel_diff_tracking_error": _rel(err_c, err_f),
-           "max_rel_diff_final_state": _rel(fin_c, fin_f),
-           "path0_tx_times_max_abs_diff_s": float(np.abs(tx_c[:, 0] - tx_f[:, 0]).max()) if log_ok else None,
-           "path0_tx_R_equal": bool(log_ok and np.array_equal(tx_c[:, 1], tx_f[:, 1])),
-           "path0_tx_U_max_rel_diff": _rel(tx_c[:, 2], tx_f[:, 2]) if log_ok else None}
-    print("C vs fast, path by path:", out, flush=True)
+        mine.append({"tx": smp["tx"], "failed": bool(smp["failed"]), "fail_time": smp["fail_time"],
+                     "R_counts": [int(r) for r in s.R_counts], "err": s.err_sum, "final": s.final_min})
+    args = c_arguments(scn, trig)
+    out = {"paths": n_paths, "transmissions_fast": int(sum(len(m["tx"]) for m in mine)),
+           "failed_fast": int(sum(m["failed"] for m in mine)), "builds": {}}
+    for name, exe in exes.items():
+        rows, _, tx = run_c(exe, args, 0, n_paths, log="all")
+        differ = set()
+        same = dict.fromkeys(("transmissions", "R_counts", "failures", "tracking_error", "final_state"), True)
+        err_c, err_f, fin_c, fin_f = [], [], [], []
+        for r, m in zip(rows, mine):
+            p = int(r["path"])
+            ok = {"transmissions": _bits_equal(tx.get(p, np.zeros((0, 4))), m["tx"]),
+                  "failures": bool(r["failed"]) == m["failed"] and _bits_equal(r["fail_time"], m["fail_time"])}
+            if not m["failed"]:
+                e = [r["err_L"] / scn.horizon, r["err_alpha"] / scn.horizon]
+                ok |= {"R_counts": r["R_counts"] == m["R_counts"], "tracking_error": _bits_equal(e, m["err"]),
+                       "final_state": _bits_equal([r["L_end"], r["alpha_end"]], m["final"])}
+                err_c.append(e)
+                err_f.append(m["err"])
+                fin_c.append([r["L_end"], r["alpha_end"]])
+                fin_f.append(m["final"])
+            for k, v in ok.items():
+                same[k] &= v
+                if not v:
+                    differ.add(p)
+        out["builds"][name] = {f"{k}_equal": v for k, v in same.items()} | {
+            "paths_compared": len(rows), "paths_differing": sorted(differ),
+            "max_rel_diff_tracking_error": _rel(err_c, err_f), "max_rel_diff_final_state": _rel(fin_c, fin_f)}
+    out["equal_to_the_bit"] = all(not b["paths_differing"] and b["paths_compared"] == n_paths
+                                  for b in out["builds"].values())
+    print(f"C vs fast, {trig.name}, path by path:", out, flush=True)
     return out
 
 
-def check_c_variant(exe, scn, trig, n_paths):
-    """A harsher variant (weak channel, large initial bearing: lost-link failures), as totals over paths."""
-    from vnsim.engine import fast
-    from vnsim.metrics import exact_sum, from_fixed
+def variant(scn, trig):
+    """A harsher fig:states (weak channel, large initial bearing: lost-link failures; ST: small c)."""
+    from vnsim.triggers.self_triggered import SelfTriggered
     var = dataclasses.replace(scn, channel=dataclasses.replace(scn.channel, power=2.0),
                               model=dataclasses.replace(scn.model, alpha0=float(np.deg2rad(-60.0))))
-    vtrig = dataclasses.replace(trig, c=0.05)
-    rows, _, _ = run_c(exe, c_arguments(var, vtrig), 0, n_paths)
+    if isinstance(trig, SelfTriggered):
+        return var, dataclasses.replace(trig, c=0.05), "power 2, alpha0 -60 deg, c 0.05"
+    return var, trig, "power 2, alpha0 -60 deg"
+
+
+def check_c_variant(exes, scn, trig, n_paths):
+    """:func:`variant` on each C build of ``exes`` against the fast engine, as totals over ``n_paths`` paths."""
+    from vnsim.engine import fast
+    from vnsim.metrics import exact_sum, from_fixed
+    var, vtrig, what = variant(scn, trig)
     s = fast.run_chunk(var, vtrig, np.arange(n_paths))
-    ok = [r for r in rows if not r["failed"]]
-    err = from_fixed(tuple(exact_sum([r[k] / var.horizon for r in ok]) for k in ("err_L", "err_alpha")))
-    out = {"variant": "power 2, alpha0 -60 deg, c 0.05", "paths": n_paths,
-           "failed_c": len(rows) - len(ok), "failed_fast": s.failed_runs,
-           "failure_times_equal": sorted(r["fail_time"] for r in rows if r["failed"]) == sorted(s.failure_times),
-           "transmissions_c": int(sum(r["n_tx"] for r in ok)), "transmissions_fast": s.transmissions,
-           "R_counts_equal": [sum(r["R_counts"][k] for r in ok) for k in range(len(s.R_counts))] == list(s.R_counts),
-           "max_rel_diff_tracking_error_sum": _rel(err, s.err_sum)}
-    print("C vs fast, variant:", out, flush=True)
+    out = {"variant": what, "paths": n_paths, "failed_fast": s.failed_runs, "transmissions_fast": s.transmissions,
+           "builds": {}}
+    for name, exe in exes.items():
+        rows, _, _ = run_c(exe, c_arguments(var, vtrig), 0, n_paths)
+        ok = [r for r in rows if not r["failed"]]
+        err = from_fixed(tuple(exact_sum([r[k] / var.horizon for r in ok]) for k in ("err_L", "err_alpha")))
+        b = {"failed_c": len(rows) - len(ok),
+             "failure_times_equal": sorted(r["fail_time"] for r in rows if r["failed"]) == sorted(s.failure_times),
+             "transmissions_c": int(sum(r["n_tx"] for r in ok)),
+             "R_counts_equal": [sum(r["R_counts"][k] for r in ok) for k in range(len(s.R_counts))] == list(s.R_counts),
+             "tracking_error_sum_equal": _bits_equal(err, s.err_sum),
+             "max_rel_diff_tracking_error_sum": _rel(err, s.err_sum)}
+        b["equal"] = bool(b["failed_c"] == s.failed_runs and b["failure_times_equal"] and b["R_counts_equal"]
+                          and b["transmissions_c"] == s.transmissions and b["tracking_error_sum_equal"])
+        out["builds"][name] = b
+    out["equal_to_the_bit"] = all(b["equal"] for b in out["builds"].values())
+    print(f"C vs fast, {trig.name}, variant:", out, flush=True)
     return out
 
 
-def bench_c(scn, runs, rounds, n_check):
-    """Build, check and time the C reference against the fast engine with one numba thread (module docstring)."""
+def time_c_vs_fast(spec: dict) -> dict:
+    """Alternate C runs (each build of ``spec["exes"]``) and fast runs on the same paths (run in a child process
+    with ``NUMBA_NUM_THREADS=1``); wall and CPU times of every run."""
     import numba
 
     from vnsim.engine import fast
-    trig = next(t for t in scn.triggers if t.name == C_SCHEME)
-    with tempfile.TemporaryDirectory(prefix="vnsim-cref-") as tmp:
-        exe, build = build_c(Path(tmp))
-        res = {"scheme": C_SCHEME, "source": str(C_SOURCE.relative_to(ROOT)), "build": build,
-               "check": check_c(exe, scn, trig, n_check), "check_variant": check_c_variant(exe, scn, trig, 100)}
-        # timing: the same paths; no sample paths kept (the C program keeps none); one numba thread
-        scn0 = dataclasses.replace(scn, sample_paths=0)
-        paths = np.arange(runs)
+    scn, _ = states_scenario()
+    scn0 = dataclasses.replace(scn, sample_paths=0)  # the C program keeps no sample paths either
+    paths = np.arange(spec["paths"])
+    out = {"numba_threads": numba.get_num_threads()}
+    for name in spec["schemes"]:
+        trig = next(t for t in scn.triggers if t.name == name)
         args = c_arguments(scn, trig)
-        numba.set_num_threads(1)
-        fast.run_chunk(scn0, trig, paths[:2])
+        fast.run_chunk(scn0, trig, paths[:2])  # load the kernel
+        c = {b: {"wall_s": [], "cpu_s": []} for b in spec["exes"]}
+        f = {"wall_s": [], "cpu_s": []}
+        for _ in range(spec["rounds"]):
+            for b, exe in spec["exes"].items():  # C, fast, C, fast, ...: both see the same load
+                wall, cpu = run_c(exe, args, 0, len(paths))[1]
+                c[b]["wall_s"].append(wall)
+                c[b]["cpu_s"].append(cpu)
+                t0, p0 = time.perf_counter(), time.process_time()
+                stats = fast.run_chunk(scn0, trig, paths)
+                f["wall_s"].append(time.perf_counter() - t0)
+                f["cpu_s"].append(time.process_time() - p0)
+        out[name] = {"c": c, "fast": f, "transmissions_per_run": stats.transmissions / max(stats.survivors, 1)}
+    return out
+
+
+TIMING_SNIPPET = """
+import json, sys
+import bench
+print(json.dumps(bench.time_c_vs_fast(json.loads(sys.argv[1]))))
+"""
+
+
+def only_trigger(toml_text: str, name: str) -> str:
+    """``toml_text`` (a scenario whose ``[[trigger]]`` tables come last) with only the trigger ``name``."""
+    head, *blocks = re.split(r"(?m)^\[\[trigger\]\]\s*$", toml_text)
+    keep = [b for b in blocks if re.search(rf'(?m)^name\s*=\s*"{re.escape(name)}"\s*$', b)]
+    if len(keep) != 1:
+        raise ValueError(f"no single trigger {name!r} in the scenario")
+    return f"{head}[[trigger]]{keep[0]}"
+
+
+def _vnsim_cmd() -> list[str]:
+    """``vnsim`` as a user runs it: the console script next to this Python, else ``python -m vnsim``."""
+    script = Path(PY).parent / "vnsim"
+    return [str(script)] if script.exists() else [PY, "-m", "vnsim"]
+
+
+def bench_cli(scn, exes, paths, rounds):
+    """``vnsim run`` of ``paths`` paths of fig:states ST-markov on one core against the C builds ``exes`` on the same
+    paths: whole processes (start-up included), warm numba cache, alternating; ns per path-step."""
+    trig = next(t for t in scn.triggers if t.name == "ST-markov")
+    args = c_arguments(scn, trig)
+    pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
+    env = _child_env(NUMBA_NUM_THREADS="1")
+    steps = paths * scn.n_steps
+    with tempfile.TemporaryDirectory(prefix="vnsim-cli-") as tmp:
+        toml = Path(tmp) / "states_st_markov.toml"
+        toml.write_text(only_trigger(SCENARIO.read_text(), "ST-markov"))
+        run = [*pin, *_vnsim_cmd(), "run", str(toml), "--runs"]
+        _run([*run, "1", "--out", str(Path(tmp) / "warm")], env)  # the numba cache is warm from here on
+        walls = {"vnsim_run": [], **{b: [] for b in exes}}
+        note_load("cli_start")
+        for r in range(rounds):
+            walls["vnsim_run"].append(_run([*run, str(paths), "--out", str(Path(tmp) / f"r{r}")], env)[0])
+            for b, exe in exes.items():
+                walls[b].append(_run([*pin, str(exe), *args, "first=0", f"paths={paths}"], env)[0])
+        note_load("cli_end")
+    best = {k: min(v) for k, v in walls.items()}
+    out = {"paths": paths, "horizon_s": scn.horizon, "rounds": rounds, "pinned": " ".join(pin) or None,
+           "walls_s": walls, "ns_per_path_step": {k: v / steps * 1e9 for k, v in best.items()},
+           "ratio_c_over_vnsim_run": {b: best[b] / best["vnsim_run"] for b in exes},
+           "note": f"whole processes, best of {rounds} alternating rounds: `vnsim run` (a copy of states.toml with "
+                   f"ST-markov only, --runs {paths}, NUMBA_NUM_THREADS=1, numba cache warm; start-up, run and "
+                   "writing the results) and the C program on the same paths"}
+    print("CLI:", out, flush=True)
+    return out
+
+
+def bench_c(scn, runs, rounds, n_check, n_variant, cli_paths, cli_rounds):
+    """Build, check and time the C reference against the fast engine (module docstring)."""
+    with tempfile.TemporaryDirectory(prefix="vnsim-cref-") as tmp:
+        exes, builds = {}, {}
+        for name in C_BUILDS:
+            exes[name], builds[name] = build_c(Path(tmp), name)
+        res = {"schemes": list(C_SCHEMES), "source": str(C_SOURCE.relative_to(ROOT)), "builds": builds,
+               "check_builds": list(CHECK_BUILDS), "time_builds": list(TIME_BUILDS), "check": {},
+               "check_variant": {}}
+        own = {b: exes[b] for b in CHECK_BUILDS}
+        for name in C_SCHEMES:
+            trig = next(t for t in scn.triggers if t.name == name)
+            res["check"][name] = check_c(own, scn, trig, n_check)
+            res["check_variant"][name] = check_c_variant(own, scn, trig, n_variant)
         note_load("c_vs_fast_start")
-        c_walls, f_walls, c_cpu, f_cpu = [], [], [], []
-        for _ in range(rounds):  # alternate, so that both see the same load
-            wall, cpu = run_c(exe, args, 0, runs)[1]
-            c_walls.append(wall)
-            c_cpu.append(cpu)
-            t0, p0 = time.perf_counter(), time.process_time()
-            stats = fast.run_chunk(scn0, trig, paths)
-            f_walls.append(time.perf_counter() - t0)
-            f_cpu.append(time.process_time() - p0)
+        spec = {"exes": {b: str(exes[b]) for b in TIME_BUILDS}, "schemes": list(C_SCHEMES), "paths": runs,
+                "rounds": rounds}
+        _, stdout = _run([PY, "-c", TIMING_SNIPPET, json.dumps(spec)], _child_env(NUMBA_NUM_THREADS="1"))
+        t = json.loads(stdout.strip().splitlines()[-1])
         note_load("c_vs_fast_end")
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    c, f = min(c_walls), min(f_walls)
-    res |= {"paths": runs, "horizon_s": scn.horizon, "rounds": rounds, "c_walls_s": c_walls, "fast_walls_s": f_walls,
-            "c_cpu_s": c_cpu, "fast_cpu_s": f_cpu, "c": rate(c, runs, scn), "fast_1_thread": rate(f, runs, scn),
-            "transmissions_per_run": stats.transmissions / max(stats.survivors, 1),
-            "ratio_c_over_fast": c / f, "ratio_c_over_fast_cpu": min(c_cpu) / min(f_cpu),
-            "note": "best of the rounds each; C: the simulation loop inside the program (wall: CLOCK_MONOTONIC, "
-                    "CPU: CLOCK_PROCESS_CPUTIME_ID); fast: fast.run_chunk(scn, ST-markov, paths) with "
-                    "numba.set_num_threads(1), sample_paths = 0 (wall: perf_counter, CPU: process_time)"}
-    print(f"C reference {res['c']['ns_per_sample_step']:.0f} ns/sample-step, fast (1 thread) "
-          f"{res['fast_1_thread']['ns_per_sample_step']:.0f} ns: C time / fast time = {c / f:.3f} "
-          f"(CPU time: {res['ratio_c_over_fast_cpu']:.3f})", flush=True)
+        res["timing"] = {"paths": runs, "horizon_s": scn.horizon, "rounds": rounds,
+                         "numba_threads": t["numba_threads"],
+                         "note": "best of the rounds each; C: the simulation loop inside the program (wall: "
+                                 "CLOCK_MONOTONIC, CPU: CLOCK_PROCESS_CPUTIME_ID); fast: fast.run_chunk(scn, "
+                                 "trigger, paths) in a child process with NUMBA_NUM_THREADS=1, sample_paths = 0 "
+                                 "(wall: perf_counter, CPU: process_time); each C run is followed by a fast run"}
+        for name in C_SCHEMES:
+            row = t[name]
+            f, fc = min(row["fast"]["wall_s"]), min(row["fast"]["cpu_s"])
+            r = {"fast_1_thread": rate(f, runs, scn), "fast_walls_s": row["fast"]["wall_s"],
+                 "fast_cpu_s": row["fast"]["cpu_s"], "transmissions_per_run": row["transmissions_per_run"]}
+            for b in TIME_BUILDS:
+                c = min(row["c"][b]["wall_s"])
+                r[b] = rate(c, runs, scn) | {"walls_s": row["c"][b]["wall_s"], "cpu_s": row["c"][b]["cpu_s"],
+                                             "ratio_c_over_fast": c / f,
+                                             "ratio_c_over_fast_cpu": min(row["c"][b]["cpu_s"]) / fc}
+            res["timing"][name] = r
+            print(f"{name}: fast (1 thread) {r['fast_1_thread']['ns_per_sample_step']:.1f} ns/path-step; "
+                  + "; ".join(f"C {b} {r[b]['ns_per_sample_step']:.1f} ns, C/fast {r[b]['ratio_c_over_fast']:.2f}"
+                              for b in TIME_BUILDS), flush=True)
+        res["cli"] = bench_cli(scn, {b: exes[b] for b in TIME_BUILDS}, cli_paths, cli_rounds)
     return res
 
 
@@ -394,25 +565,7 @@ def bench_solve_ivp(scn, paths_per_kind):
         print(f"solve_ivp {trig.name}: {out[trig.name]['ns_per_sample_step']:.0f} ns/sample-step", flush=True)
     return out
 
-
-# --- compile time, start-up, memory (subprocesses) --------------------------------------------------
-COMPILE_SNIPPET = """
-import time, json
-t0 = time.perf_counter()
-import numpy as np, dataclasses
-from vnsim.engine import fast
-import bench
-scn, _ = bench.states_scenario()
-scn = dataclasses.replace(scn, horizon=0.05)
-t_import = time.perf_counter() - t0
-kinds = {}
-for trig in scn.triggers:
-    t1 = time.perf_counter()
-    fast.run_chunk(scn, trig, np.arange(2))
-    kinds[trig.kind] = kinds.get(trig.kind, 0.0) + time.perf_counter() - t1
-print(json.dumps({"import_s": t_import, "total_s": time.perf_counter() - t0, "per_kind_s": kinds}))
-"""
-
+# --- compile time, start-up, many paths (subprocesses) ----------------------------------------------
 MEMORY_SNIPPET = """
 import time, resource, sys, dataclasses, json
 import numpy as np, numba
@@ -456,45 +609,40 @@ def _run(args, env=None, cwd=None, cpu=False):
 
 
 def bench_compile(startup_repeat=3):
+    """Cold compile (the first ``vnsim run paper/states --runs 1``, fresh process, empty numba cache) and the cached
+    start-up of the same command (module docstring)."""
     env = _child_env()
     cache = tempfile.mkdtemp(prefix="vnsim-numba-cache-")
+    vnsim = _vnsim_cmd()
     try:
         env["NUMBA_CACHE_DIR"] = cache  # an empty cache: a cold compile
-        note_load("compile_start")
-        cold_wall, cold_out, cold_cpu = _run([PY, "-c", COMPILE_SNIPPET], env, cpu=True)
-        warm_wall, warm_out, warm_cpu = _run([PY, "-c", COMPILE_SNIPPET], env, cpu=True)
-        cold, warm = json.loads(cold_out.strip().splitlines()[-1]), json.loads(warm_out.strip().splitlines()[-1])
-        out = {"cold_import_and_compile_s": cold["total_s"], "cold_import_s": cold["import_s"],
-               "cold_compile_per_kind_s": cold["per_kind_s"], "cold_process_wall_s": cold_wall,
-               "cold_process_cpu_s": cold_cpu, "cached_process_cpu_s": warm_cpu,
-               "cached_import_and_load_s": warm["total_s"], "cached_load_per_kind_s": warm["per_kind_s"],
-               "cached_process_wall_s": warm_wall,
-               "compile_note": "fresh process, NUMBA_CACHE_DIR an empty temporary directory; the first "
-                               "fast.run_chunk of each trigger kind of states.toml (2 paths, 0.05 s)"}
-        vnsim = shutil.which("vnsim") or str(Path(PY).parent / "vnsim")
-        if Path(vnsim).exists() and SCENARIO.exists():
-            with tempfile.TemporaryDirectory() as tmp:
-                walls, cpus = [], []
-                for r in range(startup_repeat):
-                    cmd = [vnsim, "run", str(SCENARIO), "--runs", "1", "--out", str(Path(tmp) / f"o{r}")]
-                    wall, _, cpu = _run(cmd, env, cpu=True)
-                    walls.append(wall)
-                    cpus.append(cpu)
-                out["vnsim_run_cached_startup_s"] = min(walls)
-                out["vnsim_run_cached_startup_walls_s"] = walls
-                out["vnsim_run_cached_startup_cpu_s"] = cpus
-                out["vnsim_run_note"] = ("wall time of the whole process `vnsim run states.toml --runs 1` (1 path x "
-                                         f"4 triggers x 10 s, writes its results), numba cache warm, best of {startup_repeat}")
-        else:
-            out["vnsim_run_note"] = "skipped: no vnsim CLI or no bundled states.toml"
-        note_load("compile_end")
+        with tempfile.TemporaryDirectory(prefix="vnsim-compile-") as tmp:
+            note_load("compile_start")
+            cmd = [*vnsim, "run", str(SCENARIO), "--runs", "1", "--out"]
+            cold_wall, _, cold_cpu = _run([*cmd, str(Path(tmp) / "cold")], env, cpu=True)
+            note_load("compile_end")
+            kernels = sorted(p.name for p in Path(cache).rglob("*.nbi") if "_run_blocks" in p.name)
+            walls, cpus = [], []
+            for r in range(startup_repeat):
+                wall, _, cpu = _run([*cmd, str(Path(tmp) / f"o{r}")], env, cpu=True)
+                walls.append(wall)
+                cpus.append(cpu)
     finally:
         shutil.rmtree(cache, ignore_errors=True)
+    out = {"cold_vnsim_run_s": cold_wall, "cold_vnsim_run_cpu_s": cold_cpu, "kernel_cache_indexes": kernels,
+           "cold_note": "wall time of the first `vnsim run paper/states --runs 1` (its 4 triggers share one compiled "
+                        "kernel per model x channel) in a fresh process, NUMBA_CACHE_DIR an empty temporary "
+                        "directory: import, compile, 1 path x 4 triggers x 10 s, writing the results",
+           "vnsim_run_cached_startup_s": min(walls), "vnsim_run_cached_startup_walls_s": walls,
+           "vnsim_run_cached_startup_cpu_s": cpus,
+           "vnsim_run_note": ("wall time of the whole process `vnsim run states.toml --runs 1` (1 path x "
+                              f"4 triggers x 10 s, writes its results), numba cache warm, best of {startup_repeat}")}
     print("compile:", out, flush=True)
     return out
 
 
 def bench_memory(counts, horizon, trigger="ST-markov"):
+    """``fast.run_scheme`` of ``n`` paths for each ``n`` of ``counts``, every core, in a fresh process each."""
     env = _child_env()
     out = []
     for n in counts:
@@ -502,8 +650,123 @@ def bench_memory(counts, horizon, trigger="ST-markov"):
         row = json.loads(stdout.strip().splitlines()[-1]) | {"paths": n, "horizon_s": horizon, "trigger": trigger}
         row["ns_per_sample_step_per_thread"] = row["wall_s"] * row["threads"] / (n * horizon / 0.001) * 1e9
         out.append(row)
-        print("memory:", row, flush=True)
+        print("many paths:", row, flush=True)
     return out
+
+
+def million(memory, target_paths=1_000_000, target_horizon=10.0):
+    """Wall time of ``target_paths`` ST-markov paths × ``target_horizon`` s: measured, or extrapolated linearly from the
+    largest run (marked so)."""
+    if not memory:
+        return None
+    big = max(memory, key=lambda r: (r["paths"] * r["horizon_s"], r["paths"]))
+    measured = big["paths"] >= target_paths and big["horizon_s"] == target_horizon
+    wall = big["wall_s"] * target_paths / big["paths"] * target_horizon / big["horizon_s"]
+    return {"wall_s": wall, "measured": bool(measured), "from_paths": big["paths"], "from_horizon_s": big["horizon_s"],
+            "threads": big["threads"], "peak_rss_MiB": big["peak_rss_MiB"]}
+
+
+def elementary_accuracy() -> dict | None:
+    """The measured accuracy of vnsim's elementary functions, from :data:`ACCURACY_FILES` where present."""
+    out, files = {}, []
+    for name in ACCURACY_FILES:
+        p = HERE / name
+        if not p.exists():
+            continue
+        files.append(name)
+        for fn, r in json.loads(p.read_text()).get("functions", {}).items():
+            out.setdefault(fn, {k: r.get(k) for k in ("n", "max_ulp", "mean_ulp", "domain")} | {"file": name})
+    return {"files": files, "functions": out} if out else None
+
+
+# --- before / now -----------------------------------------------------------------------------------
+def before_numbers(path: Path = BEFORE) -> dict | None:
+    """The comparable numbers of the last full run before the lane engine (its results.json, older format)."""
+    if not path.exists():
+        return None
+    old = json.loads(path.read_text())
+    cr, comp = old.get("c_reference") or {}, old.get("compile") or {}
+    f1 = old["fast"]["1"]
+    tg = {t["target"]: t["achieved"] for t in old.get("targets", [])}
+    ext = next((v for k, v in tg.items() if k.startswith("1e6 ST paths < 5 min, EXTRAPOLATED")), None)
+    mem = max(old.get("memory", []), key=lambda r: r["paths"], default=None)
+    sp = old.get("speedup_1_thread", {})
+    return {
+        "commit": BEFORE_COMMIT, "mode": old.get("mode"), "date": old.get("date"),
+        "fast_ns": {"ST-markov": f1["ST-markov"]["ns_per_sample_step"], "ET": f1["ET"]["ns_per_sample_step"]},
+        "fast_ns_kernel_check": {"ST-markov": (cr.get("fast_1_thread") or {}).get("ns_per_sample_step")},
+        "c_ns": {"ST-markov": {"libm-O2": (cr.get("c") or {}).get("ns_per_sample_step")}},
+        "ratio": {"ST-markov": {"libm-O2": cr.get("ratio_c_over_fast")}},
+        "million_s": ext, "million_measured": False if ext is not None else None,
+        "million_from_paths": mem["paths"] if mem else None,
+        "peak_rss_MiB": mem["peak_rss_MiB"] if mem else None, "peak_rss_paths": mem["paths"] if mem else None,
+        "cold_compile_s": comp.get("cold_import_and_compile_s"),
+        "cold_compile_note": "import + first fast.run_chunk of each of the 3 trigger kinds (one kernel each), API",
+        "cached_startup_s": comp.get("vnsim_run_cached_startup_s"),
+        "solve_ivp_st": min((v["vs_solve_ivp"] for k, v in sp.items() if k.startswith("ST")), default=None),
+        "solve_ivp_et": (sp.get("ET") or {}).get("vs_solve_ivp"),
+    }
+
+
+def headline(res) -> list[dict]:
+    """The issue's numbers, before (:func:`before_numbers`) and now, with their targets (None where not measured)."""
+    b = res.get("before") or {}
+    cr = res.get("c_reference") or {}
+    tm, cli = cr.get("timing") or {}, cr.get("cli") or {}
+    comp = res.get("compile") or {}
+    mil = res.get("million") or {}
+    sp = res.get("speedup_1_thread") or {}
+    rows = []
+
+    def row(metric, now, before=None, goal=None, note=None):
+        op, val = (goal.split()[0], float(goal.split()[1])) if goal else (None, None)
+        met = None if now is None or op is None else {"<=": now <= val, ">=": now >= val}[op]
+        rows.append({"metric": metric, "before": before, "now": now, "goal": goal, "met": met, "note": note})
+
+    def get(d, *keys):
+        for k in keys:
+            d = d.get(k) if isinstance(d, dict) else None
+        return d
+
+    n = tm.get("paths")
+    for s in C_SCHEMES:
+        row(f"fast engine, {s}, 1 thread (ns/path-step; {n} paths x 10 s)",
+            get(tm, s, "fast_1_thread", "ns_per_sample_step"), get(b, "fast_ns", s),
+            "<= 46" if s == "ST-markov" else None,
+            "goal: beat the pre-rewrite lockstep kernel (46-50 ns)" if s == "ST-markov" else None)
+    for s in C_SCHEMES:
+        for bld in TIME_BUILDS:
+            row(f"C {bld}, {s} (ns/path-step)", get(tm, s, bld, "ns_per_sample_step"), get(b, "c_ns", s, bld))
+    for s in C_SCHEMES:
+        for bld in TIME_BUILDS:
+            row(f"C time / fast time per core, {s}, C {bld}", get(tm, s, bld, "ratio_c_over_fast"),
+                get(b, "ratio", s, bld), ">= 3")
+    cp = cli.get("paths")
+    row(f"`vnsim run`, {cp} paths ST-markov, 1 core, whole process (ns/path-step)",
+        get(cli, "ns_per_path_step", "vnsim_run"), None, None,
+        "issue 22 measured 443 ns (engine before lanes) and 135 ns (b9988d3) this way; not in results.json")
+    for bld in TIME_BUILDS:
+        row(f"C {bld}, same paths, whole process (ns/path-step)", get(cli, "ns_per_path_step", bld))
+        row(f"C time / `vnsim run` time, C {bld}", get(cli, "ratio_c_over_vnsim_run", bld), None, ">= 3",
+            "issue 22: 0.33 with C -O3 -march=native" if bld == "libm-O3-native" else None)
+    how = ("measured" if mil.get("measured") else
+           f"EXTRAPOLATED from {mil.get('from_paths', 0):.0e} paths x {mil.get('from_horizon_s', 0):g} s") if mil else ""
+    row(f"1e6 ST-markov paths x 10 s, {mil.get('threads', '?')} threads (s, {how})", mil.get("wall_s"),
+        b.get("million_s"), "<= 150",
+        f"before: extrapolated from {b['million_from_paths']:.0e} paths" if b.get("million_from_paths") else None)
+    mem = max(res.get("memory") or [], key=lambda r: r["paths"], default=None)
+    row(f"peak RSS of {mem['paths']:.0e} paths (MiB)" if mem else "peak RSS (MiB)",
+        mem["peak_rss_MiB"] if mem else None, b.get("peak_rss_MiB"), None,
+        f"before: {b['peak_rss_paths']:.0e} paths" if b.get("peak_rss_paths") else None)
+    row("cold compile: first `vnsim run paper/states --runs 1`, fresh process, empty cache (s)",
+        comp.get("cold_vnsim_run_s"), b.get("cold_compile_s"), "<= 20",
+        f"before: {b['cold_compile_note']}" if b.get("cold_compile_note") else None)
+    row("cached start-up, `vnsim run paper/states --runs 1` (s)", comp.get("vnsim_run_cached_startup_s"),
+        b.get("cached_startup_s"), "<= 1.5")
+    st = [v["vs_solve_ivp"] for k, v in sp.items() if k.startswith("ST")]
+    row("fast vs solve_ivp, worst ST (x)", min(st) if st else None, b.get("solve_ivp_st"), ">= 100")
+    row("fast vs solve_ivp, ET (x)", get(sp, "ET", "vs_solve_ivp"), b.get("solve_ivp_et"), ">= 1000")
+    return rows
 
 
 def machine():
@@ -523,7 +786,7 @@ def machine():
             "scipy": scipy.__version__, "numba": numba.__version__,
             "numba_num_threads": numba.config.NUMBA_NUM_THREADS, "numba_threading_layer": layer,
             "load_average_at_start": LOAD.get("start"), "llvm_cpu": llvm.get_host_cpu_name(),
-            "kernel": "one path at a time per numba thread (prange over blocks of paths); scalar libm sin/cos"}
+            "kernel": "groups of paths in SIMD lockstep (lanes), blocks of paths on numba's threads; vnsim's own elementary functions"}
 
 
 def source_state() -> dict:
@@ -541,20 +804,26 @@ def source_state() -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer paths and shorter horizons (marked in the results)")
-    ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results.json"))
-    ap.add_argument("--skip-memory", action="store_true", help="skip the 1e5/1e6-path runs")
+    ap.add_argument("--out", type=Path, default=HERE / "results.json")
+    ap.add_argument("--skip-memory", action="store_true", help="skip the many-path runs")
     ap.add_argument("--memory-counts", type=int, nargs="+", default=None,
-                    help="path counts of the memory runs (default 1e5 1e6; quick 1e4 1e5)")
+                    help="path counts of the many-path runs (default 1e4 1e5, then 1e6 within --million-budget; "
+                         "quick 1e3 1e4 over 1 s)")
+    ap.add_argument("--million-budget", type=float, default=300.0,
+                    help="run 1e6 paths x 10 s only if 1e5 paths say it takes at most this many seconds")
+    ap.add_argument("--check-paths", type=int, default=None, help="paths checked against C (default 20; quick 10)")
     a = ap.parse_args(argv)
     note_load("start")
     scn, source = states_scenario()
     q = a.quick
     res = {"mode": "quick" if q else "full", "scenario": source, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
            "sources": source_state()}
-    fast_runs = 100
+    fast_runs = 100 if q else 1000
     res["fast"] = bench_fast(scn, fast_runs, repeat=1 if q else 3)
     res["machine"] = machine()  # after a parallel run: the threading layer is known
-    res["c_reference"] = bench_c(scn, fast_runs, rounds=3 if q else 5, n_check=10 if q else 20)
+    res["c_reference"] = bench_c(scn, runs=100 if q else 1000, rounds=2 if q else 5,
+                                 n_check=a.check_paths or (10 if q else 20), n_variant=100,
+                                 cli_paths=1000 if q else 10_000, cli_rounds=1 if q else 2)
     ref_scn = dataclasses.replace(scn, horizon=2.0) if q else scn
     res["reference"] = bench_reference(ref_scn, runs=100)
     ivp_scn = dataclasses.replace(scn, horizon=1.0 if q else 10.0)
@@ -566,68 +835,40 @@ def main(argv=None):
                "vs_solve_ivp": res["solve_ivp"][name]["ns_per_sample_step"] / f1[name]["ns_per_sample_step"]}
         for name in (t.name for t in scn.triggers)}
     res["compile"] = bench_compile()
+    res["accuracy"] = elementary_accuracy()
+    res["before"] = before_numbers()
     res["load_average"] = LOAD
-    a.out.write_text(json.dumps(res | {"targets": targets(res)}, indent=2) + "\n")  # in case the long runs are cut
+    a.out.write_text(json.dumps(res | {"headline": headline(res)}, indent=2) + "\n")  # in case the long runs are cut
     mem_h = 1.0 if q else scn.horizon
     if not a.skip_memory:
-        counts = a.memory_counts or ([10_000, 100_000] if q else [100_000, 1_000_000])
+        counts = a.memory_counts or ([1_000, 10_000] if q else [10_000, 100_000])
         note_load("memory_start")
         res["memory"] = bench_memory(counts, mem_h)
+        est = million(res["memory"])
+        if not q and a.memory_counts is None and est and not est["measured"] and est["wall_s"] <= a.million_budget:
+            res["memory"] += bench_memory([1_000_000], mem_h)
         note_load("memory_end")
-        if q or a.memory_counts:
-            res["memory_note"] = (f"memory runs: {', '.join(f'{n:.0e}' for n in counts)} paths over "
-                                  f"{mem_h:g} s (the issue asks for 1e5 and 1e6 over 10 s)")
+        res["million"] = million(res["memory"])
+        sizes = ", ".join(format(r["paths"], ".0e") for r in res["memory"])
+        res["memory_note"] = (f"many-path runs: {sizes} paths over "
+                              f"{mem_h:g} s, {res['memory'][-1]['threads']} threads (the issue asks for 1e6 x 10 s)")
     note_load("end")
     end = source_state()
     res["sources"]["changed_during_run"] = end["sources_sha256"] != res["sources"]["sources_sha256"]
+    cr = res["c_reference"]
     res["notes"] = [
+        "fast: %d paths per trigger, best of %d" % (fast_runs, 1 if q else 3),
         "reference: 100 paths vectorised in one chunk" + (" over 2 s (quick)" if q else ""),
         "solve_ivp: " + ("1 path over 1 s per trigger (quick)" if q else "3 paths (ET: 2) over 10 s per trigger"),
-        "fast: best of %d; C vs fast: best of %d alternating rounds; the machine may be shared, see load_average"
-        % (1 if q else 3, res["c_reference"]["rounds"]),
+        "C vs fast: %d paths x 10 s, best of %d alternating rounds; `vnsim run` vs C: %d paths, best of %d rounds; "
+        "the machine may be shared, see load_average" % (cr["timing"]["paths"], cr["timing"]["rounds"],
+                                                         cr["cli"]["paths"], cr["cli"]["rounds"]),
     ]
-    res["targets"] = targets(res)
+    res["headline"] = headline(res)
     a.out.write_text(json.dumps(res, indent=2) + "\n")
     print(f"wrote {a.out}")
     from table import render
     print(render(res))
-
-
-def targets(res):
-    """The issues' targets with the achieved numbers (None where not measured)."""
-    f1, f2 = res["fast"]["1"], res["fast"]["2"]
-    st = [k for k, v in f1.items() if isinstance(v, dict) and k.startswith("ST")]
-    et = [k for k, v in f1.items() if isinstance(v, dict) and k == "ET"]
-    sp = res["speedup_1_thread"]
-    mem = {m["paths"]: m for m in res.get("memory", [])}
-    big = mem.get(1_000_000)
-    c = res["compile"]
-    cref = res.get("c_reference") or {}
-    rows = [
-        ("C time / fast time per core, ST-markov (issue 8)", cref.get("ratio_c_over_fast"), ">=", 3.0),
-        ("per core <= 90 ns/sample-step (worst trigger, 1 thread)",
-         max(v["ns_per_sample_step"] for v in f1.values() if isinstance(v, dict)), "<=", 90.0),
-        (">= 100x solve_ivp for ST (worst ST)", min(sp[k]["vs_solve_ivp"] for k in st), ">=", 100.0),
-        (">= 1000x solve_ivp for ET", min(sp[k]["vs_solve_ivp"] for k in et) if et else None, ">=", 1000.0),
-        ("fig:states 4 triggers x 100 runs warm < 2 s (2 threads)", f2["all_triggers_wall_s"], "<", 2.0),
-        ("1e6 ST paths < 5 min on 2 cores (s)", big["wall_s"] if big else None, "<", 300.0),
-        ("1e6 ST paths < 2 GB (MiB)", big["peak_rss_MiB"] if big else None, "<", 2048.0),
-    ]
-    if big is None and mem:
-        n = max(mem)
-        h = mem[n]["horizon_s"]
-        rows.append((f"1e6 ST paths < 5 min, EXTRAPOLATED linearly from {n:.0e} measured paths"
-                     + (f" over {h:g} s to 10 s" if h != 10.0 else "") + " (s)",
-                     mem[n]["wall_s"] * 1_000_000 / n * 10.0 / h, "<", 300.0))
-    rows += [
-        ("cold compile <= 20 s (import + 3 trigger kinds, issue 8)", c["cold_import_and_compile_s"], "<=", 20.0),
-        ("cached start-up of vnsim run <= 1.5 s (issue 8)", c.get("vnsim_run_cached_startup_s"), "<=", 1.5),
-    ]
-    out = []
-    for name, got, op, goal in rows:
-        ok = None if got is None else {"<=": got <= goal, ">=": got >= goal, "<": got < goal}[op]
-        out.append({"target": name, "achieved": got, "goal": f"{op} {goal:g}", "met": ok})
-    return out
 
 
 if __name__ == "__main__":

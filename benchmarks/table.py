@@ -22,74 +22,98 @@ def render(res: dict) -> str:
     lines = [f"Benchmark ({res['mode']} mode, {res['scenario']}; {m['cpu']}, {m['cores']} cores, load average "
              f"{_load(load)} at the start; numba {m['numba']} ({m.get('numba_num_threads', '?')} threads), "
              f"numpy {m['numpy']}, scipy {m['scipy']}; {res['date']}{_sources(res.get('sources'))})", ""]
+    before = res.get("before") or {}
+    if res.get("headline"):
+        lines += [f"| measure | before ({before.get('commit', '—')}) | now | goal | met |", "|---|---:|---:|---|---|"]
+        for r in res["headline"]:
+            met = "—" if r["met"] is None else ("yes" if r["met"] else "**no**")
+            note = f" ({r['note']})" if r.get("note") else ""
+            lines.append(f"| {r['metric']}{note} | {_f(r['before'], '.4g')} | {_f(r['now'], '.4g')} | "
+                         f"{r['goal'] or '—'} | {met} |")
+        lines += ["", f"Before: `benchmarks/results_{before.get('commit', '')}.json` ({before.get('mode', '?')} "
+                      f"mode, {before.get('date', '?')}), the last full run before the lane engine and vnsim's own "
+                      "elementary functions; — where it did not measure the same thing.", ""]
     names = [k for k, v in res["fast"]["1"].items() if isinstance(v, dict)]
-    lines += ["| scheme | fast 1 thread (ns/sample-step) | fast 2 threads | reference | solve_ivp | "
-              "fast vs reference | fast vs solve_ivp | path-s/s (fast, 2 thr) |",
+    runs = res["fast"]["1"][names[0]]["paths"] if names else "?"
+    lines += [f"| scheme ({runs} paths x 10 s) | fast 1 thread (ns/sample-step) | fast 2 threads | reference | "
+              "solve_ivp | fast vs reference | fast vs solve_ivp | path-s/s (fast, 2 thr) |",
               "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for n in names:
         f1, f2 = res["fast"]["1"][n], res["fast"]["2"][n]
         r, s = res["reference"][n], res["solve_ivp"][n]
         sp = res["speedup_1_thread"][n]
-        lines.append(f"| {n} | {f1['ns_per_sample_step']:.0f} | {f2['ns_per_sample_step']:.0f} | "
+        lines.append(f"| {n} | {f1['ns_per_sample_step']:.1f} | {f2['ns_per_sample_step']:.1f} | "
                      f"{r['ns_per_sample_step']:.0f} | {s['ns_per_sample_step']:.0f} | "
                      f"{sp['vs_reference']:.0f}x | {sp['vs_solve_ivp']:.0f}x | {f2['path_s_per_s']:.3g} |")
     lines += ["", "ns/sample-step of 2 threads is wall time per sample-step (both cores together).", ""]
     cr = res.get("c_reference")
     if cr:
-        chk, var = cr["check"], cr["check_variant"]
-        same = all(chk[k] for k in ("transmission_counts_equal", "R_counts_equal", "failures_equal"))
-        cpu = cr.get("ratio_c_over_fast_cpu")
-        lines += ["| scalar C reference, same paths, same run | C (ns/sample-step) | fast, 1 thread | "
-                  "C time / fast time | same, CPU time |", "|---|---:|---:|---:|---:|",
-                  f"| {cr['scheme']}, {cr['paths']} paths x {cr['horizon_s']:g} s, best of {cr['rounds']} "
-                  f"alternating rounds | {cr['c']['ns_per_sample_step']:.0f} | "
-                  f"{cr['fast_1_thread']['ns_per_sample_step']:.0f} | **{cr['ratio_c_over_fast']:.2f}** | "
-                  f"{_f(cpu, '.2f')} |", "",
-                  f"C reference: `{cr['source']}`, built by the benchmark with `{cr['build']['command']}` "
-                  f"({cr['build']['compiler']}). Checked against the fast engine path by path on {chk['paths']} "
-                  f"paths: transmission counts, R_k and failures {'equal' if same else '**differ**'}; tracking "
-                  f"error max relative difference {chk['max_rel_diff_tracking_error']:.2g}, final state "
-                  f"{chk['max_rel_diff_final_state']:.2g}; path 0's transmission times max difference "
-                  f"{_f(chk['path0_tx_times_max_abs_diff_s'], '.2g')} s. On a variant with lost-link failures "
-                  f"({var['variant']}, {var['paths']} paths): failed {var['failed_c']} (C) / {var['failed_fast']} "
-                  f"(fast), transmissions {var['transmissions_c']} / {var['transmissions_fast']}, tracking-error "
-                  f"sum relative difference {var['max_rel_diff_tracking_error_sum']:.2g}.", ""]
-    lines += ["| target | achieved | goal | met |", "|---|---:|---|---|"]
-    for t in res["targets"]:
-        met = "—" if t["met"] is None else ("yes" if t["met"] else "**no**")
-        lines.append(f"| {t['target']} | {_f(t['achieved'], '.4g')} | {t['goal']} | {met} |")
+        lines += _c_reference(cr)
     c = res["compile"]
-    lines += [""]
-    if "cold_compile_per_kind_s" in c:
-        kinds = c["cold_compile_per_kind_s"]
-        lines += ["| compile, trigger kind | " + " | ".join(kinds) + " | import | total |",
-                  "|---|" + "---:|" * (len(kinds) + 2),
-                  "| cold: empty numba cache (s) | " + " | ".join(f"{v:.1f}" for v in kinds.values())
-                  + f" | {c['cold_import_s']:.2f} | {c['cold_import_and_compile_s']:.1f} |",
-                  "| cached (s) | " + " | ".join(f"{c['cached_load_per_kind_s'].get(k, float('nan')):.2f}"
-                                               for k in kinds)
-                  + f" | — | {c['cached_import_and_load_s']:.2f} |", "",
-                  f"Compile: {c.get('compile_note', '')}; CPU time (user + system) of the whole process: cold "
-                  f"{_f(c.get('cold_process_cpu_s'), '.1f')} s, cached {_f(c.get('cached_process_cpu_s'), '.2f')} s.",
-                  ""]
-    lines += [f"`vnsim run` cached start-up {_f(c.get('vnsim_run_cached_startup_s'), '.2f')} s "
+    lines += [f"Cold compile {_f(c.get('cold_vnsim_run_s'), '.1f')} s (CPU {_f(c.get('cold_vnsim_run_cpu_s'), '.1f')} s; "
+              f"{c.get('cold_note', '')}; kernel cache indexes written: {len(c.get('kernel_cache_indexes', []))}). "
+              f"`vnsim run` cached start-up {_f(c.get('vnsim_run_cached_startup_s'), '.2f')} s "
               f"({c.get('vnsim_run_note', '')}; all: "
               f"{', '.join(f'{w:.2f}' for w in c.get('vnsim_run_cached_startup_walls_s', []))} s; CPU time "
               f"{', '.join(f'{w:.2f}' for w in c.get('vnsim_run_cached_startup_cpu_s', []))} s)."]
     if res.get("memory"):
-        lines += ["", "| paths (ST-markov) | horizon (s) | wall (s) | peak RSS (MiB) | ns/sample-step per thread |",
-                  "|---:|---:|---:|---:|---:|"]
+        lines += ["", "| paths (ST-markov) | horizon (s) | threads | wall (s) | peak RSS (MiB) | "
+                      "ns/sample-step per thread |", "|---:|---:|---:|---:|---:|---:|"]
         for r in res["memory"]:
-            lines.append(f"| {r['paths']:.0e} | {r['horizon_s']:g} | {r['wall_s']:.1f} | {r['peak_rss_MiB']:.0f} | "
-                         f"{r['ns_per_sample_step_per_thread']:.0f} |")
+            lines.append(f"| {r['paths']:.0e} | {r['horizon_s']:g} | {r['threads']} | {r['wall_s']:.1f} | "
+                         f"{r['peak_rss_MiB']:.0f} | {r['ns_per_sample_step_per_thread']:.1f} |")
         if res.get("memory_note"):
             lines.append(f"\n{res['memory_note']}.")
+    acc = res.get("accuracy")
+    if acc:
+        lines += ["", "| elementary function (vnsim.kernel) | arguments | max ulp | mean ulp | domain |",
+                  "|---|---:|---:|---:|---|"]
+        for name, r in acc["functions"].items():
+            lines.append(f"| {name} | {_f(r.get('n'), '.0e')} | {_f(r.get('max_ulp'), '.3f')} | "
+                         f"{_f(r.get('mean_ulp'), '.3f')} | {r.get('domain') or 'all'} |")
+        lines.append(f"\nAgainst mpmath, from `benchmarks/{'`, `benchmarks/'.join(acc['files'])}`.")
     if res.get("load_average"):
         lines += ["", "Load average (1, 5, 15 min) during the run, on a machine shared with other jobs: "
                   + "; ".join(f"{k} {_load(v)}" for k, v in res["load_average"].items()) + "."]
     if res.get("notes"):
         lines += [""] + [f"- {n}" for n in res["notes"]]
     return "\n".join(lines)
+
+
+def _c_reference(cr: dict) -> list[str]:
+    """The C reference's check, its timing against the fast engine and the `vnsim run` comparison."""
+    tm, cli = cr["timing"], cr["cli"]
+    builds = cr["time_builds"]
+    lines = ["| scalar C reference, same paths, same run | fast, 1 thread (ns/sample-step) | "
+             + " | ".join(f"C {b} | C time / fast time | same, CPU time" for b in builds) + " |",
+             "|---|---:|" + "---:|---:|---:|" * len(builds)]
+    for s in cr["schemes"]:
+        r = tm[s]
+        lines.append(f"| {s}, {tm['paths']} paths x {tm['horizon_s']:g} s, best of {tm['rounds']} alternating "
+                     f"rounds | {r['fast_1_thread']['ns_per_sample_step']:.1f} | "
+                     + " | ".join(f"{r[b]['ns_per_sample_step']:.1f} | **{r[b]['ratio_c_over_fast']:.2f}** | "
+                                  f"{r[b]['ratio_c_over_fast_cpu']:.2f}" for b in builds) + " |")
+    cmds = "; ".join(f"{b}: `{cr['builds'][b]['command']}`" for b in cr["builds"])
+    lines += ["", f"C reference: `{cr['source']}` ({next(iter(cr['builds'].values()))['compiler']}), built by the "
+                  f"benchmark: {cmds}. The libm builds are timed ({tm['note']})."]
+    for s in cr["schemes"]:
+        chk, var = cr["check"][s], cr["check_variant"][s]
+        per = "; ".join(f"{b}: " + ("equal to the bit" if not v["paths_differing"] else
+                                    f"**paths {v['paths_differing']} differ** (tracking error max rel. diff "
+                                    f"{v['max_rel_diff_tracking_error']:.2g}, final state "
+                                    f"{v['max_rel_diff_final_state']:.2g})") for b, v in chk["builds"].items())
+        pv = "; ".join(f"{b}: failed {v['failed_c']} / {var['failed_fast']} (C / fast), transmissions "
+                       f"{v['transmissions_c']} / {var['transmissions_fast']}, "
+                       + ("equal to the bit" if v["equal"] else "**differ**") for b, v in var["builds"].items())
+        lines += ["", f"{s}: the builds with vnsim's elementary functions against the fast engine, path by path on "
+                      f"{chk['paths']} paths ({chk['transmissions_fast']} transmissions: every time, R_k, U and "
+                      f"saturation; R_k counts, failures, tracking errors, final states): {per}. Variant "
+                      f"({var['variant']}, {var['paths']} paths, totals): {pv}."]
+    lines += ["", f"As a user runs it ({cli['note']}; {cli['pinned'] or 'not pinned'}): "
+                  + ", ".join(f"{k} {v:.1f} ns/path-step" for k, v in cli["ns_per_path_step"].items())
+                  + "; C time / `vnsim run` time "
+                  + ", ".join(f"{b} **{v:.2f}**" for b, v in cli["ratio_c_over_vnsim_run"].items()) + ".", ""]
+    return lines
 
 
 def _sources(src):

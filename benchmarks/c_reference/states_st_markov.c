@@ -36,7 +36,8 @@
  *   scheme=ST-markov|ET  the trigger (default ST-markov; ET reads sigma=, default 0.1591)
  *   first=P0 paths=N   paths P0 .. P0+N-1 (default 0, 100)
  *   repeat=K           simulate the paths K times, report the best wall time (default 1)
- *   log=P              also print path P's transmissions (t, R, U_before, saturated) as hex floats
+ *   log=P              also print path P's transmissions ("tx P t R U_before saturated", hex floats)
+ *   log=all            print every path's transmissions so, during the first repeat
  *   and any constant below by name (decimal or C99 hex float, e.g. c=0x1.ab...p+1); the
  *   defaults are states.toml's, bench.py passes the loaded scenario's values in hex.
  * Output: one line per path "path n_tx failed fail_code fail_time err_L err_alpha L_end alpha_end
@@ -267,6 +268,7 @@ typedef struct {
 typedef struct { double U, t_last, t_next, k, L_prev, a_prev, lost; int g; } Link;
 
 static FILE *logf_ = NULL;
+static long cur_path = 0; /* the path being simulated (transmission logs) */
 
 static void transmission(double t, double *x, Link *lk, uint64_t key_ch, Acc *acc, int P) {
     double L = x[0], a = x[1], u[PACKETS_MAX + 1];
@@ -294,7 +296,7 @@ static void transmission(double t, double *x, Link *lk, uint64_t key_ch, Acc *ac
         long hb = (long)floor(gap / 0.01 + BOOK_EPS);
         acc->hist[hb < 10 ? hb : 10] += 1;
     }
-    if (logf_) fprintf(logf_, "tx %a %d %a %d\n", t, R, U_k, sat);
+    if (logf_) fprintf(logf_, "tx %ld %a %d %a %d\n", cur_path, t, R, U_k, sat);
     lk->U = U_new;
     lk->t_last = t;
     lk->t_next = t_next;
@@ -326,6 +328,7 @@ static int simulate_path(uint64_t path, Acc *acc, double *env_min, double *env_m
     const long N = (long)n_steps, m = (long)stab_m;
     const int P = (int)packets;
     const double sp[2] = {Ld, alphad};
+    cur_path = (long)path;
     double x[3] = {L0, alpha0, 0.0}; /* L, alpha, alpha_hat (initial estimate 0) */
     uint64_t key_ch = key_scalar((uint64_t)seed, path, STREAM_CHANNEL);
     Link lk = {U0, 0.0, 0.0, 0.0, x[0], x[1], 0.0, 0};
@@ -399,6 +402,7 @@ static double now(clockid_t clock) {
 
 int main(int argc, char **argv) {
     long first = 0, n_paths = 100, repeat = 1, log_path = -1;
+    int log_all = 0;
     for (int i = 1; i < argc; i++) {
         char *eq = strchr(argv[i], '=');
         if (!eq) { fprintf(stderr, "argument %s: expected key=value\n", argv[i]); return 2; }
@@ -407,7 +411,11 @@ int main(int argc, char **argv) {
         if (!strcmp(k, "first")) { first = atol(v); continue; }
         if (!strcmp(k, "paths")) { n_paths = atol(v); continue; }
         if (!strcmp(k, "repeat")) { repeat = atol(v); continue; }
-        if (!strcmp(k, "log")) { log_path = atol(v); continue; }
+        if (!strcmp(k, "log")) {
+            if (!strcmp(v, "all")) log_all = 1;
+            else log_path = atol(v);
+            continue;
+        }
         if (!strcmp(k, "scheme")) {
             if (strcmp(v, "ST-markov") && strcmp(v, "ET")) {
                 fprintf(stderr, "scheme: ST-markov or ET, not %s\n", v);
@@ -436,6 +444,7 @@ int main(int argc, char **argv) {
     double best = INFINITY, best_cpu = INFINITY;
     for (long r = 0; r < repeat; r++) {
         for (long i = 0; i < 2 * (N + 1); i++) { env_min[i] = INFINITY; env_max[i] = -INFINITY; }
+        logf_ = (log_all && r == 0) ? stdout : NULL;
         double t0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_PROCESS_CPUTIME_ID);
         for (long p = 0; p < n_paths; p++) {
             Acc *a = &acc[p];
@@ -450,6 +459,7 @@ int main(int argc, char **argv) {
             code[p] = simulate_path((uint64_t)(first + p), a, env_min, env_max, &fail_time[p], &final[2 * p]);
         }
         double wall = now(CLOCK_MONOTONIC) - t0, cpu = now(CLOCK_PROCESS_CPUTIME_ID) - c0;
+        logf_ = NULL;
         if (wall < best) best = wall;
         if (cpu < best_cpu) best_cpu = cpu;
     }
