@@ -1,7 +1,7 @@
 """Speed, compile time and memory of the fast engine, against a scalar C reference, the reference engine and solve_ivp.
 
-Run ``python benchmarks/bench.py`` (full mode, about 5–10 minutes on 2 idle cores; it measures
-1e6 ST-markov paths only where 1e5 paths say that takes at most ``--million-budget`` seconds,
+Run ``python benchmarks/bench.py`` (full mode, about 6–12 minutes on 2 idle cores; it measures
+1e6 ST-markov paths only where 1e5 paths say that takes at most ``--million-budget`` = 300 seconds,
 else it extrapolates from 1e5, marked so) or ``python benchmarks/bench.py --quick`` (a few
 minutes: fewer paths, shorter horizons, each marked in the results). Writes
 ``benchmarks/results.json``; ``benchmarks/table.py`` renders it as the README's table, with the
@@ -33,7 +33,7 @@ a temporary directory, four ways:
   ``NUMBA_NUM_THREADS=1``), warm numba cache, the whole process (start-up, writing the results)
   against the whole C process on the same paths, alternating.
 
-(b) The reference engine (NumPy, vectorised over the paths of a chunk).
+(b) The reference engine (NumPy, vectorised over the paths of a chunk: 100 paths over 2 s).
 
 (c) What a SciPy user would write: per path, ``solve_ivp`` (RK45, rtol 1e-6, atol 1e-9) from
 one transmission to the next, the same blocks at each ``t_k`` (the SPEC 4 sequence
@@ -154,7 +154,8 @@ def bench_fast(scn, runs, repeat):
         row = {}
         for trig in scn.triggers:
             wall, stats = best_of(lambda: fast.run_scheme(scn, trig, runs=runs), repeat)
-            row[trig.name] = rate(wall, runs, scn) | {"transmissions_per_run": stats.transmissions / max(stats.survivors, 1)}
+            per_run = stats.transmissions / max(stats.survivors, 1)
+            row[trig.name] = rate(wall, runs, scn) | {"transmissions_per_run": per_run}
         row["all_triggers_wall_s"] = sum(r["wall_s"] for r in row.values())
         row["numba_threads"] = numba.get_num_threads()
         out[str(threads)] = row
@@ -655,8 +656,8 @@ def bench_memory(counts, horizon, trigger="ST-markov"):
 
 
 def million(memory, target_paths=1_000_000, target_horizon=10.0):
-    """Wall time of ``target_paths`` ST-markov paths × ``target_horizon`` s: measured, or extrapolated linearly from the
-    largest run (marked so)."""
+    """Wall time of ``target_paths`` ST-markov paths × ``target_horizon`` s: measured, or extrapolated linearly
+    from the largest run (marked so)."""
     if not memory:
         return None
     big = max(memory, key=lambda r: (r["paths"] * r["horizon_s"], r["paths"]))
@@ -749,8 +750,10 @@ def headline(res) -> list[dict]:
         row(f"C {bld}, same paths, whole process (ns/path-step)", get(cli, "ns_per_path_step", bld))
         row(f"C time / `vnsim run` time, C {bld}", get(cli, "ratio_c_over_vnsim_run", bld), None, ">= 3",
             "issue 22: 0.33 with C -O3 -march=native" if bld == "libm-O3-native" else None)
-    how = ("measured" if mil.get("measured") else
-           f"EXTRAPOLATED from {mil.get('from_paths', 0):.0e} paths x {mil.get('from_horizon_s', 0):g} s") if mil else ""
+    how = ""
+    if mil:
+        how = ("measured" if mil.get("measured") else
+               f"EXTRAPOLATED from {mil.get('from_paths', 0):.0e} paths x {mil.get('from_horizon_s', 0):g} s")
     row(f"1e6 ST-markov paths x 10 s, {mil.get('threads', '?')} threads (s, {how})", mil.get("wall_s"),
         b.get("million_s"), "<= 150",
         f"before: extrapolated from {b['million_from_paths']:.0e} paths" if b.get("million_from_paths") else None)
@@ -786,7 +789,8 @@ def machine():
             "scipy": scipy.__version__, "numba": numba.__version__,
             "numba_num_threads": numba.config.NUMBA_NUM_THREADS, "numba_threading_layer": layer,
             "load_average_at_start": LOAD.get("start"), "llvm_cpu": llvm.get_host_cpu_name(),
-            "kernel": "groups of paths in SIMD lockstep (lanes), blocks of paths on numba's threads; vnsim's own elementary functions"}
+            "kernel": "groups of paths in SIMD lockstep (lanes), blocks of paths on numba's threads; "
+                      "vnsim's own elementary functions"}
 
 
 def source_state() -> dict:
@@ -824,7 +828,7 @@ def main(argv=None):
     res["c_reference"] = bench_c(scn, runs=100 if q else 1000, rounds=2 if q else 5,
                                  n_check=a.check_paths or (10 if q else 20), n_variant=100,
                                  cli_paths=1000 if q else 10_000, cli_rounds=1 if q else 2)
-    ref_scn = dataclasses.replace(scn, horizon=2.0) if q else scn
+    ref_scn = dataclasses.replace(scn, horizon=2.0)  # ns per sample-step; the full horizon took minutes
     res["reference"] = bench_reference(ref_scn, runs=100)
     ivp_scn = dataclasses.replace(scn, horizon=1.0 if q else 10.0)
     res["solve_ivp"] = bench_solve_ivp(ivp_scn, {"self": 1 if q else 3, "periodic": 1 if q else 3,
@@ -858,7 +862,7 @@ def main(argv=None):
     cr = res["c_reference"]
     res["notes"] = [
         "fast: %d paths per trigger, best of %d" % (fast_runs, 1 if q else 3),
-        "reference: 100 paths vectorised in one chunk" + (" over 2 s (quick)" if q else ""),
+        "reference: 100 paths vectorised in one chunk over 2 s",
         "solve_ivp: " + ("1 path over 1 s per trigger (quick)" if q else "3 paths (ET: 2) over 10 s per trigger"),
         "C vs fast: %d paths x 10 s, best of %d alternating rounds; `vnsim run` vs C: %d paths, best of %d rounds; "
         "the machine may be shared, see load_average" % (cr["timing"]["paths"], cr["timing"]["rounds"],

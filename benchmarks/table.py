@@ -47,10 +47,11 @@ def render(res: dict) -> str:
                      f"{sp['vs_reference']:.0f}x | {sp['vs_solve_ivp']:.0f}x | {f2['path_s_per_s']:.3g} |")
     lines += ["", "ns/sample-step of 2 threads is wall time per sample-step (both cores together).", ""]
     cr = res.get("c_reference")
-    if cr:
+    if cr and "timing" in cr:  # an older results.json (one C scheme, no timing table) has none
         lines += _c_reference(cr)
     c = res["compile"]
-    lines += [f"Cold compile {_f(c.get('cold_vnsim_run_s'), '.1f')} s (CPU {_f(c.get('cold_vnsim_run_cpu_s'), '.1f')} s; "
+    lines += [f"Cold compile {_f(c.get('cold_vnsim_run_s'), '.1f')} s "
+              f"(CPU {_f(c.get('cold_vnsim_run_cpu_s'), '.1f')} s; "
               f"{c.get('cold_note', '')}; kernel cache indexes written: {len(c.get('kernel_cache_indexes', []))}). "
               f"`vnsim run` cached start-up {_f(c.get('vnsim_run_cached_startup_s'), '.2f')} s "
               f"({c.get('vnsim_run_note', '')}; all: "

@@ -1,4 +1,4 @@
-"""benchmarks/c_reference/vnsim_elementary.h: the C port of vnsim's elementary functions equals the Python ones bit for bit.
+"""benchmarks/c_reference/vnsim_elementary.h, the C port of vnsim's elementary functions, equals them bit for bit.
 
 The C reference of the benchmark (``states_st_markov.c -DVNSIM_OWN_MATH``) checks itself against
 the engines path by path; that only holds if its sin, cos, exp, … are vnsim's to the last bit.
