@@ -256,19 +256,21 @@ def _bits_equal(a, b) -> bool:
     return bool(np.all(both_nan | (a.view(np.uint64) == b.view(np.uint64))))
 
 
-def check_c(exes, scn, trig, n_paths):
-    """Paths ``0..n_paths-1`` of each C build in ``exes`` against the fast engine, one path at a time, to the bit."""
-    from vnsim.engine import fast
+def check_c(exes, scn, trig, n_paths, engine=None):
+    """Paths ``0..n_paths-1`` of each C build in ``exes`` against ``engine`` (a module with ``run_chunk``; default
+    the fast engine), one path at a time, to the bit."""
+    if engine is None:
+        from vnsim.engine import fast as engine
     scn_s = dataclasses.replace(scn, sample_paths=n_paths)  # every path keeps its transmission log
     mine = []
     for p in range(n_paths):
-        s = fast.run_chunk(scn_s, trig, np.array([p]))
+        s = engine.run_chunk(scn_s, trig, np.array([p]))
         smp = s.samples[0]
         mine.append({"tx": smp["tx"], "failed": bool(smp["failed"]), "fail_time": smp["fail_time"],
                      "R_counts": [int(r) for r in s.R_counts], "err": s.err_sum, "final": s.final_min})
     args = c_arguments(scn, trig)
-    out = {"paths": n_paths, "transmissions_fast": int(sum(len(m["tx"]) for m in mine)),
-           "failed_fast": int(sum(m["failed"] for m in mine)), "builds": {}}
+    out = {"paths": n_paths, "engine": engine.__name__, "transmissions_engine": int(sum(len(m["tx"]) for m in mine)),
+           "failed_engine": int(sum(m["failed"] for m in mine)), "builds": {}}
     for name, exe in exes.items():
         rows, _, tx = run_c(exe, args, 0, n_paths, log="all")
         differ = set()

@@ -107,7 +107,7 @@ def _c_reference(cr: dict) -> list[str]:
                        f"{v['transmissions_c']} / {var['transmissions_fast']}, "
                        + ("equal to the bit" if v["equal"] else "**differ**") for b, v in var["builds"].items())
         lines += ["", f"{s}: the builds with vnsim's elementary functions against the fast engine, path by path on "
-                      f"{chk['paths']} paths ({chk['transmissions_fast']} transmissions: every time, R_k, U and "
+                      f"{chk['paths']} paths ({chk['transmissions_engine']} transmissions: every time, R_k, U and "
                       f"saturation; R_k counts, failures, tracking errors, final states): {per}. Variant "
                       f"({var['variant']}, {var['paths']} paths, totals): {pv}."]
     lines += ["", f"As a user runs it ({cli['note']}; {cli['pinned'] or 'not pinned'}): "

@@ -89,3 +89,24 @@ def test_c_equals_python_bitwise(name, build, drivers, tmp_path):
                               f"Python {want[differ[0]]!r}")
     # the comparison can fail: the results are not all one value (and NaN, inf, ±0 all occur)
     assert np.unique(want[np.isfinite(want)]).size > 1000
+
+
+@pytest.mark.parametrize("scheme", ["ST-markov", "ET"])
+def test_c_reference_own_math_equals_the_engine(scheme, tmp_path):
+    """``states_st_markov.c -DVNSIM_OWN_MATH`` gives the reference engine's transmissions (times, R_k, U), failures,
+    tracking errors and final states to the bit (1 path x 0.5 s; the benchmark checks 20 x 10 s against fast)."""
+    import dataclasses
+
+    from vnsim.engine import reference
+    bspec = importlib.util.spec_from_file_location("bench", ROOT / "benchmarks" / "bench.py")
+    bench = importlib.util.module_from_spec(bspec)
+    bspec.loader.exec_module(bench)
+    exe, _ = bench.build_c(tmp_path, "own-O2")
+    scn, _ = bench.states_scenario()
+    scn = dataclasses.replace(scn, horizon=0.5)
+    trig = next(t for t in scn.triggers if t.name == scheme)
+    out = bench.check_c({"own-O2": exe}, scn, trig, 1, engine=reference)
+    assert out["transmissions_engine"] >= 3  # the check compares something
+    b = out["builds"]["own-O2"]
+    assert b["paths_compared"] == 1 and b["paths_differing"] == [], b
+    assert out["equal_to_the_bit"]
