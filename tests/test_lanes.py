@@ -149,3 +149,47 @@ def test_golden_bits(trigger):
     expected = GOLDEN[trigger.name]
     got = golden_bits(scenario(), trigger)
     assert got == expected, f"golden bits of {trigger.name} changed: {got}"
+
+
+# --- first run: the compile notice and `vnsim warmup` ---------------------------------------------
+def test_compile_notice_names_the_variant_once(monkeypatch):
+    """Before a kernel compiles, one line names what is compiled; once per variant and process."""
+    said = []
+    monkeypatch.setattr(fast, "COMPILE_NOTICE", said.append)
+    monkeypatch.setattr(fast, "_NOTICED", set())
+    monkeypatch.setattr(fast, "cached_on_disk", lambda dispatcher: False)
+    scn = scenario()
+    k = fast.kernel(scn, ST)
+    fast._notice_compile(scn, ST, k)
+    fast._notice_compile(scn, ET, fast.kernel(scn, ET))  # the same kernel serves ET: no second line
+    assert len(said) == 1
+    assert said[0].startswith("compiling kernels for alpha-L × gilbert-elliott × (self, event, periodic)")
+    assert "first run only" in said[0] and "vnsim warmup" in said[0]
+
+
+def test_no_notice_when_numba_has_the_kernel_on_disk(monkeypatch):
+    said = []
+    monkeypatch.setattr(fast, "COMPILE_NOTICE", said.append)
+    monkeypatch.setattr(fast, "_NOTICED", set())
+    monkeypatch.setattr(fast, "cached_on_disk", lambda dispatcher: True)
+    scn = scenario()
+    fast._notice_compile(scn, ST, fast.kernel(scn, ST))
+    assert said == []
+
+
+def test_cached_on_disk_reads_numba_s_index():
+    """After a run of a package scenario numba holds its kernel on disk (the private index we read
+    is there, in the numba range pyproject.toml pins); a user's block is never cached."""
+    scn = scenario()
+    fast.run_chunk(scn, ST, [0])
+    assert fast.cached_on_disk(fast.kernel(scn, ST))
+
+
+@pytest.mark.slow
+def test_warmup_compiles_each_variant_once_and_then_loads_it():
+    """``fast.warmup`` runs every distinct kernel of a scenario once: fig:states has one (three kinds)."""
+    scn = scenario()
+    out = fast.warmup(scn)
+    assert [v for v, _, _ in out] == ["alpha-L × gilbert-elliott × (self, event, periodic)"]
+    again = fast.warmup(scn)
+    assert again[0][1] is False  # loaded, not compiled

@@ -632,6 +632,7 @@ def cached_on_disk(dispatcher) -> bool:
 
 def variant_name(scn: Scenario, trigger) -> str:
     """The kernel variant of ``scn`` and ``trigger`` in words, e.g. ``alpha-L × gilbert-elliott × (self, event, periodic)``."""
+    import vnsim.config  # noqa: F401 (registers the shipped kinds)
     from vnsim import registry
 
     def tag(family, cls):
