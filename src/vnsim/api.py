@@ -21,7 +21,7 @@ import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-from vnsim.config import ConfigError, ScenarioConfig, parse_config, read_toml, resolve_scenario
+from vnsim.config import ConfigError, ScenarioConfig, did_you_mean, parse_config, read_toml, resolve_scenario
 from vnsim.metrics import SchemeStats
 from vnsim.scenario import Scenario
 
@@ -62,7 +62,8 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | None) -> dict:
         parts = str(key).split(".")
         table, value = parts[0], _plain(value)
         if table not in tables or any(p == "" for p in parts):
-            raise ConfigError(f"override {key!r}: unknown table {table!r}; allowed: {', '.join(tables)}")
+            raise ConfigError(f"override {key!r}: unknown table {table!r}; allowed: {', '.join(tables)}"
+                              + did_you_mean(table, tables))
         if len(parts) == 1:
             data[table] = value
             continue
@@ -75,7 +76,8 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | None) -> dict:
                 if isinstance(triggers, list) else []
             if not hits:
                 known = [t.get("name") for t in triggers if isinstance(t, dict)] if isinstance(triggers, list) else []
-                raise ConfigError(f"override {key!r}: no trigger named {name!r}; triggers: {known}")
+                raise ConfigError(f"override {key!r}: no trigger named {name!r}; triggers: {known}"
+                                  + did_you_mean(name, [k for k in known if k]))
             for t in hits:
                 t[leaf] = value
             continue
@@ -110,17 +112,18 @@ def load_scenario(source, runs: int | None = None, overrides: Mapping[str, objec
     ConfigError
         one line naming the key, as for a scenario file.
     """
+    text = None
     if isinstance(source, Mapping):
         data, label = dict(source), "<scenario>"
     else:
         path = resolve_scenario(source)
-        data, label = read_toml(path), str(path)
+        (data, text), label = read_toml(path, with_text=True), str(path)
     overrides = dict(overrides or {})
     if runs is not None:
         overrides["scenario.runs"] = runs
     if overrides:
         data = apply_overrides(data, overrides)
-    return parse_config(data, label).build()
+    return parse_config(data, label, text).build()
 
 
 # --- engines --------------------------------------------------------------------------------------
@@ -166,7 +169,8 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     chunk : paths per chunk; by default chunks are sized to take about a second of wall time
         (:func:`vnsim.engine.run_in_chunks`), so Ctrl-C is answered within about a second and
         keeps every finished path; results do not depend on it
-    progress : show a progress bar on stderr (only when it is a terminal)
+    progress : show progress on stderr: a bar on a terminal or in Jupyter, elsewhere (a log, CI)
+        a plain line every ~5 s with runs done, rate and ETA (:mod:`vnsim.progress`)
     on_chunk : ``on_chunk(name, stats_so_far, chunk_stats)`` after every chunk of scheme
         ``name``, once the chunk is kept; raising ``KeyboardInterrupt`` there stops like Ctrl-C
     ci_target : ``{metric: 95% CI half-width}``, e.g. ``{"tracking_error.alpha_deg": 0.05}``: run each
@@ -200,7 +204,12 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
         raise ValueError("max_runs, block: only with ci_target (without it every scheme runs scn.runs paths)")
     stats: dict[str, SchemeStats] = {}
     partial = False
-    show = progress and sys.stderr.isatty()
+    from vnsim import progress as prog
+
+    how = prog.mode(progress)
+    show = how == "bar"
+    n_total = scn.runs * len(scn.triggers) if targets is None else None
+    lines = prog.PlainProgress("runs", n_total) if how == "lines" else None
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=Console(stderr=True), transient=True, disable=not show) as bar:
         total = scn.runs if targets is None else (max_runs or DEFAULT_MAX_RUNS)
@@ -210,6 +219,9 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
                 def keep(so_far, part, name=trig.name):
                     stats[name] = so_far
                     bar.advance(tasks[name], part.runs)
+                    if lines is not None:
+                        lines.label = f"{name}: runs"
+                        lines.advance(part.runs)
                     if on_chunk is not None:
                         on_chunk(name, so_far, part)
 
@@ -222,6 +234,8 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
             partial = True
             for s in stats.values():
                 s.partial = True
+    if lines is not None:
+        lines.close()
     return SimulationResult(scn, stats, used, partial)
 
 

@@ -16,7 +16,7 @@ from vnsim import api
 from vnsim.terminal import console, err_console, fail, warn  # noqa: F401 (err_console: used by commands)
 from vnsim.config import MAX_RUNS, ConfigError, bundled_dir, bundled_scenarios, read_config
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""

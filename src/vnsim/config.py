@@ -7,8 +7,11 @@ given in degrees at this edge (keys ending ``_deg``) and radians inside.
 
 from __future__ import annotations
 
+import difflib
 import math
+import re
 import tomllib
+import typing
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
@@ -26,6 +29,13 @@ from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
 class ConfigError(ValueError):
     """A scenario file that cannot be used; the message names the key."""
+
+
+def did_you_mean(word, choices) -> str:
+    """``"; did you mean 'x'?"`` for the choice closest to a mistyped ``word`` (difflib), else ``""``."""
+    by_lower = {str(c).lower(): str(c) for c in choices}  # case-insensitive: 'Et' finds 'ET'
+    close = difflib.get_close_matches(str(word).lower(), list(by_lower), n=1, cutoff=0.6)
+    return f"; did you mean {by_lower[close[0]]!r}?" if close else ""
 
 
 class _Strict(BaseModel):
@@ -451,16 +461,76 @@ def _loc(loc) -> str:
     return out or "(top level)"
 
 
-def format_validation_error(exc: ValidationError) -> str:
-    """One line per problem: ``key: what is wrong (got VALUE)``."""
+def _models_in(annotation) -> list:
+    """Every pydantic model inside a field's annotation (through unions, lists, ``Annotated``)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [m for a in typing.get_args(annotation) for m in _models_in(a)]
+
+
+def _keys_at(loc) -> list[str]:
+    """The keys the table at ``loc`` (a pydantic error location, tags included) accepts."""
+    models: list = [ScenarioConfig]
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        tagged = [m for m in models if any(typing.get_origin(f.annotation) is Literal
+                                           and part in typing.get_args(f.annotation)
+                                           for f in m.model_fields.values())]
+        if tagged and part in registry.all_tags():
+            models = tagged
+            continue
+        models = [x for m in models if part in m.model_fields for x in _models_in(m.model_fields[part].annotation)]
+    return sorted({k for m in models for k in m.model_fields})
+
+
+def _key_line(text: str | None, key: str) -> int | None:
+    """The line (1-based) of the TOML text where the dotted ``key`` is set, if it can be found.
+
+    tomllib keeps no positions, so the line is found in the text: a line ``leaf = ...`` under a
+    header of the key's table (a key's own table header ``[leaf]`` for a table), else the first
+    ``leaf = ...`` anywhere.
+    """
+    if not text:
+        return None
+    parts = [p for p in re.split(r"\.|\[\d+\]", key) if p]
+    if not parts:
+        return None
+    leaf, table = parts[-1], parts[0] if len(parts) > 1 else None
+    assign = re.compile(rf"""^\s*(["']?){re.escape(leaf)}\1\s*=""")
+    header = re.compile(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?")
+    current, first = None, None
+    for n, line in enumerate(text.splitlines(), 1):
+        h = header.match(line)
+        if h:
+            current = h.group(1).split(".")
+            if table is None and current[-1] == leaf:
+                return n
+            continue
+        if assign.match(line):
+            if table is None or (current and current[0] == table):
+                return n
+            first = first or n
+    return first
+
+
+def format_validation_error(exc: ValidationError, text: str | None = None) -> str:
+    """One line per problem: ``key: what is wrong (got VALUE)``; with the file's ``text``, its line."""
     by_key: dict[str, list[str]] = {}
     for err in exc.errors():
         key = _loc(err["loc"])
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
-            msg = "unknown key"
+            leaf = err["loc"][-1]
+            msg = "unknown key" + did_you_mean(leaf, _keys_at(err["loc"][:-1]))
+            line = _key_line(text, key)
+            if line is not None:
+                msg += f" (line {line})"
         elif err["type"] == "union_tag_invalid":
-            msg = f"unknown value {err['input'].get(err['ctx']['discriminator'].strip(chr(39)), '?')!r}; allowed: {err['ctx']['expected_tags']}"
+            bad = err['input'].get(err['ctx']['discriminator'].strip(chr(39)), '?')
+            family = registry.family_of_table(key.split("[")[0].split(".")[0])
+            msg = (f"unknown value {bad!r}; allowed: {err['ctx']['expected_tags']}"
+                   + (did_you_mean(bad, registry.tags(family)) if family else ""))
         elif err["type"] == "union_tag_not_found":
             tag = err["ctx"]["discriminator"].strip("'")
             family = registry.family_of_table(key.split("[")[0].split(".")[0])
@@ -477,31 +547,45 @@ def format_validation_error(exc: ValidationError) -> str:
                      for k, v in by_key.items())
 
 
-def parse_config(data: dict, source: str = "<scenario>") -> ScenarioConfig:
-    """Validate a parsed TOML document."""
+def parse_config(data: dict, source: str = "<scenario>", text: str | None = None) -> ScenarioConfig:
+    """Validate a parsed TOML document (``text``: the file's text, so an unknown key gets its line)."""
     try:
         return ScenarioConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(f"{source}: {format_validation_error(exc)}") from None
+        raise ConfigError(f"{source}: {format_validation_error(exc, text)}") from None
 
 
 def read_config(path: str | Path) -> ScenarioConfig:
     """Read and validate a scenario file; every problem raises :class:`ConfigError`."""
-    return parse_config(read_toml(path), str(Path(path)))
+    data, text = read_toml(path, with_text=True)
+    return parse_config(data, str(Path(path)), text)
 
 
-def read_toml(path: str | Path) -> dict:
-    """The parsed TOML document of a scenario file, not yet validated (:class:`ConfigError` if unreadable)."""
+def bundled_names() -> list[str]:
+    """The names of the bundled scenarios (``paper/states``), as ``vnsim run`` accepts them."""
+    return [str(p.relative_to(bundled_dir()).with_suffix("")) for p in bundled_scenarios()]
+
+
+def read_toml(path: str | Path, with_text: bool = False):
+    """The parsed TOML document of a scenario file, not yet validated (:class:`ConfigError` if unreadable).
+
+    With ``with_text``, ``(document, text)``. A name that is neither a file nor a bundled
+    scenario gets the closest bundled name (difflib) and a pointer to ``vnsim scenarios``.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not TOML
+    except FileNotFoundError:
+        hint = did_you_mean(str(path).removesuffix(".toml"), bundled_names())
+        raise ConfigError(f"cannot read scenario file {str(path)!r}: no such file, and no bundled scenario of that "
+                          f"name{hint} ('vnsim scenarios' lists the bundled names)") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read scenario file {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except tomllib.TOMLDecodeError as exc:  # tomllib's message ends "(at line L, column C)"
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return data
+    return (data, text) if with_text else data
 
 
 def load_scenario(path: str | Path, runs: int | None = None) -> Scenario:
