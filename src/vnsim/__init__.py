@@ -8,17 +8,30 @@ The library API (:mod:`vnsim.api`)::
     res.summary(); res.save("out/")
 """
 
-__all__ = ["ConfigError", "EngineError", "Scenario", "SchemeResult", "SimulationResult", "load_scenario",
-           "load_sweep", "simulate"]
+__all__ = ["ConfigError", "EngineError", "Scenario", "SchemeResult", "SimulationResult", "__version__",
+           "load_result", "load_scenario", "load_sweep", "simulate"]
 
 #: Where each public name lives. Imported on first use (PEP 562): ``import vnsim`` stays instant,
 #: so the ``vnsim`` command (:mod:`vnsim.__main__`) catches a Ctrl-C during its heavy imports.
 _LAZY = {"ConfigError": "vnsim.config", "EngineError": "vnsim.api", "Scenario": "vnsim.scenario",
          "SchemeResult": "vnsim.api", "SimulationResult": "vnsim.api", "load_scenario": "vnsim.api",
-         "simulate": "vnsim.api", "load_sweep": "vnsim.experiments.sweep"}
+         "simulate": "vnsim.api", "load_sweep": "vnsim.experiments.sweep", "load_result": "vnsim.results"}
+
+
+def _version() -> str:
+    """The installed distribution's version (package metadata); ``0+unknown`` from a bare source tree."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("vnsim")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
 
 
 def __getattr__(name):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     if name in _LAZY:
         import importlib
 

@@ -18,6 +18,47 @@ from vnsim.config import MAX_RUNS, ConfigError, bundled_dir, bundled_scenarios, 
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
+def _version_callback(value: bool):
+    if value:
+        from vnsim import __version__
+
+        console.print(f"vnsim {__version__}", highlight=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True,
+                                       help="Print the version of vnsim and exit.")):
+    """Self-triggered vehicular networked systems over state-dependent bursty fading channels."""
+
+
+#: ``--set`` and ``--seed`` of run, sweep and design (one help text for the three).
+SET_HELP = ("KEY=VALUE (repeatable): set a scenario key before validation, as the API's overrides do: "
+            "a dotted key (vehicle.alphad_deg=30, trigger.ET.sigma=0.2, channel.model=ideal); VALUE is read "
+            "as a TOML value (30, 0.2, true, [1, 2], \"text\"), else as text.")
+SEED_HELP = "Set [scenario] seed (the same as --set scenario.seed=N)."
+
+
+def parse_sets(items: Optional[list[str]], seed: Optional[int] = None) -> dict:
+    """The overrides of ``--set KEY=VALUE`` items and ``--seed`` (VALUE a TOML value, else text)."""
+    import tomllib
+
+    out: dict = {}
+    for item in items or ():
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            fail(f"--set {item!r}: expected KEY=VALUE, e.g. --set vehicle.alphad_deg=30")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()  # a bare word: channel.model=ideal
+        out[key] = value
+    if seed is not None:
+        out["scenario.seed"] = seed
+    return out
+
+
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
     try:
@@ -78,6 +119,9 @@ def run(
         show_default=False),
     max_runs: Optional[int] = typer.Option(None, "--max-runs", min=1, max=MAX_RUNS,
                                            help="With --ci-target: the most runs per scheme (default 100000)."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP, show_default=False),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help=SEED_HELP),
+    plot: bool = typer.Option(False, "--plot", help="Also draw OUT/summary.png (the same as vnsim plot OUT)."),
 ):
     """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT.
 
@@ -92,7 +136,7 @@ def run(
 
     if engine not in api.ENGINES:
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
-    scn = _load(scenario, runs)
+    scn = _load(scenario, runs, parse_sets(set_, seed))
     try:
         _, used = api.choose_engine(scn, engine)
     except api.EngineError as exc:
@@ -160,22 +204,36 @@ def _kinds_table() -> Table:
     """Every model, channel and trigger kind a scenario file can name (from :mod:`vnsim.registry`)."""
     from vnsim import registry
 
-    t = Table(title="kinds a scenario file can name")
+    from vnsim.config import key_doc
+
+    t = Table(title="kinds a scenario file can name (keys: default and unit; required: no default)")
     for col in ("table", "tag", "block", "keys", "description"):
         t.add_column(col)
     for k in registry.kinds():
         tag_key = registry.FAMILIES[k.family][1]
         t.add_row(escape(f"[{k.table}]" if k.family != "trigger" else "[[trigger]]"), f'{tag_key} = "{k.tag}"',
-                  k.block.__name__, escape(", ".join(k.keys)), escape(k.description))
+                  k.block.__name__, escape("\n".join(key_doc(k.schema, key) for key in k.keys)), escape(k.description))
     return t
 
 
 @app.command()
 def scenarios(
     kinds: bool = typer.Option(False, "--kinds", help="Also list the model, channel and trigger kinds "
-                                                      "(TOML tag, block, keys)."),
+                                                      "(TOML tag, block, keys with defaults and units)."),
+    show: Optional[str] = typer.Option(None, "--show", metavar="NAME",
+                                       help="Print bundled scenario NAME's TOML (a template: vnsim scenarios "
+                                            "--show paper/states > my.toml)."),
 ):
     """List the bundled scenarios (and, with --kinds, every kind a scenario file can name)."""
+    if show is not None:
+        from vnsim.config import bundled_names, did_you_mean
+
+        name = show.removesuffix(".toml")
+        if name not in bundled_names():
+            fail(f"--show {show!r}: no bundled scenario of that name (bundled: {', '.join(bundled_names())})"
+                 f"{did_you_mean(name, bundled_names())}")
+        sys.stdout.write((bundled_dir() / f"{name}.toml").read_text(encoding="utf-8-sig"))
+        return
     t = Table(title=f"bundled scenarios ({bundled_dir()})")
     t.add_column("name")
     t.add_column("description")
@@ -193,18 +251,28 @@ def scenarios(
         console.print(_kinds_table())
 
 
+def _sdebb_cell(G: str, holds: bool, G_sdebb: float) -> str:
+    """The SD-EBB column of ``vnsim design``: a scheme with ``G = "markov"`` does not use the bound."""
+    verdict = "holds" if holds else f"VIOLATED (G_sdebb={G_sdebb:.3g})"
+    if G != "sdebb":
+        return f"not used by this scheme (bound {'holds' if holds else 'violated'} here)"
+    return verdict
+
+
 @app.command()
 def design(
     scenario: str = typer.Argument(..., help="Scenario TOML file, or a bundled name."),
     calibrate_c: Optional[float] = typer.Option(None, "--calibrate-c", min=1e-9,
                                                 help="Solve for the margin c that makes the first interval equal T (s)."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP, show_default=False),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help=SEED_HELP),
 ):
     """Design quantities of each self-triggered trigger: G, T, Ω_x and the SD-EBB check at x(0) and the set-point."""
     from vnsim.theory import calibrate_c as calib
     from vnsim.theory import check_sdebb, exact_G
     from vnsim.triggers import SelfTriggered
 
-    scn = _load(scenario)
+    scn = _load(scenario, overrides=parse_sets(set_, seed))
     m, ch = scn.model, scn.channel
     x0 = m.initial_state()[None, :]
     L0, a0 = (float(v[0]) for v in m.channel_state(x0))
@@ -227,7 +295,7 @@ def design(
             chk = check_sdebb(tr.sdebb, ch, L, a)
             t.add_row(tr.name, tr.G, f"{tr.L_e:.4g}", f"{tr.rho:.4g}", f"{tr.c:.4g}", label, f"{G:.4g}",
                       f"{float(exact_G(ch, L, a)):.4g}",
-                      "holds" if chk.holds else f"VIOLATED (G_sdebb={float(chk.G_sdebb[0]):.3g})",
+                      _sdebb_cell(tr.G, chk.holds, float(chk.G_sdebb[0])),
                       "no" if outside[0] else "yes", f"{float(tn[0]):.4g}")
     console.print(t)
     if calibrate_c is not None:
@@ -264,6 +332,16 @@ def reproduce(
     do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
 
 
+def sweep_line(res) -> str:
+    """The closing line of ``vnsim sweep``; the task time is this run's, never that of reused tasks."""
+    head = f"{res.status}: {res.reused} tasks reused, {res.computed} computed, {len(res.failed)} failed, of {res.tasks}"
+    if not (res.computed or res.failed):
+        spent = f"{res.wall_s:.1f} s wall, nothing computed (every task was reused)"
+    else:  # the sweep's task time sums every task's recorded time, reused ones included
+        spent = f"{res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks" + (" (reused ones included)" if res.reused else "")
+    return f"{head}; {spent}; wrote {res.out}/sweep.json, results.parquet"
+
+
 @app.command()
 def sweep(
     sweep_file: str = typer.Argument(..., help="Sweep TOML file ([sweep] base, runs, block, mode; [[axis]] key, values)."),
@@ -274,6 +352,9 @@ def sweep(
     resume: bool = typer.Option(False, "--resume", help="Continue the sweep in OUT (an error if there is none)."),
     force: bool = typer.Option(False, "--force", help="Replace a different sweep in OUT."),
     engine: str = typer.Option("auto", "--engine", help="auto (default), fast or reference."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP + " Set in the base scenario of "
+                                             "every point; an axis key cannot be set.", show_default=False),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help=SEED_HELP),
 ):
     """Run a parameter sweep: every point x trigger x block of paths is one task; results.parquet, sweep.json.
 
@@ -292,7 +373,7 @@ def sweep(
     if engine not in api.ENGINES:
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
     try:
-        spec = sw.read_sweep(sweep_file, engine=engine)
+        spec = sw.read_sweep(sweep_file, engine=engine, overrides=parse_sets(set_, seed))
     except ConfigError as exc:
         fail(str(exc))
     if executor == "dask":
@@ -305,16 +386,21 @@ def sweep(
                   f"({executor} executor)", highlight=False)
     try:
         with interrupts.graceful_stop():
+            from vnsim import progress as prog
+
+            how = prog.mode(True)  # off a terminal the sweep's bar is silent: plain lines instead
+            lines = prog.PlainProgress("sweep tasks", n_tasks) if how == "lines" else None
             res = sw.run_sweep(spec, out, executor=executor, workers=workers, scheduler=scheduler, resume=resume,
-                               force=force, progress=True)
+                               force=force, progress=how == "bar",
+                               on_task=(lambda task, err: lines.advance(1)) if lines is not None else None)
+            if lines is not None:
+                lines.close()
     except OutDirError as exc:
         fail(str(exc))
     except OSError as exc:
         fail(f"sweep into {out!r}: writing failed: {exc.strerror or exc}; finished tasks are kept, "
              "rerun the same command to continue", 1)
-    console.print(f"{res.status}: {res.reused} tasks reused, {res.computed} computed, {len(res.failed)} failed, "
-                  f"of {res.tasks}; {res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks; wrote {res.out}/sweep.json, "
-                  f"results.parquet", highlight=False)
+    console.print(sweep_line(res), highlight=False)
     if res.status == "interrupted":
         err_console.print(f"interrupted: {len(res.incomplete_points)} points not complete; rerun the same command "
                           "to continue", highlight=False)

@@ -339,6 +339,33 @@ for _family, _schema, _block, _what in (
 ):
     registry.register(_family, _schema, _block, _what)
 
+#: Units of the keys of the model, channel and trigger tables (``vnsim scenarios --kinds``); a key not
+#: listed has no unit (a count, a gain without dimension, a choice). Angles are degrees at this edge.
+KEY_UNITS = {
+    "L0": "m", "Ld": "m", "alpha0_deg": "deg", "alphad_deg": "deg", "K_L": "1/s", "K_alpha": "1/s",
+    "leader_speed_gain": "1/s", "leader_turn_gain": "1/s", "L_min": "m", "d": "m", "distance0": "m",
+    "disturbance": "state unit/s", "slot": "s", "period": "s", "T_floor": "s", "L_e": "1/s",
+    "h": "s", "kp": "1/s²", "kd": "1/s", "tau": "s", "standstill": "m", "u_min": "m/s²", "u_max": "m/s²",
+    "drive_bound": "m/s³", "car_length": "m", "fallback": "m/s²", "threshold": "", "nu": "",
+}
+
+
+def key_doc(schema, key: str) -> str:
+    """``key (unit) = default`` of one key of a kind's table: ``required`` without a default, ``auto``
+    where the default is computed from the other keys (the README's scenario reference says how)."""
+    from pydantic_core import PydanticUndefined
+
+    f = schema.model_fields[key]
+    unit = KEY_UNITS.get(key, "")
+    name = f"{key} ({unit})" if unit else key
+    if f.default is PydanticUndefined and f.default_factory is None:
+        return f"{name}: required"
+    default = f.default_factory() if f.default is PydanticUndefined else f.default
+    if isinstance(default, BaseModel):
+        return f"{name}: a table"
+    return f"{name} = {'auto' if default is None else repr(default)}"
+
+
 Vehicle = registry.union("model")
 ChannelCfg = registry.union("channel")
 TriggerCfg = registry.union("trigger")

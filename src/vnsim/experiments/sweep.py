@@ -201,13 +201,15 @@ def fragment_key(config, trigger_name: str, start: int, stop: int, engine: str) 
     return hashlib.sha256(_canonical(content).encode()).hexdigest()
 
 
-def read_sweep(path, engine: str = "auto") -> Sweep:
+def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
     """Read and validate a sweep file and resolve every point (all problems raise :class:`ConfigError`).
 
     Parameters
     ----------
     path : the sweep TOML file
     engine : ``"auto"``, ``"fast"`` or ``"reference"``, resolved per point as :func:`vnsim.simulate` does
+    overrides : dotted keys set in the base scenario before the axes (``vnsim sweep --set``); part
+        of the sweep's definition, so a rerun with other overrides is another sweep
     """
     from vnsim.api import EngineError, apply_overrides, choose_engine
     from vnsim.config import parse_config, read_toml
@@ -223,6 +225,14 @@ def read_sweep(path, engine: str = "auto") -> Sweep:
         base = read_toml(base_path)
     except ConfigError as exc:
         raise ConfigError(f"{path}: sweep.base {sf.sweep.base!r}: {exc}") from None
+    if overrides:
+        clash = sorted(set(overrides) & {a.key for a in sf.axis})
+        if clash:
+            raise ConfigError(f"--set {clash[0]}: is an axis of the sweep {str(path)!r}; set it there")
+        try:
+            base = apply_overrides(base, overrides)
+        except ConfigError as exc:
+            raise ConfigError(f"--set: {exc}") from None
     if sf.sweep.mode == "zip":
         combos = list(zip(*(a.values for a in sf.axis)))
     else:
@@ -241,6 +251,11 @@ def read_sweep(path, engine: str = "auto") -> Sweep:
             scn = cfg.build()
             _, used = choose_engine(scn, engine)
         except (ConfigError, EngineError) as exc:
+            for j, a in enumerate(sf.axis):  # a key the base does not accept is the axis's fault
+                if f"{a.key}: unknown key" in str(exc) or f"override {a.key!r}" in str(exc):
+                    why = str(exc).split(f"{a.key}: ", 1)[-1] if f"{a.key}: " in str(exc) else str(exc)
+                    raise ConfigError(f"{path}: axis[{j}].key {a.key!r}: {why} (in the base scenario "
+                                      f"{str(base_path)!r})") from None
             raise ConfigError(f"{where}: {exc}") from None
         points.append(Point(i, values, data, cfg, used))
         per = {}
