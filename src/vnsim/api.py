@@ -365,12 +365,16 @@ class SimulationResult(Mapping):
         return df
 
     def plot(self, schemes=None):
-        """A :class:`matplotlib.figure.Figure`: per output, the max/min envelopes over runs of every
-        scheme with the set-point (top row), and the distribution of the intervals T_k (bottom).
+        """A :class:`matplotlib.figure.Figure` drawn as the model needs: the ``summary.png`` of
+        ``vnsim run --plot`` (:mod:`vnsim.plotting.summary`). α–L, unicycles, linear: per output
+        the max/min envelopes over runs with the set-point, the distribution of the intervals T_k
+        and transmissions per second over time; a platoon: spacing errors per vehicle, max |e_i|
+        against i with CIs and the rate per link. Failed runs are shown up to their failure,
+        marked, and do not set the axes.
         """
-        from vnsim.plotting.paper import fig_overview
+        from vnsim.plotting.summary import fig_summary
 
-        return fig_overview(self.stats, self.scenario.model.setpoint, schemes)
+        return fig_summary(self.stats, self.scenario.model, schemes)
 
     def save(self, out, force: bool = False) -> dict:
         """Write exactly the files ``vnsim run`` writes into ``out`` (created); return the summary.
@@ -379,8 +383,25 @@ class SimulationResult(Mapping):
         holds results is refused (:class:`~vnsim.resultdir.OutDirError`) unless ``force``; a
         write error (:class:`~vnsim.resultdir.ResultWriteError`) leaves ``out`` as it was.
         """
+        from vnsim.resultdir import OutDirError
         from vnsim.results import write_results
 
         cfg = self.scenario.config
         dump = cfg.model_dump() if cfg is not None else None
-        return write_results(out, self.scenario, self.stats, dump, self.engine, self.partial, force=force)
+        try:
+            return write_results(out, self.scenario, self.stats, dump, self.engine, self.partial, force=force)
+        except OutDirError as exc:  # the message names the command line's options: say it in Python
+            raise type(exc)(api_wording(str(exc))) from None
+
+
+def api_wording(msg: str) -> str:
+    """A result-directory message in the API's words (``force=True``, ``save(out)``), not the CLI's."""
+    return msg.replace("--force", "force=True")
+
+
+def load_result(out) -> "SimulationResult":
+    """The :class:`SimulationResult` saved in ``out`` by ``vnsim run`` or :meth:`SimulationResult.save`
+    (see :func:`vnsim.results.load_result`): bit-identical to the one that was saved."""
+    from vnsim.results import load_result as _load
+
+    return _load(out)

@@ -88,7 +88,28 @@ def _fmt(v, spec=".4g"):
     return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
 
 
+def _platoon_table(doc: dict) -> Table:
+    """The console table of a platoon: its own columns (``summary.json``'s ``"platoon"`` block)."""
+    t = Table(title=f"{doc['scenario']}  ({doc['engine']} engine{', PARTIAL' if doc['partial'] else ''})")
+    for col in ("scheme", "runs", "failed", "sat.", "tx/s per link", "T_min (s)", "<10 ms",
+                "max|e_i| (m), i = 1..", "SS ratio ∞", "SS ratio L2", "min gap (m)", "collisions"):
+        t.add_column(col, justify="right" if col != "scheme" else "left")
+    for name, s in doc["schemes"].items():
+        p = s["platoon"]
+        rates = [v["transmissions_per_s"] for v in p["links"].values() if v["transmissions_per_s"] is not None]
+        t.add_row(name, str(s["runs"]), str(s["failed_runs"]), str(s["saturations"]),
+                  _fmt(float(np.mean(rates)) if rates else None, ".1f"), _fmt(s["interval"]["min"]),
+                  _fmt(s["interval"]["frac_below_10ms"], ".1%"),
+                  ", ".join(_fmt(v, ".3f") for v in p["max_spacing_error"]),
+                  _fmt(p["string_stability_inf"], ".3f"), _fmt(p["string_stability_l2"], ".3f"),
+                  _fmt(p["min_gap"], ".2f"), str(p["collisions"]))
+    return t
+
+
 def print_summary(doc: dict):
+    if all("platoon" in s for s in doc["schemes"].values()) and doc["schemes"]:
+        console.print(_platoon_table(doc))
+        return
     t = Table(title=f"{doc['scenario']}  ({doc['engine']} engine{', PARTIAL' if doc['partial'] else ''})")
     for col in ("scheme", "runs", "failed", "sat.", "tx/run", "T_min (s)", "T_mean (s)", "<10 ms",
                 "R mean", "err L (m)", "err α (°)", "outside Ω (s)"):
@@ -187,9 +208,12 @@ def run(
             console.print(f"{name}: {ct['runs_used']} runs; " + ", ".join(
                 f"{k} ±{_fmt(ct['half_width'][k])} ({'met' if ct['met'][k] else 'NOT met'}, target {v:g})"
                 for k, v in ct["targets"].items()), highlight=False)
-    console.print(f"wrote {tx.path}/summary.json, manifest.json, samples.parquet, transmissions.parquet, "
-                  f"envelopes.parquet, stability.parquet, _complete.json ({'partial' if partial else 'complete'}, run "
-                  f"{doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
+    console.print(f"wrote {tx.path}/{', '.join(RESULT_FILES)}, _complete.json ({'partial' if partial else 'complete'}, "
+                  f"run {doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
+    if plot:
+        from vnsim.results import write_summary_png
+
+        console.print(f"wrote {write_summary_png(tx.path, res)}", highlight=False)
     saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
     for name, n in saturated.items():  # SPEC 3.2: must never happen with an honest bound; scripts must notice
         warn(f"scheme {name!r}: the quantizer saturated {n} time{'s' if n != 1 else ''} "
@@ -198,6 +222,26 @@ def run(
         raise typer.Exit(interrupts.exit_status())
     if saturated:
         raise typer.Exit(3)
+
+
+@app.command()
+def plot(
+    result_dir: str = typer.Argument(..., help="A result directory written by vnsim run (or res.save)."),
+):
+    """Draw DIR/summary.png from the results in DIR (the figure of vnsim run --plot and res.plot()).
+
+    α–L and unicycles: envelopes of each output with the set-point, the interval histogram and
+    transmissions per second over time; platoons: spacing errors per vehicle, max |e_i| against i
+    with 95% CIs and the rate per link; linear: the outputs. Exit status: 0 done; 2 not a
+    complete result set.
+    """
+    from vnsim.results import load_result, write_summary_png
+
+    try:
+        res = load_result(result_dir)
+    except (ValueError, OSError) as exc:
+        fail(str(exc))
+    console.print(f"wrote {write_summary_png(result_dir, res)}", highlight=False)
 
 
 def _kinds_table() -> Table:

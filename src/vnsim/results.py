@@ -41,7 +41,7 @@ import math
 import os
 import platform
 import sys
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, fields, is_dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -296,7 +296,136 @@ def preload() -> None:
 
 #: The files of one ``vnsim run`` result set (besides the completion record).
 RESULT_FILES = ("summary.json", "manifest.json", "samples.parquet", "transmissions.parquet", "envelopes.parquet",
-                "stability.parquet")
+                "stability.parquet", "stats.npz")
+#: The figure ``vnsim run --plot`` and ``vnsim plot DIR`` draw from a set: derived from it, so not
+#: in its completion record (redrawing it leaves the set valid); a new set removes an old one.
+SUMMARY_PNG = "summary.png"
+
+
+# --- stats.npz: the statistics themselves, so that load_result gives back what was saved --------
+#: Format version of stats.npz (bump on an incompatible change of the encoding below).
+STATS_FORMAT = 1
+
+
+def _encode(v, arrays: list):
+    """``v`` as JSON-able data; numpy arrays go to ``arrays`` (referenced by index), so nothing is rounded.
+
+    Python ints stay exact (the fixed-point sums are big ints); floats keep every bit (JSON
+    writes ``repr``, and NaN/inf as ``NaN``/``Infinity``); tuples and dataclasses are tagged.
+    """
+    from vnsim.metrics import StabilitySetup
+
+    if isinstance(v, np.ndarray):
+        if v.dtype == object:
+            return {"__list_array__": [_encode(x, arrays) for x in v.tolist()], "shape": list(v.shape)}
+        arrays.append(v)
+        return {"__array__": len(arrays) - 1}
+    if isinstance(v, StabilitySetup):
+        return {"__stability__": {k: _encode(x, arrays) for k, x in vars(v).items()}}
+    if isinstance(v, np.generic):
+        return {"__scalar__": str(v.dtype), "value": v.item()}
+    if isinstance(v, tuple):
+        return {"__tuple__": [_encode(x, arrays) for x in v]}
+    if isinstance(v, list):
+        return [_encode(x, arrays) for x in v]
+    if isinstance(v, dict):
+        return {"__dict__": [[_encode(k, arrays), _encode(x, arrays)] for k, x in v.items()]}
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    raise TypeError(f"stats.npz cannot store a {type(v).__name__}")
+
+
+def _decode(v, arrays):
+    from vnsim.metrics import StabilitySetup
+
+    if isinstance(v, list):
+        return [_decode(x, arrays) for x in v]
+    if not isinstance(v, dict):
+        return v
+    if "__array__" in v:
+        return arrays[v["__array__"]]
+    if "__list_array__" in v:
+        out = np.empty(len(v["__list_array__"]), dtype=object)
+        out[:] = [_decode(x, arrays) for x in v["__list_array__"]]
+        return out.reshape(v["shape"])
+    if "__stability__" in v:
+        return StabilitySetup(**{k: _decode(x, arrays) for k, x in v["__stability__"].items()})
+    if "__scalar__" in v:
+        return np.dtype(v["__scalar__"]).type(v["value"])
+    if "__tuple__" in v:
+        return tuple(_decode(x, arrays) for x in v["__tuple__"])
+    if "__dict__" in v:
+        return {_decode(k, arrays): _decode(x, arrays) for k, x in v["__dict__"]}
+    raise ValueError(f"stats.npz: unknown entry {sorted(v)}")
+
+
+def write_stats(path: Path, stats: dict[str, SchemeStats], run_id: str) -> None:
+    """``stats.npz``: every scheme's :class:`SchemeStats`, field by field, arrays bit for bit."""
+    arrays: list = []
+    doc = {"format": STATS_FORMAT, "run_id": run_id,
+           "schemes": {name: {f.name: _encode(getattr(s, f.name), arrays) for f in fields(s)}
+                       for name, s in stats.items()}}
+    header = np.frombuffer(json.dumps(doc).encode(), dtype=np.uint8)
+
+    def write(p):
+        with open(p, "wb") as fh:  # a file object: np.savez would add ".npz" to a bare name
+            np.savez(fh, header=header, **{f"a{i}": a for i, a in enumerate(arrays)})
+
+    _atomic_write(path, write)
+
+
+def read_stats(path: Path) -> tuple[dict[str, SchemeStats], str]:
+    """The statistics written by :func:`write_stats` and their run id."""
+    with np.load(path, allow_pickle=False) as z:
+        doc = json.loads(bytes(z["header"]).decode())
+        if doc.get("format") != STATS_FORMAT:
+            raise ValueError(f"{path}: stats format {doc.get('format')!r}, this vnsim reads {STATS_FORMAT}")
+        arrays = [z[f"a{i}"] for i in range(len(z.files) - 1)]
+    stats = {name: SchemeStats(**{k: _decode(v, arrays) for k, v in d.items()}) for name, d in doc["schemes"].items()}
+    return stats, doc["run_id"]
+
+
+def load_result(out):
+    """The :class:`~vnsim.api.SimulationResult` that ``vnsim run`` (or ``res.save``) wrote into ``out``.
+
+    The set is checked first (its completion record, every file's size and hash; see
+    :mod:`vnsim.resultdir`); the scenario is rebuilt from the manifest's validated config and
+    the statistics are read from ``stats.npz``, so the result is the one that was saved, bit
+    for bit: the same ``summary()``, records and ``plot()``.
+
+    Raises
+    ------
+    ValueError
+        ``out`` holds no complete, matching result set (the message says what is wrong).
+    """
+    from vnsim.api import SimulationResult
+    from vnsim.config import parse_config
+    from vnsim.resultdir import read_record
+
+    p = Path(out)
+    rec = read_record(p)
+    if "stats.npz" not in rec.get("files", {}):
+        raise ValueError(f"{p}: no stats.npz in the result set (written by an older vnsim); rerun it to load it")
+    man = json.loads((p / "manifest.json").read_text())
+    stats, rid = read_stats(p / "stats.npz")
+    if rid != rec["run_id"]:
+        raise ValueError(f"{p}: stats.npz is from run {rid}, the set from {rec['run_id']}")
+    scn = parse_config(man["config"], str(p / "manifest.json")).build()
+    runs = man.get("runs_requested")
+    if runs is not None and runs != scn.runs:
+        scn = parse_config(man["config"], str(p / "manifest.json")).build(runs=runs)
+    return SimulationResult(scn, stats, man["engine"], bool(man.get("partial", False)))
+
+
+def write_summary_png(out, res, dpi: int = 150) -> Path:
+    """Draw ``res.plot()`` into ``out/summary.png`` (atomically); return its path."""
+    path = Path(out) / SUMMARY_PNG
+    fig = res.plot()
+    from vnsim.plotting.style import rc_context
+
+    with rc_context():
+        _atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, format="png"))
+    return path
 
 
 def write_results(out, scn: Scenario, stats: dict[str, SchemeStats], config_dump: dict,
@@ -343,8 +472,10 @@ def _write_set(tx, scn, stats, config_dump, engine, partial, argv) -> dict:
         _write_parquet(d / "transmissions.parquet", txs, meta)
         _write_parquet(d / "envelopes.parquet", env, meta)
         _write_parquet(d / "stability.parquet", stability_table(stats), meta)
+        write_stats(d / "stats.npz", stats, rid)
         tx.commit({"status": "partial" if partial else "complete", "partial": bool(partial),
                    "runs_requested": scn.runs, "runs_done": runs_done(scn, stats)})
+        (tx.path / SUMMARY_PNG).unlink(missing_ok=True)  # drawn from the set just replaced
     except (OSError, pa.ArrowException) as exc:
         tx.abort()
         why = getattr(exc, "strerror", None) or (str(exc).splitlines() or [type(exc).__name__])[0]
