@@ -265,6 +265,27 @@ def _flat_row(doc: dict) -> dict:
     return row
 
 
+def _frame_units(columns, model) -> dict:
+    """Unit of each column of :meth:`SimulationResult.to_pandas` (``""``: a count, a fraction, none)."""
+    outs = {(f"{n}_deg" if u == "rad" else n): ("deg" if u == "rad" else u)
+            for n, u in zip(model.output_names, model.output_units)}
+    units = {}
+    for c in columns:
+        unit = ""
+        if c in ("interval_min", "interval_mean", "time_outside_omega", "stability_step") or \
+                (c.startswith("stability_") and c.endswith("_t")):
+            unit = "s"
+        else:
+            for prefix in ("tracking_error_ci95_", "tracking_error_", "final_"):
+                if c.startswith(prefix):
+                    key = c[len(prefix):].removesuffix("_min").removesuffix("_max") if prefix == "final_" \
+                        else c[len(prefix):]
+                    unit = outs.get(key, "")
+                    break
+        units[c] = unit
+    return units
+
+
 class SchemeResult:
     """The results of one scheme (trigger) of a simulation.
 
@@ -362,6 +383,7 @@ class SimulationResult(Mapping):
         rows = {name: _flat_row(doc) for name, doc in self.summary()["schemes"].items()}
         df = pd.DataFrame.from_dict(rows, orient="index")
         df.index.name = "scheme"
+        df.attrs["units"] = _frame_units(df.columns, self.scenario.model)
         return df
 
     def plot(self, schemes=None):

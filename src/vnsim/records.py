@@ -187,8 +187,12 @@ class Transmissions:
     U_before : box half-width ``U(t_k^-)`` before the decoder's jump (unit of the transmitted quantity)
     saturated : the measurement was outside the box (clipped)
     scheme : the scheme's name
-    link : the link ``ℓ`` that transmitted (0 for a model with one link; a platoon's link
-        ``ℓ`` goes from vehicle ``ℓ`` to ``ℓ + 1``), from the samples' ``tx_link``
+    link : the link that transmitted, numbered from 1 as everywhere in vnsim's outputs: link
+        ``i`` delivers to vehicle ``i`` (a platoon's link ``i`` carries ``u_{i−1}`` from vehicle
+        ``i−1`` to ``i``; ``summary.json``'s ``"links"`` and the ``U_i`` columns use the same
+        numbers); the one link of the other models is link 1. (The engines' logs count links
+        from 0, ``tx_link``; this record adds 1.)
+    U_unit : unit of ``U_before`` (the transmitted quantity's: ``"rad"`` for α)
     """
 
     path: np.ndarray
@@ -198,9 +202,10 @@ class Transmissions:
     saturated: np.ndarray
     scheme: str = ""
     link: np.ndarray | None = None
+    U_unit: str = ""
 
     @classmethod
-    def from_samples(cls, samples, scheme: str = "") -> "Transmissions":
+    def from_samples(cls, samples, scheme: str = "", U_unit: str = "") -> "Transmissions":
         """From an engine's sample dicts (``tx`` arrays with columns :data:`TX_COLUMNS`)."""
         logs = [np.asarray(sp["tx"], float).reshape(-1, len(TX_COLUMNS)) for sp in samples]
         tx = np.concatenate(logs) if logs else np.zeros((0, len(TX_COLUMNS)))
@@ -210,14 +215,22 @@ class Transmissions:
             if logs else np.zeros(0, np.int64),
             t=col["t"], R=col["R"].astype(np.int64), U_before=col["U_before"],
             saturated=col["saturated"].astype(bool), scheme=scheme,
-            link=np.concatenate([np.asarray(sp.get("tx_link", np.zeros(len(g))), np.int64)
+            link=np.concatenate([np.asarray(sp.get("tx_link", np.zeros(len(g))), np.int64) + 1
                                  for g, sp in zip(logs, samples)]) if logs else np.zeros(0, np.int64),
+            U_unit=U_unit,
         )
 
     @classmethod
     def from_stats(cls, stats) -> "Transmissions":
         """The transmissions of the sample paths kept in :class:`~vnsim.metrics.SchemeStats` ``stats``."""
-        return cls.from_samples(stats.samples, scheme=stats.name)
+        units = dict(zip(stats.sample_names, stats.sample_units))
+        U_unit = units.get("U", next((u for n, u in units.items() if n.startswith("U_")), ""))
+        return cls.from_samples(stats.samples, scheme=stats.name, U_unit=U_unit)
+
+    @property
+    def units(self) -> dict:
+        """Unit of each column of :meth:`to_pandas` (``""``: none)."""
+        return {"path": "", "link": "", "t": "s", "R": "packets", "U_before": self.U_unit, "saturated": ""}
 
     def __len__(self) -> int:
         return len(self.t)
@@ -226,7 +239,7 @@ class Transmissions:
         """The transmissions of one path (global index), in time order."""
         m = self.path == path
         return Transmissions(self.path[m], self.t[m], self.R[m], self.U_before[m], self.saturated[m], self.scheme,
-                             None if self.link is None else self.link[m])
+                             None if self.link is None else self.link[m], self.U_unit)
 
     @property
     def intervals(self) -> np.ndarray:
@@ -236,8 +249,17 @@ class Transmissions:
         return np.diff(self.t)
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame` with columns ``path, t, R, U_before, saturated``."""
+        """A :class:`pandas.DataFrame` with columns ``path, link, t, R, U_before, saturated``.
+
+        SI units and radians (``U_before`` of α in rad); ``df.attrs["units"]`` maps each column
+        to its unit. ``link`` tells apart the transmissions of one path at one time (a platoon's
+        links all send at t = 0).
+        """
         import pandas as pd
 
-        return pd.DataFrame({"path": self.path, "t": self.t, "R": self.R, "U_before": self.U_before,
-                             "saturated": self.saturated})
+        link = self.link if self.link is not None else np.ones(len(self.t), np.int64)
+        df = pd.DataFrame({"path": self.path, "link": link, "t": self.t, "R": self.R, "U_before": self.U_before,
+                           "saturated": self.saturated})
+        df.attrs["units"] = dict(self.units)
+        df.attrs["scheme"] = self.scheme
+        return df

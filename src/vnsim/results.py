@@ -16,7 +16,13 @@
     estimate (``*_hat``), ``U`` (box half-width at t), angles in degrees
     (columns ending ``_deg``).
 ``DIR/transmissions.parquet``
-    the sample paths' transmissions: ``scheme, path, t, R, U_before, saturated``.
+    the sample paths' transmissions: ``scheme, path, t, R, U_before, saturated`` (``U_before_deg``
+    in degrees when the transmitted quantity is an angle), and ``link`` (numbered from 1, link
+    ``i`` delivering to vehicle ``i``) for a model with several links.
+Every parquet column carries its unit in its field metadata (``unit``; ``""``: none).
+``DIR/stats.npz``
+    every scheme's :class:`~vnsim.metrics.SchemeStats` as it was (:func:`write_stats`), so
+    that :func:`load_result` returns the saved result bit for bit.
 ``DIR/envelopes.parquet``
     ``scheme, t`` and per output ``<name>_min, <name>_max`` over runs.
 ``DIR/stability.parquet``
@@ -220,34 +226,55 @@ def write_json(path: Path, doc: dict):
     _atomic_write(path, lambda p: p.write_text(json.dumps(_clean(doc), indent=2) + "\n"))
 
 
-def _write_parquet(path: Path, columns: dict, metadata: dict | None = None):
-    """A parquet file of ``columns``; ``metadata`` (str → str) goes into the schema (the run id)."""
+def _write_parquet(path: Path, columns: dict, metadata: dict | None = None, units: dict | None = None):
+    """A parquet file of ``columns``; ``metadata`` (str → str) goes into the schema (the run id),
+    ``units`` (column → unit) into each field's metadata as ``unit`` (``""``: no unit)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.table({k: np.asarray(v) for k, v in columns.items()})
+    if units is not None:
+        table = table.cast(pa.schema([f.with_metadata({"unit": units.get(f.name, "")}) for f in table.schema],
+                                     metadata=table.schema.metadata))
     if metadata:
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
     _atomic_write(path, lambda p: pq.write_table(table, p))
 
 
+def _file_unit(u: str) -> str:
+    """The unit of a column in the files: radians are written in degrees (columns ``*_deg``)."""
+    return "deg" if u == "rad" else u
+
+
 def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
-    """Columns of ``samples.parquet``, ``transmissions.parquet`` and ``envelopes.parquet``."""
+    """Columns of ``samples.parquet``, ``transmissions.parquet`` and ``envelopes.parquet``, and their units.
+
+    Returns ``(samples, transmissions, envelopes, units)``, ``units[file stem][column]`` the
+    unit of each column (SI; angles in degrees, in the columns named ``*_deg``).
+    """
     from vnsim.records import SamplePaths, Transmissions, sample_columns
 
     m = scn.model
     cols, col_units = sample_columns(m)
     grid = np.arange(scn.n_steps + 1) * scn.dt
     samp = {k: [] for k in ["scheme", "path", "t"]}
+    su = {"scheme": "", "path": "", "t": "s"}
     for c, u in zip(cols, col_units):
         samp[f"{c}_deg" if u == "rad" else c] = []
-    tx = {k: [] for k in ["scheme", "path", "t", "R", "U_before", "saturated"]}
-    if getattr(m, "n_links", 1) > 1:  # several links per path (a platoon): which one sent
+        su[f"{c}_deg" if u == "rad" else c] = _file_unit(u)
+    U_unit = (col_units[cols.index("U")] if "U" in cols
+              else next((u for c, u in zip(cols, col_units) if c.startswith("U_")), ""))
+    U_col = "U_before_deg" if U_unit == "rad" else "U_before"
+    tx = {k: [] for k in ["scheme", "path", "t", "R", U_col, "saturated"]}
+    if getattr(m, "n_links", 1) > 1:  # several links per path (a platoon): which one sent, numbered from 1
         tx["link"] = []
+    tu = {"scheme": "", "path": "", "t": "s", "R": "packets", U_col: _file_unit(U_unit), "saturated": "", "link": ""}
     env = {"scheme": [], "t": []}
+    eu = {"scheme": "", "t": "s"}
     for n, u in zip(m.output_names, m.output_units):
         for side in ("min", "max"):
             env[f"{n}{'_deg' if u == 'rad' else ''}_{side}"] = []
+            eu[f"{n}{'_deg' if u == 'rad' else ''}_{side}"] = _file_unit(u)
     for name, s in stats.items():
         sp = SamplePaths.from_stats(s, model=m)
         for i, p in enumerate(sp.path):
@@ -262,7 +289,7 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
         tx["path"] += list(t.path)
         tx["t"] += list(t.t)
         tx["R"] += list(t.R)
-        tx["U_before"] += list(t.U_before)
+        tx[U_col] += list(np.degrees(t.U_before) if U_unit == "rad" else t.U_before)
         tx["saturated"] += list(t.saturated)
         if "link" in tx:
             tx["link"] += list(t.link)
@@ -275,7 +302,7 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
                 hi = np.where(np.isfinite(s.env_max[:, j]), s.env_max[:, j], np.nan)
                 env[f"{n}{'_deg' if u == 'rad' else ''}_min"] += list(conv(lo))
                 env[f"{n}{'_deg' if u == 'rad' else ''}_max"] += list(conv(hi))
-    return samp, tx, env
+    return samp, tx, env, {"samples": su, "transmissions": tu, "envelopes": eu}
 
 
 def preload() -> None:
@@ -467,11 +494,13 @@ def _write_set(tx, scn, stats, config_dump, engine, partial, argv) -> dict:
         d = tx.stage()
         write_json(d / "summary.json", doc)
         write_json(d / "manifest.json", man)
-        samp, txs, env = sample_tables(scn, stats)
-        _write_parquet(d / "samples.parquet", samp, meta)
-        _write_parquet(d / "transmissions.parquet", txs, meta)
-        _write_parquet(d / "envelopes.parquet", env, meta)
-        _write_parquet(d / "stability.parquet", stability_table(stats), meta)
+        samp, txs, env, units = sample_tables(scn, stats)
+        _write_parquet(d / "samples.parquet", samp, meta, units["samples"])
+        _write_parquet(d / "transmissions.parquet", txs, meta, units["transmissions"])
+        _write_parquet(d / "envelopes.parquet", env, meta, units["envelopes"])
+        # the norm max_c w_c |x_c − x^d_c| mixes the outputs' units (metres and radians on α–L)
+        _write_parquet(d / "stability.parquet", stability_table(stats), meta,
+                       {"scheme": "", "t": "s", "mean": "norm", "ci_low": "norm", "ci_high": "norm", "n": "runs"})
         write_stats(d / "stats.npz", stats, rid)
         tx.commit({"status": "partial" if partial else "complete", "partial": bool(partial),
                    "runs_requested": scn.runs, "runs_done": runs_done(scn, stats)})
