@@ -220,7 +220,8 @@ def test_samples_of_a_model_whose_outputs_are_not_states():
 def test_transmissions_to_pandas(short):
     _, scn, res = short
     df = res["ST-markov"].transmissions.to_pandas()
-    assert list(df.columns) == ["path", "t", "R", "U_before", "saturated"]
+    assert list(df.columns) == ["path", "link", "t", "R", "U_before", "saturated"]
+    assert (df["link"] == 1).all() and df.attrs["units"]["U_before"] == "rad" and df.attrs["units"]["t"] == "s"
     assert df["R"].dtype.kind == "i" and df["saturated"].dtype == bool
     assert set(df["path"]) == {0, 1}
     assert df.groupby("path")["t"].min().tolist() == [0.0, 0.0]  # every scheme transmits at t = 0

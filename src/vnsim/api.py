@@ -299,10 +299,10 @@ class SchemeResult:
         self.name, self.stats, self._scn = name, stats, scenario
 
     def summary(self) -> dict:
-        """``summary.json["schemes"][name]``."""
-        from vnsim.results import scheme_summary
+        """``summary.json["schemes"][name]`` (with the model's own block: a platoon's ``"platoon"``)."""
+        from vnsim.results import _with_model_block, scheme_summary
 
-        return scheme_summary(self.stats)
+        return _with_model_block(self._scn, scheme_summary(self.stats), self.stats)
 
     @property
     def samples(self):

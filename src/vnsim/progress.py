@@ -50,14 +50,15 @@ class PlainProgress:
     ----------
     label : what is counted (``"ST-markov runs"``, ``"sweep tasks"``)
     total : the amount of work (``None``: unknown, no ETA)
-    every : seconds between lines (the first one ``every`` seconds after the start)
+    every : seconds between lines (the first one ``every`` seconds after the start; default :data:`EVERY_S`)
     stream : where to write (default stderr)
     clock : a monotonic clock (tests pass a fake one)
     """
 
-    def __init__(self, label: str, total: int | None, every: float = EVERY_S, stream=None, done: int = 0,
+    def __init__(self, label: str, total: int | None, every: float | None = None, stream=None, done: int = 0,
                  clock=time.monotonic):
-        self.label, self.total, self.every = label, total, float(every)
+        self.label, self.total = label, total
+        self.every = float(EVERY_S if every is None else every)
         self.stream = sys.stderr if stream is None else stream
         self.clock = clock
         self.start_done = self.done = int(done)
