@@ -1,4 +1,4 @@
-"""Generate docs/platoon.md and its figures from runs of the bundled platoon scenarios (issue 12, item 6).
+"""Generate docs/platoon.md and its figures from runs of the bundled platoon scenarios (ST vs ET vs beacons over bursty links).
 
     python docs/platoon_study.py [--runs N] [--engine reference|fast|auto]
 

@@ -76,7 +76,8 @@ def test_bad_override_gives_the_message_of_the_file(tmp_path, key, value, edit):
     good.write_text(text)
     with pytest.raises(ConfigError) as from_override:
         vnsim.load_scenario(good, overrides={key: value})
-    strip = lambda e: str(e.value).split(": ", 1)[1]  # noqa: E731  (drop the file name)
+    # drop the file name, and the line an unknown key has in the file (an override has none)
+    strip = lambda e: re.sub(r" \(line \d+\)", "", str(e.value).split(": ", 1)[1])  # noqa: E731
     assert strip(from_override) == strip(from_file)
     assert key.replace(".ET.", "[2].") in str(from_override.value)
 
@@ -254,13 +255,13 @@ def test_plot_returns_a_figure(short):
     _, scn, res = short
     fig = res.plot()
     assert isinstance(fig, Figure)
-    top_L, top_alpha, bars, steps = fig.axes[:4]
+    top_L, top_alpha, bars, rates = fig.axes[:4]
     assert len(top_L.lines) == 2 * len(res) + 1  # max, min per scheme + set-point
-    assert top_alpha.get_ylabel() == "alpha (deg)"
+    assert top_alpha.get_ylabel() == "α (deg)"
     assert len(bars.patches) == 11 * len(res)  # 10 bins of 10 ms + overflow, per scheme
-    assert len(steps.lines) == len(res)  # T_k along sample path 0 of each scheme
+    assert len(rates.lines) == len(res)  # transmissions per second over time, per scheme
     lo = np.degrees(np.nanmin(res["ET"].stats.env_min[:, 1]))
-    et_min = next(l for l in top_alpha.lines if l.get_label() == "ET min")
+    et_min = next(l for l in top_alpha.lines if l.get_label() == "_ET min")
     assert np.nanmin(et_min.get_ydata()) == pytest.approx(lo)
 
 

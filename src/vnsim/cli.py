@@ -1,4 +1,4 @@
-"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots`` (SPEC 9, 10)."""
+"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots`` (docs/semantics.md#user-contract)."""
 
 from __future__ import annotations
 
@@ -164,7 +164,7 @@ def run(
         fail(f"--engine: {exc}")
     from vnsim.engine import memory
 
-    try:  # refused before anything is written (issue 11, case 4)
+    try:  # a run that cannot fit in memory is refused before anything is written
         memory.check(scn, used)
     except memory.MemoryBudgetError as exc:
         fail(f"{scenario}: {exc}")
@@ -215,7 +215,7 @@ def run(
 
         console.print(f"wrote {write_summary_png(tx.path, res)}", highlight=False)
     saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
-    for name, n in saturated.items():  # SPEC 3.2: must never happen with an honest bound; scripts must notice
+    for name, n in saturated.items():  # docs/semantics.md#quantizer: must never happen with an honest bound; scripts must notice
         warn(f"scheme {name!r}: the quantizer saturated {n} time{'s' if n != 1 else ''} "
              f"(state outside the box; see 'saturations' in summary.json)")
     if partial or interrupts.requested() is not None:

@@ -1,4 +1,4 @@
-"""Scenario files: TOML → validated, typed config → :class:`vnsim.scenario.Scenario` (SPEC 9).
+"""Scenario files: TOML → validated, typed config → :class:`vnsim.scenario.Scenario` (docs/semantics.md#user-contract).
 
 Unknown keys, wrong types and out-of-range values are errors; each becomes one
 line naming the key and what is allowed (:class:`ConfigError`). Angles are
@@ -162,7 +162,7 @@ class LeaderProfile(_Strict):
 
 
 class PlatoonVehicle(_Strict):
-    """``model = "platoon"``: N vehicles with Ploeg's CACC, one link per follower (issue 12)."""
+    """``model = "platoon"``: N vehicles with Ploeg's CACC, one link per follower (:mod:`vnsim.dynamics.platoon`)."""
 
     model: Literal["platoon"]
     vehicles: Annotated[int, Field(ge=2, le=64)] = 8
@@ -232,7 +232,7 @@ class QuantizerSection(_Strict):
     U_min: Pos = 1e-9
     on_saturation: Literal["count", "zoom-out"] = "count"
     zoom_factor: Annotated[float, Field(gt=1, le=1000, allow_inf_nan=False)] = 2.0
-    bound: Literal["none", "antenna"] = "none"  # SPEC 8.8; why it is sound: BoxQuantizer's Notes
+    bound: Literal["none", "antenna"] = "none"  # docs/decisions.md#antenna-bound; why it is sound: BoxQuantizer's Notes
 
 
 class SDEBBSection(_Strict):

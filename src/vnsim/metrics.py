@@ -1,4 +1,4 @@
-"""What is measured, once (SPEC section 6): mergeable per-scheme statistics.
+"""What is measured, once (docs/semantics.md#metrics): mergeable per-scheme statistics.
 
 An engine fills :class:`PathAccumulators` (arrays over the paths of one chunk)
 and reduces them with :meth:`SchemeStats.from_paths`; chunks merge with
@@ -17,13 +17,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Interval histogram of SPEC 6: 0.01 s bins over [0, 0.1] plus one overflow bin.
+#: Interval histogram of docs/semantics.md#metrics: 0.01 s bins over [0, 0.1] plus one overflow bin.
 INTERVAL_EDGES = np.round(np.linspace(0.0, 0.1, 11), 10)
 #: Transmission-rate bins (s) for the rate-over-time curve.
 RATE_BIN = 0.1
 _EPS = 1e-9
 #: Sums over paths are kept exactly, as integers in units of 2**-FIXED_BITS, so that the
-#: result does not depend on how paths were chunked or merged (SPEC 4); per-path values
+#: result does not depend on how paths were chunked or merged (docs/semantics.md#one-path); per-path values
 #: are rounded to that grid (2**-60 ≈ 9e-19), far below any reported digit.
 FIXED_BITS = 60
 
@@ -470,7 +470,7 @@ def _merge_stability(a: SchemeStats, b: SchemeStats) -> dict:
 
 
 def wilson_interval(k, n, z=1.96):
-    """Wilson score interval for a binomial proportion ``k / n`` (SPEC 5)."""
+    """Wilson score interval for a binomial proportion ``k / n`` (docs/semantics.md#theory)."""
     if n == 0:
         return (float("nan"), float("nan"))
     p = k / n
@@ -480,7 +480,7 @@ def wilson_interval(k, n, z=1.96):
     return (float(max(0.0, centre - half)), float(min(1.0, centre + half)))
 
 
-# --- stochastic stability (paper Definition 1, SPEC 5) ------------------------
+# --- stochastic stability (paper Definition 1, docs/semantics.md#theory) ------------------------
 #: Default spacing of the stability grid (s): the largest whole number of dt up to this that divides the horizon.
 STABILITY_STEP = 0.1
 #: Default P1 times τ as fractions of the horizon (2, 5 and 8 s for the paper's 10 s).
@@ -499,7 +499,7 @@ def _floats(key, v):
 
 @dataclass(frozen=True)
 class StabilitySpec:
-    """What the stochastic-stability estimates measure (paper Definition 1, SPEC 5).
+    """What the stochastic-stability estimates measure (paper Definition 1, docs/semantics.md#theory).
 
     The norm is ``|x̄|_w = max_c w_c |x̄_c|`` over the model's outputs minus their
     set-point (``outputs − setpoint``) in SI units (metres, radians), so ``eps``
@@ -712,7 +712,7 @@ def interval_bin_of(T):
 
 
 def book_transmission(acc, j, t, R, interval, has_interval, saturated, outside_T):
-    """Book a transmission of path row ``j`` at ``t`` with ``R`` packets usable (SPEC 6).
+    """Book a transmission of path row ``j`` at ``t`` with ``R`` packets usable (docs/semantics.md#metrics).
 
     ``acc`` is a :class:`PathAccumulators` (reference engine) or the tuple of the same
     arrays with the same names (compiled engine); ``interval`` is ``t_k − t_{k−1}``,
@@ -734,7 +734,7 @@ def book_transmission(acc, j, t, R, interval, has_interval, saturated, outside_T
 
 
 def book_link(acc, j, l, R, interval, has_interval, saturated):
-    """Book the same transmission on link ``l`` of path row ``j`` (the ``link_*`` arrays, SPEC 6 per link)."""
+    """Book the same transmission on link ``l`` of path row ``j`` (the ``link_*`` arrays, docs/semantics.md#metrics per link)."""
     acc.link_transmissions[j, l] += 1
     acc.link_R_counts[j, l, R] += 1
     if saturated:

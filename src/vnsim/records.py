@@ -62,7 +62,7 @@ class SamplePaths:
         states, its outputs that are not states (when built with the model, e.g. ``L``,
         ``alpha`` of the two unicycles), the estimates ``<name>_hat``, ``U``
     units : variable name -> unit (``"rad"`` for angles)
-    failed : whether the path failed (SPEC 4), shape ``(P,)``
+    failed : whether the path failed (docs/semantics.md#one-path), shape ``(P,)``
     fail_time : when it failed (s), NaN when it did not (or the engine did not say)
     fail_reason : why (``""`` when it did not)
     scheme : the scheme's name

@@ -9,7 +9,7 @@ messages from here; ``vnsim scenarios --kinds`` lists them.
 Adding a kind: write the block, write a schema class in :mod:`vnsim.config`
 whose tag field is a ``Literal`` of the new tag and whose ``build`` returns the
 block, and :func:`register` it there. A tag, once published, keeps its meaning
-(STYLE: never change what a published id means; add a new one).
+(a published id keeps its meaning forever: results and files name it; add a new one).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""Result files of ``vnsim run`` (SPEC 9).
+"""Result files of ``vnsim run`` (docs/semantics.md#user-contract).
 
 ``DIR/summary.json``
     ``{"scenario", "engine", "partial", "schemes": {NAME: {...}}}``; per scheme the
-    SPEC 9 keys (seconds, metres, degrees) plus extensions: ``tracking_error_ci95``
+    docs/semantics.md#user-contract keys (seconds, metres, degrees) plus extensions: ``tracking_error_ci95``
     (95% CI half-widths), ``R_distribution`` (counts of R = 0..R̄),
     ``failure_reasons``, ``failure_times``, ``survivors``, ``kind``.
     ``interval.histogram``: ``edges`` are the 11 edges 0, 0.01, …, 0.1 s;
@@ -82,7 +82,7 @@ def _display(names, units, values):
 
 
 def scheme_summary(s: SchemeStats) -> dict:
-    """The SPEC 9 summary of one scheme."""
+    """The docs/semantics.md#user-contract summary of one scheme."""
     err, ci = s.tracking_error()
     n = max(s.survivors, 1)
     fmin = s.final_min if s.final_min is not None else [np.nan] * len(s.output_names)
@@ -155,7 +155,7 @@ def summary(scn: Scenario, stats: dict[str, SchemeStats], engine: str, partial: 
 
 
 def _with_model_block(scn: Scenario, d: dict, s: SchemeStats) -> dict:
-    """A model's own block of a scheme's summary (a platoon's: ``"platoon"``, issue 12)."""
+    """A model's own block of a scheme's summary (a platoon's: ``"platoon"``, see :func:`vnsim.dynamics.platoon.platoon_summary`)."""
     from vnsim.dynamics.platoon import Platoon, platoon_summary
 
     if isinstance(scn.model, Platoon):

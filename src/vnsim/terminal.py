@@ -18,7 +18,7 @@ err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
 
 
 def fail(msg: str, code: int = 2):
-    """One clear line on stderr and exit status 2 (SPEC 9: bad input)."""
+    """One clear line on stderr and exit status 2 (docs/semantics.md#user-contract: bad input)."""
     # escaped: a message quoting a key or a file name in brackets ("[robots]") is not markup
     err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)

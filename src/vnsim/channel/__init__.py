@@ -1,4 +1,4 @@
-"""Fading channels (SPEC 3.3)."""
+"""Fading channels (docs/semantics.md#channel)."""
 
 from vnsim.channel.base import Channel, expected_resolution, in_antenna_range, in_fade, received_packets
 from vnsim.channel.gilbert_elliott import GilbertElliott, channel_ratio, n_step_good, stationary_good, transition_probs

@@ -1,4 +1,4 @@
-"""Channel interface and the rules shared by every channel (SPEC 3.3).
+"""Channel interface and the rules shared by every channel (docs/semantics.md#channel).
 
 A channel maps the vehicle's channel state ``(L, α)`` and uniform draws to the
 reception ``X_j ∈ {0, 1}`` of each of the ``R̄`` packets of one transmission.
@@ -73,7 +73,7 @@ def fading(t, fades):
 
 
 def deliver(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X):
-    """``R_k`` of one transmission at ``t`` and the channel state after it (SPEC 3.3).
+    """``R_k`` of one transmission at ``t`` and the channel state after it (docs/semantics.md#channel).
 
     The channel's ``packets`` (the role ``channel_packets``) gives the receptions;
     then the antenna (directional channels: nothing outside ``|α| < π/2``), deep
@@ -132,7 +132,7 @@ def expected_resolution(dist):
     """``E[2^{−R}]`` from laws ``P(R = r)``, ``r = 0..R̄`` along the last axis: :func:`resolution` on each.
 
     The same sum in the same (index) order, not ``dist @ w``: BLAS picks kernels by batch size, and a
-    path's result must not depend on its batch (SPEC 4).
+    path's result must not depend on its batch (docs/semantics.md#one-path).
     """
     return resolution(np.moveaxis(np.asarray(dist, float), -1, 0))
 

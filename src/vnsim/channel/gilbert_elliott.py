@@ -6,9 +6,9 @@ Two states, good (packet received) and bad (lost). With ``r = L / (p cos α)``:
 The chain starts from its stationary law at ``x(0)``, takes one step before
 each packet, and between transmissions evolves ``⌊gap / slot⌋`` slots with
 the probabilities of the state at the start of the gap, by the closed-form
-n-step transition (SPEC 3.3, decision 8.4). Outside the antenna range the
+n-step transition (docs/semantics.md#channel, decision 8.4). Outside the antenna range the
 probabilities are undefined; the chain is then frozen (no step), which is our
-decision where the SPEC is silent.
+decision where the paper is silent (docs/decisions.md#channel-slots).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Encoder/decoder: the dynamic box quantizer (SPEC 3.2)."""
+"""Encoder/decoder: the dynamic box quantizer (docs/semantics.md#quantizer)."""
 
 from vnsim.codec.quantizer import BoxQuantizer, Update, cell_index, decode_bits, grow, packet_bits, refine
 

@@ -1,4 +1,4 @@
-"""Dynamic box quantizer with prioritized packets (eq: quantizer-1..3, Prop. 2; SPEC 3.2).
+"""Dynamic box quantizer with prioritized packets (eq: quantizer-1..3, Prop. 2; docs/semantics.md#quantizer).
 
 Encoder and decoder hold the same ``(x̂, U)``. At ``t_k`` the box is centred at
 the predicted ``x̂(t_k^-)`` with half-width ``U(t_k)`` in every transmitted
@@ -27,14 +27,14 @@ class BoxQuantizer:
     packets : R̄, packets per transmission (bits per component)
     U0 : initial half-width ``U(0)`` (state unit; default π/2, the α–L antenna half-range;
         scenario files default to the model's :meth:`~vnsim.dynamics.VehicleModel.default_U0`)
-    U_min : floor on ``U`` so round-off alone cannot cause saturation (SPEC 3.2)
+    U_min : floor on ``U`` so round-off alone cannot cause saturation (docs/semantics.md#quantizer)
     on_saturation : ``"count"`` (count saturations and clamp to the nearest cell, the
         paper's quantizer) or ``"zoom-out"`` (grow the box by ``zoom_factor`` until the
         state is inside, as the dynamic quantizers of Brockett and Liberzon)
     zoom_factor : growth of ``U`` per zoom-out step, ``> 1``
     bound : ``"none"`` (the paper's quantizer, default) or ``"antenna"``: at every
         reception (``R_k >= 1``) both ends intersect the α box ``α̂ ± U`` with the
-        antenna range ``(−π/2, π/2)`` before the refinement (SPEC 8.8).
+        antenna range ``(−π/2, π/2)`` before the refinement (docs/decisions.md#antenna-bound).
 
     Notes
     -----
@@ -48,7 +48,7 @@ class BoxQuantizer:
     and the ``2^R`` cells are cut from a box no wider than the antenna range:
     after a long silence, when ``e^{L_e τ}`` has grown ``U`` far beyond π/2,
     one coarse reception can no longer move α̂ outside the range (without the
-    bound it can: issue 10 records α̂ = −42,806° after a 3 s silence). With
+    bound it can: a 3 s silence was seen to leave α̂ = −42,806°). With
     ``R_k = 0`` nothing is learnt and nothing is intersected. The argument
     needs the antenna: on a non-directional channel (``Ideal``) a reception
     says nothing about α, so the bound is refused there.

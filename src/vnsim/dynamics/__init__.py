@@ -1,4 +1,4 @@
-"""Vehicle models (SPEC 3.1)."""
+"""Vehicle models (docs/semantics.md#vehicle-dynamics)."""
 
 from vnsim.dynamics.alpha_l import AlphaL, AlphaLFormation
 from vnsim.dynamics.base import ErrorBound, VehicleModel

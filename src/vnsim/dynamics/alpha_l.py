@@ -16,7 +16,7 @@ from vnsim.dynamics.base import ErrorBound, ModelMath, VehicleModel
 def closed_loop(L, alpha, alpha_hat, n1, n2, Ld, alphad, K_L, K_alpha, kv, kw):
     """Right-hand side of eq:closed-loop with ``g_v(L) = kv L``, ``g_ω(α) = kw α``.
 
-    The paper's ``w_1`` in the α equation is a typo for ``n1`` (SPEC 3.1).
+    The paper's ``w_1`` in the α equation is a typo for ``n1`` (docs/semantics.md#vehicle-dynamics).
 
     Returns
     -------
@@ -78,7 +78,7 @@ def alpha_l_broken(x, p):
 
 
 def certified_L_e(kv: float, kw: float, M: float, L_min: float) -> float:
-    """Error-growth constant of ``e = α − α̂`` derived from the gains (SPEC 3.1).
+    """Error-growth constant of ``e = α − α̂`` derived from the gains (docs/semantics.md#vehicle-dynamics).
 
     ``de/dt = kw e − (kv L + n1)/L (sin α − sin α̂) + n2`` and
     ``|sin α − sin α̂| <= |e|`` give ``|de/dt| <= (|kw| + |kv| + M/L_min)|e| + |n2|``.

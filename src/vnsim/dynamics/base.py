@@ -1,4 +1,4 @@
-"""The vehicle-model interface (SPEC 3.1).
+"""The vehicle-model interface (docs/semantics.md#vehicle-dynamics).
 
 A model is a frozen dataclass that the engine only calls through the methods
 below. All methods are vectorised over a leading *path* axis: ``x`` has shape
@@ -187,13 +187,13 @@ class VehicleModel(abc.ABC):
         """Range ``[lo, hi]`` of each transmitted component that a reception proves, ``(n_tx, 2)``.
 
         ``±inf`` (the default) where a reception says nothing; the α–L models give the
-        antenna range of α. Used by ``[quantizer] bound = "antenna"`` (SPEC 8.8).
+        antenna range of α. Used by ``[quantizer] bound = "antenna"`` (docs/decisions.md#antenna-bound).
         """
         return np.tile([-np.inf, np.inf], (self.n_tx, 1))
 
     #: a reception proves :meth:`tx_bounds` on any channel (the transmitted quantity is physically in that
     #: range, e.g. a saturated command): ``box_update`` then bounds the box at every reception, as
-    #: ``[quantizer] bound = "antenna"`` does for α (SPEC 8.8)
+    #: ``[quantizer] bound = "antenna"`` does for α (docs/decisions.md#antenna-bound)
     tx_always_bounded: ClassVar[bool] = False
 
     @property

@@ -26,7 +26,7 @@ def _matvec(Mflat, off, n, i, v):
     """Row ``i`` of the n×n matrix stored at ``Mflat[off:]`` times ``v``, summed in index order.
 
     A fixed order, not BLAS: its kernels depend on the number of rows, and a path's
-    result must not depend on its batch (SPEC 4).
+    result must not depend on its batch (docs/semantics.md#one-path).
     """
     s = Mflat[off + i * n] * v[0]
     for j in range(1, n):

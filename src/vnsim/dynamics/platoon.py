@@ -1,4 +1,4 @@
-"""A platoon of N vehicles with Ploeg's CACC, one V2V link per follower (issue 12).
+"""A platoon of N vehicles with Ploeg's CACC, one V2V link per follower (CACC studies with V2V links).
 
 Vehicles ``0..N−1`` drive on a straight road; vehicle 0 leads. Every vehicle is the
 third-order model of Ploeg et al. (2014, "Lp string stability of cascaded systems:
@@ -48,8 +48,8 @@ every decoded ``ẑ`` is a cell centre of a box that :func:`~vnsim.codec.quantiz
 has intersected with ``[u_min, u_max]`` at the reception (``tx_always_bounded``: a
 reception proves the range on any channel, because ``z`` is physically in it) — so
 ``|q − ẑ| <= u_max − u_min`` and the default is ``D = (u_max − u_min)/h``, certified by
-construction. (``|ė| <= D`` with ``L_e = 0`` holds too and is tighter; the issue asks
-for the ``L_e = 1/h`` form, the one (TI) is calibrated with.) A smaller
+construction. (``|ė| <= D`` with ``L_e = 0`` holds too and is tighter; we keep
+the ``L_e = 1/h`` form, the one (TI) is calibrated with.) A smaller
 ``drive_bound`` may be given; the saturation count then says whether it held.
 
 Channel. Link ``ℓ`` (vehicle ``ℓ → ℓ+1``) sees the scenario's channel at
@@ -264,7 +264,7 @@ class Platoon(VehicleModel):
         return np.arange(self.vehicles, dtype=np.int64)
 
     def link_xbar(self):
-        """Link ``ℓ``'s event test reads ``(e_{ℓ+1}, v_ℓ − v_{ℓ+1})`` (issue 12)."""
+        """Link ``ℓ``'s event test reads ``(e_{ℓ+1}, v_ℓ − v_{ℓ+1})`` (the errors of the follower it feeds)."""
         n = self.vehicles - 1
         return np.array([[l, n + l] for l in range(n)], dtype=np.int64)
 
@@ -331,7 +331,7 @@ def _ratio(num, den):
 
 
 def platoon_summary(model: Platoon, s) -> dict:
-    """The ``"platoon"`` block of a scheme in ``summary.json`` (issue 12, item 3), from its statistics.
+    """The ``"platoon"`` block of a scheme in ``summary.json`` (what a platoon study reads), from its statistics.
 
     Per follower ``i = 1..N−1``: mean over surviving runs of ``max_t |e_i|`` and of the RMS
     ``sqrt((1/T) ∫ e_i² dt)``, each with its 95% CI half-width; the string-stability ratios

@@ -1,4 +1,4 @@
-"""The paper's claims C1–C7 (SPEC 7) as verdicts computed from statistics, and the findings A1, A2, T1.
+"""The paper's claims C1–C7 (docs/claims.md#claims) as verdicts computed from statistics, and the findings A1, A2, T1.
 
 Everything here is a pure function of plain numbers (a JSON-able dict built by
 :func:`vnsim.experiments.reproduce.data.claim_inputs`), so it can be tested on
@@ -56,14 +56,14 @@ C6_TARGET, C6_TOL = 0.30, 0.05
 #: C7: the fade window (s) and what counts as a large excursion (deg).
 C7_WINDOW = (3.0, 5.0)
 C7_LARGE_DEG = 5.0
-#: The paper's reported ST T_min (s), the number c was calibrated to (SPEC 8.1); A2 asks where it can come from.
+#: The paper's reported ST T_min (s), the number c was calibrated to (docs/decisions.md#calibrated-c); A2 asks where it can come from.
 PAPER_T_MIN = 0.04
 #: A2: T(x(0)) "gives" the paper's T_min if within this relative distance.
 A2_RTOL = 0.05
 #: T1: the α_d (deg) where the text calls ST's mean interval "relatively close" to ET's, and what factor is close.
 T1_ALPHAD, T1_FACTOR = ("0", "10", "20"), 2.0
 
-#: How a statistic over all runs counts a failed run (SPEC 4 keeps statistics over survivors; we show both).
+#: How a statistic over all runs counts a failed run (docs/semantics.md#one-path keeps statistics over survivors; we show both).
 ALL_RUNS = ("all runs: a failed run counts with what it did up to its failure time (its intervals, its "
             "error integral), and its |x − x^d| held at the value it had when it failed until the end of "
             "the horizon — the last measured cost of a run that lost the link, not a bound on it")
@@ -81,7 +81,7 @@ RULES = {
            "not growth)."),
     "C3": ("Ratio = min over α_d = 0°..50° of (ST T_min / ET T_min) at that α_d (minima have no CI; the number "
            "of pooled intervals is given). by construction: at every α_d ST's T_min is within "
-           f"{CONSTRUCTION_RTOL:.0%} of T(x(0)) of the design (the interval c was calibrated to give, SPEC 8.1) "
+           f"{CONSTRUCTION_RTOL:.0%} of T(x(0)) of the design (the interval c was calibrated to give, docs/decisions.md#calibrated-c) "
            "and ET's T_min is the event-check grid dt — the ratio is then T(x(0))/dt, fixed before any run. "
            "Otherwise holds: ratio ≥ 20; partly: ≥ 5; does not hold: < 5."),
     "C4": ("For each α_d = 0°..50° and each of L and α: similar = ST/ET tracking-error ratio in [0.8, 1.25] or "
@@ -101,7 +101,7 @@ RULES = {
            f"{C6_TARGET + C6_TOL:.0%}]; holds: consistent at every α_d = 0°..50°; partly: at some α_d; "
            "does not hold: at none. ST (one row per variant): by construction if at every α_d it has no "
            f"interval < 10 ms and its T_min is within {CONSTRUCTION_RTOL:.0%} of the designed T(x(0)) ≥ 10 ms "
-           "(its shortest interval is the calibrated one, SPEC 8.1); holds: no interval < 10 ms at every α_d "
+           "(its shortest interval is the calibrated one, docs/decisions.md#calibrated-c); holds: no interval < 10 ms at every α_d "
            "(not by construction); partly: none at α_d = 0° only; does not hold: otherwise."),
     "C7": (f"Per run, excursion = max |α − α_d| over t ∈ [{C7_WINDOW[0]:g}, {C7_WINDOW[1]:g}] s minus "
            f"|α(3 s) − α_d| (clipped at 0); large if > {C7_LARGE_DEG:g}° (a failed run counts as large). "
@@ -133,7 +133,7 @@ FINDING_STATEMENTS = {
     "A2": f"the paper's T_min = {PAPER_T_MIN:g} s follows from the paper's constants",
     "T1": "ST's average interval is relatively close to ET's in good channel regions (α_d = 0°, 10°, 20°)",
 }
-FINDING_FIGURES = {"A1": "SD-EBB check (SPEC 8.7)", "A2": "eq. (TI), SPEC 8.1", "T1": "fig:min-ave-tracking-error"}
+FINDING_FIGURES = {"A1": "SD-EBB check (docs/decisions.md#lemma1-floor)", "A2": "eq. (TI), docs/decisions.md#calibrated-c", "T1": "fig:min-ave-tracking-error"}
 
 STATEMENTS = {
     "C1": "ST: max and min over 100 runs of L and α converge to (4 m, 20°)",
@@ -243,7 +243,7 @@ def _failed_note(d) -> str:
 
 
 def _by_construction(d_st, d_et, design, st) -> tuple[bool, bool]:
-    """Whether ST's T_min is its designed T(x(0)) and ET's T_min is the check grid dt (SPEC 8.1).
+    """Whether ST's T_min is its designed T(x(0)) and ET's T_min is the check grid dt (docs/decisions.md#calibrated-c).
 
     ``design`` is ``inputs["design"]`` (``{"dt": s, "T_x0": {scheme: s}}``); absent → ``(False, False)``.
     """
@@ -316,7 +316,7 @@ def claim_c3(inputs: dict, st: str, et: str = "ET") -> Claim:
     if all(b[0] and b[1] for b in built):
         v = BY_CONSTRUCTION
         why = (f"ST T_min = T(x(0)) = {design['T_x0'][st]:.4g} s, the interval c was calibrated to give "
-               f"(SPEC 8.1), and ET T_min = dt = {design['dt']:g} s, its check grid: the ratio is fixed before "
+               f"(docs/decisions.md#calibrated-c), and ET T_min = dt = {design['dt']:g} s, its check grid: the ratio is fixed before "
                "any run")
     else:
         v = HOLDS if r >= 20 else PARTLY if r >= 5 else FAILS
@@ -478,7 +478,7 @@ def claim_c6(inputs: dict, st: str, et: str = "ET") -> Claim:
     a0 = "0" if "0" in alphas else alphas[0]
     if built:
         v, why = BY_CONSTRUCTION, (f"{st}'s shortest interval is T(x(0)) = {design['T_x0'][st]:.4g} s at every α_d, "
-                                   "the interval c was calibrated to give (SPEC 8.1): none can be < 10 ms")
+                                   "the interval c was calibrated to give (docs/decisions.md#calibrated-c): none can be < 10 ms")
     elif all(zero.values()):
         v, why = HOLDS, f"{st} has no interval < 10 ms at any α_d"
     elif zero[a0]:
@@ -546,7 +546,7 @@ def evaluate_claims(inputs: dict, st_schemes=("ST-sdebb", "ST-markov"), et: str 
 
 # --- findings that are not claims of the paper (FINDING_RULES) ---------------------------------------
 def claim_a1(inputs: dict) -> Claim:
-    """A1: the 2^−R̄ floor against Lemma 1's G_sdebb (SPEC 8.7); ``inputs["arguments"]["floor"]``."""
+    """A1: the 2^−R̄ floor against Lemma 1's G_sdebb (docs/decisions.md#lemma1-floor); ``inputs["arguments"]["floor"]``."""
     f = inputs.get("arguments", {}).get("floor")
     if not f:
         return _mk("A1", "ST-sdebb", "—", None, None, NOT_RUN, "not computed")
@@ -581,7 +581,7 @@ def claim_a2(inputs: dict, st: str) -> Claim:
                 f" ({T / PAPER_T_MIN:.3g}× {PAPER_T_MIN:g} s)")
     why = (f"T(x(0)) = {T:.4g} s ≈ {PAPER_T_MIN:g} s" if ok else
            f"with the paper's constants the first interval is {T:.4g} s, not {PAPER_T_MIN:g} s; c = 0 is the "
-           "longest any c ≥ 0 gives, so the 0.04 s needs a c the paper does not state (SPEC 8.1 calibrates it)")
+           "longest any c ≥ 0 gives, so the 0.04 s needs a c the paper does not state (docs/decisions.md#calibrated-c calibrates it)")
     return _mk("A2", st, measured, T, None, HOLDS if ok else FAILS, why)
 
 

@@ -1,6 +1,6 @@
 """``vnsim live``: the vehicle, the channel emulator and the controller as separate programs over UDP.
 
-:mod:`~vnsim.live.packets` (the wire format), :mod:`~vnsim.live.protocol` (SPEC 4's
+:mod:`~vnsim.live.packets` (the wire format), :mod:`~vnsim.live.protocol` (docs/semantics.md#one-path's
 transmission split across the nodes, by calling the block functions),
 :mod:`~vnsim.live.nodes` (the receive filter, the socket loop, the channel and the
 controller), :mod:`~vnsim.live.vehicle` (the fast engine's loop with the network and the

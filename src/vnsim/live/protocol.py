@@ -1,4 +1,4 @@
-"""SPEC 4's transmission split across three programs, by calling the block functions.
+"""docs/semantics.md#one-path's transmission split across three programs, by calling the block functions.
 
 :func:`vnsim.engine.semantics.transmission` runs the whole sequence at ``t_k`` in one
 place. Over a network its steps live on different hosts:
@@ -71,7 +71,7 @@ def bound(scn, trigger) -> SimpleNamespace:
 
 def encode(y, xh, U_k, packets):
     """Bits of the R̄ packets for ``y`` in the box ``x̂ ± U_k``: ``bits[j, c]`` is packet ``j+1``'s
-    bit of component ``c``, most significant first (SPEC 3.2); the quantizer's functions, in NumPy."""
+    bit of component ``c``, most significant first (docs/semantics.md#quantizer); the quantizer's functions, in NumPy."""
     idx, _ = cell_index(np.asarray(y, float)[None, :], np.asarray(xh, float)[None, :], np.array([U_k]), packets)
     return packet_bits(idx, packets)[0]
 
@@ -157,7 +157,7 @@ def predict(xh, x, w, t_from, i_from, t_to, i_to, dt, mp, ws):
     RK4 of the predictor on the steps the simulator takes (:mod:`vnsim.engine.reference`):
     to the end of each grid step ``(i + 1) dt`` unless already there, each grid step then
     starting from ``i dt``, and a partial step to ``t_to``. The predictors of the package's
-    models read ``x̂`` only (SPEC 3.1: ``dx̂/dt = f(x̂ + x^d, κ(x̂), 0)``), so ``x`` (the
+    models read ``x̂`` only (docs/semantics.md#vehicle-dynamics: ``dx̂/dt = f(x̂ + x^d, κ(x̂), 0)``), so ``x`` (the
     initial state, shape ``(n,)``; each step integrates a copy) does not change the result; a
     model whose predictor reads measured components would need them in the geometry message.
     ``xh`` has shape ``(n_tx,)``; ``w`` the disturbance (zeros), ``ws`` the ten work arrays of

@@ -1,7 +1,7 @@
 """The vehicle: the fast engine's loop for one path, with the network and the wall clock in it.
 
 :func:`run_vehicle` runs path ``--path`` with :func:`vnsim.engine.fast.run_chunk` on a
-kernel of its own (:func:`kernel`): the fast engine's one-path loop of SPEC 4 (RK4 to the
+kernel of its own (:func:`kernel`): the fast engine's one-path loop of docs/semantics.md#one-path (RK4 to the
 grid point or to the transmission due inside the step, the transmission, the failure
 rules, the accumulators, the grid test), compiled with two roles swapped:
 

@@ -240,7 +240,7 @@ def fig_comp_alpha_L(stats: dict[str, SchemeStats], setpoint, fades=((3.0, 0.6),
                      schemes=("ST-sdebb", "ST-markov", "ET")) -> Figure:
     """fig:comp_alpha_L — α and L of every stored run under a deep fade (shaded), with max/min envelopes.
 
-    A run that fails (SPEC 4; the sample record's ``failed`` and ``fail_time``) is drawn until it fails
+    A run that fails (docs/semantics.md#one-path; the sample record's ``failed`` and ``fail_time``) is drawn until it fails
     and marked there with ✕ (at the horizon if the engine gave no time); α beyond ±90° (outside the
     antenna range, where the angle winds up without bound) is not drawn.
     """
@@ -293,7 +293,7 @@ def fig_comp_alpha_L(stats: dict[str, SchemeStats], setpoint, fades=((3.0, 0.6),
     for n, (i, t_exit, sign) in enumerate(exits):
         first = all(e[0] != i for e in exits[:n])
         ax[i, 0].plot([t_exit], [hi_y if sign > 0 else lo_y], marker="x", color="k", ms=6, mew=1.2, ls="none",
-                      clip_on=False, label="run fails (SPEC 4)" if first else None)
+                      clip_on=False, label="run fails (docs/semantics.md#one-path)" if first else None)
     for i in sorted({e[0] for e in exits}):
         ax[i, 0].legend(loc="lower right")
     ax[0, 0].legend(loc="lower right")

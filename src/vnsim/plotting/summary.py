@@ -103,7 +103,7 @@ def _envelope_panel(ax, schemes: _Schemes, j: int, name: str, unit: str, setpoin
         lo, hi = _finite(s.env_min[:, j]), _finite(s.env_max[:, j])
         t = np.linspace(0.0, s.horizon, len(lo))
         ax.plot(t, conv(hi), ls="-", color=st["color"], lw=0.9, label=f"{label} max/min")
-        ax.plot(t, conv(lo), ls="--", color=st["color"], lw=0.9)
+        ax.plot(t, conv(lo), ls="--", color=st["color"], lw=0.9, label=f"_{label} min")  # "_": not in the legend
         if sp is not None and name in sp.data and sp.failed.any():
             for k in np.flatnonzero(sp.failed):
                 ax.plot(sp.t, conv(sp[name][k]), color="0.55", lw=0.6, alpha=0.8,

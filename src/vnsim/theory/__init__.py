@@ -1,4 +1,4 @@
-"""Design-side quantities (SPEC section 5): G, Ω_x, T(x), the Zeno bound, the SD-EBB check.
+"""Design-side quantities (docs/semantics.md#theory): G, Ω_x, T(x), the Zeno bound, the SD-EBB check.
 
 Every function takes the same blocks the engine runs, so a design computed
 here is the design simulated there.

@@ -1,4 +1,4 @@
-"""G, Ω_x, T(x), the Zeno bound and the check of the SD-EBB bound against a channel (SPEC 5)."""
+"""G, Ω_x, T(x), the Zeno bound and the check of the SD-EBB bound against a channel (docs/semantics.md#theory)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from vnsim.triggers.self_triggered import SelfTriggered, transmission_interval
 
 
 def exact_G(channel: Channel, L, alpha):
-    """Exact ``E[2^{−R}]`` of ``channel`` at state ``(L, α)``, chain at stationarity (SPEC 3.4)."""
+    """Exact ``E[2^{−R}]`` of ``channel`` at state ``(L, α)``, chain at stationarity (docs/semantics.md#triggers)."""
     return expected_resolution(channel.distribution(L, alpha))
 
 
@@ -41,7 +41,7 @@ def zeno_bound(trigger: SelfTriggered, channel: Channel, L_grid, alpha_grid):
 
 
 def calibrate_c(G0: float, L_e: float, rho: float, T_target: float) -> float:
-    """Margin ``c`` that makes the (TI) interval equal ``T_target`` at a state with ``G = G0`` (SPEC 8.1).
+    """Margin ``c`` that makes the (TI) interval equal ``T_target`` at a state with ``G = G0`` (docs/decisions.md#calibrated-c).
 
     Solving ``T = (1/L_e) ln(1 + (1 − ρG)/(ρG + c))`` for ``c`` gives
     ``c = (1 − ρG) / (e^{L_e T} − 1) − ρG``.

@@ -1,4 +1,4 @@
-"""Stochastic-stability estimates of paper Definition 1 (SPEC 5): E1, E2, P1, P2 with confidence intervals.
+"""Stochastic-stability estimates of paper Definition 1 (docs/semantics.md#theory): E1, E2, P1, P2 with confidence intervals.
 
 The engines book ``|x̄(t)|_w`` (:func:`vnsim.metrics.weighted_norm`, the
 weighted infinity norm of ``outputs − setpoint`` in metres and radians) on the

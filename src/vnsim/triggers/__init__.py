@@ -1,4 +1,4 @@
-"""Event generators (SPEC 3.4): self-triggered (TI), event-triggered, periodic."""
+"""Event generators (docs/semantics.md#triggers): self-triggered (TI), event-triggered, periodic."""
 
 from vnsim.triggers.base import TriggerMath
 from vnsim.triggers.event_triggered import EventTriggered, event_condition

@@ -1,4 +1,4 @@
-"""What every event generator provides (SPEC 3.4).
+"""What every event generator provides (docs/semantics.md#triggers).
 
 Rules for implementing a new trigger
 ------------------------------------

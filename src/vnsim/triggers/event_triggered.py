@@ -1,4 +1,4 @@
-"""Event-triggered baseline of Wang & Lemmon (the paper's comparison, SPEC 3.4)."""
+"""Event-triggered baseline of Wang & Lemmon (the paper's comparison, docs/semantics.md#triggers)."""
 
 from __future__ import annotations
 

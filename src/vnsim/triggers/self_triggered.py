@@ -1,4 +1,4 @@
-"""Self-triggered transmission, eq. (TI) of Theorem 1 (SPEC 3.4)."""
+"""Self-triggered transmission, eq. (TI) of Theorem 1 (docs/semantics.md#triggers)."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ channel's ``R̄``, the SD-EBB ``h, γ``, the model's ``L_x``, the triggers'
 ``L_e, ρ, c``), so a scenario with other constants gives other numbers. The
 verdict rules are in :mod:`vnsim.experiments.claims` (``FINDING_RULES``).
 
-A1 (SPEC 8.7). ``R ≤ R̄`` packets, so ``E[2^{−R}] ≥ 2^{−R̄}`` for *any*
+A1 (docs/decisions.md#lemma1-floor). ``R ≤ R̄`` packets, so ``E[2^{−R}] ≥ 2^{−R̄}`` for *any*
 channel. Lemma 1's ``G_sdebb = e^{−hγ}(1 + hγ)`` can therefore bound
 ``E[2^{−R}]`` at a state only if ``G_sdebb ≥ 2^{−R̄}`` there. For the paper's
 functions ``hγ = h_gain R̄ γ_gain e^{−h_decay r} / r`` falls with
@@ -99,7 +99,7 @@ def design_inputs(scn) -> dict:
     """``{"dt": s, "T_x0": {scheme: s}}``: the event-check grid and each ST scheme's designed first interval.
 
     ``T_x0`` is the scheduler's own ``T(x(0))`` (floor included) with the scenario's calibrated ``c``
-    (SPEC 8.1); C3 and C6 compare the measured ``T_min`` with it.
+    (docs/decisions.md#calibrated-c); C3 and C6 compare the measured ``T_min`` with it.
     """
     x0 = scn.model.initial_state()
     L0, a0 = np.array([float(x0[0])]), np.array([float(x0[1])])

@@ -9,7 +9,7 @@ Steps (one rich console line each, with its wall time):
 3. fig:comp_alpha_L — ``paper/deep-fade``, all runs overlaid;
 4. the SD-EBB check on a grid of (L, α) (no simulation of the loop);
 5. the trade-off sweep: the states scenario with the margin c (ST), σ (ET) and the period varied,
-   and ET's σ values once more with ``[quantizer] bound = "antenna"`` (SPEC 8.8);
+   and ET's σ values once more with ``[quantizer] bound = "antenna"`` (docs/decisions.md#antenna-bound);
 6. claims C1–C7 (:mod:`vnsim.experiments.claims`), C8 from ``DIR/robots/robots_summary.json`` if present;
 7. ``report.md``, ``report.html`` (self-contained), ``claims.json``.
 
@@ -48,7 +48,7 @@ FIGURES = {
     "distribution_TT": "fig:distribution_TT",
     "distribution-TI-changing-formation": "fig:distribution-TI-changing-formation",
     "comp_alpha_L": "fig:comp_alpha_L",
-    "sdebb-check": "SD-EBB check (SPEC 5, 8.2)",
+    "sdebb-check": "SD-EBB check (docs/semantics.md#theory, docs/decisions.md#sdebb-does-not-bound)",
     "tradeoff": "trade-off sweep",
 }
 
@@ -304,7 +304,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     log.start(f"trade-off — paper/states with {len(scn_trade.triggers)} parameter values, {plan.runs} runs each")
     points, used = _tradeoff_points(scn_trade, meta, engine, cache=cache)
     engines.add(used)
-    # ET's σ points again with the decoder box bounded by the antenna range (SPEC 8.8)
+    # ET's σ points again with the decoder box bounded by the antenna range (docs/decisions.md#antenna-bound)
     bounded = replace(scn_trade, quantizer=replace(scn_trade.quantizer, bound="antenna"),
                       triggers=tuple(t for t in scn_trade.triggers if meta[t.name][2] == "event"))
     more, used = _tradeoff_points(bounded, meta, engine, bound="antenna", cache=cache)

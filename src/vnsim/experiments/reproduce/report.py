@@ -151,19 +151,19 @@ def constants_table(scn, fade_scn) -> list[list]:
         ["Gilbert–Elliott p12, p21", "0.08 √(π r / 2), 0.08 √(π/2) √r / (e^{0.25 r} − 1), r = L / (p cos α)", "the paper"],
         ["SD-EBB h, γ", "h = 0.8 R̄ e^{−0.25 r}, γ = 8 / r", "the paper"],
         ["runs, horizon", f"{scn.runs}, {scn.horizon:g} s", "the paper (100 runs, [0, 10] s)"],
-        ["dt", f"{scn.dt * 1000:g} ms (RK4 step and event-check grid)", "SPEC 7"],
-        ["received, slot", f"{ch.received}, {_g(ch.slot * 1000 if ch.slot else None, 'g')} ms", "SPEC 8.3, 8.4"],
-        ["U0, U_min", f"{q.U0:.6g} rad (π/2, antenna half-range), {q.U_min:g}", "SPEC 3.2, 4"],
+        ["dt", f"{scn.dt * 1000:g} ms (RK4 step and event-check grid)", "docs/claims.md#claims"],
+        ["received, slot", f"{ch.received}, {_g(ch.slot * 1000 if ch.slot else None, 'g')} ms", "docs/decisions.md#received-prefix, docs/decisions.md#channel-slots"],
+        ["U0, U_min", f"{q.U0:.6g} rad (π/2, antenna half-range), {q.U_min:g}", "docs/semantics.md#quantizer, docs/semantics.md#one-path"],
     ]
     if et is not None:
         rows.append(["ET threshold σ", f"{et.sigma:g}", "the paper"])
     for t in st.values():
         rows.append([f"{t.name}: L_e, ρ, T_floor", f"{t.L_e:g}, {t.rho:g}, {t.T_floor * 1000:g} ms",
-                     "SPEC 3.1: L_e = 2.2 + 0.8 derived from the gains by vnsim, ρ = w2/w1 = 1, W(e) = |e|"])
+                     "docs/semantics.md#vehicle-dynamics: L_e = 2.2 + 0.8 derived from the gains by vnsim, ρ = w2/w1 = 1, W(e) = |e|"])
     for t in st.values():
         g0 = {"sdebb": "0.00808922 (sdebb)", "markov": "0.509555 (exact Markov E[2^-R], prefix)"}.get(t.G, "")
         rows.append([f"{t.name}: margin c", f"{t.c:g}",
-                     "not in the paper. SPEC 8.1: calibrated so that the first interval from x(0) equals the paper's "
+                     "not in the paper. docs/decisions.md#calibrated-c: calibrated so that the first interval from x(0) equals the paper's "
                      "T_min = 0.04 s, with `vnsim design scenarios/paper/states.toml --calibrate-c 0.04`, which "
                      f"gives G(x(0)) = {g0} → c = {t.c:g}. x(0) does not depend on α_d, so the same c holds for "
                      "every file of the sweep."])
@@ -171,7 +171,7 @@ def constants_table(scn, fade_scn) -> list[list]:
         rows.append(["periodic reference", f"period {per.period * 1000:g} ms", "the paper's T_min = 0.04 s (our choice, "
                                                                               "for comparison only)"])
     rows.append(["deep fade", ", ".join(f"{a:g}–{a + d:g} s" for a, d in fade_scn.channel.fades),
-                 "SPEC 8.5 (the text says 0.6 s, the caption 0.5 s)"])
+                 "docs/decisions.md#deep-fade (the text says 0.6 s, the caption 0.5 s)"])
     rows.append(["seed", f"{scn.seed}", "any seed; results are reproducible for a given seed"])
     return rows
 
@@ -239,7 +239,7 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
                        "reused (they would be bit-identical)."))
 
     # claims
-    B.append(("h", 2, "Claims of the paper (SPEC 7) and verdicts"))
+    B.append(("h", 2, "Claims of the paper (docs/claims.md#claims) and verdicts"))
     rows = []
     for c in doc["claims"]:
         rows.append([c["id"], c["scheme"], c["statement"], c["measured"], Verdict(c["verdict"]),
@@ -253,7 +253,7 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
     B.append(("p", "**Verdicts**: holds / partly / does not hold, as each rule says; **by construction**: the "
                    "measured value is fixed by how the scenario was set up (the calibration of c, the event-check "
                    "grid), so agreeing with the paper says nothing about the system; not run: the data is missing. "
-                   "Statistics over surviving runs (SPEC 4) carry the number of failed runs beside them, and where "
+                   "Statistics over surviving runs (docs/semantics.md#one-path) carry the number of failed runs beside them, and where "
                    f"one exists the same statistic over all runs — {doc.get('all_runs', '')}."))
 
     # findings: two arguments computed from the scenario, and one sentence of the text
@@ -267,7 +267,7 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
     # SD-EBB
     s, x0 = doc["sdebb"]["setpoint"], doc["sdebb"]["x0"]
     g = doc["sdebb"]["grid"]
-    B.append(("h", 2, "The SD-EBB finding (SPEC 8.2)"))
+    B.append(("h", 2, "The SD-EBB finding (docs/decisions.md#sdebb-does-not-bound)"))
     B.append(("p", f"The paper's SD-EBB functions do not bound its own channel. At the set-point "
                    f"(L, α) = ({s['L']:g} m, {s['alpha_deg']:g}°): h = {s['h']:.3g} packets, γ = {s['gamma']:.3g}, so "
                    f"Lemma 1 gives G_sdebb = e^(−hγ)(1 + hγ) = {s['G_sdebb']:.2g}, while the exact E[2^−R] of the "
@@ -287,7 +287,7 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
     # observations
     q = doc.get("quantizer", {})
     if q:
-        B.append(("h", 2, "Observation: receptions after long silences move α̂ far (box quantizer, SPEC 3.2)"))
+        B.append(("h", 2, "Observation: receptions after long silences move α̂ far (box quantizer, docs/semantics.md#quantizer)"))
         B.append(("p", "Between transmissions the box half-width U grows as e^(L_e τ); at a reception the decoder "
                        "jumps to the centre of the received cell, whose half-width is U·2^−R. The box is centred "
                        "at the prediction α̂(t_k^−) and split into an even number of cells, so the prediction lies on "
@@ -303,10 +303,10 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         B.append(("table", ["scenario", "scheme", "surviving runs", "failed", f"runs with U·2^−R > "
                             f"{next(iter(next(iter(q.values())).values()))['threshold_deg']:g}°",
                             "median (°)", "max (°)"], rows))
-        B.append(("p", "This is the SPEC's quantizer, implemented as specified. It is the mechanism behind the "
+        B.append(("p", "This is the paper's quantizer, as docs/semantics.md#quantizer states it. It is the mechanism behind the "
                        "sudden jumps of single ET runs in fig:comp_alpha_L, which can come seconds after the fade: "
                        "a long silence, then one reception with a coarse cell. ST transmits every 40–70 ms, so "
-                       "its U stays small. `[quantizer] bound = \"antenna\"` (SPEC 8.8) intersects the box with "
+                       "its U stays small. `[quantizer] bound = \"antenna\"` (docs/decisions.md#antenna-bound) intersects the box with "
                        "the antenna range at each reception, which both ends may do because a packet is received "
                        "only for |α| < 90°; the trade-off section runs ET's σ values with and without it."))
 
@@ -326,7 +326,7 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
     B.append(("h", 2, "Trade-off sweep (α_d = 20°)"))
     B.append(("p", "Errors over surviving runs, as the paper's footnote; where runs failed, the all-runs error "
                    "beside it (failed runs held at their last value). `bound`: the decoder box as in the paper "
-                   "(`none`) or intersected with the antenna range at each reception (`antenna`, SPEC 8.8)."))
+                   "(`none`) or intersected with the antenna range at each reception (`antenna`, docs/decisions.md#antenna-bound)."))
     B.append(("table", ["scheme", "parameter", "bound", "tx/s", "err α (°) survivors ± CI", "err α (°) all runs ± CI",
                         "err L (m) survivors ± CI", "T_min (s)", "T_mean (s)", "failed", "saturations"],
               [[p["family"], p["label"], p.get("bound", "none"), f"{p['rate']:.3g}", f"{p['err']:.3g} ± {p['ci']:.2g}",

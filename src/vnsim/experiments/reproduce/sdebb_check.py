@@ -1,4 +1,4 @@
-"""The SD-EBB check of SPEC 5 on a grid of states (SPEC 8.2).
+"""The SD-EBB check of docs/semantics.md#theory on a grid of states (docs/decisions.md#sdebb-does-not-bound).
 
 Does the paper's ``h, γ`` bound its own Gilbert–Elliott channel? Lemma 1 needs
 ``E[2^{−R}] <= G_sdebb = e^{−hγ}(1 + hγ)``. We compare ``G_sdebb`` with the

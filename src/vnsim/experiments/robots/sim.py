@@ -1,5 +1,5 @@
 """The paper's MobileSim experiment, re-run in MuJoCo (paper sec. "Experimental Results in
-MobileSim Simulator"; SPEC claim C8).
+MobileSim Simulator"; claim C8, docs/claims.md#claims).
 
 Two Pioneer 3-DX robots drive on a road with a sharp curve. The leader follows the
 centre line by pure pursuit; the follower runs the α–L law eq:control with
@@ -31,7 +31,7 @@ servos' lag, slip. Hence ``|de/dt| <= (v1_max / L_min)|e| + |Δ|``:
   derived from the kinematics; it is a design margin, checked after the run:
   every sample the measured growth of ``|e|`` is compared with Prop. 2's bound
   and the smallest ``M`` that would have covered it is reported
-  (``M_needed``), together with the quantizer saturations (SPEC 3.2: detected,
+  (``M_needed``), together with the quantizer saturations (docs/semantics.md#quantizer: detected,
   counted, never hidden).
 
 Triggers
@@ -40,7 +40,7 @@ Triggers
   ``|α − α̂| > σ |[α − α_d, L − L_d]|`` (infinity norms, measured ``α`` and ``L``),
   ``σ = 0.1591`` (:class:`~vnsim.triggers.event_triggered.EventTriggered`).
 * ST: eq. (TI) with ``G = "markov"`` (exact ``E[2^{−R}]`` of the chain; the
-  sound choice, SPEC decision 8.2) or ``"sdebb"``, ``ρ = 1``, ``c = 0.5`` (a
+  sound choice, docs/decisions.md#sdebb-does-not-bound) or ``"sdebb"``, ``ρ = 1``, ``c = 0.5`` (a
   margin: with ``c = 0`` the box would not stay bounded when ``M > 0``),
   ``L_e`` as above, at the measured ``(L, α)``; the next time is rounded *up*
   to the 20 ms grid (never earlier than the law allows) and is at least one
@@ -48,7 +48,7 @@ Triggers
 
 Both transmit at ``t = 0``.
 
-The link: SPEC 4 written once
+The link: docs/semantics.md#one-path written once
 -----------------------------
 At a transmission the robots run the package's own sequence,
 :func:`vnsim.engine.semantics.transmission` (the one both engines run: box,
@@ -255,7 +255,7 @@ class GridSelfTriggered:
         return np.append(tp, self.sample)
 
 
-# --- what the SPEC 4 sequence reads of the robots: x = (L, α, L_m, α_m) at the sample ---------------
+# --- what the docs/semantics.md#one-path sequence reads of the robots: x = (L, α, L_m, α_m) at the sample ---------------
 X_L, X_ALPHA, X_L_MEAS, X_ALPHA_MEAS = range(4)
 
 
@@ -309,7 +309,7 @@ _BOUND: dict = {}
 
 
 def link_functions(channel, trigger) -> SimpleNamespace:
-    """The SPEC 4 steps bound to the robots' roles and blocks (NumPy with libm, as the reference engine)."""
+    """The docs/semantics.md#one-path steps bound to the robots' roles and blocks (NumPy with libm, as the reference engine)."""
     classes = (type(channel), type(trigger))
     if classes not in _BOUND:
         cm, tm = type(channel).math, type(trigger).math
@@ -411,7 +411,7 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
         key_ch = int(rng.key(scn.seed, 0, rng.STREAM_CHANNEL))
     y, u, Xp, law = np.zeros(1), np.zeros(q.packets + 1), np.zeros(q.packets, bool), np.zeros(q.packets + 1)
     x = np.zeros(4)                   # (L, α, L_m, α_m) at the sample: what the sequence reads
-    alpha_hat = np.zeros(1)           # α̂(0^−) = 0 (SPEC 4)
+    alpha_hat = np.zeros(1)           # α̂(0^−) = 0 (docs/semantics.md#one-path)
     outside = 0
     e_prev_plus = None
     M_needed = np.zeros(N + 1)
@@ -451,7 +451,7 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
         if not fire and cfg.checks_grid:
             F.measured(x, inp.mp, y)
             fire = bool(F.fires(y - alpha_hat, np.array([alpha_m - scn.alphad, L_m - scn.Ld]), inp.tp))
-        if fire:  # SPEC 4 at t_k, the sequence both engines run
+        if fire:  # docs/semantics.md#one-path at t_k, the sequence both engines run
             booked_outside = acc.time_outside_omega[0]
             with np.errstate(over="ignore"):  # the counter-based draws wrap mod 2**64 by design
                 R, _, _ = F.transmission(cfg, inp, t, x, alpha_hat, link, key_ch, acc, 0, y, u, Xp, law)

@@ -10,7 +10,7 @@ Definitions (also in ``docs/robots.md``)
   without a break for 1 s.
 * **Rates before / after**: transmissions in ``[0, t_f)`` divided by ``t_f``, and
   in ``[t_f, T)`` divided by ``T − t_f``.
-* **C8 rule** (SPEC 7: "ET's transmission rate rises to its maximum once in
+* **C8 rule** (docs/claims.md#claims: "ET's transmission rate rises to its maximum once in
   formation; ST's falls"):
   ET passes when its rate after ``t_f`` exceeds its rate before *and* its
   1-s window rate after ``t_f`` reaches at least 90 % of the grid maximum;
