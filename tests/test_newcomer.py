@@ -357,3 +357,30 @@ def test_platoon_links_numbered_from_one_everywhere(tmp_path):
     assert "err α" not in text
     fig = res.plot()
     assert len(fig.axes) <= 8  # one panel per scheme and two summary panels, not 21 in a row
+
+
+# --- the README's Python snippet runs as written, after the set-up command ----------------------
+def test_readme_snippet_runs_after_the_setup_command(tmp_path, monkeypatch):
+    readme = (ROOT / "README.md").read_text()
+    setup = re.search(r"pip install \. && (vnsim run (\S+) --out (\S+))\n", readme)
+    assert setup, "the set-up command of the README"
+    cmd, scenario, out = setup.groups()
+    snippet = re.search(r"### From Python\n+```python\n(.*?)```", readme, flags=re.S).group(1)
+    assert "runs=200" in snippet
+    monkeypatch.chdir(tmp_path)
+    # the set-up command, as written (with few runs: the snippet is what is tested)
+    res = runner.invoke(app, ["run", str(ROOT / scenario), "--out", out, "--runs", "2"])
+    assert res.exit_code == 0, res.output
+    ns: dict = {}
+    exec(compile(snippet.replace("runs=200", "runs=3"), "README.md", "exec"), ns)  # noqa: S102
+    assert (tmp_path / "out-python" / "summary.json").is_file()
+    assert ns["saved"].summary()["schemes"]["ET"]["runs"] == 2
+    assert ns["res"]["ET"].summary()["runs"] == 3
+
+
+def test_robots_wrote_line_names_every_file(tmp_path):
+    from vnsim.experiments.robots.cli import wrote_line
+
+    line = wrote_line(tmp_path, {"schemes": {"self": {}, "event": {}}, "files": ["a.png", "a.pdf", "s.gif"]})
+    assert line.startswith("wrote 6 files to ") and "robots_summary.json" in line and "robots_event.npz" in line
+    assert "s.gif" in line

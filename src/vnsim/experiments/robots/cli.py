@@ -35,7 +35,7 @@ def robots_command(
         err.print(f"error: --seconds must be > 0, got {seconds}")
         raise typer.Exit(2)
     try:
-        summary = run_robots(trigger, out, seconds=seconds, seed=seed)
+        summary = run_robots(trigger, out, seconds=seconds, seed=seed, progress=True)
     except MissingMuJoCo:
         err.print("error: MuJoCo is not installed; install the extra: pip install 'vnsim[robots]'")
         raise typer.Exit(2) from None
@@ -53,4 +53,10 @@ def robots_command(
     c8 = summary["c8"]
     verdict = {True: "holds", False: "does not hold", None: "undetermined"}[c8["holds"]]
     con.print(f"C8 ({c8['rule']}): {verdict}")
-    con.print(f"wrote {Path(out) / 'robots_summary.json'}")
+    con.print(wrote_line(out, summary))
+
+
+def wrote_line(out, summary: dict) -> str:
+    """The closing line: every file the experiment wrote, not only its summary."""
+    names = ["robots_summary.json", *(f"robots_{n}.npz" for n in summary["schemes"]), *summary.get("files", [])]
+    return f"wrote {len(names)} files to {Path(out)}/: {', '.join(names)}"

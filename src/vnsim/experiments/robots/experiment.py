@@ -22,7 +22,8 @@ def check_mujoco() -> str:
     return mujoco.__version__
 
 
-def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, animate: bool = True) -> dict:
+def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, animate: bool = True,
+               progress: bool = False) -> dict:
     """Run the MobileSim-style robot experiment in MuJoCo and write its outputs to ``out``.
 
     Parameters
@@ -32,6 +33,7 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     seconds : simulated time (s), > 0
     seed : root of every random draw (channel and sensor noise)
     animate : also write the GIF animation (and MP4 if ffmpeg exists)
+    progress : a plain progress line on stderr every ~5 s (stages done, rate, ETA; :mod:`vnsim.progress`)
 
     Returns
     -------
@@ -59,9 +61,15 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     out.mkdir(parents=True, exist_ok=True)
     scn = RobotScenario(seconds=float(seconds), seed=int(seed))
     schemes, timing, files = {}, {}, []
+    from vnsim.progress import PlainProgress
+
+    # per scheme: its run, its figures, its noise-free run
+    stages = PlainProgress("robots: stages", 3 * len(TRIGGERS[trigger])) if progress else None
+    step = stages.advance if stages is not None else (lambda n=1: None)
     for name in TRIGGERS[trigger]:
         t0 = time.perf_counter()
         run = simulate(scn, name)
+        step()
         timing[f"simulate_{name}_s"] = time.perf_counter() - t0
         schemes[name] = scheme_summary(run, scn)
         np.savez_compressed(out / f"robots_{name}.npz", **run.arrays())
@@ -70,11 +78,13 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
         if animate:
             files += animation(run, scn, out)
         timing[f"plots_{name}_s"] = time.perf_counter() - t0
+        step()
     # sensitivity: the same run with perfect sensors (see docs/robots.md)
     clean = replace(scn, noise_alpha_deg=0.0, noise_L=0.0)
     noise_free = {}
     for name in TRIGGERS[trigger]:
         s = scheme_summary(simulate(clean, name), clean)
+        step()
         noise_free[name] = {k: s[k] for k in ("transmissions", "formation_time", "rate_before", "rate_after",
                                               "peak_window_rate_after", "saturations")}
     summary = {
@@ -89,6 +99,8 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
                      "matplotlib": matplotlib.__version__, "vnsim": _vnsim_version()},
     }
     (out / "robots_summary.json").write_text(json.dumps(summary, indent=2))
+    if stages is not None:
+        stages.close()
     return summary
 
 
