@@ -384,3 +384,15 @@ def test_robots_wrote_line_names_every_file(tmp_path):
     line = wrote_line(tmp_path, {"schemes": {"self": {}, "event": {}}, "files": ["a.png", "a.pdf", "s.gif"]})
     assert line.startswith("wrote 6 files to ") and "robots_summary.json" in line and "robots_event.npz" in line
     assert "s.gif" in line
+
+
+def test_reproduce_cached_simulation_reports_progress(tmp_path, capsys, monkeypatch):
+    from vnsim import progress
+    from vnsim.experiments.reproduce.pipeline import _simulate
+
+    monkeypatch.setattr(progress, "EVERY_S", 0.0)
+    scn = vnsim.load_scenario(_write(tmp_path, SMALL), runs=2)
+    stats, used = _simulate(scn, "reference", tmp_path / "cache")
+    assert set(stats) == {"ST", "ET"} and used == "reference"
+    err = capsys.readouterr().err
+    assert "small: blocks of 50 paths: 2/2 (100%)" in err, err

@@ -23,6 +23,8 @@ again after an interruption continues where it stopped (the cache is removed at 
 
 from __future__ import annotations
 
+import contextlib
+
 import json
 import sys
 import time
@@ -92,6 +94,39 @@ class _Log:
         self.console.print(f"      [green]done[/] in {dt:.1f} s{('  ' + note) if note else ''}", highlight=False)
 
 
+@contextlib.contextmanager
+def _block_progress(scn, engine: str, cache, block: int = 50):
+    """Plain progress lines (:mod:`vnsim.progress`) while ``simulate_cached`` runs ``scn``: blocks done of
+    the scenario's blocks of ``block`` paths, counted from the fragments in ``cache`` every half second
+    (the cached simulation itself reports nothing until it returns)."""
+    import threading
+
+    from vnsim.api import choose_engine
+    from vnsim.experiments.sweep import _fragment_path, scenario_key
+    from vnsim.progress import PlainProgress
+
+    _, used = choose_engine(scn, engine)
+    paths = [_fragment_path(Path(cache), scenario_key(scn, t, a, min(a + block, scn.runs), used))
+             for t in scn.triggers for a in range(0, scn.runs, block)]
+    done0 = sum(p.exists() for p in paths)
+    prog = PlainProgress(f"{scn.name}: blocks of {block} paths", len(paths), done=done0)
+    stop = threading.Event()
+
+    def watch():
+        while not stop.wait(0.5):
+            prog.advance(sum(p.exists() for p in paths) - prog.done)
+
+    th = threading.Thread(target=watch, daemon=True)
+    th.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        th.join()
+        prog.advance(sum(p.exists() for p in paths) - prog.done)
+        prog.close()
+
+
 def _config_key(cfg) -> str:
     d = cfg.model_dump()
     d["scenario"] = {k: v for k, v in d["scenario"].items() if k not in ("name", "description")}
@@ -102,7 +137,8 @@ def _simulate(scn, engine: str, cache=None):
     if cache is not None:  # every block of paths kept in ``cache``: a rerun after a stop continues
         from vnsim.experiments.sweep import simulate_cached
 
-        return simulate_cached(scn, engine, cache)
+        with _block_progress(scn, engine, cache):
+            return simulate_cached(scn, engine, cache)
     from vnsim.api import simulate
 
     res = simulate(scn, engine, progress=True)
