@@ -396,3 +396,20 @@ def test_reproduce_cached_simulation_reports_progress(tmp_path, capsys, monkeypa
     assert set(stats) == {"ST", "ET"} and used == "reference"
     err = capsys.readouterr().err
     assert "small: blocks of 50 paths: 2/2 (100%)" in err, err
+
+
+def test_sweep_set_applies_to_the_base_and_refuses_an_axis(tmp_path):
+    from vnsim.experiments import sweep as sw
+
+    base = _write(tmp_path, SMALL, "base.toml")
+    f = _write(tmp_path, f'[sweep]\nbase = "{base}"\n[[axis]]\nkey = "vehicle.alphad_deg"\nvalues = [0.0, 10.0]\n',
+               "sw.toml")
+    spec = sw.read_sweep(f, engine="reference", overrides={"scenario.horizon": 0.25, "scenario.seed": 5})
+    assert [p.config.scenario.horizon for p in spec.points] == [0.25, 0.25]
+    assert [p.config.scenario.seed for p in spec.points] == [5, 5]
+    plain = sw.read_sweep(f, engine="reference")
+    assert set(spec.tasks).isdisjoint(plain.tasks)  # another sweep: other fragments
+    with pytest.raises(ConfigError, match="is an axis of the sweep"):
+        sw.read_sweep(f, overrides={"vehicle.alphad_deg": 5})
+    res = runner.invoke(app, ["sweep", str(f), "--out", str(tmp_path / "o"), "--set", "scenario.horizn=1"])
+    assert res.exit_code == 2 and "did you mean 'horizon'" in res.output
