@@ -123,6 +123,7 @@ def test_did_you_mean():
     assert did_you_mean("horizn", ["horizon", "dt"]) == "; did you mean 'horizon'?"
     assert did_you_mean("Et", ["ET", "ST"]) == "; did you mean 'ET'?"
     assert did_you_mean("zzz", ["horizon"]) == ""
+    assert did_you_mean("alphad", ["K_alpha", "alphad_deg", "alpha0_deg"]) == "; did you mean 'alphad_deg'?"
 
 
 def test_unknown_scenario_name_suggests_the_bundled_one(tmp_path):

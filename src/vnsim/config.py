@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import re
 import tomllib
 import typing
@@ -34,7 +35,13 @@ class ConfigError(ValueError):
 def did_you_mean(word, choices) -> str:
     """``"; did you mean 'x'?"`` for the choice closest to a mistyped ``word`` (difflib), else ``""``."""
     by_lower = {str(c).lower(): str(c) for c in choices}  # case-insensitive: 'Et' finds 'ET'
-    close = difflib.get_close_matches(str(word).lower(), list(by_lower), n=1, cutoff=0.6)
+    w = str(word).lower()
+    # a long common start first ('alphad' is 'alphad_deg', not 'K_alpha'), then difflib's ratio
+    lead = lambda c: len(os.path.commonprefix([w, c]))  # noqa: E731
+    best = max(by_lower, key=lead, default=None)
+    if best is not None and lead(best) >= max(3, 0.6 * len(w)):
+        return f"; did you mean {by_lower[best]!r}?"
+    close = difflib.get_close_matches(w, list(by_lower), n=1, cutoff=0.6)
     return f"; did you mean {by_lower[close[0]]!r}?" if close else ""
 
 
