@@ -223,7 +223,7 @@ def test_simulate_progress_off_a_terminal_prints_lines(tmp_path, capsys, monkeyp
     scn = vnsim.load_scenario(_write(tmp_path, SMALL), runs=2)
     vnsim.simulate(scn, engine="reference", progress=True)
     err = capsys.readouterr().err
-    assert re.search(r"runs: 4/4 \(100%\)", err), err
+    assert re.search(r"^runs: 4/4 \(100%\), .* \(scheme ET\)$", err, flags=re.M), err
 
 
 # --- figures, load_result, links, units ----------------------------------------------------------

@@ -220,7 +220,7 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
                     stats[name] = so_far
                     bar.advance(tasks[name], part.runs)
                     if lines is not None:
-                        lines.label = f"{name}: runs"
+                        lines.note = f"scheme {name}"
                         lines.advance(part.runs)
                     if on_chunk is not None:
                         on_chunk(name, so_far, part)

@@ -61,6 +61,7 @@ class PlainProgress:
         self.every = float(EVERY_S if every is None else every)
         self.stream = sys.stderr if stream is None else stream
         self.clock = clock
+        self.note = ""  # what is running now (a scheme's name), shown at the end of the line
         self.start_done = self.done = int(done)
         self.t0 = self.t_last = clock()
 
@@ -76,7 +77,7 @@ class PlainProgress:
         parts.append(f"{_duration(el)} elapsed")
         if self.total and rate > 0 and self.done < self.total:
             parts.append(f"ETA {_duration((self.total - self.done) / rate)}")
-        return ", ".join(parts)
+        return ", ".join(parts) + (f" ({self.note})" if self.note else "")
 
     def _emit(self):
         print(self.line(), file=self.stream, flush=True)
