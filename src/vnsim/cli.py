@@ -140,8 +140,8 @@ def run(
         show_default=False),
     max_runs: Optional[int] = typer.Option(None, "--max-runs", min=1, max=MAX_RUNS,
                                            help="With --ci-target: the most runs per scheme (default 100000)."),
-    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP, show_default=False),
-    seed: Optional[int] = typer.Option(None, "--seed", min=0, help=SEED_HELP),
+    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help=SET_HELP, show_default=False),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
     plot: bool = typer.Option(False, "--plot", help="Also draw OUT/summary.png (the same as vnsim plot OUT)."),
 ):
     """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT.
@@ -308,8 +308,8 @@ def design(
     scenario: str = typer.Argument(..., help="Scenario TOML file, or a bundled name."),
     calibrate_c: Optional[float] = typer.Option(None, "--calibrate-c", min=1e-9,
                                                 help="Solve for the margin c that makes the first interval equal T (s)."),
-    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP, show_default=False),
-    seed: Optional[int] = typer.Option(None, "--seed", min=0, help=SEED_HELP),
+    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help=SET_HELP, show_default=False),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
 ):
     """Design quantities of each self-triggered trigger: G, T, Ω_x and the SD-EBB check at x(0) and the set-point."""
     from vnsim.theory import calibrate_c as calib
@@ -396,9 +396,9 @@ def sweep(
     resume: bool = typer.Option(False, "--resume", help="Continue the sweep in OUT (an error if there is none)."),
     force: bool = typer.Option(False, "--force", help="Replace a different sweep in OUT."),
     engine: str = typer.Option("auto", "--engine", help="auto (default), fast or reference."),
-    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP + " Set in the base scenario of "
+    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help=SET_HELP + " Set in the base scenario of "
                                              "every point; an axis key cannot be set.", show_default=False),
-    seed: Optional[int] = typer.Option(None, "--seed", min=0, help=SEED_HELP),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
 ):
     """Run a parameter sweep: every point x trigger x block of paths is one task; results.parquet, sweep.json.
 
