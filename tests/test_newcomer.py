@@ -216,6 +216,16 @@ def test_progress_mode():
     assert progress.mode(True, io.StringIO()) == "lines"
 
 
+def test_progress_in_jupyter_is_a_bar_given_ipywidgets(monkeypatch):
+    from vnsim import progress
+
+    monkeypatch.setattr(progress, "in_jupyter", lambda: True)
+    monkeypatch.setattr(progress, "_has_ipywidgets", lambda: True)
+    assert progress.mode(True, io.StringIO()) == "bar"
+    monkeypatch.setattr(progress, "_has_ipywidgets", lambda: False)  # rich would draw nothing
+    assert progress.mode(True, io.StringIO()) == "lines"
+
+
 def test_simulate_progress_off_a_terminal_prints_lines(tmp_path, capsys, monkeypatch):
     from vnsim import progress
 

@@ -1,7 +1,7 @@
 """Progress of long work, on a terminal, in Jupyter, and in logs.
 
-On a terminal, and in Jupyter (where rich renders its bar as a live widget), the
-work shows a rich progress bar. Anywhere else (a log file, CI, a cluster job, a pipe)
+On a terminal, and in Jupyter (where rich renders its bar as a live widget, given
+``ipywidgets``), the work shows a rich progress bar. Anywhere else (a log file, CI, a cluster job, a pipe)
 a bar would print nothing useful, so :class:`PlainProgress` writes one plain line
 every ``every`` seconds instead: ``LABEL: done/total (pct), rate/s, ETA``, and a last
 line when the work ends. The lines go to stderr, so results on stdout stay clean.
@@ -23,13 +23,23 @@ def in_jupyter() -> bool:
     return bool(Console().is_jupyter)
 
 
+def _has_ipywidgets() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("ipywidgets") is not None
+
+
 def mode(progress: bool, stream=None) -> str | None:
-    """How to show progress: ``"bar"`` (a terminal or Jupyter), ``"lines"`` (anywhere else) or ``None`` (off)."""
+    """How to show progress: ``"bar"``, ``"lines"`` or ``None`` (off).
+
+    A bar on a terminal, and in Jupyter when ``ipywidgets`` is installed (rich draws its live
+    bar in a widget there, and draws nothing without one); plain lines anywhere else.
+    """
     if not progress:
         return None
     stream = sys.stderr if stream is None else stream
     isatty = getattr(stream, "isatty", None)
-    if (isatty is not None and isatty()) or in_jupyter():
+    if (isatty is not None and isatty()) or (in_jupyter() and _has_ipywidgets()):
         return "bar"
     return "lines"
 
