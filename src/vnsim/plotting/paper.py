@@ -92,57 +92,6 @@ def fig_states(stats: dict[str, SchemeStats], setpoint, schemes=("ST-sdebb", "ST
 
 
 @_styled
-def fig_overview(stats: dict[str, SchemeStats], setpoint, schemes=None) -> Figure:
-    """Any scenario at a glance: envelopes of every output over the runs, and the intervals T_k.
-
-    Top row: per output, the max and min over runs of each scheme and the set-point
-    (angles in degrees). Bottom row: the fractions of T_k in 10 ms bins per scheme, and
-    T_k along the first sample path of each scheme (when sample paths were kept).
-
-    Parameters
-    ----------
-    stats : by scheme name (e.g. ``SimulationResult.stats``)
-    setpoint : desired outputs, in the units of the outputs (radians for angles)
-    schemes : which schemes to draw (default: all)
-    """
-    names = [n for n in (schemes or stats) if n in stats]
-    first = stats[names[0]] if names else None
-    outs = list(zip(first.output_names, first.output_units)) if first is not None else []
-    cols = max(len(outs), 2)
-    fig, ax = new_figure(FULL_W, 4.2, 2, cols)
-    for j, (out, unit) in enumerate(outs):
-        conv = np.degrees if unit == "rad" else (lambda v: v)
-        shown = "deg" if unit == "rad" else unit
-        for name in names:
-            _envelope(ax[0, j], stats[name], j, conv, name, **scheme_style(name, stats[name].kind))
-        _setpoint_line(ax[0, j], float(conv(setpoint[j])), f"{out}_d = {float(conv(setpoint[j])):.4g} {shown}")
-        ax[0, j].set(xlabel="t (s)", ylabel=f"{out} ({shown})" if shown else out,
-                     title=f"{out}: max and min over {max(stats[n].runs for n in names)} runs")
-        ax[0, j].legend(loc="best", ncols=2, fontsize=5)
-    for j in range(len(outs), cols):
-        ax[0, j].set_axis_off()
-    x = np.arange(11)
-    w = 0.8 / max(len(names), 1)
-    for k, name in enumerate(names):
-        s = stats[name]
-        st = scheme_style(name, s.kind)
-        ax[1, 0].bar(x - 0.4 + (k + 0.5) * w, _fractions(s), width=w, color=st["color"], label=name)
-        if s.samples:
-            path = int(SamplePaths.from_stats(s).path[0])
-            tx = Transmissions.from_stats(s).of(path)
-            ax[1, 1].step(tx.t[:-1], tx.intervals, where="post", color=st["color"], label=f"{name}, run {path}")
-    ax[1, 0].set_xticks(x, BIN_LABELS, rotation=45)
-    ax[1, 0].set(xlabel="T_k (ms)", ylabel="fraction of T_k", title="distribution of the intervals T_k")
-    ax[1, 0].legend(loc="best", fontsize=5)
-    ax[1, 1].set(xlabel="t_k (s)", ylabel="T_k (s)", yscale="log", title="T_k along one sample path")
-    if ax[1, 1].lines:
-        ax[1, 1].legend(loc="best", fontsize=5)
-    for j in range(2, cols):
-        ax[1, j].set_axis_off()
-    return fig
-
-
-@_styled
 def fig_min_ave_tracking_error(sweep: dict[float, dict[str, SchemeStats]],
                                schemes=("ST-sdebb", "ST-markov", "ET", "periodic-40ms")) -> Figure:
     """fig:min-ave-tracking-error — T_min, mean interval, tracking error of L and α vs α_d (95% CI bars).
