@@ -408,6 +408,11 @@ def read_stats(path: Path) -> tuple[dict[str, SchemeStats], str]:
         if doc.get("format") != STATS_FORMAT:
             raise ValueError(f"{path}: stats format {doc.get('format')!r}, this vnsim reads {STATS_FORMAT}")
         arrays = [z[f"a{i}"] for i in range(len(z.files) - 1)]
+    known = {f.name for f in fields(SchemeStats)}
+    for name, d in doc["schemes"].items():  # a field this version lacks: another vnsim wrote it
+        if set(d) - known:
+            raise ValueError(f"{path}: scheme {name!r} has fields {sorted(set(d) - known)} that this vnsim does not "
+                             "know (written by another version); rerun the scenario to load it")
     stats = {name: SchemeStats(**{k: _decode(v, arrays) for k, v in d.items()}) for name, d in doc["schemes"].items()}
     return stats, doc["run_id"]
 
