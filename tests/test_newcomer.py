@@ -365,6 +365,9 @@ def test_platoon_links_numbered_from_one_everywhere(tmp_path):
     c.print(_platoon_table(doc))
     text = c.export_text()
     assert "max|e_i|" in text and "min gap (m)" in text and "collisions" in text
+    emax = doc["schemes"][name]["platoon"]["max_spacing_error"]
+    worst = int(np.argmax(emax))
+    assert f"/ {emax[worst]:.3f} ({worst + 1})" in text
     assert "err α" not in text
     fig = res.plot()
     assert len(fig.axes) <= 8  # one panel per scheme and two summary panels, not 21 in a row

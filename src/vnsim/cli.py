@@ -88,11 +88,20 @@ def _fmt(v, spec=".4g"):
     return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
 
 
+def _spacing_cell(emax) -> str:
+    """``e_1 / e_last / worst (i)`` of the mean max |e_i| per follower (all of them: summary.json)."""
+    v = [np.nan if x is None else float(x) for x in emax]
+    if not v or all(np.isnan(v)):
+        return "—"
+    i = int(np.nanargmax(v))
+    return f"{_fmt(v[0], '.3f')} / {_fmt(v[-1], '.3f')} / {_fmt(v[i], '.3f')} ({i + 1})"
+
+
 def _platoon_table(doc: dict) -> Table:
     """The console table of a platoon: its own columns (``summary.json``'s ``"platoon"`` block)."""
     t = Table(title=f"{doc['scenario']}  ({doc['engine']} engine{', PARTIAL' if doc['partial'] else ''})")
     for col in ("scheme", "runs", "failed", "sat.", "tx/s per link", "T_min (s)", "<10 ms",
-                "max|e_i| (m), i = 1..", "SS ratio ∞", "SS ratio L2", "min gap (m)", "collisions"):
+                "max|e_i| (m): e_1 / last / worst (i)", "SS ratio ∞", "SS ratio L2", "min gap (m)", "collisions"):
         t.add_column(col, justify="right" if col != "scheme" else "left")
     for name, s in doc["schemes"].items():
         p = s["platoon"]
@@ -100,7 +109,7 @@ def _platoon_table(doc: dict) -> Table:
         t.add_row(name, str(s["runs"]), str(s["failed_runs"]), str(s["saturations"]),
                   _fmt(float(np.mean(rates)) if rates else None, ".1f"), _fmt(s["interval"]["min"]),
                   _fmt(s["interval"]["frac_below_10ms"], ".1%"),
-                  ", ".join(_fmt(v, ".3f") for v in p["max_spacing_error"]),
+                  _spacing_cell(p["max_spacing_error"]),
                   _fmt(p["string_stability_inf"], ".3f"), _fmt(p["string_stability_l2"], ".3f"),
                   _fmt(p["min_gap"], ".2f"), str(p["collisions"]))
     return t
