@@ -212,8 +212,12 @@ def _platoon_figure(schemes: _Schemes, model) -> Figure:
         ax.axhline(0.0, color="k", ls=":", lw=0.8)
         ax.set(xlabel="t (s)", ylabel="spacing error e_i (m)" if k % ncols == 0 else None,
                title=label + (f" ({s.failed_runs} of {s.runs} failed)" if s.failed_runs else ""))
-        if k == 0:
-            ax.legend(loc="upper right", fontsize=5, ncols=max(1, (n + 3) // 4), title="vehicle i", title_fontsize=5)
+
+    # the vehicles' legend goes where it hides least: the panel with the narrowest band
+    spread = [np.nanmax(_finite(s.env_max[:, :n])) - np.nanmin(_finite(s.env_min[:, :n])) if s.env_min is not None
+              else np.inf for s in schemes]
+    e_axes[int(np.argmin(spread))].legend(loc="lower right", fontsize=5, ncols=max(1, (n + 3) // 4),
+                                          title="vehicle i", title_fontsize=5)
     fig.suptitle(f"spacing errors e_i(t) of followers i = 1..{n}: band between the min and max over "
                  f"{max(s.runs for s in schemes)} runs", fontsize=7)
     half = ncols
