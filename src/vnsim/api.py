@@ -17,7 +17,6 @@ summary show angles in degrees (keys ending ``_deg``) as ``vnsim run`` does.
 from __future__ import annotations
 
 import copy
-import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 

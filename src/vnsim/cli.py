@@ -224,7 +224,8 @@ def run(
 
         console.print(f"wrote {write_summary_png(tx.path, res)}", highlight=False)
     saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
-    for name, n in saturated.items():  # docs/semantics.md#quantizer: must never happen with an honest bound; scripts must notice
+    # never with an honest bound (docs/semantics.md#quantizer); scripts must notice
+    for name, n in saturated.items():
         warn(f"scheme {name!r}: the quantizer saturated {n} time{'s' if n != 1 else ''} "
              f"(state outside the box; see 'saturations' in summary.json)")
     if partial or interrupts.requested() is not None:
@@ -391,7 +392,8 @@ def sweep_line(res) -> str:
     if not (res.computed or res.failed):
         spent = f"{res.wall_s:.1f} s wall, nothing computed (every task was reused)"
     else:  # the sweep's task time sums every task's recorded time, reused ones included
-        spent = f"{res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks" + (" (reused ones included)" if res.reused else "")
+        spent = (f"{res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks"
+                 + (" (reused ones included)" if res.reused else ""))
     return f"{head}; {spent}; wrote {res.out}/sweep.json, results.parquet"
 
 
@@ -405,8 +407,9 @@ def sweep(
     resume: bool = typer.Option(False, "--resume", help="Continue the sweep in OUT (an error if there is none)."),
     force: bool = typer.Option(False, "--force", help="Replace a different sweep in OUT."),
     engine: str = typer.Option("auto", "--engine", help="auto (default), fast or reference."),
-    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help=SET_HELP + " Set in the base scenario of "
-                                             "every point; an axis key cannot be set.", show_default=False),
+    set_: Optional[list[str]] = typer.Option(
+        None, "--set", metavar="KEY=VALUE", show_default=False,
+        help=SET_HELP + " Set in the base scenario of every point; an axis key cannot be set."),
     seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
 ):
     """Run a parameter sweep: every point x trigger x block of paths is one task; results.parquet, sweep.json.

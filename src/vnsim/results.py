@@ -155,7 +155,8 @@ def summary(scn: Scenario, stats: dict[str, SchemeStats], engine: str, partial: 
 
 
 def _with_model_block(scn: Scenario, d: dict, s: SchemeStats) -> dict:
-    """A model's own block of a scheme's summary (a platoon's: ``"platoon"``, see :func:`vnsim.dynamics.platoon.platoon_summary`)."""
+    """A model's own block of a scheme's summary (a platoon's ``"platoon"``:
+    :func:`vnsim.dynamics.platoon.platoon_summary`)."""
     from vnsim.dynamics.platoon import Platoon, platoon_summary
 
     if isinstance(scn.model, Platoon):

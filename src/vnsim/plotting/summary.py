@@ -12,7 +12,8 @@ Failed runs. An envelope is taken over the paths alive at each time, so a path t
 diverges before it fails (a lost link spins α far outside the antenna range) stretches
 it. When a scheme has failed runs, the axes are set by what the failures cannot distort
 (the set-point, the initial values, the survivors' final ranges, the surviving sample
-paths, and for an angle the envelope inside the antenna range (−90°, 90°)); failed sample paths are drawn up to their failure in grey and the failure times
+paths, and for an angle the envelope inside the antenna range (−90°, 90°)); failed
+sample paths are drawn up to their failure in grey and the failure times
 are marked ``×`` on the time axis, so they are shown without setting the axes.
 """
 
@@ -121,7 +122,8 @@ def _envelope_panel(ax, schemes: _Schemes, j: int, name: str, unit: str, setpoin
         ax.set_ylim(*lim)
     sym = {"alpha": "α"}.get(name, name)
     ax.set(xlabel="t (s)", ylabel=f"{sym} ({shown})" if shown else sym,
-           title=f"{sym}: max (solid), min (dashed) over {n_runs} runs" + ("\n(axes set without the failed runs)" if lim else ""))
+           title=f"{sym}: max (solid), min (dashed) over {n_runs} runs"
+                 + ("\n(axes set without the failed runs)" if lim else ""))
     ax.legend(loc="best", fontsize=5)
 
 
