@@ -29,11 +29,13 @@ def _write(tmp_path, text, name="s.toml"):
 
 
 # --- help text, --version ------------------------------------------------------------------------
-COMMANDS = ["run", "sweep", "scenarios", "design", "reproduce", "plot", "live", "live-node"]
+COMMANDS = ["run", "sweep", "scenarios", "design", "reproduce", "plot", "live", "live-node", "robots"]
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)
 def test_help_renders_brackets_and_whole_paragraphs(cmd):
+    if cmd not in {c.name or c.callback.__name__ for c in app.registered_commands}:
+        pytest.skip(f"{cmd} is not registered here (its extra is not installed)")
     res = runner.invoke(app, [cmd, "--help"], terminal_width=100)
     assert res.exit_code == 0, res.output
     assert "[]" not in res.output and "( base" not in res.output  # rich markup swallowed "[sweep]"
@@ -48,7 +50,7 @@ def test_help_sentences():
     out = " ".join(runner.invoke(app, ["run", "--help"], terminal_width=100).output.split())
     assert "--set" in out and "--seed" in out and "--plot" in out and "KEY=VALUE (repeatable)" in out
     out = " ".join(runner.invoke(app, ["live", "--help"], terminal_width=100).output.split())
-    assert "a [] name" not in out
+    assert "The trigger (a [[trigger]] name of the scenario)." in out
 
 
 def test_version():
