@@ -137,8 +137,8 @@ def _interval_panel(ax, schemes: _Schemes):
                label=f"{label} ({s.n_intervals} intervals)")
     ax.set_xticks(x, BIN_LABELS, rotation=45)
     ax.set(xlabel="T_k (ms)", ylabel="fraction of the intervals", title="distribution of the intervals T_k",
-           ylim=(0, 1.05))
-    ax.legend(loc="upper center", fontsize=5)
+           ylim=(0, 1.35), yticks=np.linspace(0, 1, 6))  # room above 1 for the legend
+    ax.legend(loc="upper center", fontsize=5, ncols=2)
 
 
 def _rate_panel(ax, schemes: _Schemes, bins: int = 50):
