@@ -429,3 +429,12 @@ def test_sweep_set_applies_to_the_base_and_refuses_an_axis(tmp_path):
         sw.read_sweep(f, overrides={"vehicle.alphad_deg": 5})
     res = runner.invoke(app, ["sweep", str(f), "--out", str(tmp_path / "o"), "--set", "scenario.horizn=1"])
     assert res.exit_code == 2 and "did you mean 'horizon'" in res.output
+
+
+def test_a_new_set_removes_the_old_figure(tmp_path):
+    f = _write(tmp_path, SMALL)
+    out = tmp_path / "o"
+    assert runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--plot"]).exit_code == 0
+    assert (out / "summary.png").is_file()
+    res = runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--force", "--seed", "3"])
+    assert res.exit_code == 0 and not (out / "summary.png").exists()  # it showed the set just replaced
