@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -64,7 +65,10 @@ def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] =
     try:
         scn = api.load_scenario(scenario, runs=runs, overrides=overrides)
     except ConfigError as exc:
-        fail(str(exc))
+        # a key that --set put there is not in the file: say where it came from
+        culprit = next((k for k in (overrides or {}) if re.search(rf"[.\]]{re.escape(k.split('.')[-1])}: ", str(exc))
+                        or str(exc).split(": ")[1:2] == [k.split(".")[0]]), None)
+        fail(str(exc) + (f" (set by --set {culprit}=...)" if culprit and "override" not in str(exc) else ""))
     for msg in scn.config.likely_mistakes() if scn.config is not None else ():
         warn(msg)
     return scn
