@@ -84,7 +84,7 @@ def test_run_set_and_seed(tmp_path):
     ("vehicle.alphad_degg=3", ["vehicle.alphad_degg: unknown key", "did you mean 'alphad_deg'"]),
     ("trigger.Et.sigma=0.2", ["no trigger named 'Et'", "did you mean 'ET'"]),
     ("vehicel.L0=3", ["unknown table 'vehicel'", "did you mean 'vehicle'"]),
-    ("vehicle.L0=-1", ["vehicle.L0", "greater than 0"]),
+    ("vehicle.L0=-1", ["vehicle.L0", "greater than 0", "(set by --set vehicle.L0=...)"]),
     ("novalue", ["--set 'novalue': expected KEY=VALUE"]),
 ])
 def test_set_bad_key_is_one_line_with_the_fix(tmp_path, item, words):
