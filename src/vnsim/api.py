@@ -17,11 +17,10 @@ summary show angles in degrees (keys ending ``_deg``) as ``vnsim run`` does.
 from __future__ import annotations
 
 import copy
-import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-from vnsim.config import ConfigError, ScenarioConfig, parse_config, read_toml, resolve_scenario
+from vnsim.config import ConfigError, ScenarioConfig, did_you_mean, parse_config, read_toml, resolve_scenario
 from vnsim.metrics import SchemeStats
 from vnsim.scenario import Scenario
 
@@ -62,7 +61,8 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | None) -> dict:
         parts = str(key).split(".")
         table, value = parts[0], _plain(value)
         if table not in tables or any(p == "" for p in parts):
-            raise ConfigError(f"override {key!r}: unknown table {table!r}; allowed: {', '.join(tables)}")
+            raise ConfigError(f"override {key!r}: unknown table {table!r}; allowed: {', '.join(tables)}"
+                              + did_you_mean(table, tables))
         if len(parts) == 1:
             data[table] = value
             continue
@@ -75,7 +75,8 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | None) -> dict:
                 if isinstance(triggers, list) else []
             if not hits:
                 known = [t.get("name") for t in triggers if isinstance(t, dict)] if isinstance(triggers, list) else []
-                raise ConfigError(f"override {key!r}: no trigger named {name!r}; triggers: {known}")
+                raise ConfigError(f"override {key!r}: no trigger named {name!r}; triggers: {known}"
+                                  + did_you_mean(name, [k for k in known if k]))
             for t in hits:
                 t[leaf] = value
             continue
@@ -110,17 +111,18 @@ def load_scenario(source, runs: int | None = None, overrides: Mapping[str, objec
     ConfigError
         one line naming the key, as for a scenario file.
     """
+    text = None
     if isinstance(source, Mapping):
         data, label = dict(source), "<scenario>"
     else:
         path = resolve_scenario(source)
-        data, label = read_toml(path), str(path)
+        (data, text), label = read_toml(path, with_text=True), str(path)
     overrides = dict(overrides or {})
     if runs is not None:
         overrides["scenario.runs"] = runs
     if overrides:
         data = apply_overrides(data, overrides)
-    return parse_config(data, label).build()
+    return parse_config(data, label, text).build()
 
 
 # --- engines --------------------------------------------------------------------------------------
@@ -166,7 +168,8 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     chunk : paths per chunk; by default chunks are sized to take about a second of wall time
         (:func:`vnsim.engine.run_in_chunks`), so Ctrl-C is answered within about a second and
         keeps every finished path; results do not depend on it
-    progress : show a progress bar on stderr (only when it is a terminal)
+    progress : show progress on stderr: a bar on a terminal or in Jupyter, elsewhere (a log, CI)
+        a plain line every ~5 s with runs done, rate and ETA (:mod:`vnsim.progress`)
     on_chunk : ``on_chunk(name, stats_so_far, chunk_stats)`` after every chunk of scheme
         ``name``, once the chunk is kept; raising ``KeyboardInterrupt`` there stops like Ctrl-C
     ci_target : ``{metric: 95% CI half-width}``, e.g. ``{"tracking_error.alpha_deg": 0.05}``: run each
@@ -201,7 +204,12 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
         raise ValueError("max_runs, block: only with ci_target (without it every scheme runs scn.runs paths)")
     stats: dict[str, SchemeStats] = {}
     partial = False
-    show = progress and sys.stderr.isatty()
+    from vnsim import progress as prog
+
+    how = prog.mode(progress)
+    show = how == "bar"
+    n_total = scn.runs * len(scn.triggers) if targets is None else None
+    lines = prog.PlainProgress("runs", n_total) if how == "lines" else None
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TimeRemainingColumn(), console=Console(stderr=True), transient=True, disable=not show) as bar:
         total = scn.runs if targets is None else (max_runs or DEFAULT_MAX_RUNS)
@@ -211,6 +219,9 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
                 def keep(so_far, part, name=trig.name):
                     stats[name] = so_far
                     bar.advance(tasks[name], part.runs)
+                    if lines is not None:
+                        lines.note = f"scheme {name}"
+                        lines.advance(part.runs)
                     if on_chunk is not None:
                         on_chunk(name, so_far, part)
 
@@ -223,6 +234,8 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
             partial = True
             for s in stats.values():
                 s.partial = True
+    if lines is not None:
+        lines.close()
     return SimulationResult(scn, stats, used, partial)
 
 
@@ -252,6 +265,27 @@ def _flat_row(doc: dict) -> dict:
     return row
 
 
+def _frame_units(columns, model) -> dict:
+    """Unit of each column of :meth:`SimulationResult.to_pandas` (``""``: a count, a fraction, none)."""
+    outs = {(f"{n}_deg" if u == "rad" else n): ("deg" if u == "rad" else u)
+            for n, u in zip(model.output_names, model.output_units)}
+    units = {}
+    for c in columns:
+        unit = ""
+        if c in ("interval_min", "interval_mean", "time_outside_omega", "stability_step") or \
+                (c.startswith("stability_") and c.endswith("_t")):
+            unit = "s"
+        else:
+            for prefix in ("tracking_error_ci95_", "tracking_error_", "final_"):
+                if c.startswith(prefix):
+                    key = c[len(prefix):].removesuffix("_min").removesuffix("_max") if prefix == "final_" \
+                        else c[len(prefix):]
+                    unit = outs.get(key, "")
+                    break
+        units[c] = unit
+    return units
+
+
 class SchemeResult:
     """The results of one scheme (trigger) of a simulation.
 
@@ -265,10 +299,10 @@ class SchemeResult:
         self.name, self.stats, self._scn = name, stats, scenario
 
     def summary(self) -> dict:
-        """``summary.json["schemes"][name]``."""
-        from vnsim.results import scheme_summary
+        """``summary.json["schemes"][name]`` (with the model's own block: a platoon's ``"platoon"``)."""
+        from vnsim.results import _with_model_block, scheme_summary
 
-        return scheme_summary(self.stats)
+        return _with_model_block(self._scn, scheme_summary(self.stats), self.stats)
 
     @property
     def samples(self):
@@ -349,15 +383,20 @@ class SimulationResult(Mapping):
         rows = {name: _flat_row(doc) for name, doc in self.summary()["schemes"].items()}
         df = pd.DataFrame.from_dict(rows, orient="index")
         df.index.name = "scheme"
+        df.attrs["units"] = _frame_units(df.columns, self.scenario.model)
         return df
 
     def plot(self, schemes=None):
-        """A :class:`matplotlib.figure.Figure`: per output, the max/min envelopes over runs of every
-        scheme with the set-point (top row), and the distribution of the intervals T_k (bottom).
+        """A :class:`matplotlib.figure.Figure` drawn as the model needs: the ``summary.png`` of
+        ``vnsim run --plot`` (:mod:`vnsim.plotting.summary`). α–L, unicycles, linear: per output
+        the max/min envelopes over runs with the set-point, the distribution of the intervals T_k
+        and transmissions per second over time; a platoon: spacing errors per vehicle, max |e_i|
+        against i with CIs and the rate per link. Failed runs are shown up to their failure,
+        marked, and do not set the axes.
         """
-        from vnsim.plotting.paper import fig_overview
+        from vnsim.plotting.summary import fig_summary
 
-        return fig_overview(self.stats, self.scenario.model.setpoint, schemes)
+        return fig_summary(self.stats, self.scenario.model, schemes)
 
     def save(self, out, force: bool = False) -> dict:
         """Write exactly the files ``vnsim run`` writes into ``out`` (created); return the summary.
@@ -366,8 +405,25 @@ class SimulationResult(Mapping):
         holds results is refused (:class:`~vnsim.resultdir.OutDirError`) unless ``force``; a
         write error (:class:`~vnsim.resultdir.ResultWriteError`) leaves ``out`` as it was.
         """
+        from vnsim.resultdir import OutDirError
         from vnsim.results import write_results
 
         cfg = self.scenario.config
         dump = cfg.model_dump() if cfg is not None else None
-        return write_results(out, self.scenario, self.stats, dump, self.engine, self.partial, force=force)
+        try:
+            return write_results(out, self.scenario, self.stats, dump, self.engine, self.partial, force=force)
+        except OutDirError as exc:  # the message names the command line's options: say it in Python
+            raise type(exc)(api_wording(str(exc))) from None
+
+
+def api_wording(msg: str) -> str:
+    """A result-directory message in the API's words (``force=True``, ``save(out)``), not the CLI's."""
+    return msg.replace("--force", "force=True")
+
+
+def load_result(out) -> "SimulationResult":
+    """The :class:`SimulationResult` saved in ``out`` by ``vnsim run`` or :meth:`SimulationResult.save`
+    (see :func:`vnsim.results.load_result`): bit-identical to the one that was saved."""
+    from vnsim.results import load_result as _load
+
+    return _load(out)

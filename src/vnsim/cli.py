@@ -1,7 +1,8 @@
-"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots`` (SPEC 9, 10)."""
+"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots`` (docs/semantics.md#user-contract)."""
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -16,8 +17,49 @@ from vnsim import api
 from vnsim.terminal import console, err_console, fail, warn  # noqa: F401 (err_console: used by commands)
 from vnsim.config import MAX_RUNS, ConfigError, bundled_dir, bundled_scenarios, read_config
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
+def _version_callback(value: bool):
+    if value:
+        from vnsim import __version__
+
+        console.print(f"vnsim {__version__}", highlight=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True,
+                                       help="Print the version of vnsim and exit.")):
+    """Self-triggered vehicular networked systems over state-dependent bursty fading channels."""
+
+
+#: ``--set`` and ``--seed`` of run, sweep and design (one help text for the three).
+SET_HELP = ("KEY=VALUE (repeatable): set a scenario key before validation, as the API's overrides do: "
+            "a dotted key (vehicle.alphad_deg=30, trigger.ET.sigma=0.2, channel.model=ideal); VALUE is read "
+            "as a TOML value (30, 0.2, true, [1, 2], \"text\"), else as text.")
+SEED_HELP = "Set [scenario] seed (the same as --set scenario.seed=N)."
+
+
+def parse_sets(items: Optional[list[str]], seed: Optional[int] = None) -> dict:
+    """The overrides of ``--set KEY=VALUE`` items and ``--seed`` (VALUE a TOML value, else text)."""
+    import tomllib
+
+    out: dict = {}
+    for item in items or ():
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            fail(f"--set {item!r}: expected KEY=VALUE, e.g. --set vehicle.alphad_deg=30")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()  # a bare word: channel.model=ideal
+        out[key] = value
+    if seed is not None:
+        out["scenario.seed"] = seed
+    return out
+
+
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
     from vnsim.engine import fast
@@ -27,7 +69,10 @@ def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] =
     try:
         scn = api.load_scenario(scenario, runs=runs, overrides=overrides)
     except ConfigError as exc:
-        fail(str(exc))
+        # a key that --set put there is not in the file: say where it came from
+        culprit = next((k for k in (overrides or {}) if re.search(rf"[.\]]{re.escape(k.split('.')[-1])}: ", str(exc))
+                        or str(exc).split(": ")[1:2] == [k.split(".")[0]]), None)
+        fail(str(exc) + (f" (set by --set {culprit}=...)" if culprit and "override" not in str(exc) else ""))
     for msg in scn.config.likely_mistakes() if scn.config is not None else ():
         warn(msg)
     return scn
@@ -51,7 +96,37 @@ def _fmt(v, spec=".4g"):
     return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
 
 
+def _spacing_cell(emax) -> str:
+    """``e_1 / e_last / worst (i)`` of the mean max |e_i| per follower (all of them: summary.json)."""
+    v = [np.nan if x is None else float(x) for x in emax]
+    if not v or all(np.isnan(v)):
+        return "—"
+    i = int(np.nanargmax(v))
+    return f"{_fmt(v[0], '.3f')} / {_fmt(v[-1], '.3f')} / {_fmt(v[i], '.3f')} ({i + 1})"
+
+
+def _platoon_table(doc: dict) -> Table:
+    """The console table of a platoon: its own columns (``summary.json``'s ``"platoon"`` block)."""
+    t = Table(title=f"{doc['scenario']}  ({doc['engine']} engine{', PARTIAL' if doc['partial'] else ''})")
+    for col in ("scheme", "runs", "failed", "sat.", "tx/s per link", "T_min (s)", "<10 ms",
+                "max|e_i| (m): e_1 / last / worst (i)", "SS ratio ∞", "SS ratio L2", "min gap (m)", "collisions"):
+        t.add_column(col, justify="right" if col != "scheme" else "left")
+    for name, s in doc["schemes"].items():
+        p = s["platoon"]
+        rates = [v["transmissions_per_s"] for v in p["links"].values() if v["transmissions_per_s"] is not None]
+        t.add_row(name, str(s["runs"]), str(s["failed_runs"]), str(s["saturations"]),
+                  _fmt(float(np.mean(rates)) if rates else None, ".1f"), _fmt(s["interval"]["min"]),
+                  _fmt(s["interval"]["frac_below_10ms"], ".1%"),
+                  _spacing_cell(p["max_spacing_error"]),
+                  _fmt(p["string_stability_inf"], ".3f"), _fmt(p["string_stability_l2"], ".3f"),
+                  _fmt(p["min_gap"], ".2f"), str(p["collisions"]))
+    return t
+
+
 def print_summary(doc: dict):
+    if all("platoon" in s for s in doc["schemes"].values()) and doc["schemes"]:
+        console.print(_platoon_table(doc))
+        return
     t = Table(title=f"{doc['scenario']}  ({doc['engine']} engine{', PARTIAL' if doc['partial'] else ''})")
     for col in ("scheme", "runs", "failed", "sat.", "tx/run", "T_min (s)", "T_mean (s)", "<10 ms",
                 "R mean", "err L (m)", "err α (°)", "outside Ω (s)"):
@@ -82,6 +157,9 @@ def run(
         show_default=False),
     max_runs: Optional[int] = typer.Option(None, "--max-runs", min=1, max=MAX_RUNS,
                                            help="With --ci-target: the most runs per scheme (default 100000)."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help=SET_HELP, show_default=False),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
+    plot: bool = typer.Option(False, "--plot", help="Also draw OUT/summary.png (the same as vnsim plot OUT)."),
 ):
     """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT.
 
@@ -96,14 +174,14 @@ def run(
 
     if engine not in api.ENGINES:
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
-    scn = _load(scenario, runs)
+    scn = _load(scenario, runs, parse_sets(set_, seed))
     try:
         _, used = api.choose_engine(scn, engine)
     except api.EngineError as exc:
         fail(f"--engine: {exc}")
     from vnsim.engine import memory
 
-    try:  # refused before anything is written (issue 11, case 4)
+    try:  # a run that cannot fit in memory is refused before anything is written
         memory.check(scn, used)
     except memory.MemoryBudgetError as exc:
         fail(f"{scenario}: {exc}")
@@ -147,11 +225,15 @@ def run(
             console.print(f"{name}: {ct['runs_used']} runs ({ct['procedure']}; CI from {ct['interval_runs']}); " + ", ".join(
                 f"{k} ±{_fmt(ct['half_width'][k])} ({'met' if ct['met'][k] else 'NOT met'}, target {v:g})"
                 for k, v in ct["targets"].items()), highlight=False)
-    console.print(f"wrote {tx.path}/summary.json, manifest.json, samples.parquet, transmissions.parquet, "
-                  f"envelopes.parquet, stability.parquet, _complete.json ({'partial' if partial else 'complete'}, run "
-                  f"{doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
+    console.print(f"wrote {tx.path}/{', '.join(RESULT_FILES)}, _complete.json ({'partial' if partial else 'complete'}, "
+                  f"run {doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
+    if plot:
+        from vnsim.results import write_summary_png
+
+        console.print(f"wrote {write_summary_png(tx.path, res)}", highlight=False)
     saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
-    for name, n in saturated.items():  # SPEC 3.2: must never happen with an honest bound; scripts must notice
+    # never with an honest bound (docs/semantics.md#quantizer); scripts must notice
+    for name, n in saturated.items():
         warn(f"scheme {name!r}: the quantizer saturated {n} time{'s' if n != 1 else ''} "
              f"(state outside the box; see 'saturations' in summary.json)")
     if partial or interrupts.requested() is not None:
@@ -160,26 +242,60 @@ def run(
         raise typer.Exit(3)
 
 
+@app.command()
+def plot(
+    result_dir: str = typer.Argument(..., help="A result directory written by vnsim run (or res.save)."),
+):
+    """Draw DIR/summary.png from the results in DIR (the figure of vnsim run --plot and res.plot()).
+
+    α–L and unicycles: envelopes of each output with the set-point, the interval histogram and
+    transmissions per second over time; platoons: spacing errors per vehicle, max |e_i| against i
+    with 95% CIs and the rate per link; linear: the outputs. Exit status: 0 done; 2 not a
+    complete result set.
+    """
+    from vnsim.results import load_result, write_summary_png
+
+    try:
+        res = load_result(result_dir)
+    except (ValueError, OSError) as exc:
+        fail(str(exc))
+    console.print(f"wrote {write_summary_png(result_dir, res)}", highlight=False)
+
+
 def _kinds_table() -> Table:
     """Every model, channel and trigger kind a scenario file can name (from :mod:`vnsim.registry`)."""
     from vnsim import registry
 
-    t = Table(title="kinds a scenario file can name")
+    from vnsim.config import key_doc
+
+    t = Table(title="kinds a scenario file can name (keys: default and unit; required: no default)")
     for col in ("table", "tag", "block", "keys", "description"):
         t.add_column(col)
     for k in registry.kinds():
         tag_key = registry.FAMILIES[k.family][1]
         t.add_row(escape(f"[{k.table}]" if k.family != "trigger" else "[[trigger]]"), f'{tag_key} = "{k.tag}"',
-                  k.block.__name__, escape(", ".join(k.keys)), escape(k.description))
+                  k.block.__name__, escape("\n".join(key_doc(k.schema, key) for key in k.keys)), escape(k.description))
     return t
 
 
 @app.command()
 def scenarios(
     kinds: bool = typer.Option(False, "--kinds", help="Also list the model, channel and trigger kinds "
-                                                      "(TOML tag, block, keys)."),
+                                                      "(TOML tag, block, keys with defaults and units)."),
+    show: Optional[str] = typer.Option(None, "--show", metavar="NAME",
+                                       help="Print bundled scenario NAME's TOML (a template: vnsim scenarios "
+                                            "--show paper/states > my.toml)."),
 ):
     """List the bundled scenarios (and, with --kinds, every kind a scenario file can name)."""
+    if show is not None:
+        from vnsim.config import bundled_names, did_you_mean
+
+        name = show.removesuffix(".toml")
+        if name not in bundled_names():
+            fail(f"--show {show!r}: no bundled scenario of that name (bundled: {', '.join(bundled_names())})"
+                 f"{did_you_mean(name, bundled_names())}")
+        sys.stdout.write((bundled_dir() / f"{name}.toml").read_text(encoding="utf-8-sig"))
+        return
     t = Table(title=f"bundled scenarios ({bundled_dir()})")
     t.add_column("name")
     t.add_column("description")
@@ -197,18 +313,28 @@ def scenarios(
         console.print(_kinds_table())
 
 
+def _sdebb_cell(G: str, holds: bool, G_sdebb: float) -> str:
+    """The SD-EBB column of ``vnsim design``: a scheme with ``G = "markov"`` does not use the bound."""
+    verdict = "holds" if holds else f"VIOLATED (G_sdebb={G_sdebb:.3g})"
+    if G != "sdebb":
+        return f"not used by this scheme (bound {'holds' if holds else 'violated'} here)"
+    return verdict
+
+
 @app.command()
 def design(
     scenario: str = typer.Argument(..., help="Scenario TOML file, or a bundled name."),
     calibrate_c: Optional[float] = typer.Option(None, "--calibrate-c", min=1e-9,
                                                 help="Solve for the margin c that makes the first interval equal T (s)."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help=SET_HELP, show_default=False),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
 ):
     """Design quantities of each self-triggered trigger: G, T, Ω_x and the SD-EBB check at x(0) and the set-point."""
     from vnsim.theory import calibrate_c as calib
     from vnsim.theory import check_sdebb, exact_G
     from vnsim.triggers import SelfTriggered
 
-    scn = _load(scenario)
+    scn = _load(scenario, overrides=parse_sets(set_, seed))
     m, ch = scn.model, scn.channel
     x0 = m.initial_state()[None, :]
     L0, a0 = (float(v[0]) for v in m.channel_state(x0))
@@ -231,7 +357,7 @@ def design(
             chk = check_sdebb(tr.sdebb, ch, L, a)
             t.add_row(tr.name, tr.G, f"{tr.L_e:.4g}", f"{tr.rho:.4g}", f"{tr.c:.4g}", label, f"{G:.4g}",
                       f"{float(exact_G(ch, L, a)):.4g}",
-                      "holds" if chk.holds else f"VIOLATED (G_sdebb={float(chk.G_sdebb[0]):.3g})",
+                      _sdebb_cell(tr.G, chk.holds, float(chk.G_sdebb[0])),
                       "no" if outside[0] else "yes", f"{float(tn[0]):.4g}")
     console.print(t)
     if calibrate_c is not None:
@@ -268,6 +394,17 @@ def reproduce(
     do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
 
 
+def sweep_line(res) -> str:
+    """The closing line of ``vnsim sweep``; the task time is this run's, never that of reused tasks."""
+    head = f"{res.status}: {res.reused} tasks reused, {res.computed} computed, {len(res.failed)} failed, of {res.tasks}"
+    if not (res.computed or res.failed):
+        spent = f"{res.wall_s:.1f} s wall, nothing computed (every task was reused)"
+    else:  # the sweep's task time sums every task's recorded time, reused ones included
+        spent = (f"{res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks"
+                 + (" (reused ones included)" if res.reused else ""))
+    return f"{head}; {spent}; wrote {res.out}/sweep.json, results.parquet"
+
+
 @app.command()
 def sweep(
     sweep_file: str = typer.Argument(..., help="Sweep TOML file ([sweep] base, runs, block, mode; [[axis]] key, values)."),
@@ -278,6 +415,10 @@ def sweep(
     resume: bool = typer.Option(False, "--resume", help="Continue the sweep in OUT (an error if there is none)."),
     force: bool = typer.Option(False, "--force", help="Replace a different sweep in OUT."),
     engine: str = typer.Option("auto", "--engine", help="auto (default), fast or reference."),
+    set_: Optional[list[str]] = typer.Option(
+        None, "--set", metavar="KEY=VALUE", show_default=False,
+        help=SET_HELP + " Set in the base scenario of every point; an axis key cannot be set."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
 ):
     """Run a parameter sweep: every point x trigger x block of paths is one task; results.parquet, sweep.json.
 
@@ -296,7 +437,7 @@ def sweep(
     if engine not in api.ENGINES:
         fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
     try:
-        spec = sw.read_sweep(sweep_file, engine=engine)
+        spec = sw.read_sweep(sweep_file, engine=engine, overrides=parse_sets(set_, seed))
     except ConfigError as exc:
         fail(str(exc))
     if executor == "dask":
@@ -309,16 +450,21 @@ def sweep(
                   f"({executor} executor)", highlight=False)
     try:
         with interrupts.graceful_stop():
+            from vnsim import progress as prog
+
+            how = prog.mode(True)  # off a terminal the sweep's bar is silent: plain lines instead
+            lines = prog.PlainProgress("sweep tasks", n_tasks) if how == "lines" else None
             res = sw.run_sweep(spec, out, executor=executor, workers=workers, scheduler=scheduler, resume=resume,
-                               force=force, progress=True)
+                               force=force, progress=how == "bar",
+                               on_task=(lambda task, err: lines.advance(1)) if lines is not None else None)
+            if lines is not None:
+                lines.close()
     except OutDirError as exc:
         fail(str(exc))
     except OSError as exc:
         fail(f"sweep into {out!r}: writing failed: {exc.strerror or exc}; finished tasks are kept, "
              "rerun the same command to continue", 1)
-    console.print(f"{res.status}: {res.reused} tasks reused, {res.computed} computed, {len(res.failed)} failed, "
-                  f"of {res.tasks}; {res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks; wrote {res.out}/sweep.json, "
-                  f"results.parquet", highlight=False)
+    console.print(sweep_line(res), highlight=False)
     if res.status == "interrupted":
         err_console.print(f"interrupted: {len(res.incomplete_points)} points not complete; rerun the same command "
                           "to continue", highlight=False)

@@ -1,8 +1,8 @@
-"""Result files of ``vnsim run`` (SPEC 9).
+"""Result files of ``vnsim run`` (docs/semantics.md#user-contract).
 
 ``DIR/summary.json``
     ``{"scenario", "engine", "partial", "schemes": {NAME: {...}}}``; per scheme the
-    SPEC 9 keys (seconds, metres, degrees) plus extensions: ``tracking_error_ci95``
+    docs/semantics.md#user-contract keys (seconds, metres, degrees) plus extensions: ``tracking_error_ci95``
     (95% CI half-widths), ``R_distribution`` (counts of R = 0..R̄),
     ``failure_reasons``, ``failure_times``, ``survivors``, ``kind``.
     ``interval.histogram``: ``edges`` are the 11 edges 0, 0.01, …, 0.1 s;
@@ -16,7 +16,13 @@
     estimate (``*_hat``), ``U`` (box half-width at t), angles in degrees
     (columns ending ``_deg``).
 ``DIR/transmissions.parquet``
-    the sample paths' transmissions: ``scheme, path, t, R, U_before, saturated``.
+    the sample paths' transmissions: ``scheme, path, t, R, U_before, saturated`` (``U_before_deg``
+    in degrees when the transmitted quantity is an angle), and ``link`` (numbered from 1, link
+    ``i`` delivering to vehicle ``i``) for a model with several links.
+Every parquet column carries its unit in its field metadata (``unit``; ``""``: none).
+``DIR/stats.npz``
+    every scheme's :class:`~vnsim.metrics.SchemeStats` as it was (:func:`write_stats`), so
+    that :func:`load_result` returns the saved result bit for bit.
 ``DIR/envelopes.parquet``
     ``scheme, t`` and per output ``<name>_min, <name>_max`` over runs.
 ``DIR/stability.parquet``
@@ -41,7 +47,7 @@ import math
 import os
 import platform
 import sys
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, fields, is_dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -76,7 +82,7 @@ def _display(names, units, values):
 
 
 def scheme_summary(s: SchemeStats) -> dict:
-    """The SPEC 9 summary of one scheme."""
+    """The docs/semantics.md#user-contract summary of one scheme."""
     err, ci = s.tracking_error()
     n = max(s.survivors, 1)
     fmin = s.final_min if s.final_min is not None else [np.nan] * len(s.output_names)
@@ -149,7 +155,8 @@ def summary(scn: Scenario, stats: dict[str, SchemeStats], engine: str, partial: 
 
 
 def _with_model_block(scn: Scenario, d: dict, s: SchemeStats) -> dict:
-    """A model's own block of a scheme's summary (a platoon's: ``"platoon"``, issue 12)."""
+    """A model's own block of a scheme's summary (a platoon's ``"platoon"``:
+    :func:`vnsim.dynamics.platoon.platoon_summary`)."""
     from vnsim.dynamics.platoon import Platoon, platoon_summary
 
     if isinstance(scn.model, Platoon):
@@ -220,34 +227,55 @@ def write_json(path: Path, doc: dict):
     _atomic_write(path, lambda p: p.write_text(json.dumps(_clean(doc), indent=2) + "\n"))
 
 
-def _write_parquet(path: Path, columns: dict, metadata: dict | None = None):
-    """A parquet file of ``columns``; ``metadata`` (str → str) goes into the schema (the run id)."""
+def _write_parquet(path: Path, columns: dict, metadata: dict | None = None, units: dict | None = None):
+    """A parquet file of ``columns``; ``metadata`` (str → str) goes into the schema (the run id),
+    ``units`` (column → unit) into each field's metadata as ``unit`` (``""``: no unit)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.table({k: np.asarray(v) for k, v in columns.items()})
+    if units is not None:
+        table = table.cast(pa.schema([f.with_metadata({"unit": units.get(f.name, "")}) for f in table.schema],
+                                     metadata=table.schema.metadata))
     if metadata:
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
     _atomic_write(path, lambda p: pq.write_table(table, p))
 
 
+def _file_unit(u: str) -> str:
+    """The unit of a column in the files: radians are written in degrees (columns ``*_deg``)."""
+    return "deg" if u == "rad" else u
+
+
 def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
-    """Columns of ``samples.parquet``, ``transmissions.parquet`` and ``envelopes.parquet``."""
+    """Columns of ``samples.parquet``, ``transmissions.parquet`` and ``envelopes.parquet``, and their units.
+
+    Returns ``(samples, transmissions, envelopes, units)``, ``units[file stem][column]`` the
+    unit of each column (SI; angles in degrees, in the columns named ``*_deg``).
+    """
     from vnsim.records import SamplePaths, Transmissions, sample_columns
 
     m = scn.model
     cols, col_units = sample_columns(m)
     grid = np.arange(scn.n_steps + 1) * scn.dt
     samp = {k: [] for k in ["scheme", "path", "t"]}
+    su = {"scheme": "", "path": "", "t": "s"}
     for c, u in zip(cols, col_units):
         samp[f"{c}_deg" if u == "rad" else c] = []
-    tx = {k: [] for k in ["scheme", "path", "t", "R", "U_before", "saturated"]}
-    if getattr(m, "n_links", 1) > 1:  # several links per path (a platoon): which one sent
+        su[f"{c}_deg" if u == "rad" else c] = _file_unit(u)
+    U_unit = (col_units[cols.index("U")] if "U" in cols
+              else next((u for c, u in zip(cols, col_units) if c.startswith("U_")), ""))
+    U_col = "U_before_deg" if U_unit == "rad" else "U_before"
+    tx = {k: [] for k in ["scheme", "path", "t", "R", U_col, "saturated"]}
+    if getattr(m, "n_links", 1) > 1:  # several links per path (a platoon): which one sent, numbered from 1
         tx["link"] = []
+    tu = {"scheme": "", "path": "", "t": "s", "R": "packets", U_col: _file_unit(U_unit), "saturated": "", "link": ""}
     env = {"scheme": [], "t": []}
+    eu = {"scheme": "", "t": "s"}
     for n, u in zip(m.output_names, m.output_units):
         for side in ("min", "max"):
             env[f"{n}{'_deg' if u == 'rad' else ''}_{side}"] = []
+            eu[f"{n}{'_deg' if u == 'rad' else ''}_{side}"] = _file_unit(u)
     for name, s in stats.items():
         sp = SamplePaths.from_stats(s, model=m)
         for i, p in enumerate(sp.path):
@@ -262,7 +290,7 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
         tx["path"] += list(t.path)
         tx["t"] += list(t.t)
         tx["R"] += list(t.R)
-        tx["U_before"] += list(t.U_before)
+        tx[U_col] += list(np.degrees(t.U_before) if U_unit == "rad" else t.U_before)
         tx["saturated"] += list(t.saturated)
         if "link" in tx:
             tx["link"] += list(t.link)
@@ -275,7 +303,7 @@ def sample_tables(scn: Scenario, stats: dict[str, SchemeStats]):
                 hi = np.where(np.isfinite(s.env_max[:, j]), s.env_max[:, j], np.nan)
                 env[f"{n}{'_deg' if u == 'rad' else ''}_min"] += list(conv(lo))
                 env[f"{n}{'_deg' if u == 'rad' else ''}_max"] += list(conv(hi))
-    return samp, tx, env
+    return samp, tx, env, {"samples": su, "transmissions": tu, "envelopes": eu}
 
 
 def preload() -> None:
@@ -296,7 +324,141 @@ def preload() -> None:
 
 #: The files of one ``vnsim run`` result set (besides the completion record).
 RESULT_FILES = ("summary.json", "manifest.json", "samples.parquet", "transmissions.parquet", "envelopes.parquet",
-                "stability.parquet")
+                "stability.parquet", "stats.npz")
+#: The figure ``vnsim run --plot`` and ``vnsim plot DIR`` draw from a set: derived from it, so not
+#: in its completion record (redrawing it leaves the set valid); a new set removes an old one.
+SUMMARY_PNG = "summary.png"
+
+
+# --- stats.npz: the statistics themselves, so that load_result gives back what was saved --------
+#: Format version of stats.npz (bump on an incompatible change of the encoding below).
+STATS_FORMAT = 1
+
+
+def _encode(v, arrays: list):
+    """``v`` as JSON-able data; numpy arrays go to ``arrays`` (referenced by index), so nothing is rounded.
+
+    Python ints stay exact (the fixed-point sums are big ints); floats keep every bit (JSON
+    writes ``repr``, and NaN/inf as ``NaN``/``Infinity``); tuples and dataclasses are tagged.
+    """
+    from vnsim.metrics import StabilitySetup
+
+    if isinstance(v, np.ndarray):
+        if v.dtype == object:
+            return {"__list_array__": [_encode(x, arrays) for x in v.tolist()], "shape": list(v.shape)}
+        arrays.append(v)
+        return {"__array__": len(arrays) - 1}
+    if isinstance(v, StabilitySetup):
+        return {"__stability__": {k: _encode(x, arrays) for k, x in vars(v).items()}}
+    if isinstance(v, np.generic):
+        return {"__scalar__": str(v.dtype), "value": v.item()}
+    if isinstance(v, tuple):
+        return {"__tuple__": [_encode(x, arrays) for x in v]}
+    if isinstance(v, list):
+        return [_encode(x, arrays) for x in v]
+    if isinstance(v, dict):
+        return {"__dict__": [[_encode(k, arrays), _encode(x, arrays)] for k, x in v.items()]}
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    raise TypeError(f"stats.npz cannot store a {type(v).__name__}")
+
+
+def _decode(v, arrays):
+    from vnsim.metrics import StabilitySetup
+
+    if isinstance(v, list):
+        return [_decode(x, arrays) for x in v]
+    if not isinstance(v, dict):
+        return v
+    if "__array__" in v:
+        return arrays[v["__array__"]]
+    if "__list_array__" in v:
+        out = np.empty(len(v["__list_array__"]), dtype=object)
+        out[:] = [_decode(x, arrays) for x in v["__list_array__"]]
+        return out.reshape(v["shape"])
+    if "__stability__" in v:
+        return StabilitySetup(**{k: _decode(x, arrays) for k, x in v["__stability__"].items()})
+    if "__scalar__" in v:
+        return np.dtype(v["__scalar__"]).type(v["value"])
+    if "__tuple__" in v:
+        return tuple(_decode(x, arrays) for x in v["__tuple__"])
+    if "__dict__" in v:
+        return {_decode(k, arrays): _decode(x, arrays) for k, x in v["__dict__"]}
+    raise ValueError(f"stats.npz: unknown entry {sorted(v)}")
+
+
+def write_stats(path: Path, stats: dict[str, SchemeStats], run_id: str) -> None:
+    """``stats.npz``: every scheme's :class:`SchemeStats`, field by field, arrays bit for bit."""
+    arrays: list = []
+    doc = {"format": STATS_FORMAT, "run_id": run_id,
+           "schemes": {name: {f.name: _encode(getattr(s, f.name), arrays) for f in fields(s)}
+                       for name, s in stats.items()}}
+    header = np.frombuffer(json.dumps(doc).encode(), dtype=np.uint8)
+
+    def write(p):
+        with open(p, "wb") as fh:  # a file object: np.savez would add ".npz" to a bare name
+            np.savez(fh, header=header, **{f"a{i}": a for i, a in enumerate(arrays)})
+
+    _atomic_write(path, write)
+
+
+def read_stats(path: Path) -> tuple[dict[str, SchemeStats], str]:
+    """The statistics written by :func:`write_stats` and their run id."""
+    with np.load(path, allow_pickle=False) as z:
+        doc = json.loads(bytes(z["header"]).decode())
+        if doc.get("format") != STATS_FORMAT:
+            raise ValueError(f"{path}: stats format {doc.get('format')!r}, this vnsim reads {STATS_FORMAT}")
+        arrays = [z[f"a{i}"] for i in range(len(z.files) - 1)]
+    known = {f.name for f in fields(SchemeStats)}
+    for name, d in doc["schemes"].items():  # a field this version lacks: another vnsim wrote it
+        if set(d) - known:
+            raise ValueError(f"{path}: scheme {name!r} has fields {sorted(set(d) - known)} that this vnsim does not "
+                             "know (written by another version); rerun the scenario to load it")
+    stats = {name: SchemeStats(**{k: _decode(v, arrays) for k, v in d.items()}) for name, d in doc["schemes"].items()}
+    return stats, doc["run_id"]
+
+
+def load_result(out):
+    """The :class:`~vnsim.api.SimulationResult` that ``vnsim run`` (or ``res.save``) wrote into ``out``.
+
+    The set is checked first (its completion record, every file's size and hash; see
+    :mod:`vnsim.resultdir`); the scenario is rebuilt from the manifest's validated config and
+    the statistics are read from ``stats.npz``, so the result is the one that was saved, bit
+    for bit: the same ``summary()``, records and ``plot()``.
+
+    Raises
+    ------
+    ValueError
+        ``out`` holds no complete, matching result set (the message says what is wrong).
+    """
+    from vnsim.api import SimulationResult
+    from vnsim.config import parse_config
+    from vnsim.resultdir import read_record
+
+    p = Path(out)
+    rec = read_record(p)
+    if "stats.npz" not in rec.get("files", {}):
+        raise ValueError(f"{p}: no stats.npz in the result set (written by an older vnsim); rerun it to load it")
+    man = json.loads((p / "manifest.json").read_text())
+    stats, rid = read_stats(p / "stats.npz")
+    if rid != rec["run_id"]:
+        raise ValueError(f"{p}: stats.npz is from run {rid}, the set from {rec['run_id']}")
+    scn = parse_config(man["config"], str(p / "manifest.json")).build()
+    runs = man.get("runs_requested")
+    if runs is not None and runs != scn.runs:
+        scn = parse_config(man["config"], str(p / "manifest.json")).build(runs=runs)
+    return SimulationResult(scn, stats, man["engine"], bool(man.get("partial", False)))
+
+
+def write_summary_png(out, res, dpi: int = 150) -> Path:
+    """Draw ``res.plot()`` into ``out/summary.png`` (atomically); return its path."""
+    path = Path(out) / SUMMARY_PNG
+    fig = res.plot()
+    from vnsim.plotting.style import rc_context
+
+    with rc_context():
+        _atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, format="png"))
+    return path
 
 
 def write_results(out, scn: Scenario, stats: dict[str, SchemeStats], config_dump: dict,
@@ -338,13 +500,17 @@ def _write_set(tx, scn, stats, config_dump, engine, partial, argv) -> dict:
         d = tx.stage()
         write_json(d / "summary.json", doc)
         write_json(d / "manifest.json", man)
-        samp, txs, env = sample_tables(scn, stats)
-        _write_parquet(d / "samples.parquet", samp, meta)
-        _write_parquet(d / "transmissions.parquet", txs, meta)
-        _write_parquet(d / "envelopes.parquet", env, meta)
-        _write_parquet(d / "stability.parquet", stability_table(stats), meta)
+        samp, txs, env, units = sample_tables(scn, stats)
+        _write_parquet(d / "samples.parquet", samp, meta, units["samples"])
+        _write_parquet(d / "transmissions.parquet", txs, meta, units["transmissions"])
+        _write_parquet(d / "envelopes.parquet", env, meta, units["envelopes"])
+        # the norm max_c w_c |x_c − x^d_c| mixes the outputs' units (metres and radians on α–L)
+        _write_parquet(d / "stability.parquet", stability_table(stats), meta,
+                       {"scheme": "", "t": "s", "mean": "norm", "ci_low": "norm", "ci_high": "norm", "n": "runs"})
+        write_stats(d / "stats.npz", stats, rid)
         tx.commit({"status": "partial" if partial else "complete", "partial": bool(partial),
                    "runs_requested": scn.runs, "runs_done": runs_done(scn, stats)})
+        (tx.path / SUMMARY_PNG).unlink(missing_ok=True)  # drawn from the set just replaced
     except (OSError, pa.ArrowException) as exc:
         tx.abort()
         why = getattr(exc, "strerror", None) or (str(exc).splitlines() or [type(exc).__name__])[0]

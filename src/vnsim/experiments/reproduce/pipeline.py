@@ -9,7 +9,7 @@ Steps (one rich console line each, with its wall time):
 3. fig:comp_alpha_L — ``paper/deep-fade``, all runs overlaid;
 4. the SD-EBB check on a grid of (L, α) (no simulation of the loop);
 5. the trade-off sweep: the states scenario with the margin c (ST), σ (ET) and the period varied,
-   and ET's σ values once more with ``[quantizer] bound = "antenna"`` (SPEC 8.8);
+   and ET's σ values once more with ``[quantizer] bound = "antenna"`` (docs/decisions.md#antenna-bound);
 6. claims C1–C7 (:mod:`vnsim.experiments.claims`), C8 from every ``DIR/robots/**/robots_summary.json`` (one per seed);
 7. ``report.md``, ``report.html`` (self-contained), ``claims.json``.
 
@@ -22,6 +22,8 @@ again after an interruption continues where it stopped (the cache is removed at 
 """
 
 from __future__ import annotations
+
+import contextlib
 
 import json
 import sys
@@ -48,7 +50,7 @@ FIGURES = {
     "distribution_TT": "fig:distribution_TT",
     "distribution-TI-changing-formation": "fig:distribution-TI-changing-formation",
     "comp_alpha_L": "fig:comp_alpha_L",
-    "sdebb-check": "SD-EBB check (SPEC 5, 8.2)",
+    "sdebb-check": "SD-EBB check (docs/semantics.md#theory, docs/decisions.md#sdebb-does-not-bound)",
     "tradeoff": "trade-off sweep",
 }
 
@@ -92,6 +94,39 @@ class _Log:
         self.console.print(f"      [green]done[/] in {dt:.1f} s{('  ' + note) if note else ''}", highlight=False)
 
 
+@contextlib.contextmanager
+def _block_progress(scn, engine: str, cache, block: int = 50):
+    """Plain progress lines (:mod:`vnsim.progress`) while ``simulate_cached`` runs ``scn``: blocks done of
+    the scenario's blocks of ``block`` paths, counted from the fragments in ``cache`` every half second
+    (the cached simulation itself reports nothing until it returns)."""
+    import threading
+
+    from vnsim.api import choose_engine
+    from vnsim.experiments.sweep import _fragment_path, scenario_key
+    from vnsim.progress import PlainProgress
+
+    _, used = choose_engine(scn, engine)
+    paths = [_fragment_path(Path(cache), scenario_key(scn, t, a, min(a + block, scn.runs), used))
+             for t in scn.triggers for a in range(0, scn.runs, block)]
+    done0 = sum(p.exists() for p in paths)
+    prog = PlainProgress(f"{scn.name}: blocks of {block} paths", len(paths), done=done0)
+    stop = threading.Event()
+
+    def watch():
+        while not stop.wait(0.5):
+            prog.advance(sum(p.exists() for p in paths) - prog.done)
+
+    th = threading.Thread(target=watch, daemon=True)
+    th.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        th.join()
+        prog.advance(sum(p.exists() for p in paths) - prog.done)
+        prog.close()
+
+
 def _config_key(cfg) -> str:
     d = cfg.model_dump()
     d["scenario"] = {k: v for k, v in d["scenario"].items() if k not in ("name", "description")}
@@ -102,7 +137,8 @@ def _simulate(scn, engine: str, cache=None):
     if cache is not None:  # every block of paths kept in ``cache``: a rerun after a stop continues
         from vnsim.experiments.sweep import simulate_cached
 
-        return simulate_cached(scn, engine, cache)
+        with _block_progress(scn, engine, cache):
+            return simulate_cached(scn, engine, cache)
     from vnsim.api import simulate
 
     res = simulate(scn, engine, progress=True)
@@ -345,7 +381,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     log.start(f"trade-off — paper/states with {len(scn_trade.triggers)} parameter values, {plan.runs} runs each")
     points, used = _tradeoff_points(scn_trade, meta, engine, cache=cache)
     engines.add(used)
-    # ET's σ points again with the decoder box bounded by the antenna range (SPEC 8.8)
+    # ET's σ points again with the decoder box bounded by the antenna range (docs/decisions.md#antenna-bound)
     bounded = replace(scn_trade, quantizer=replace(scn_trade.quantizer, bound="antenna"),
                       triggers=tuple(t for t in scn_trade.triggers if meta[t.name][2] == "event"))
     more, used = _tradeoff_points(bounded, meta, engine, bound="antenna", cache=cache)
