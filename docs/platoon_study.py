@@ -160,7 +160,7 @@ def main():
                    "mean max spacing error;")
         lines.append(f"* {name} / {sname}: {rate:.1f} transmissions per second per link;{rel} {verdict}; "
                      f"{b['collisions']} collisions; minimum gap {fmt(b['min_gap'], 2)} m.")
-    lines += ["", "String stability is read on the growth rate (issue 19): per run, the least-squares slope of "
+    lines += ["", "String stability is read on the growth rate: per run, the least-squares slope of "
               "log max_t |e_i| against the vehicle index i; its mean over runs with a 95% Student interval. "
               "Verdict: string stable when the upper bound is ≤ 0, string unstable when the lower bound is > 0, "
               "not resolved otherwise (`vnsim.dynamics.platoon.string_stability`). The slope uses every vehicle "
@@ -169,7 +169,7 @@ def main():
               "packets the ratios hold at 10 ms and 0.1 s (tests/test_platoon.py); with the bundled R̄ = 4 "
               "packets each link's decoded command carries a quantization error of its own, which does not "
               "shrink along the platoon. Every link's box is cut to [u_min, u_max] at every transmission "
-              "(received or not; issue 19). The leader's profile is checked for saturation (`leader_check`): "
+              "(received or not). The leader's profile is checked for saturation (`leader_check`): "
               "the bundled profiles are not clipped. The bundled scenarios run without the ACC fallback "
               "(`[vehicle] fallback`, off by default).", ""]
     (OUT / "platoon.md").write_text("\n".join(lines))

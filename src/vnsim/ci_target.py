@@ -1,4 +1,4 @@
-"""Run until a confidence target, with Stein's two-stage rule (issue 19).
+"""Run until a confidence target, with Stein's two-stage rule.
 
 ``vnsim run SCN --ci-target tracking_error.alpha_deg=0.05 --max-runs 50000`` and
 ``vnsim.simulate(scn, ci_target={...}, max_runs=...)`` run each scheme in two stages:
@@ -19,7 +19,7 @@ of a size fixed in advance: the interval's coverage is exactly that of the fixed
 interval at ``n = N2`` (Stein 1945; no sequential look at the data that the interval
 uses). This is what the first version (stop at the first block whose CI is narrow enough)
 did not have: it stopped when the spread happened to be small, and covered a lognormal
-mean 82% of the time (issue 19). Assumptions: independent paths (true by construction)
+mean 82% of the time (an audit's simulation of the old rule). Assumptions: independent paths (true by construction)
 and a fixed-``n`` interval that is right at ``n = N2``: the normal interval
 ``1.96 s/√n`` is a CLT approximation (for a strongly skewed metric it needs thousands of
 paths: the coverage study ``benchmarks/ci_coverage.py`` measures it), Wilson for the

@@ -317,7 +317,7 @@ class EventTrigger(_Strict):
     name: str
     kind: Literal["event"]
     sigma: Pos = 0.1591
-    weights: list[NonNeg] | None = None  # one per component of x̄ (issue 19); None: the paper's |x̄|∞
+    weights: list[NonNeg] | None = None  # one per component of x̄; None: the paper's |x̄|∞
 
     def build(self, model, sdebb, dt):
         if self.weights is not None and len(self.weights) != model.link_xbar().shape[1]:
@@ -452,7 +452,7 @@ class ScenarioConfig(_Strict):
                 out.append(f"trigger[{i}].T_floor: {t.T_floor} s is not shorter than the horizon ({h} s); "
                            f"{t.name!r} transmits only at t = 0")
         if isinstance(self.vehicle, PlatoonVehicle) and (msg := self.vehicle.build().leader_warning(h, self.scenario.dt)):
-            out.append(msg)  # accepted, with what the clipped leader does instead (issue 19)
+            out.append(msg)  # accepted, with what the clipped leader does instead
         if "zoom_factor" in self.quantizer.model_fields_set and self.quantizer.on_saturation != "zoom-out":
             out.append("quantizer.zoom_factor: has no effect unless quantizer.on_saturation = \"zoom-out\"")
         return out

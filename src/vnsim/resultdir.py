@@ -1,4 +1,4 @@
-"""Result directories as transactions (SPEC 10): complete or marked partial, never a mix.
+"""Result directories as transactions (docs/semantics.md#user-contract): complete or marked partial, never a mix.
 
 A :class:`ResultDir` is opened *before* any simulation, so that a bad ``--out`` or a
 directory that is busy or already holds results is refused (exit 2) before any work:

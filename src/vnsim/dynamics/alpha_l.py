@@ -77,7 +77,7 @@ def alpha_l_channel_state(x, p):
 
 #: The bearing beyond which the reduced model means nothing (rad): ``α`` is an angle of the relative
 #: pose, in ``(−π, π]``; eq:closed-loop does not wrap it, and past ±180° its unwrapped value (which the
-#: leader's turn law ``ω1 = kw α`` multiplies) is no longer the geometry's bearing (issue 19).
+#: leader's turn law ``ω1 = kw α`` multiplies) is no longer the geometry's bearing.
 ALPHA_MAX = float(np.pi)
 #: values of :func:`alpha_l_broken`
 BROKEN_L, BROKEN_ALPHA = 1.0, 2.0
@@ -86,7 +86,7 @@ BROKEN_L, BROKEN_ALPHA = 1.0, 2.0
 def alpha_l_broken(x, p):
     """``ModelMath.broken``: undefined at ``L <= 0`` (1) and past the bearing bound ``|α| > ALPHA_MAX`` (2).
 
-    A path that left the antenna range and whose α runs away (issue 19 saw 10^5 degrees within the
+    A path that left the antenna range and whose α runs away (an audit saw 10^5 degrees within the
     1 s lost-link grace) stops at the first grid point past ±180°, in both engines (they call this
     through ``grid_check``), with the reason ``"bearing beyond ±180°"``; 0 where defined.
     """

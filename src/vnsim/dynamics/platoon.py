@@ -51,7 +51,7 @@ construction. (``|ė| <= D`` with ``L_e = 0`` holds too and is tighter; we keep
 the ``L_e = 1/h`` form, the one (TI) is calibrated with.) A smaller
 ``drive_bound`` may be given; the saturation count then says whether it held.
 
-The box is cut to ``[u_min, u_max]`` at every transmission (``tx_always_bounded``; issue 19).
+The box is cut to ``[u_min, u_max]`` at every transmission (``tx_always_bounded``).
 Soundness: ``z = sat(u)`` lies in the range at every instant, a fact of the model that both
 ends know without any packet; both hold the same ``(ẑ, U)`` and learn the same ``R_k`` (ACK),
 so both compute the same cut, and the state, being in the range, is in the cut box exactly
@@ -346,7 +346,7 @@ class Platoon(VehicleModel):
         return dict(_leader_check(self, float(horizon), float(step)))
 
     def _leader_check(self, horizon: float, step: float = 0.001) -> dict:
-        """Does the leader's profile ask for a filter input outside ``[u_min, u_max]`` (issue 19)?
+        """Does the leader's profile ask for a filter input outside ``[u_min, u_max]``?
 
         A saturated leader does not follow its profile (a sinusoid clipped on one side has a
         negative mean acceleration and slows down), so such a scenario is accepted with a
@@ -463,7 +463,7 @@ def _mean_ci(v) -> tuple[float, list]:
 
 
 def string_stability(emax) -> dict:
-    """String stability from per-run ``max_t |e_i|`` (``emax``: runs × followers; issue 19).
+    """String stability from per-run ``max_t |e_i|`` (``emax``: runs × followers).
 
     * ``pair_ratio[i]`` (``i = 2..N−1``): the mean over runs of ``max|e_i| / max|e_{i−1}|``, each run's
       own ratio, with its 95% Student interval over runs;

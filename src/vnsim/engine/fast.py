@@ -12,7 +12,7 @@ Lanes
 -----
 A block of paths runs in groups of ``W`` paths (:data:`LANES`) in lockstep, structure of
 arrays (:class:`LaneWork`: component ``c`` of lane ``ℓ`` is ``X[c, ℓ]``). Per grid step, in
-the order of SPEC 4:
+the order of docs/semantics.md#one-path:
 
 1. the disturbance of every lane (:func:`lanes_noise`);
 2. lane by lane, the transmissions due inside the step: the lane alone is integrated to
@@ -319,7 +319,7 @@ def lanes_fires(X, XH, XB, inp, l, alive, fire, lo, hi):
 
 @lane_loop
 def lanes_noise(Wn, knoise, step, M, lo, hi):
-    """The disturbance of grid step ``step`` (uniform in ``[−M, M]``, SPEC 4) in lanes ``lo..hi−1``."""
+    """The disturbance of grid step ``step`` (uniform in ``[−M, M]``, docs/semantics.md#one-path) in lanes ``lo..hi−1``."""
     for i in range(lo, hi):
         ln = np.uint64(i)
         for c in range(N_DIST):  # noqa: F821
@@ -328,7 +328,7 @@ def lanes_noise(Wn, knoise, step, M, lo, hi):
 
 # --- one group of lanes over the horizon ---------------------------------------------------------
 def _transmit(cfg, inp, X, XH, links, keys, tmin, nlog, x1, xh1, y, u, Xp, law, ln, l, t, acc, j, srow, txlog):
-    """The transmission of link ``l`` of lane ``ln`` at ``t`` (SPEC 4), on the lane's state; logged.
+    """The transmission of link ``l`` of lane ``ln`` at ``t`` (docs/semantics.md#one-path), on the lane's state; logged.
 
     Takes the lane arrays one by one, not the whole :class:`LaneWork`: numba passes a tuple of
     arrays by value, field by field, and this runs at every transmission."""
@@ -392,7 +392,7 @@ def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, tx
 
 def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time,
                     fail_detail, final, alpha_end, wk):
-    """Paths ``paths[j0 : j0 + nl]`` (rows ``j0..``) in the lanes of ``wk`` over the horizon (SPEC 4).
+    """Paths ``paths[j0 : j0 + nl]`` (rows ``j0..``) in the lanes of ``wk`` over the horizon (docs/semantics.md#one-path).
 
     Per grid step: the disturbance; lane by lane, the transmissions due inside the step,
     each reached by a partial RK4 step of that lane alone (rare: a self-triggered path

@@ -1,4 +1,4 @@
-"""How much memory a run needs, estimated from its settings before it starts (issue 11, case 4).
+"""How much memory a run needs, estimated from its settings before it starts: a run that cannot fit is refused before it starts.
 
 What a run holds (8-byte floats and integers):
 

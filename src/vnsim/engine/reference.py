@@ -1,4 +1,4 @@
-"""The reference simulator: readable, following SPEC section 4 to the letter.
+"""The reference simulator: readable, following docs/semantics.md#one-path to the letter.
 
 One call of :func:`run_chunk` simulates a block of paths of one scheme. The ODE and the
 grid-point rules run vectorised over paths with NumPy (component-major arrays: ``X[c]``
@@ -45,7 +45,7 @@ _BOUND: dict = {}
 
 
 def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
-    """The SPEC 4 steps and block functions bound to the blocks of ``scn`` and ``trigger`` (NumPy, libm)."""
+    """The steps of docs/semantics.md#one-path and block functions bound to the blocks of ``scn`` and ``trigger`` (NumPy, libm)."""
     classes = (type(scn.model), type(scn.channel), type(trigger))
     if classes not in _BOUND:
         roles = semantics.roles(scn.model, scn.channel, trigger)
@@ -75,10 +75,10 @@ def failure_reasons(model, fail_code, fail_detail):
 def lost_at_horizon(alpha_end, failed, fail_time, fail_reason, horizon):
     """Count a path that ends the horizon outside the antenna range as failed.
 
-    SPEC 4 fails a path after ``lost_link_s`` outside ``|α| < π/2``; a path that
+    The semantics (docs/semantics.md#one-path) fail a path after ``lost_link_s`` outside ``|α| < π/2``; a path that
     left less than ``lost_link_s`` before the end has not met that rule yet, but
     its α (unbounded in the α–L model) is no tracking result either: one such
-    run can dominate the survivors' mean error. Our decision where the SPEC is
+    run can dominate the survivors' mean error. Our decision where the paper is
     silent: it fails at the horizon, reason ``"lost link at horizon"``. Both
     engines call this on their final state.
     """
@@ -156,7 +156,7 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     for i in range(N):
         t0, t1 = i * dt, (i + 1) * dt
         W = np.zeros((cfg.n_dist, P))
-        if cfg.M != 0.0 and cfg.n_dist:  # n_c uniform in [−M, M], constant over the step (SPEC 4)
+        if cfg.M != 0.0 and cfg.n_dist:  # n_c uniform in [−M, M], constant over the step (docs/semantics.md#one-path)
             counters = i * cfg.n_dist + np.arange(cfg.n_dist)
             W = cfg.M * (2.0 * rng.uniform(cfg.seed, paths[None, :], rng.STREAM_NOISE, counters[:, None]) - 1.0)
         tau = np.full(P, t0)

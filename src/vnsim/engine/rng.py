@@ -1,6 +1,6 @@
 """Counter-based random draws: every draw is a pure function of (seed, path, stream, counter).
 
-SPEC section 4 requires that a path's result does not depend on how paths are
+The semantics (docs/semantics.md#randomness) require that a path's result does not depend on how paths are
 chunked, ordered or spread over workers. A stateful generator per path
 (``numpy.random.Generator``) would satisfy that but costs a Python object per
 path and cannot be called from a numba kernel. We therefore hash the tuple

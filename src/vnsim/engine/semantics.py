@@ -1,4 +1,4 @@
-"""SPEC section 4, written once: the steps both engines run, on one path or on many.
+"""docs/semantics.md#one-path, written once: the steps both engines run, on one path or on many.
 
 The functions here are plain Python on floats and arrays, as the block math is. Both
 engines bind them to the scenario's blocks (:mod:`vnsim.engine._bind`: the role names
@@ -133,7 +133,7 @@ def inputs(scn, trigger) -> Inputs:
 
 
 def rk4_step(x, xh, w, h, mp, ws):
-    """One classical RK4 step of length ``h`` of ``(x, x̂)``, in place (SPEC 4).
+    """One classical RK4 step of length ``h`` of ``(x, x̂)``, in place (docs/semantics.md#one-path).
 
     Component-major: ``x[c]`` is a float (one path) or an array over paths (then ``h``
     is an array too). ``ws`` holds ten work arrays shaped like ``x`` (four) and ``x̂``
@@ -207,7 +207,7 @@ def _start(cfg, inp, L, a, u_init, link):
 
 
 def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
-    """SPEC 4 at a transmission time ``t`` for one path (module docstring), in place.
+    """docs/semantics.md#one-path at a transmission time ``t`` for one path (module docstring), in place.
 
     ``x`` the true state, ``xh`` the estimate ``x̂(t^−)`` (becomes ``x̂(t^+)``), ``link``
     the link state (``LK_*``), ``key_ch`` the path's channel-stream key, ``acc`` the
@@ -243,7 +243,7 @@ def no_reception_hook(x, p, l, R, U):
 
 @inline_in_kernel
 def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc, j, u, X, law):
-    """SPEC 4 at ``t_k`` on one link, given what the encoder reads: the channel state ``(L, α)``,
+    """docs/semantics.md#one-path at ``t_k`` on one link, given what the encoder reads: the channel state ``(L, α)``,
     the trigger's ``(L_tr, α_tr)`` and the transmitted values ``y`` (``xh``, ``bounds`` the link's)."""
     # 1. the encoder reads x(t_k); the box has grown since the last transmission
     gap = t - link[LK_TLAST]
@@ -272,7 +272,7 @@ def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc
 
 
 def grid_check(x, xh, mp, lost, dt, lost_link_s):
-    """Failure rules at a grid point (SPEC 4, Failure), component-major.
+    """Failure rules at a grid point (docs/semantics.md#failure), component-major.
 
     Returns ``(code, lost', detail)``: code 0 (alive), 1 non-finite state or estimate, 2 where
     the model is undefined (``model_broken``), 3 more than ``lost_link_s`` with ``|α| >= π/2``;
@@ -293,7 +293,7 @@ def grid_check(x, xh, mp, lost, dt, lost_link_s):
 
 
 def track(out, sp, xbar, ei, es, em, xb, dt, ok):
-    """The tracking error at a grid point (SPEC 6), component-major, in place where ``ok``.
+    """The tracking error at a grid point (docs/semantics.md#metrics), component-major, in place where ``ok``.
 
     ``out`` the outputs, ``sp`` the set-point; ``xbar`` holds ``|x̄|`` at the last grid
     point and becomes ``|x̄|`` at this one; ``ei``, ``es`` add the trapezoid of ``|x̄|`` and

@@ -134,7 +134,7 @@ RULES = {
 FIRST_TABLE = "cbd5ab0, 2026-12-13 22:58 UTC"
 _AFTER = "after results were seen (the first claims table was generated before)"
 _BEFORE = "before any claims table"
-_I19 = ("issue 19", "2026-12-17")
+_I19 = ("the audit of the estimates", "2026-12-17")
 #: Per rule, its versions: ``(commit, date, what changed, seen)``; the last one is the rule in force. Found
 #: with ``git log -p src/vnsim/experiments/claims.py`` and the README's history (``git log -S C2 README.md``).
 RULE_HISTORY = {
@@ -756,7 +756,7 @@ def tradeoff_notes(points: list[dict], et: str = "ET", sigma_small: float = 0.04
 
 
 def et_scaling_notes(points: list[dict], et_scaling: dict, weights, scn, et: str = "ET") -> list[str]:
-    """Why ET's rate barely moves with σ, and ET with a weighted norm beside the paper's rule (issue 19).
+    """Why ET's rate barely moves with σ, and ET with a weighted norm beside the paper's rule.
 
     ``points``: the trade-off sweep (``tradeoff.json``); ``et_scaling``: per α_d ``{"paper": {...},
     "weighted": {...}}`` (rate, errors, ``metres_dominate``); ``scn``: the states scenario (x(0), L_e, σ).

@@ -38,7 +38,7 @@ def event_schedule(t, L, alpha, tp, cp, law):
 
 def event_fires(e, xbar, tp):
     """``TriggerMath.fires``: :func:`event_condition` with ``σ = tp[0]``; with weights (``tp[1:]``, one per
-    component of ``x̄``) the threshold reads the weighted norm ``max_c w_c |x̄_c|`` instead (issue 19)."""
+    component of ``x̄``) the threshold reads the weighted norm ``max_c w_c |x̄_c|`` instead."""
     if tp.shape[0] > 1:  # a constant of the trigger, not a value of the state
         return inf_norm(e) > tp[0] * weighted_norm(xbar, tp[1:])
     return event_condition(e, xbar, tp[0])
@@ -52,7 +52,7 @@ class EventTriggered:
     component of ``x̄`` (the model's outputs; a platoon link's ``link_xbar``), so that the threshold
     is ``σ max_c w_c |x̄_c|``. The paper's ``|x̄|_∞`` adds metres and radians as if they were one
     unit: for α–L at x(0) the 11 m distance error dominates it, and σ barely moves the rate
-    (issue 19); ``weights = [0, 1]`` compares the α error with the α deviation only, both in rad.
+    ``weights = [0, 1]`` compares the α error with the α deviation only, both in rad.
     """
 
     name: str

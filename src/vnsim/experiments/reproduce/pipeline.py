@@ -160,7 +160,7 @@ def _write_json(path: Path, doc):
     write_json(path, doc)
 
 
-#: ET with a weighted norm beside the paper's rule on the α_d sweep (issue 19): the α component only
+#: ET with a weighted norm beside the paper's rule on the α_d sweep: the α component only
 #: (x̄ = (L − L_d, α − α_d); weight 0 on metres, 1 on radians), so the threshold compares radians with radians.
 ET_WEIGHTS = (0.0, 1.0)
 
@@ -316,7 +316,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
             stats, used = _simulate(scn, engine, cache)
             engines.add(used)
             rm = {n: D.run_metrics(s, scn.model.setpoint) for n, s in stats.items()}
-        # ET with the weighted norm beside the paper's rule (issue 19): same system, seed and runs
+        # ET with the weighted norm beside the paper's rule: same system, seed and runs
         from vnsim.triggers import EventTriggered
 
         scn_base = cfg.build(runs=plan.runs)
