@@ -15,13 +15,33 @@ directory that is busy or already holds results is refused (exit 2) before any w
    directory when it does not exist yet, ``DIR/.vnsim-staging-RUNID`` when it does.
 4. :meth:`ResultDir.commit` writes the completion record ``_complete.json`` (run id,
    ``"complete"`` or ``"partial"``, runs done, every file with its size and SHA-256) and
-   moves the set into place: one ``rename`` of the staging directory when ``DIR`` did not
-   exist; otherwise the old record is removed first, the files are renamed in, and the new
-   record is renamed in last. Every file carries the run id (JSON key ``run_id``, parquet
-   schema metadata ``vnsim_run_id``), so a set is valid exactly when ``_complete.json``
-   exists and every file's run id and hash match it (:func:`read_record`).
+   moves the set into place. When ``DIR`` does not exist: one ``rename`` of the staging
+   directory. When it does (``--force``), a rename journal inside ``DIR`` so that at no
+   instant ``DIR`` holds files of two runs (README, "What survives kill -9"):
+
+   a. ``DIR/.vnsim-old-RUNID/`` is made; the old record, then every old result file, is
+      renamed into it (``DIR`` now holds a shrinking subset of the old set, no record);
+   b. every new file is renamed from the staging directory into ``DIR`` (``DIR`` holds a
+      growing subset of the new set, no record);
+   c. the new record is renamed in last: the commit point;
+   d. ``DIR/.vnsim-old-RUNID/`` and the staging directory are removed.
+
+   A writer killed anywhere in a–d leaves the journal; the next run into ``DIR`` (holding
+   the lock) finishes it (:func:`recover`): after c, the old set is deleted; before c, the
+   new files are deleted and the old set is renamed back, so ``DIR`` holds the old result
+   again. Every file carries the run id (JSON key ``run_id``, parquet schema metadata
+   ``vnsim_run_id``), so a set is valid exactly when ``_complete.json`` exists and every
+   file's run id and hash match it (:func:`read_record`).
 5. Any error while writing (disk full included) removes the staging directory and leaves
    ``DIR`` as it was; leaving the ``with`` block without a commit does the same.
+6. Lock, then check: whether ``DIR`` already holds results is decided in :meth:`ResultDir.open`,
+   after the lock is taken and the journal of a killed writer is finished, so two runs
+   that both found ``DIR`` empty cannot both write (the second is refused).
+
+Every step of a commit is a ``rename(2)`` inside one directory (``DIR``, or its parent for
+the first write), which is atomic on local file systems and on NFS (the server performs
+it); a reader that does not take the lock may see ``DIR`` without a record for the
+instants of a–c, which :func:`read_record` reports as "not a complete result set".
 """
 
 from __future__ import annotations
@@ -40,6 +60,14 @@ from pathlib import Path
 #: The completion record of a result set; written last.
 RECORD = "_complete.json"
 LOCK_SUFFIX = ".vnsim-lock"
+#: the journal of a commit into an existing directory (the old set while it is replaced)
+OLD_PREFIX = ".vnsim-old-"
+STAGING_PREFIX = ".vnsim-staging-"
+#: test hook, never set in normal use: ``N`` makes this process ``os._exit(137)`` (as kill -9
+#: would end it) right after the N-th step of a commit, so that a test can stop a commit at
+#: every step without depending on timing (tests/test_faults.py, benchmarks/crash_consistency.py)
+KILL_ENV = "VNSIM_TEST_KILL_AT_COMMIT_STEP"
+_steps = 0
 _VIRTUAL = ("/proc", "/sys", "/dev")
 
 
@@ -107,11 +135,17 @@ def check_out(out, names, force: bool = False, option: str = "--out", extra_dirs
         if os.path.lexists(q) and not os.path.isfile(q):
             raise OutDirError(f"{label}: {q} is a directory (or not a regular file); results write a file "
                               "of that name there: move it away or choose another directory")
+    if not force:
+        refuse_held(p, names, label, extra_dirs)
+    return p
+
+
+def refuse_held(p: Path, names, label: str, extra_dirs=()) -> None:
+    """Raise :class:`OutDirError` if ``p`` holds results (any of ``names``, the record, ``extra_dirs``)."""
     held = [n for n in (*names, RECORD) if os.path.isfile(p / n)] + [d + "/" for d in extra_dirs if (p / d).is_dir()]
-    if held and not force:
+    if held:
         raise OutDirError(f"{label} already holds results ({', '.join(held)}); pass --force to replace them, "
                           "or choose another directory")
-    return p
 
 
 class DirLock:
@@ -212,7 +246,9 @@ class ResultDir:
         self.given = str(os.fspath(out)) if out is not None else ""
         self.option = option
         self.names = tuple(names)
-        self.path = check_out(out, self.names, force, option, extra_dirs)
+        # the path is checked now; whether it holds results only under the lock (open)
+        self.path = check_out(out, self.names, True, option, extra_dirs)
+        self.force, self.extra_dirs = force, tuple(extra_dirs)
         self.run_id = new_run_id()
         self.committed = False
         self._lock = DirLock(self.path, f"{option} {self.given!r}")
@@ -227,9 +263,17 @@ class ResultDir:
         return False
 
     def open(self) -> None:
-        """Create missing parent directories and take the lock (:class:`OutDirBusy` if held)."""
+        """Create missing parent directories, take the lock (:class:`OutDirBusy` if held), finish the
+        commit of a killed writer, then refuse results already there unless ``force``."""
         self._lock.open()
-        clean_stale(self.path, self.names)
+        try:
+            recover(self.path)
+            clean_stale(self.path, self.names)
+            if not self.force:
+                refuse_held(self.path, self.names, f"{self.option} {self.given!r}", self.extra_dirs)
+        except BaseException:
+            self._lock.close(keep_created=False)
+            raise
 
     def close(self) -> None:
         """Remove what was staged if not committed, and release the lock."""
@@ -242,7 +286,7 @@ class ResultDir:
         """The staging directory to write the set into (created on first call)."""
         if self._staging is None:
             p = self.path
-            self._staging = (p / f".vnsim-staging-{self.run_id}" if p.exists()
+            self._staging = (p / f"{STAGING_PREFIX}{self.run_id}" if p.exists()
                              else p.parent / f".{p.name}.staging-{self.run_id}")
             self._staging.mkdir()
         return self._staging
@@ -256,8 +300,8 @@ class ResultDir:
     def commit(self, record: dict) -> dict:
         """Write the completion record (``record`` plus run id and file hashes) and move the set into place.
 
-        Returns the record written. An ``OSError`` leaves the result directory unchanged
-        except in the instant of the final renames (then no record matches: not a valid set).
+        Returns the record written. An ``OSError`` before the commit point leaves the result
+        directory as it was (the journal is rolled back here, or by the next run after a kill).
         """
         st = self.stage()
         files = sorted(q.name for q in st.iterdir() if q.is_file())
@@ -268,30 +312,95 @@ class ResultDir:
         for n in (*files, RECORD):
             _fsync_file(st / n)
         _fsync_dir(st)
+        _step()
         p = self.path
         if not p.exists():
-            os.rename(st, p)
+            os.rename(st, p)  # the whole set appears at once
+            _step()
         else:
-            (p / RECORD).unlink(missing_ok=True)  # from here on no record: not a valid set
-            for n in self.names:
-                if n not in files and (p / n).is_file():
-                    (p / n).unlink()
-            for n in files:
-                os.replace(st / n, p / n)
-            os.replace(st / RECORD, p / RECORD)
-            os.rmdir(st)
+            trash = p / f"{OLD_PREFIX}{self.run_id}"
+            try:
+                trash.mkdir()
+                _step()
+                for n in _old_set(p, self.names):  # the record first: DIR is no valid set from here on
+                    os.replace(p / n, trash / n)
+                    _step()
+                _fsync_dir(trash)
+                _fsync_dir(p)
+                for n in files:
+                    os.replace(st / n, p / n)
+                    _step()
+                _fsync_dir(p)
+                os.replace(st / RECORD, p / RECORD)  # the commit point
+                _step()
+            except OSError:
+                _finish_journal(p, trash)  # roll back: DIR holds the old set again
+                raise
             _fsync_dir(p)
+            shutil.rmtree(trash)
+            _step()
+            os.rmdir(st)
         _fsync_dir(p.parent)
         self._staging = None
         self.committed = True
         return doc
 
 
+def _step() -> None:
+    """One step of a commit done (the crash-test hook :data:`KILL_ENV`)."""
+    global _steps
+    _steps += 1
+    if os.environ.get(KILL_ENV) == str(_steps):
+        os._exit(137)
+
+
+def _old_set(p: Path, names) -> list[str]:
+    """The files of the set now in ``p``: its record first, then every result file (those the record
+    lists too, so that a set of another kind is moved out whole)."""
+    listed = []
+    try:
+        listed = list(json.loads((p / RECORD).read_text()).get("files", {}))
+    except (OSError, ValueError, AttributeError):
+        pass
+    out = [RECORD] + sorted({*names, *(n for n in listed if isinstance(n, str) and "/" not in n)} - {RECORD})
+    return [n for n in out if os.path.isfile(p / n)]
+
+
+def _finish_journal(p: Path, trash: Path) -> None:
+    """Finish a commit into ``p`` that stopped with the old set in ``trash`` (see the module docstring)."""
+    run_id = trash.name[len(OLD_PREFIX):]
+    try:
+        committed = json.loads((p / RECORD).read_text()).get("run_id") == run_id
+    except (OSError, ValueError, AttributeError):
+        committed = False
+    if not committed:
+        st = p / f"{STAGING_PREFIX}{run_id}"
+        try:
+            new = list(json.loads((st / RECORD).read_text()).get("files", {}))
+        except (OSError, ValueError, AttributeError):
+            new = []
+        for n in new:  # moved in before the kill: not in staging any more
+            if isinstance(n, str) and "/" not in n and not (st / n).exists():
+                (p / n).unlink(missing_ok=True)
+        for q in trash.iterdir():
+            os.replace(q, p / q.name)
+        _fsync_dir(p)
+    shutil.rmtree(trash, ignore_errors=True)
+
+
+def recover(p: Path) -> None:
+    """Finish the commit of a writer of ``p`` that was killed (call holding its lock)."""
+    if p.is_dir():
+        for trash in sorted(p.glob(glob.escape(OLD_PREFIX) + "*")):
+            if trash.is_dir():
+                _finish_journal(p, trash)
+
+
 def clean_stale(p: Path, names) -> None:
     """Remove staging directories and temporary files of killed writers of ``p`` (call holding its lock)."""
     stale = list(p.parent.glob(glob.escape(f".{p.name}") + ".staging-*"))
     if p.is_dir():
-        stale += list(p.glob(".vnsim-staging-*"))
+        stale += list(p.glob(glob.escape(STAGING_PREFIX) + "*"))
         stale += [q for q in p.glob(".*.tmp*") if q.name.split(".tmp")[0].lstrip(".") in (*names, RECORD)]
     for q in stale:
         shutil.rmtree(q, ignore_errors=True) if q.is_dir() else q.unlink(missing_ok=True)

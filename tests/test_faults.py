@@ -1,0 +1,118 @@
+"""The fault audit of issue 18, kept as tests: every case that failed it, each named here.
+
+A case number (``case 1`` …) is the issue's list of misses. Tests that start processes are
+in the slow tier.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vnsim.resultdir import KILL_ENV, OLD_PREFIX, RECORD, OutDirError, ResultDir, read_record
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from commit_child import NAMES, commit  # noqa: E402
+
+OLD_FILES = ["a.json", "b.json", "c.json"]
+NEW_FILES = ["a.json", "b.json", "d.json"]
+
+
+def run_ids(out: Path) -> set:
+    """The run ids of the result files (and record) now in ``out``: more than one is a mixed set."""
+    ids = set()
+    for n in (*NAMES, RECORD):
+        q = out / n
+        if q.is_file():
+            ids.add(json.loads(q.read_text())["run_id"])
+    return ids
+
+
+def child(out, tag, files, kill_at=None):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "src"), str(HERE)])}
+    env.pop(KILL_ENV, None)
+    if kill_at is not None:
+        env[KILL_ENV] = str(kill_at)
+    return subprocess.run([sys.executable, str(HERE / "commit_child.py"), str(out), tag, ",".join(files)],
+                          env=env, capture_output=True, text=True, timeout=60)
+
+
+def test_case1_kill_at_every_commit_step_never_leaves_a_mixed_set(tmp_path):
+    """Case 1: kill -9 at each step of a --force commit: DIR never holds files of two runs, and the
+    next run into DIR restores the old set (killed before the commit point) or keeps the new one."""
+    out = tmp_path / "out"
+    steps = 0
+    outcomes = []
+    for k in range(1, 50):
+        if out.exists():
+            import shutil
+
+            shutil.rmtree(out)
+        old = commit(out, "old", OLD_FILES)
+        r = child(out, "new", NEW_FILES, kill_at=k)
+        if r.returncode == 0:  # k is past the last step
+            break
+        assert r.returncode == 137, r.stderr
+        steps = k
+        assert len(run_ids(out)) <= 1, (k, sorted(os.listdir(out)))
+        with ResultDir(out, NAMES, force=True):  # the next run: finishes the journal under the lock
+            pass
+        assert not list(out.glob(OLD_PREFIX + "*")) and not list(out.glob(".vnsim-staging-*"))
+        doc = read_record(out)
+        outcomes.append(doc["tag"])
+        if doc["tag"] == "old":
+            assert doc["run_id"] == old["run_id"] and sorted(doc["files"]) == OLD_FILES
+            assert not (out / "d.json").exists()
+        else:
+            assert doc["tag"] == "new" and sorted(doc["files"]) == NEW_FILES and not (out / "c.json").exists()
+    # record, mkdir journal, 4 old files out, 3 new in, record in, journal removed: 10 steps
+    assert steps >= 9
+    assert outcomes[0] == "old" and outcomes[-1] == "new"
+    assert outcomes == sorted(outcomes, key=lambda t: t == "new")  # old until the commit point, then new
+
+
+def test_case1_kill_during_first_commit_leaves_nothing_or_everything(tmp_path):
+    out = tmp_path / "first"
+    assert child(out, "new", NEW_FILES, kill_at=1).returncode == 137
+    assert not out.exists()
+    assert child(out, "new", NEW_FILES, kill_at=2).returncode == 137
+    assert read_record(out)["tag"] == "new"
+
+
+def test_commit_error_rolls_back_to_the_old_set(tmp_path, monkeypatch):
+    """An OSError between the renames (a disk error) restores the old set at once."""
+    out = tmp_path / "out"
+    old = commit(out, "old", OLD_FILES)
+    real = os.replace
+    calls = []
+
+    def flaky(a, b):
+        calls.append(b)
+        if Path(b).name == "d.json":
+            raise OSError(5, "Input/output error")
+        return real(a, b)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(OSError):
+        commit(out, "new", NEW_FILES)
+    monkeypatch.setattr(os, "replace", real)
+    assert read_record(out)["run_id"] == old["run_id"]
+    assert sorted(p.name for p in out.iterdir()) == sorted([*OLD_FILES, RECORD])
+
+
+def test_case2_existing_results_checked_after_the_lock(tmp_path):
+    """Case 2: run B is set up (its path checked) while DIR is empty; run A commits; then B takes
+    the lock: B must be refused, not replace A's results without --force."""
+    out = tmp_path / "conc3"
+    b = ResultDir(out, NAMES)  # B checked the path before A wrote
+    commit(out, "A", OLD_FILES)
+    with pytest.raises(OutDirError, match="already holds results"):
+        b.open()
+    assert read_record(out)["tag"] == "A"
+    assert not list(tmp_path.glob(".*vnsim-lock"))  # B's lock released
