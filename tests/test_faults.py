@@ -116,3 +116,94 @@ def test_case2_existing_results_checked_after_the_lock(tmp_path):
         b.open()
     assert read_record(out)["tag"] == "A"
     assert not list(tmp_path.glob(".*vnsim-lock"))  # B's lock released
+
+
+# --- case 4: fragments are typed and checksummed ------------------------------------------------
+
+def _small_sweep(tmp_path):
+    import test_sweep as ts
+
+    return ts.make(tmp_path), ts
+
+
+def _r_counts_member(path: Path) -> str:
+    """The npz member holding ``stats.R_counts`` (from the fragment's schema)."""
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as z:
+        schema = json.loads(z["schema"].tobytes())
+    return f"a{schema['stats']['f']['R_counts']['$a']}"
+
+
+def test_case4_flipped_bit_in_a_fragment_is_detected_and_recomputed(tmp_path):
+    import numpy as np
+    import pandas as pd
+
+    from vnsim.experiments import sweep as sw
+
+    f, ts = _small_sweep(tmp_path)
+    spec = sw.read_sweep(f, engine="reference")
+    out = tmp_path / "out"
+    assert sw.run_sweep(spec, out, executor="serial").status == "complete"
+    ref = pd.read_parquet(out / "results.parquet")
+    frag = sorted((out / "fragments").glob("*.npz"))[0]
+    member = _r_counts_member(frag)
+    with np.load(frag, allow_pickle=False) as z:
+        raw = z[member].tobytes()
+    data = bytearray(frag.read_bytes())
+    at = data.index(raw)  # the array's bytes, stored raw in the uncompressed zip
+    data[at] ^= 0x01  # one bit of R_counts[0]
+    frag.write_bytes(bytes(data))
+    again = sw.run_sweep(spec, out, executor="serial")
+    assert (again.reused, again.computed, again.status) == (len(spec.tasks) - 1, 1, "complete")
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), ref)
+
+
+def test_case4_consistent_zip_with_changed_content_fails_the_sha256(tmp_path):
+    """A fragment rewritten with a valid zip (CRCs right) but one count changed: only the digest sees it."""
+    import numpy as np
+
+    from vnsim.experiments import sweep as sw
+
+    f, ts = _small_sweep(tmp_path)
+    spec = sw.read_sweep(f, engine="reference")
+    out = tmp_path / "out"
+    sw.run_sweep(spec, out, executor="serial")
+    frag = sorted((out / "fragments").glob("*.npz"))[0]
+    member = _r_counts_member(frag)
+    with np.load(frag, allow_pickle=False) as z:
+        members = {k: z[k] for k in z.files}
+    members[member] = members[member].copy()
+    members[member].flat[0] += 1
+    np.savez(frag, **members)
+    key = frag.stem
+    assert sw.read_fragment(out, spec.tasks[key]) is None
+    with pytest.raises(ValueError, match="SHA-256"):
+        sw.load_fragment(frag)
+
+
+def test_case4_loading_a_sweep_directory_executes_no_code(tmp_path):
+    """A pickle (or an npz with an object array) in place of a fragment runs nothing: it is refused."""
+    import pickle
+
+    import numpy as np
+
+    from vnsim.experiments import sweep as sw
+
+    f, ts = _small_sweep(tmp_path)
+    spec = sw.read_sweep(f, engine="reference")
+    out = tmp_path / "out"
+    sw.run_sweep(spec, out, executor="serial")
+    marker = tmp_path / "pwned"
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    frags = sorted((out / "fragments").glob("*.npz"))
+    frags[0].write_bytes(pickle.dumps(Evil()))
+    np.savez(frags[1], schema=np.array([Evil()], dtype=object))
+    res = sw.run_sweep(spec, out, executor="serial")
+    assert (res.reused, res.computed) == (len(spec.tasks) - 2, 2)
+    sw.load_sweep(out)
+    assert not marker.exists()

@@ -226,7 +226,7 @@ def test_rerun_reuses_every_fragment_and_recomputes_missing_or_damaged(reference
     assert (first.reused, first.computed) == (0, 12)
     again = sw.run_sweep(spec, out, executor="serial", resume=True)
     assert (again.reused, again.computed, again.status) == (12, 0, "complete")
-    frags = sorted((out / "fragments").glob("*.pkl"))
+    frags = sorted((out / "fragments").glob("*.npz"))
     assert len(frags) == 12
     frags[0].unlink()
     frags[1].write_bytes(frags[1].read_bytes()[:100])  # truncated by an outside hand
@@ -334,7 +334,7 @@ def test_fragment_write_error_exit_1_finished_fragments_kept(tmp_path, serial_cl
     errors = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
     assert len(errors) == 1 and "No space left on device" in errors[0] and "rerun" in errors[0]
     assert "Traceback" not in res.output
-    assert len(list((tmp_path / "out" / "fragments").glob("*.pkl"))) == 3
+    assert len(list((tmp_path / "out" / "fragments").glob("*.npz"))) == 3
     assert not list((tmp_path / "out").rglob(".*.tmp*"))
     monkeypatch.setattr(sw, "write_fragment", real)
     res = sweep_cli(f, tmp_path / "out")
@@ -420,7 +420,7 @@ def _start(f, out):
 def _wait_fragments(out, n, proc, timeout=90):
     t0 = time.time()
     while time.time() - t0 < timeout:
-        if len(list((out / "fragments").glob("*.pkl"))) >= n if (out / "fragments").exists() else False:
+        if len(list((out / "fragments").glob("*.npz"))) >= n if (out / "fragments").exists() else False:
             return
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.02)
@@ -443,7 +443,7 @@ def test_sigkill_part_way_then_resume_gives_identical_results(big_reference, tmp
     _wait_fragments(out, 3, proc)
     os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, at once
     proc.wait()
-    done = len(list((out / "fragments").glob("*.pkl")))
+    done = len(list((out / "fragments").glob("*.npz")))
     assert 3 <= done < 48
     assert json.loads((out / "sweep.json").read_text())["status"] == "running"
     res = sweep_cli(f, out, "--resume", "--workers", "2")
@@ -495,10 +495,10 @@ def test_simulate_cached_resumes_and_equals_simulate(tmp_path, monkeypatch):
     monkeypatch.setattr(eng, "run_in_chunks", stop_after_three)
     with pytest.raises(KeyboardInterrupt):
         sw.simulate_cached(scn, "reference", tmp_path / "cache", block=3)
-    assert len(list((tmp_path / "cache" / "fragments").glob("*.pkl"))) == 3
+    assert len(list((tmp_path / "cache" / "fragments").glob("*.npz"))) == 3
     monkeypatch.setattr(eng, "run_in_chunks", orig)
     calls.clear()
     again, used = sw.simulate_cached(scn, "reference", tmp_path / "cache", block=3)
-    assert used == "reference" and len(list((tmp_path / "cache" / "fragments").glob("*.pkl"))) == 6
+    assert used == "reference" and len(list((tmp_path / "cache" / "fragments").glob("*.npz"))) == 6
     for name in direct:
         assert stats_differences(again[name], direct.stats[name]) == [], name

@@ -17,7 +17,7 @@ A sweep file names a base scenario and axes of dotted override keys (the keys of
 
 Every point × trigger × block of paths is one **task**; its result, the mergeable
 :class:`~vnsim.metrics.SchemeStats` of those paths, is a **fragment** file
-``DIR/fragments/<hash>.pkl`` named by the SHA-256 of everything that determines it: the
+``DIR/fragments/<hash>.npz`` named by the SHA-256 of everything that determines it: the
 validated point scenario with only this trigger (its name, description and ``runs``
 left out, since they do not change the paths), the block, the engine, the package
 version and the fragment format. Tasks with the same hash are one task (an axis of
@@ -38,8 +38,9 @@ Executors: ``local`` (a process pool on this machine's cores, the default) and `
 (``dask.distributed``: a ``LocalCluster`` of ``workers`` processes, or the scheduler of an
 existing cluster). Workers import the engines (and use the numba cache); only the task
 (a TOML-like dict and a few numbers) and its SchemeStats travel, nothing compiled.
-Fragments are pickles written by this program: do not load a sweep directory you did
-not make.
+Fragments are typed (``.npz`` arrays and a JSON schema, read with ``allow_pickle=False``) and
+carry the SHA-256 of their content, checked whenever one is read: loading a sweep directory
+executes no code from it, and a damaged fragment is recomputed (see "fragments" below).
 """
 
 from __future__ import annotations
@@ -48,7 +49,6 @@ import hashlib
 import itertools
 import json
 import os
-import pickle
 import signal
 import socket
 import sys
@@ -65,7 +65,7 @@ from pydantic import Field, ValidationError, model_validator
 from vnsim.config import MAX_RUNS, ConfigError, _Strict, format_validation_error
 
 #: Bump when the fragment layout or the meaning of its hash changes.
-FRAGMENT_FORMAT = 1
+FRAGMENT_FORMAT = 2
 #: Files a sweep directory holds besides ``fragments/``.
 SWEEP_FILES = ("sweep.json", "results.parquet")
 EXECUTORS = ("local", "dask")
@@ -285,20 +285,98 @@ def run_task(task: Task) -> TaskResult:
 
 
 # --- fragments -----------------------------------------------------------------------------------
+# A fragment is an uncompressed ``.npz`` (numpy's zip of ``.npy`` arrays) read with
+# ``allow_pickle=False``, so reading one executes no code: member ``schema`` is the UTF-8 JSON
+# of the header and of the SchemeStats as a tree of plain values (below), member ``a<i>`` the
+# i-th array of the tree, member ``sha256`` the SHA-256 of the schema and of every array (name,
+# dtype, shape, bytes); a fragment whose digest does not match is damaged and recomputed.
+#
+# The tree: JSON null/bool/int (exact at any size)/float/str/list; ``{"$a": i}`` array ``a<i>``;
+# ``{"$s": i}`` the numpy scalar in 0-d array ``a<i>``; ``{"$t": [...]}`` a tuple;
+# ``{"$d": [[k, v], ...]}`` a dict; ``{"$c": NAME, "f": {field: value}}`` a dataclass of
+# :data:`_FRAGMENT_CLASSES`. Nothing else is written or accepted.
+def _fragment_classes():
+    from vnsim.metrics import SchemeStats, StabilitySetup
+
+    return {"SchemeStats": SchemeStats, "StabilitySetup": StabilitySetup}
+
+
+def _encode(v, arrays: list):
+    import dataclasses
+
+    import numpy as np
+
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, np.ndarray) or isinstance(v, np.generic):
+        a = np.asarray(v)
+        if a.dtype.hasobject:
+            raise TypeError(f"fragment: object array of shape {a.shape} cannot be stored")
+        arrays.append(a)
+        return {"$a" if isinstance(v, np.ndarray) else "$s": len(arrays) - 1}
+    if isinstance(v, tuple):
+        return {"$t": [_encode(x, arrays) for x in v]}
+    if isinstance(v, list):
+        return [_encode(x, arrays) for x in v]
+    if isinstance(v, dict):
+        return {"$d": [[_encode(k, arrays), _encode(x, arrays)] for k, x in v.items()]}
+    name = type(v).__name__
+    if dataclasses.is_dataclass(v) and _fragment_classes().get(name) is type(v):
+        return {"$c": name, "f": {f.name: _encode(getattr(v, f.name), arrays) for f in dataclasses.fields(v)
+                                  if f.init}}
+    raise TypeError(f"fragment: a value of type {name} cannot be stored")
+
+
+def _decode(v, arrays):
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, list):
+        return [_decode(x, arrays) for x in v]
+    if isinstance(v, dict) and len(v) == 1:
+        (tag, x), = v.items()
+        if tag == "$a":
+            return arrays[x]
+        if tag == "$s":
+            return arrays[x][()]
+        if tag == "$t":
+            return tuple(_decode(y, arrays) for y in x)
+        if tag == "$d":
+            return {_decode(k, arrays): _decode(y, arrays) for k, y in x}
+    if isinstance(v, dict) and set(v) == {"$c", "f"}:
+        cls = _fragment_classes()[v["$c"]]  # KeyError: not a class a fragment may hold
+        return cls(**{k: _decode(y, arrays) for k, y in v["f"].items()})
+    raise ValueError(f"fragment: unknown node {str(v)[:60]!r}")
+
+
+def _digest(schema: bytes, arrays) -> str:
+    h = hashlib.sha256(schema)
+    for i, a in enumerate(arrays):
+        h.update(f"a{i}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def _fragment_path(out: Path, key: str) -> Path:
-    return out / "fragments" / f"{key}.pkl"
+    return out / "fragments" / f"{key}.npz"
 
 
 def write_fragment(out: Path, task: Task, res: TaskResult) -> None:
-    """Atomically (temporary name, fsync, rename) write one task's statistics."""
+    """Atomically (temporary name, fsync, rename) write one task's statistics (typed, checksummed)."""
+    import numpy as np
+
     path = _fragment_path(out, task.key)
+    arrays: list = []
     doc = {"format": FRAGMENT_FORMAT, "key": task.key, "trigger": task.trigger, "paths": [task.start, task.stop],
            "engine": task.engine, "vnsim": _version("vnsim"), "seconds": res.seconds, "worker": res.worker,
-           "stats": res.stats}
+           "stats": _encode(res.stats, arrays)}
+    schema = json.dumps(doc, separators=(",", ":")).encode()
+    members = {"schema": np.frombuffer(schema, np.uint8),
+               "sha256": np.frombuffer(_digest(schema, arrays).encode(), np.uint8),
+               **{f"a{i}": a for i, a in enumerate(arrays)}}
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
-            pickle.dump(doc, f, protocol=pickle.HIGHEST_PROTOCOL)
+            np.savez(f, **members)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -307,15 +385,36 @@ def write_fragment(out: Path, task: Task, res: TaskResult) -> None:
         raise
 
 
+def load_fragment(path) -> dict:
+    """The header and ``"stats"`` of a fragment file, after checking its SHA-256 (``ValueError`` if damaged).
+
+    Reads arrays and JSON only (``allow_pickle=False``): a fragment from anywhere executes no code.
+    """
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as z:
+        names = set(z.files)
+        schema = z["schema"].tobytes()
+        want = z["sha256"].tobytes().decode("ascii")
+        n = len(names - {"schema", "sha256"})
+        if names != {"schema", "sha256", *(f"a{i}" for i in range(n))}:
+            raise ValueError("fragment: unexpected members")
+        arrays = [z[f"a{i}"] for i in range(n)]
+    if _digest(schema, arrays) != want:
+        raise ValueError("fragment: SHA-256 does not match its content (damaged)")
+    doc = json.loads(schema)
+    doc["stats"] = _decode(doc["stats"], arrays)
+    return doc
+
+
 def read_fragment(out: Path, task: Task):
-    """The fragment of ``task`` if present and valid (its key, paths and runs match), else None."""
+    """The fragment of ``task`` if present and valid (its digest, key, paths and runs match), else None."""
     try:
-        with open(_fragment_path(out, task.key), "rb") as f:
-            doc = pickle.load(f)
-        ok = (isinstance(doc, dict) and doc.get("format") == FRAGMENT_FORMAT and doc.get("key") == task.key
+        doc = load_fragment(_fragment_path(out, task.key))
+        ok = (doc.get("format") == FRAGMENT_FORMAT and doc.get("key") == task.key
               and doc.get("paths") == [task.start, task.stop] and doc["stats"].runs == task.stop - task.start
               and doc["stats"].name == task.trigger)
-    except Exception:  # missing, truncated by an outside hand, or from another layout: recompute
+    except Exception:  # missing, damaged (digest), truncated, or from another layout: recompute
         return None
     return doc if ok else None
 
