@@ -33,3 +33,16 @@ def dying_task(task):
         return run_task(task)
     os.close(fd)
     os._exit(9)
+
+
+#: A directory: each task writes its worker's pid there, then sleeps (the orphan tests kill the driver).
+SLEEP_ENV = "VNSIM_TEST_SLEEP_DIR"
+
+
+def sleepy_task(task):
+    """Write ``$VNSIM_TEST_SLEEP_DIR/<pid>`` and sleep a minute (the driver is killed meanwhile)."""
+    import time
+
+    (Path(os.environ[SLEEP_ENV]) / str(os.getpid())).write_text("started\n")
+    time.sleep(60)
+    return run_task(task)

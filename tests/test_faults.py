@@ -207,3 +207,145 @@ def test_case4_loading_a_sweep_directory_executes_no_code(tmp_path):
     assert (res.reused, res.computed) == (len(spec.tasks) - 2, 2)
     sw.load_sweep(out)
     assert not marker.exists()
+
+
+# --- case 3: children die with their parent -----------------------------------------------------
+
+def descendants(pid: int) -> set:
+    """Every process below ``pid`` (from /proc: parent links)."""
+    parent = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat", "rb") as f:
+                    parent[int(d)] = int(f.read().rsplit(b")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                pass
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out.update(kids)
+        todo += kids
+    return out
+
+
+def wait_gone(pids, limit: float) -> float:
+    """Seconds until every process of ``pids`` is gone (or a zombie); ``inf`` after ``limit``."""
+    import time
+
+    from vnsim.procs import alive
+
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < limit:
+        if not any(alive(p) for p in pids):
+            return time.monotonic() - t0
+        time.sleep(0.02)
+    return float("inf")
+
+
+DRIVER = """
+import sys
+sys.path.insert(0, {tests!r})
+import sweep_faults
+from vnsim.experiments import sweep as sw
+spec = sw.read_sweep({sweep!r}, engine="reference")
+sw.run_sweep(spec, {out!r}, executor={executor!r}, workers=2, task_fn=sweep_faults.sleepy_task)
+"""
+
+
+def _kill_driver_and_time_orphans(tmp_path, executor):
+    import signal
+    import time
+
+    import sweep_faults
+
+    f, ts = _small_sweep(tmp_path)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    env = {**os.environ, sweep_faults.SLEEP_ENV: str(marks),
+           "PYTHONPATH": os.pathsep.join([str(HERE.parent / "src"), str(HERE)])}
+    code = DRIVER.format(tests=str(HERE), sweep=str(f), out=str(tmp_path / "out"), executor=executor)
+    p = subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while len(list(marks.iterdir())) < 2 and time.monotonic() - t0 < 120 and p.poll() is None:
+        time.sleep(0.1)
+    assert len(list(marks.iterdir())) == 2, "the workers did not start"
+    kids = descendants(p.pid)
+    workers = {int(q.name) for q in marks.iterdir()}
+    assert workers <= kids
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    return wait_gone(kids, 10.0), kids
+
+
+@pytest.mark.slow  # spawns a driver and its workers (imports: ~10 s)
+def test_case3_local_pool_workers_die_with_a_killed_driver(tmp_path):
+    took, kids = _kill_driver_and_time_orphans(tmp_path, "local")
+    assert len(kids) >= 3  # two workers and multiprocessing's resource tracker
+    assert took <= 2.0, f"orphans alive {took} s after kill -9 of the driver"
+
+
+@pytest.mark.slow
+def test_case3_dask_workers_die_with_a_killed_driver(tmp_path):
+    pytest.importorskip("distributed")
+    took, kids = _kill_driver_and_time_orphans(tmp_path, "dask")
+    assert took <= 2.0, f"dask worker processes alive {took} s after kill -9 of the driver"
+
+
+def _live(tmp_path, path_id):
+    import time
+
+    from test_live import _node_pids
+
+    p = subprocess.Popen([sys.executable, "-m", "vnsim", "live", "paper/states", "--trigger", "ET", "--out",
+                          str(tmp_path / "o"), "--seconds", "30", "--path", str(path_id), "--speed", "1"],
+                         stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(HERE.parent / "src")})
+    t0 = time.monotonic()
+    while len(_node_pids(str(path_id))) < 3 and time.monotonic() - t0 < 90:
+        time.sleep(0.1)
+    time.sleep(1.0)
+    pids = _node_pids(str(path_id))
+    assert len(pids) == 3
+    return p, pids
+
+
+@pytest.mark.slow  # three node processes (imports, compiled steps)
+def test_case3_live_nodes_die_with_a_killed_launcher(tmp_path):
+    import signal
+    import tempfile
+
+    p, pids = _live(tmp_path, 4646)
+    stale = list(Path(tempfile.gettempdir()).glob(f"vnsim-live-{p.pid}-*"))
+    assert len(stale) == 1
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert wait_gone(pids, 10.0) <= 2.0
+    assert stale[0].exists()  # what survives kill -9 (README) ...
+    from vnsim.live.launcher import clean_stale_tmp
+
+    clean_stale_tmp()  # ... and what the next vnsim live removes
+    assert not stale[0].exists()
+
+
+@pytest.mark.slow
+def test_case11_dead_channel_noticed_within_2_s(tmp_path):
+    """Case 11: kill -9 of the channel: the launcher stops the run and names the node within 2 s."""
+    import signal
+    import time
+
+    from test_live import _node_pids
+
+    p, pids = _live(tmp_path, 4747)
+    chan = [q for q in pids if b"channel" in open(f"/proc/{q}/cmdline", "rb").read().split(b"\0")]
+    assert len(chan) == 1
+    t0 = time.monotonic()
+    os.kill(chan[0], signal.SIGKILL)
+    rc = p.wait(30)
+    took = time.monotonic() - t0
+    err = p.stderr.read()
+    assert took <= 2.0 and rc != 0, (took, rc, err)
+    assert "channel" in err and len(err.strip().splitlines()) == 1
+    assert wait_gone(pids, 5.0) < 5.0 and _node_pids("4747") == []
+    assert not (tmp_path / "o" / "summary.json").exists()

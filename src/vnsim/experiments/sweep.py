@@ -420,9 +420,13 @@ def read_fragment(out: Path, task: Task):
 
 
 # --- executors -----------------------------------------------------------------------------------
-def _worker_init():
+def _worker_init(driver: int | None = None):
     # the driver decides when to stop; a Ctrl-C in the terminal reaches every process of the group
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if driver is not None:  # a worker never outlives its driver, kill -9 included (vnsim.procs)
+        from vnsim.procs import follow
+
+        follow(driver)
 
 
 class _LocalExecutor:
@@ -439,7 +443,8 @@ class _LocalExecutor:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+        self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init,
+                                         initargs=(os.getpid(),))
 
     def submit(self, fn, task):
         return self._pool.submit(fn, task)
@@ -532,6 +537,11 @@ class _DaskExecutor:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                          dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self._cluster, set_as_default=False)
+            # the cluster's workers never outlive this driver (kill -9 included; vnsim.procs)
+            register = getattr(self.client, "register_plugin", None) or self.client.register_worker_plugin
+            from vnsim.experiments._dask_plugin import FollowDriver
+
+            register(FollowDriver(os.getpid()), name="vnsim-follow-driver")
         self.workers = workers
 
     def submit(self, fn, task):

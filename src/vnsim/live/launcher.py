@@ -5,7 +5,13 @@ hands it to the node's process (``pass_fds``), so no port can be taken in betwee
 node runs in its own session (``start_new_session``: its own process group), so a Ctrl-C
 at the terminal reaches the launcher only, and the launcher ends every group it started
 on every way out — the vehicle done, an error, Ctrl-C, SIGTERM: SIGTERM first (the channel
-and the controller then write their counters), SIGKILL after :data:`STOP_S`.
+and the controller then write their counters), SIGKILL after :data:`STOP_S`. A launcher that
+is killed (``kill -9`` included) takes its nodes with it: each node is started with the
+parent-death signal SIGKILL (:func:`vnsim.procs.preexec`), and its temporary directory
+(``vnsim-live-PID-*`` in the system's temporary folder) is removed by the next ``vnsim live``.
+While the vehicle runs, the launcher watches the other two: a channel or controller that dies
+stops the run within :data:`WATCH_S` (one line naming the node) instead of the vehicle's
+resends running for 30 s.
 
 Outputs in ``DIR`` (one transaction, :mod:`vnsim.resultdir`): the files ``vnsim run``
 writes, for the one path (``summary.json`` …, engine ``"live"``); ``live.json`` (below);
@@ -28,11 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
+from vnsim import procs as children
+
 LIVE_FILES = ("live.json", "live.png")
 #: seconds a node may take to start (imports) and to stop after SIGTERM
 START_S = 60.0
 STOP_S = 5.0
 ROLES = ("channel", "controller", "vehicle")
+#: seconds between two looks of the launcher at its nodes while the vehicle runs
+WATCH_S = 0.02
+TMP_PREFIX = "vnsim-live-"
 
 
 class LiveError(ValueError):
@@ -228,7 +239,8 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
     check_rt_priority(rt_priority)
     tx = ResultDir(out, (*RESULT_FILES, *LIVE_FILES), force=force)
     tx.open()
-    tmp = Path(tempfile.mkdtemp(prefix="vnsim-live-"))
+    clean_stale_tmp()
+    tmp = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{os.getpid()}-"))
     socks = {r: socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for r in ROLES}
     procs: dict = {}
     old_term = signal.getsignal(signal.SIGTERM)
@@ -253,6 +265,7 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         if rt_priority:
             common += ["--rt-priority", str(int(rt_priority))]
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        die_with_me = children.preexec()  # nodes never outlive the launcher, kill -9 included
         for role in ROLES:
             if role == "vehicle":
                 _wait_ready([tmp / "channel.ready", tmp / "controller.ready"], procs, START_S)
@@ -260,6 +273,7 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
             args = [python, "-m", "vnsim", "live-node", role, *common, "--fd", str(fd),
                     "--out-file", str(tmp / f"{role}.out"), "--ready-file", str(tmp / f"{role}.ready")]
             procs[role] = subprocess.Popen(args, pass_fds=(fd,), start_new_session=True, env=env,
+                                           preexec_fn=die_with_me,
                                            stdout=subprocess.DEVNULL, stderr=open(tmp / f"{role}.err", "wb"))
         for s in socks.values():
             s.close()  # the nodes hold them now
@@ -267,8 +281,12 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         if on_started is not None:
             on_started(ports)
         v = procs["vehicle"]
-        while v.poll() is None:
-            time.sleep(0.02)
+        while v.poll() is None:  # a dead peer is noticed here, not by the vehicle's 30 s of resends
+            for role in ("channel", "controller"):
+                if procs[role].poll() is not None and v.poll() is None:
+                    raise LiveError(f"node {role} died (status {procs[role].returncode}) while the vehicle ran: "
+                                    f"{_last_line(tmp / f'{role}.err')}; nothing written")
+            time.sleep(WATCH_S)
         if v.returncode != 0:
             raise LiveError(f"the vehicle node failed (status {v.returncode}): {_last_line(tmp / 'vehicle.err')}")
         stop({r: p for r, p in procs.items() if r != "vehicle"})
@@ -301,6 +319,19 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         for q in tmp.iterdir():
             q.unlink()
         tmp.rmdir()
+
+
+def clean_stale_tmp() -> None:
+    """Remove the temporary directories of launchers that were killed (their pid is in the name)."""
+    import shutil
+
+    for q in Path(tempfile.gettempdir()).glob(f"{TMP_PREFIX}*-*"):
+        try:
+            pid = int(q.name[len(TMP_PREFIX):].split("-", 1)[0])
+        except ValueError:
+            continue
+        if pid != os.getpid() and not children.alive(pid) and q.is_dir():
+            shutil.rmtree(q, ignore_errors=True)
 
 
 def threading_main() -> bool:
