@@ -349,3 +349,240 @@ def test_case11_dead_channel_noticed_within_2_s(tmp_path):
     assert "channel" in err and len(err.strip().splitlines()) == 1
     assert wait_gone(pids, 5.0) < 5.0 and _node_pids("4747") == []
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+# --- cases 6, 7, 8: bounded input -------------------------------------------------------------
+
+def _cli(*args):
+    from typer.testing import CliRunner
+
+    from vnsim import cli
+
+    return CliRunner().invoke(cli.app, [str(a) for a in args])
+
+
+def _one_line_exit_2(res, words):
+    assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and words in lines[0], res.output
+
+
+def _deep(kind: str, depth: int) -> str:
+    return "[" * depth + "0.1" + "]" * depth if kind == "array" else "{a = " * depth + "1" + "}" * depth
+
+
+@pytest.mark.parametrize("kind", ["array", "inline table"])
+@pytest.mark.parametrize("depth", [40, 900, 5000])
+def test_case6_deep_nesting_one_line_exit_2(kind, depth, tmp_path):
+    from helpers import small_scenario_toml
+
+    scn = tmp_path / "deep.toml"
+    scn.write_text(small_scenario_toml(name="tiny", horizon=0.2, runs=2) + f"\n[extra]\nx = {_deep(kind, depth)}\n")
+    _one_line_exit_2(_cli("run", scn, "--out", tmp_path / "out"), "nested deeper than 32 levels")
+    f, ts = _small_sweep(tmp_path / "sw")
+    f.write_text(f.read_text().replace("values = [0, 30]", f"values = [0, {_deep(kind, depth)}]"))
+    _one_line_exit_2(_cli("sweep", f, "--out", tmp_path / "out2"), "nested deeper than 32 levels")
+    assert not (tmp_path / "out").exists() and not (tmp_path / "out2").exists()
+
+
+def test_case6_deep_dict_to_the_api_is_a_config_error():
+    import vnsim
+
+    d = {}
+    node = d
+    for _ in range(5000):
+        node["a"] = {}
+        node = node["a"]
+    with pytest.raises(vnsim.ConfigError, match="nested deeper than 32"):
+        vnsim.load_scenario(d)
+    with pytest.raises(vnsim.ConfigError, match="nested deeper than 32"):
+        vnsim.load_scenario("paper/states", overrides={"vehicle.alphad_deg": d})
+
+
+def test_case7_huge_sweep_refused_at_once_with_one_line(tmp_path):
+    import time
+
+    f, ts = _small_sweep(tmp_path)
+    big = ", ".join(str(i) for i in range(1000))
+    f.write_text(f.read_text().replace("values = [0, 30]", "values = [0, 30]\n[[axis]]\nkey = \"vehicle.L0\"\n"
+                                       f"values = [{big}]").replace("values = [0.1, 0.2]", f"values = [{big}]"))
+    t0 = time.perf_counter()
+    _one_line_exit_2(_cli("sweep", f, "--out", tmp_path / "out"), "2000000 points (2 x 1000 x 1000)")
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_case7_long_arrays_refused(tmp_path):
+    from helpers import small_scenario_toml
+
+    base = small_scenario_toml(name="tiny", horizon=0.2, runs=2)
+    scn = tmp_path / "tau.toml"
+    scn.write_text(base + "\n[stability]\ntau = [" + ", ".join(["0.1"] * 100_000) + "]\n")
+    _one_line_exit_2(_cli("run", scn, "--out", tmp_path / "o"), "100000 entries; at most 10000")
+    scn.write_text(base + "\n[stability]\ntau = [" + ", ".join(["0.1"] * 2000) + "]\n")
+    _one_line_exit_2(_cli("run", scn, "--out", tmp_path / "o"), "stability.tau")
+    f, ts = _small_sweep(tmp_path / "sw")
+    f.write_text(f.read_text().replace("values = [0.1, 0.2]", "values = [" + ", ".join(
+        str(0.01 + i * 1e-6) for i in range(10_001)) + "]"))
+    _one_line_exit_2(_cli("sweep", f, "--out", tmp_path / "o2"), "10001 entries; at most 10000")
+
+
+def test_case7_file_size_limit(tmp_path):
+    from helpers import small_scenario_toml
+
+    scn = tmp_path / "big.toml"
+    scn.write_text(small_scenario_toml(name="tiny", horizon=0.2, runs=2) + "\n" + "#" * (1 << 20) + "\n")
+    _one_line_exit_2(_cli("run", scn, "--out", tmp_path / "o"), "at most 1048576 bytes")
+
+
+def test_case7_sweep_task_limit(tmp_path):
+    f, ts = _small_sweep(tmp_path)
+    f.write_text(f.read_text().replace("runs = 4", "runs = 1000000").replace("block = 2", "block = 1"))
+    _one_line_exit_2(_cli("sweep", f, "--out", tmp_path / "o"), "more than 100000 tasks")
+
+
+def test_case8_sweep_point_over_the_memory_estimate_refused(tmp_path):
+    f, ts = _small_sweep(tmp_path)
+    f.write_text(f.read_text().replace('key = "vehicle.alphad_deg"\nvalues = [0, 30]',
+                                       'key = "scenario.horizon"\nvalues = [0.2, 90000.0]'))
+    res = _cli("sweep", f, "--out", tmp_path / "o")
+    _one_line_exit_2(res, "scenario.horizon=90000.0")
+    assert "needs about" in res.output and "GiB" in res.output
+    assert not (tmp_path / "o").exists()
+
+
+# --- cases 9, 10: the API validates its arguments --------------------------------------------
+
+@pytest.fixture(scope="module")
+def scn():
+    import vnsim
+
+    return vnsim.load_scenario("paper/states", runs=2, overrides={"scenario.horizon": 0.1})
+
+
+@pytest.mark.parametrize("chunk", [0, -1, 2.5, True, "3"])
+def test_case9_bad_chunk_refused_naming_it(scn, chunk):
+    import vnsim
+
+    with pytest.raises(vnsim.ConfigError, match="^chunk: "):
+        vnsim.simulate(scn, engine="reference", chunk=chunk)
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda v: v.load_scenario("paper/states", overrides="vehicle.alphad_deg=3"), "overrides: must be a mapping"),
+    (lambda v: v.load_scenario("paper/states", overrides=5), "overrides: must be a mapping"),
+    (lambda v: v.load_scenario("paper/states", overrides={1: 2}), "overrides: keys must be strings"),
+    (lambda v: v.load_scenario(None), "source: must be"),
+    (lambda v: v.load_scenario(123), "source: must be"),
+    (lambda v: v.load_scenario(b"paper/states"), "source: must be"),
+    (lambda v: v.load_scenario("paper/states", runs=0), "runs: must be in 1..1e+09, got 0"),
+    (lambda v: v.load_scenario("paper/states", runs=2.5), "runs: must be a whole number"),
+    (lambda v: v.load_scenario("paper/states", runs="3"), "runs: must be a whole number"),
+    (lambda v: v.load_scenario("paper/states", overrides={"vehicle..x": 1}), "an empty part in the dotted key"),
+    (lambda v: v.simulate("paper/states"), "scn: must be a Scenario"),
+    (lambda v: v.simulate(None), "scn: must be a Scenario"),
+])
+def test_case10_api_misuse_is_a_config_error_naming_the_argument(call, words):
+    import vnsim
+
+    with pytest.raises(vnsim.ConfigError) as info:
+        call(vnsim)
+    assert words in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+def test_case10_simulate_other_arguments(scn):
+    import vnsim
+
+    with pytest.raises(vnsim.EngineError, match="engine: unknown value 5"):
+        vnsim.simulate(scn, engine=5)
+    with pytest.raises(vnsim.ConfigError, match="ci_target: must be a mapping"):
+        vnsim.simulate(scn, engine="reference", ci_target="tracking_error.alpha_deg=0.1")
+    with pytest.raises(vnsim.ConfigError, match="max_runs: must be in"):
+        vnsim.simulate(scn, engine="reference", ci_target={"tracking_error.alpha_deg": 1.0}, max_runs=0)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["run", "paper/states", "--out", "OUT", "--runs", "0"], "--runs"),
+    (["run", "paper/states", "--out", "OUT", "--chunk", "0"], "--chunk"),
+    (["run", "paper/states", "--out", "OUT", "--runs", "x"], "--runs"),
+    (["sweep", "SWEEP", "--out", "OUT", "--workers", "0"], "--workers"),
+])
+def test_case10_out_of_range_cli_options_one_line_exit_2(args, words, tmp_path):
+    """Through the real entry point (python -m vnsim): one line, exit 2, no box."""
+    f, ts = _small_sweep(tmp_path)
+    args = [str(tmp_path / "o") if a == "OUT" else str(f) if a == "SWEEP" else a for a in args]
+    r = subprocess.run([sys.executable, "-m", "vnsim", *args], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "PYTHONPATH": str(HERE.parent / "src")})
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
+    assert len(lines) == 1 and words in lines[0] and "╭" not in lines[0], r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+# --- case 5: prompt stops, and sweep.json always ends in a final status -----------------------
+
+def test_case5_disk_full_leaves_sweep_json_failed_with_the_reason(tmp_path, monkeypatch):
+    import errno
+
+    from vnsim import results
+    from vnsim.experiments import sweep as sw
+
+    f, ts = _small_sweep(tmp_path)
+    spec = sw.read_sweep(f, engine="reference")
+    real, calls = results._atomic_write, []
+
+    def full(path, write):
+        calls.append(path)
+        if len(calls) > 1:  # the 'running' sweep.json fits; nothing after it does
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, write)
+
+    monkeypatch.setattr(results, "_atomic_write", full)
+    with pytest.raises(OSError):
+        sw.run_sweep(spec, tmp_path / "out", executor="serial")
+    doc = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    assert doc["status"] == "failed" and "No space left on device" in doc["reason"]
+    assert len(doc["points"]) == len(spec.points)  # still the whole document: a rerun resumes it
+    monkeypatch.setattr(results, "_atomic_write", real)
+    again = sw.run_sweep(spec, tmp_path / "out", executor="serial", resume=True)
+    assert again.status == "complete" and again.reused == len(spec.tasks)
+
+
+def test_case5_ctrl_c_before_the_first_task_ends_interrupted(tmp_path):
+    from vnsim import interrupts
+    from vnsim.experiments import sweep as sw
+
+    f, ts = _small_sweep(tmp_path)
+    spec = sw.read_sweep(f, engine="reference")
+
+    def stop_now(task):
+        raise KeyboardInterrupt
+
+    with interrupts.graceful_stop():
+        res = sw.run_sweep(spec, tmp_path / "out", executor="serial", task_fn=stop_now)
+    assert res.status == "interrupted"
+    assert json.loads((tmp_path / "out" / "sweep.json").read_text())["status"] == "interrupted"
+
+
+@pytest.mark.slow  # a vnsim sweep process with two workers
+@pytest.mark.parametrize("sig, code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_case5_sweep_stops_within_about_a_second(sig, code, tmp_path):
+    import signal
+    import time
+
+    import test_sweep as ts
+
+    f = ts.make(tmp_path, ts.BIG.replace("runs = 16", "runs = 400"))
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "vnsim", "sweep", str(f), "--out", str(out), "--engine", "reference",
+                          "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(HERE.parent / "src")})
+    ts._wait_fragments(out, 2, p, timeout=120)
+    t0 = time.perf_counter()
+    p.send_signal(getattr(signal, sig))
+    _, err = p.communicate(timeout=60)
+    took = time.perf_counter() - t0
+    assert p.returncode == code, err
+    assert took < 1.5, f"stopped {took:.2f} s after {sig}"
+    assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"

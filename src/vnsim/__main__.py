@@ -13,14 +13,34 @@ import sys
 def main() -> int:
     """Run the ``vnsim`` command line; exit status 130 on a Ctrl-C before the command took over."""
     try:
+        import typer
+
         from vnsim.cli import app
 
-        app()  # standalone: always ends with SystemExit carrying the exit status
+        # typer's own copy of click's exceptions (typer >= 0.20 vendors click; older ones use it)
+        usage_error = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+        click_exception = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+
+        # not standalone: a bad option (``--runs 0``) is one line here, not click's 5-line box
+        rv = app(standalone_mode=False)
     except KeyboardInterrupt:
         # commands handle their own Ctrl-C (vnsim run writes what finished); this is start-up
         print("interrupted; nothing written", file=sys.stderr)
         return 130
-    return 0
+    except usage_error as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `vnsim` alone: the help, as before
+            exc.show()
+            return 2
+        where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+        print(f"error: {' '.join(exc.format_message().split())}{where}", file=sys.stderr)
+        return 2
+    except click_exception as exc:
+        print(f"error: {' '.join(exc.format_message().split())}", file=sys.stderr)
+        return exc.exit_code
+    except typer.Abort:
+        print("interrupted; nothing written", file=sys.stderr)
+        return 130
+    return rv if isinstance(rv, int) else 0
 
 
 if __name__ == "__main__":

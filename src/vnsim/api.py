@@ -21,7 +21,7 @@ import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-from vnsim.config import ConfigError, ScenarioConfig, parse_config, read_toml, resolve_scenario
+from vnsim.config import MAX_RUNS, ConfigError, ScenarioConfig, check_limits, parse_config, read_toml, resolve_scenario
 from vnsim.metrics import SchemeStats
 from vnsim.scenario import Scenario
 
@@ -31,6 +31,32 @@ ENGINES = ("auto", "fast", "reference")
 
 class EngineError(ValueError):
     """The requested engine cannot run this scenario (never a silent fallback)."""
+
+
+# --- argument checks ------------------------------------------------------------------------------
+def _count(name: str, value, low: int = 1, high: int = MAX_RUNS, what: str = "") -> int | None:
+    """``value`` if it is None or a whole number in ``low..high``, else :class:`ConfigError` naming ``name``."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not hasattr(value, "__index__"):
+        raise ConfigError(f"{name}: must be a whole number in {low}..{high:.0e}{what}, got "
+                          f"{type(value).__name__} {value!r}")
+    v = int(value.__index__())
+    if not low <= v <= high:
+        raise ConfigError(f"{name}: must be in {low}..{high:.0e}{what}, got {v}")
+    return v
+
+
+def _mapping(name: str, value, example: str) -> dict:
+    """``value`` as a dict with string keys (None: empty), else :class:`ConfigError` naming ``name``."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{name}: must be a mapping, e.g. {example}; got {type(value).__name__} {value!r:.60}")
+    bad = [k for k in value if not isinstance(k, str)]
+    if bad:
+        raise ConfigError(f"{name}: keys must be strings, e.g. {example}; got {bad[0]!r}")
+    return dict(value)
 
 
 # --- scenarios ------------------------------------------------------------------------------------
@@ -56,12 +82,17 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | None) -> dict:
     An unknown table or trigger name is a :class:`ConfigError` naming the key; a wrong key or
     value inside a known table is left to the validation, which reports it as it would in a file.
     """
+    overrides = _mapping("overrides", overrides, '{"vehicle.alphad_deg": 30}')
+    check_limits(overrides, "overrides")  # before any recursive copy of a value
     data = copy.deepcopy(dict(data))
     tables = tuple(ScenarioConfig.model_fields)
-    for key, value in (overrides or {}).items():
-        parts = str(key).split(".")
+    for key, value in overrides.items():
+        parts = key.split(".")
         table, value = parts[0], _plain(value)
-        if table not in tables or any(p == "" for p in parts):
+        if len(parts) > 1 and any(p == "" for p in parts):
+            raise ConfigError(f"override {key!r}: an empty part in the dotted key (two dots in a row, or a dot at "
+                              "an end); write TABLE.KEY, e.g. 'vehicle.alphad_deg'")
+        if table not in tables:
             raise ConfigError(f"override {key!r}: unknown table {table!r}; allowed: {', '.join(tables)}")
         if len(parts) == 1:
             data[table] = value
@@ -108,14 +139,24 @@ def load_scenario(source, runs: int | None = None, overrides: Mapping[str, objec
     Raises
     ------
     ConfigError
-        one line naming the key, as for a scenario file.
+        (a ``ValueError``) one line naming the key, as for a scenario file; or naming the
+        argument (``source``, ``runs``, ``overrides``) given a value of the wrong kind or range,
+        a document or override nested deeper than :data:`vnsim.config.MAX_DEPTH` or larger than
+        the limits of README "Limits".
     """
+    import os
+
     if isinstance(source, Mapping):
         data, label = dict(source), "<scenario>"
-    else:
+        check_limits(data, label)  # before any recursive copy
+    elif isinstance(source, (str, os.PathLike)) and not isinstance(source, bytes):
         path = resolve_scenario(source)
         data, label = read_toml(path), str(path)
-    overrides = dict(overrides or {})
+    else:
+        raise ConfigError(f"source: must be a scenario file path, a bundled name (e.g. 'paper/states') or a dict "
+                          f"shaped like the TOML file; got {type(source).__name__} {source!r:.60}")
+    runs = _count("runs", runs)
+    overrides = _mapping("overrides", overrides, '{"vehicle.alphad_deg": 30}')
     if runs is not None:
         overrides["scenario.runs"] = runs
     if overrides:
@@ -181,7 +222,30 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     SimulationResult
         ``.engine`` is exactly one engine name; ``.partial`` is true after an interrupt
         (schemes not started are absent).
+
+    Raises
+    ------
+    ConfigError
+        (a ``ValueError``) naming the argument: ``scn`` not a :class:`~vnsim.scenario.Scenario`,
+        ``chunk``, ``max_runs`` or ``block`` not a whole number >= 1, ``ci_target`` not a mapping.
+    EngineError
+        (a ``ValueError``) an unknown ``engine``, or ``"fast"`` for a scenario it cannot run.
+    ValueError
+        a bad ``ci_target`` metric or half-width (:mod:`vnsim.ci_target`); ``max_runs`` or
+        ``block`` without ``ci_target``.
+    vnsim.engine.memory.MemoryBudgetError
+        (a ``ValueError``) the run would not fit in the memory available.
     """
+    if not isinstance(scn, Scenario):
+        hint = f"; use vnsim.simulate(vnsim.load_scenario({scn!r}))" if isinstance(scn, (str, Path)) else ""
+        raise ConfigError(f"scn: must be a Scenario (from vnsim.load_scenario), got {type(scn).__name__}"
+                          f"{' ' + repr(scn) if isinstance(scn, (str, Path)) else ''}{hint}")
+    chunk = _count("chunk", chunk, what=" paths (or None: about a second of work per chunk)")
+    max_runs, block = _count("max_runs", max_runs), _count("block", block)
+    if ci_target is not None:
+        ci_target = _mapping("ci_target", ci_target, '{"tracking_error.alpha_deg": 0.05}')
+    if on_chunk is not None and not callable(on_chunk):
+        raise ConfigError(f"on_chunk: must be callable or None, got {type(on_chunk).__name__}")
     from rich.console import Console
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                                TimeRemainingColumn)

@@ -295,6 +295,8 @@ def sweep(
         spec = sw.read_sweep(sweep_file, engine=engine)
     except ConfigError as exc:
         fail(str(exc))
+    except KeyboardInterrupt:  # planning (validating every point) can take a while: one line, not silence
+        fail("interrupted while planning the sweep; nothing written", 130)
     if executor == "dask":
         try:
             import dask.distributed  # noqa: F401
@@ -312,6 +314,9 @@ def sweep(
     except OSError as exc:
         fail(f"sweep into {out!r}: writing failed: {exc.strerror or exc}; finished tasks are kept, "
              "rerun the same command to continue", 1)
+    except KeyboardInterrupt:  # before the first task was started, or a second signal while writing
+        fail("interrupted; finished tasks are kept, rerun the same command to continue",
+             interrupts.exit_status())
     console.print(f"{res.status}: {res.reused} tasks reused, {res.computed} computed, {len(res.failed)} failed, "
                   f"of {res.tasks}; {res.wall_s:.1f} s wall, {res.task_s:.1f} s in tasks; wrote {res.out}/sweep.json, "
                   f"results.parquet", highlight=False)

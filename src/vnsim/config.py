@@ -8,6 +8,7 @@ given in degrees at this edge (keys ending ``_deg``) and radians inside.
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from pathlib import Path
 from typing import Annotated, Literal, Union
@@ -39,6 +40,57 @@ NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 MAX_STEPS = 10**8
 #: Paths per trigger: 1e9 is days of compute on a cluster; more is a typo (e.g. ``--runs 10**30``).
 MAX_RUNS = 10**9
+#: Bounds on any input document (scenario and sweep files, dicts given to the API), README
+#: "Limits": bytes of a file, levels of nesting (tables and arrays), entries of one array,
+#: entries of ``[stability] tau`` and ``eps`` (each is a column of every summary).
+MAX_FILE_BYTES = 1 << 20
+MAX_DEPTH = 32
+MAX_ARRAY = 10_000
+MAX_STAB_POINTS = 1000
+
+
+def check_limits(doc, source: str = "<scenario>") -> None:
+    """Refuse a document nested deeper than :data:`MAX_DEPTH` or with an array longer than
+    :data:`MAX_ARRAY` (:class:`ConfigError`, one line naming where); walks without recursion."""
+    stack = [(doc, "", 0)]
+    while stack:
+        v, where, depth = stack.pop()
+        if isinstance(v, dict):
+            items = [(f"{where}.{k}" if where else str(k), x) for k, x in v.items()]
+        elif isinstance(v, (list, tuple)):
+            if len(v) > MAX_ARRAY:
+                raise ConfigError(f"{source}: {where or '(top level)'}: {len(v)} entries; at most {MAX_ARRAY} allowed")
+            items = [(f"{where}[{i}]", x) for i, x in enumerate(v)]
+        else:
+            continue
+        if depth >= MAX_DEPTH:
+            raise ConfigError(f"{source}: {where or '(top level)'}: nested deeper than {MAX_DEPTH} levels "
+                              f"(tables and arrays); at most {MAX_DEPTH} allowed")
+        stack.extend((x, w, depth + 1) for w, x in items)
+
+
+def parse_toml_text(path, read) -> dict:
+    """``tomllib`` on the text ``read()`` gives, within the limits (file size, nesting, array length).
+
+    ``read`` is called only when the file at ``path`` is at most :data:`MAX_FILE_BYTES`; every
+    problem is one :class:`ConfigError` line (``RecursionError`` of a deep file included).
+    """
+    try:
+        size = os.stat(path).st_size
+    except OSError:
+        size = 0  # read() reports it
+    if size > MAX_FILE_BYTES:
+        raise ConfigError(f"{path}: {size} bytes; a scenario or sweep file may have at most {MAX_FILE_BYTES} bytes")
+    text = read()
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested deeper than {MAX_DEPTH} levels (tables and arrays); "
+                          f"at most {MAX_DEPTH} allowed") from None
+    check_limits(data, str(path))
+    return data
 
 
 class ScenarioSection(_Strict):
@@ -235,8 +287,8 @@ class StabilitySection(_Strict):
     """``[stability]``: settings of the E1/E2/P1/P2 estimates (:class:`vnsim.metrics.StabilitySpec`)."""
 
     step: Pos | None = None
-    tau: Annotated[list[NonNeg], Field(min_length=1)] | None = None
-    eps: Annotated[list[Pos], Field(min_length=1)] = [0.05, 0.1, 0.5]
+    tau: Annotated[list[NonNeg], Field(min_length=1, max_length=MAX_STAB_POINTS)] | None = None
+    eps: Annotated[list[Pos], Field(min_length=1, max_length=MAX_STAB_POINTS)] = [0.05, 0.1, 0.5]
     delta: NonNeg = 0.0
     weights: Annotated[list[NonNeg], Field(min_length=1)] | None = None
 
@@ -478,7 +530,8 @@ def format_validation_error(exc: ValidationError) -> str:
 
 
 def parse_config(data: dict, source: str = "<scenario>") -> ScenarioConfig:
-    """Validate a parsed TOML document."""
+    """Validate a parsed TOML document (within :func:`check_limits`)."""
+    check_limits(data, source)
     try:
         return ScenarioConfig.model_validate(data)
     except ValidationError as exc:
@@ -493,15 +546,15 @@ def read_config(path: str | Path) -> ScenarioConfig:
 def read_toml(path: str | Path) -> dict:
     """The parsed TOML document of a scenario file, not yet validated (:class:`ConfigError` if unreadable)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not TOML
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read scenario file {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return data
+
+    def read():
+        try:
+            return path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not TOML
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"cannot read scenario file {str(path)!r}: "
+                              f"{exc.strerror if isinstance(exc, OSError) else exc}") from None
+
+    return parse_toml_text(path, read)
 
 
 def load_scenario(path: str | Path, runs: int | None = None) -> Scenario:

@@ -48,12 +48,12 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import os
 import signal
 import socket
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata
@@ -71,6 +71,11 @@ SWEEP_FILES = ("sweep.json", "results.parquet")
 EXECUTORS = ("local", "dask")
 #: ``serial`` (library only): tasks run one by one in this process, for debugging and tests.
 _ALL_EXECUTORS = (*EXECUTORS, "serial")
+#: Bounds on a sweep's size (README "Limits"): points, and tasks (points x triggers x blocks).
+MAX_POINTS = 10_000
+MAX_TASKS = 100_000
+#: seconds the driver waits for a task before it looks at signals again (a stop is answered within this)
+WAIT_S = 0.1
 #: Retries of a task whose worker died (dask ``retries=``; the local pool is rebuilt this often).
 RETRIES = 2
 
@@ -168,15 +173,16 @@ class Sweep:
 
 
 def _read_sweep_toml(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read sweep file {str(path)!r}: "
-                          f"{exc.strerror if isinstance(exc, OSError) else exc}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    from vnsim.config import parse_toml_text
+
+    def read():
+        try:
+            return path.read_text(encoding="utf-8-sig")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"cannot read sweep file {str(path)!r}: "
+                              f"{exc.strerror if isinstance(exc, OSError) else exc}") from None
+
+    return parse_toml_text(path, read)
 
 
 def _resolve_base(base: str, sweep_path: Path) -> Path:
@@ -192,13 +198,21 @@ def _canonical(doc) -> str:
 
 def fragment_key(config, trigger_name: str, start: int, stop: int, engine: str) -> str:
     """SHA-256 of everything that determines one task's result (see the module docstring)."""
+    return _keys_of(config, trigger_name, engine)(start, stop)
+
+
+def _keys_of(config, trigger_name: str, engine: str):
+    """``key(start, stop)`` of :func:`fragment_key` for one point and trigger (the dump made once)."""
     dump = config.model_dump(mode="json")
     for k in ("name", "description", "runs"):
         dump["scenario"].pop(k, None)
     dump["trigger"] = [t for t in dump["trigger"] if t["name"] == trigger_name]
-    content = {"format": FRAGMENT_FORMAT, "vnsim": _version("vnsim"), "engine": engine,
-               "config": dump, "paths": [start, stop]}
-    return hashlib.sha256(_canonical(content).encode()).hexdigest()
+    head = {"format": FRAGMENT_FORMAT, "vnsim": _version("vnsim"), "engine": engine, "config": dump}
+
+    def key(start: int, stop: int) -> str:
+        return hashlib.sha256(_canonical({**head, "paths": [start, stop]}).encode()).hexdigest()
+
+    return key
 
 
 def read_sweep(path, engine: str = "auto") -> Sweep:
@@ -223,11 +237,17 @@ def read_sweep(path, engine: str = "auto") -> Sweep:
         base = read_toml(base_path)
     except ConfigError as exc:
         raise ConfigError(f"{path}: sweep.base {sf.sweep.base!r}: {exc}") from None
+    n_points = len(sf.axis[0].values) if sf.sweep.mode == "zip" else math.prod(len(a.values) for a in sf.axis)
+    if n_points > MAX_POINTS:  # counted before any point is made: a huge product is refused at once
+        raise ConfigError(f"{path}: axis: {n_points} points ({' x '.join(str(len(a.values)) for a in sf.axis)}); "
+                          f"a sweep may have at most {MAX_POINTS} points")
     if sf.sweep.mode == "zip":
         combos = list(zip(*(a.values for a in sf.axis)))
     else:
         combos = list(itertools.product(*(a.values for a in sf.axis)))
+    from vnsim.engine import memory
     points, plan, tasks = [], [], {}
+    n_tasks = 0
     block = sf.sweep.block
     for i, combo in enumerate(combos):
         values = {a.key: v for a, v in zip(sf.axis, combo)}
@@ -240,15 +260,21 @@ def read_sweep(path, engine: str = "auto") -> Sweep:
             cfg = parse_config(data, str(base_path))
             scn = cfg.build()
             _, used = choose_engine(scn, engine)
-        except (ConfigError, EngineError) as exc:
+            memory.check(scn, used)  # the refusal of vnsim run, for every point
+        except (ConfigError, EngineError, memory.MemoryBudgetError) as exc:
             raise ConfigError(f"{where}: {exc}") from None
         points.append(Point(i, values, data, cfg, used))
+        n_tasks += len(scn.triggers) * -(-scn.runs // block)
+        if n_tasks > MAX_TASKS:  # counted before the tasks are made (identical ones not yet merged)
+            raise ConfigError(f"{path}: more than {MAX_TASKS} tasks (points x triggers x blocks of sweep.block = "
+                              f"{block} paths; {n_tasks} by point {i}); make sweep.block larger or the sweep smaller")
         per = {}
         for trig in scn.triggers:
             keys = []
+            key = _keys_of(cfg, trig.name, used)
             for start in range(0, scn.runs, block):
                 stop = min(start + block, scn.runs)
-                k = fragment_key(cfg, trig.name, start, stop, used)
+                k = key(start, stop)
                 tasks.setdefault(k, Task(k, trig.name, start, stop, data, used))
                 keys.append(k)
             per[trig.name] = keys
@@ -711,6 +737,36 @@ def _sweep_doc(sweep: Sweep, status: str, state: dict, info: dict) -> dict:
 
 
 def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts) -> SweepOutcome:
+    """:func:`_run_tasks`, and ``sweep.json`` ends in a final status whatever stops it (a write error such
+    as a full disk, a second Ctrl-C while writing): ``failed`` or ``interrupted``, with the ``reason``."""
+    box: dict = {}
+    try:
+        return _run_tasks(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts, box)
+    except BaseException as exc:
+        if "running" in box and not box.get("final"):
+            _final_status(p, box["running"], exc)
+        raise
+
+
+def _final_status(p: Path, doc: dict, exc: BaseException) -> None:
+    """Write ``sweep.json`` as ``doc`` with the final status for ``exc``; on a full disk, in place (a compact
+    document, shorter than the indented one there, so it needs no new blocks)."""
+    status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+    reason = (f"{type(exc).__name__}: {exc}".splitlines() or [""])[0] if status == "failed" else "interrupted"
+    doc = {**doc, "status": status, "reason": reason, "finished": _now()}
+    try:
+        _atomic_json(p / "sweep.json", doc)
+    except OSError:
+        try:
+            with open(p / "sweep.json", "r+b") as f:
+                data = json.dumps(doc, separators=(",", ":"), default=str).encode() + b"\n"
+                f.write(data)
+                f.truncate(len(data))
+        except OSError:
+            pass  # nothing more can be done: the rerun rewrites it
+
+
+def _run_tasks(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts, box) -> SweepOutcome:
     from rich.console import Console
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -727,7 +783,13 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
     reused = len(state)
     todo = [t for k, t in sweep.tasks.items() if k not in state]
     info = {"created": created, "executor": executor, "tasks_total": len(sweep.tasks)}
-    _atomic_json(p / "sweep.json", _sweep_doc(sweep, "running", state, info))
+    # from now on the first Ctrl-C / SIGTERM waits for the loop, so that sweep.json ends in a final status
+    interrupts.finished_something()
+    import pandas  # noqa: F401 - the writer's imports now, not between a stop and the exit
+    import pyarrow.parquet  # noqa: F401
+
+    box["running"] = _sweep_doc(sweep, "running", state, info)
+    _atomic_json(p / "sweep.json", box["running"])
 
     owner = {}  # task key -> the first point that uses it (for messages)
     for pt, per in zip(sweep.points, sweep.plan):
@@ -740,7 +802,6 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
     nworkers = workers or _default_workers()
     show = progress and sys.stderr.isatty()
     ex = None
-    interrupts.finished_something()  # from now on the first Ctrl-C / SIGTERM waits for the loop
     try:
         with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                       TimeRemainingColumn(), console=err_console, transient=True, disable=not show) as bar:
@@ -754,7 +815,7 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
                 deaths = 0
                 while pending:
                     interrupts.check()
-                    for fut in ex.wait(set(pending), timeout=0.5):
+                    for fut in ex.wait(set(pending), timeout=WAIT_S):
                         task = pending.pop(fut)
                         res, exc = ex.outcome(fut)
                         if isinstance(exc, WorkerDied) and deaths < RETRIES:
@@ -791,6 +852,7 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
              "computed": sum(1 for k in state if state[k] == "done") - reused, "failed": failed,
              "workers": nworkers if not scheduler else None, "scheduler": scheduler}
     incomplete = write_outputs(sweep, p, state, info, status)
+    box["final"] = True
     return SweepOutcome(p, status, len(sweep.tasks), reused, info["computed"], failed, wall, info["task_s"],
                         incomplete)
 
