@@ -586,3 +586,118 @@ def test_case5_sweep_stops_within_about_a_second(sig, code, tmp_path):
     assert p.returncode == code, err
     assert took < 1.5, f"stopped {took:.2f} s after {sig}"
     assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
+
+
+# --- fuzz: generated sweep files -------------------------------------------------------------
+from hypothesis import HealthCheck, event, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+def _toml_value(v) -> str:
+    """A TOML literal of ``v`` (numbers, strings, booleans, arrays, inline tables)."""
+    import math
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+    if isinstance(v, str):  # JSON's escapes are TOML's, but for lone surrogates and DEL
+        return json.dumps(v.encode("utf-8", "replace").decode("utf-8"), ensure_ascii=False).replace("\x7f", "\\u007f")
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+
+
+SCALAR = st.one_of(
+    st.sampled_from([0, -1, 1, 2, 10**9, 10**10, 2**63 - 1, 0.0, -0.0, 0.1, 0.2, 30.0, 95.0, 1e300, 1e-300,
+                     float("inf"), float("nan"), True, "", "x", "auto", "product", "zip", "base.toml",
+                     "paper/states", "nope.toml"]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**63), max_value=2**63 - 1),
+    st.text(max_size=4),
+)
+VALUE = st.one_of(SCALAR, st.lists(SCALAR, max_size=3), st.dictionaries(st.sampled_from(["a", "kind"]), SCALAR,
+                                                                         max_size=2),
+                  st.integers(30, 40).map(lambda d: json.loads("[" * d + "1" + "]" * d)))
+AXIS_KEYS = ["vehicle.alphad_deg", "trigger.ET.sigma", "scenario.horizon", "scenario.runs", "scenario.seed",
+             "vehicle..x", "nope.x", "trigger.EX.sigma", "trigger.sigma", "channel", "vehicle.alphad"]
+
+
+VALID_SWEEP = {"sweep": {"base": "base.toml", "runs": 3, "block": 2, "mode": "product"},
+               "axis": [{"key": "vehicle.alphad_deg", "values": [0, 30]},
+                        {"key": "trigger.ET.sigma", "values": [0.1, 0.2]}]}
+
+
+@st.composite
+def sweep_files(draw):
+    """The text of a valid sweep file after 0-3 random mutations (values, keys, axes, unknown keys)."""
+    import copy
+
+    doc = copy.deepcopy(VALID_SWEEP)
+    for _ in range(draw(st.integers(0, 3))):
+        what = draw(st.sampled_from(["sweep value", "sweep delete", "sweep unknown", "axis key", "axis values",
+                                     "axis add", "axis drop", "axis unknown", "zip"]))
+        sec, axes = doc["sweep"], doc["axis"]
+        if what == "sweep value":
+            sec[draw(st.sampled_from(sorted(sec) or ["base"]))] = draw(VALUE)
+        elif what == "sweep delete" and sec:
+            del sec[draw(st.sampled_from(sorted(sec)))]
+        elif what == "sweep unknown":
+            sec[draw(st.sampled_from(["blocks", "axis", "zz"]))] = draw(VALUE)
+        elif what == "axis key" and axes:
+            draw(st.sampled_from(axes))["key"] = draw(st.one_of(st.sampled_from(AXIS_KEYS), st.text(max_size=6)))
+        elif what == "axis values" and axes:
+            draw(st.sampled_from(axes))["values"] = draw(st.one_of(
+                st.lists(st.sampled_from([0, 10, 30, 0.1, 0.2, 0.3, 1, 2]), min_size=1, max_size=4),
+                st.lists(SCALAR, max_size=4), VALUE))
+        elif what == "axis add":
+            axes.append({"key": draw(st.sampled_from(AXIS_KEYS)),
+                         "values": draw(st.lists(st.sampled_from([0.1, 0.2, 1, 2, 30]), min_size=1, max_size=3))})
+        elif what == "axis drop" and axes:
+            axes.pop(draw(st.integers(0, len(axes) - 1)))
+        elif what == "axis unknown" and axes:
+            draw(st.sampled_from(axes))["zz"] = draw(SCALAR)
+        elif what == "zip":
+            sec["mode"] = "zip"
+    text = "[sweep]\n" + "".join(f"{json.dumps(k)} = {_toml_value(v)}\n" for k, v in doc["sweep"].items())
+    for ax in doc["axis"]:
+        text += "[[axis]]\n" + "".join(f"{json.dumps(k)} = {_toml_value(v)}\n" for k, v in ax.items())
+    return text
+
+
+@pytest.fixture(scope="module")
+def fuzz_dir(tmp_path_factory):
+    from helpers import small_scenario_toml
+
+    d = tmp_path_factory.mktemp("fuzz")
+    (d / "base.toml").write_text(small_scenario_toml(name="tiny", horizon=0.2, runs=3, sample_paths=1))
+    return d
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=sweep_files())
+def test_every_generated_sweep_file_plans_or_is_refused_in_one_line(text, fuzz_dir):
+    from vnsim.config import ConfigError
+    from vnsim.experiments import sweep as sw
+
+    f = fuzz_dir / "s.toml"
+    f.write_text(text)
+    try:
+        spec = sw.read_sweep(f, engine="reference")
+    except ConfigError as exc:
+        msg = str(exc)
+        assert "\n" not in msg and msg.strip(), msg
+        assert msg.startswith((f"{f}: ", f"cannot read sweep file {str(f)!r}")), msg
+        event("refused")
+        return
+    event("planned")
+    # what plans is a usable sweep: every point validated, tasks within the limits, keys unique
+    assert 1 <= len(spec.points) <= sw.MAX_POINTS and 1 <= len(spec.tasks) <= sw.MAX_TASKS
+    for pt, per in zip(spec.points, spec.plan):
+        assert set(per) == {t.name for t in pt.scenario().triggers}
+        for keys in per.values():
+            spans = [(spec.tasks[k].start, spec.tasks[k].stop) for k in keys]
+            assert spans[0][0] == 0 and spans[-1][1] == pt.config.scenario.runs
+            assert all(a[1] == b[0] for a, b in zip(spans, spans[1:]))
