@@ -12,6 +12,7 @@ import sys
 
 def main() -> int:
     """Run the ``vnsim`` command line; exit status 130 on a Ctrl-C before the command took over."""
+    usage_error = click_exception = abort = ()  # matched by nothing until typer is imported
     try:
         import typer
 
@@ -20,6 +21,7 @@ def main() -> int:
         # typer's own copy of click's exceptions (typer >= 0.20 vendors click; older ones use it)
         usage_error = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
         click_exception = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+        abort = typer.Abort
 
         # not standalone: a bad option (``--runs 0``) is one line here, not click's 5-line box
         rv = app(standalone_mode=False)
@@ -37,7 +39,7 @@ def main() -> int:
     except click_exception as exc:
         print(f"error: {' '.join(exc.format_message().split())}", file=sys.stderr)
         return exc.exit_code
-    except typer.Abort:
+    except abort:
         print("interrupted; nothing written", file=sys.stderr)
         return 130
     return rv if isinstance(rv, int) else 0
