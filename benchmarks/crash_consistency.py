@@ -9,8 +9,9 @@ directory must hold one valid set (:func:`vnsim.resultdir.read_record`).
 
     python benchmarks/crash_consistency.py --kills 200
 
-Prints one JSON line: kills, mixed sets seen before recovery, invalid sets after recovery,
-kills that landed inside a commit (a journal or staging directory was there).
+Prints one JSON line and writes it to ``benchmarks/crash_consistency.json`` (``--out``): kills,
+mixed sets seen before recovery, invalid sets after recovery, kills that left a journal or a
+staging directory (the writer was inside a commit or staging its files).
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ def main(argv=None) -> int:
     ap.add_argument("--kills", type=int, default=200)
     ap.add_argument("--max-delay-ms", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=str(Path(__file__).with_name("crash_consistency.json")))
     a = ap.parse_args(argv)
     rng = random.Random(a.seed)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT / "tests")])}
@@ -80,8 +82,11 @@ def main(argv=None) -> int:
                     invalid += 1
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print(json.dumps({"kills": a.kills, "mixed_before_recovery": mixed, "invalid_after_recovery": invalid,
-                      "killed_inside_a_commit": inside, "wall_s": round(time.perf_counter() - t0, 1)}))
+    doc = {"kills": a.kills, "mixed_before_recovery": mixed, "invalid_after_recovery": invalid,
+           "killed_inside_a_commit": inside, "seed": a.seed, "max_delay_ms": a.max_delay_ms,
+           "wall_s": round(time.perf_counter() - t0, 1)}
+    print(json.dumps(doc))
+    Path(a.out).write_text(json.dumps(doc, indent=1) + "\n")
     return 1 if mixed or invalid else 0
 
 
