@@ -10,8 +10,9 @@ directory must hold one valid set (:func:`vnsim.resultdir.read_record`).
     python benchmarks/crash_consistency.py --kills 200
 
 Prints one JSON line and writes it to ``benchmarks/crash_consistency.json`` (``--out``): kills,
-mixed sets seen before recovery, invalid sets after recovery, kills that left a journal or a
-staging directory (the writer was inside a commit or staging its files).
+mixed sets seen before recovery, invalid sets after recovery, kills that left a staging
+directory (the writer was writing or committing a set) and kills that left the rename journal
+(the writer was between the first and the last rename of a ``--force`` commit).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT / "tests")])}
     tmp = Path(tempfile.mkdtemp(prefix="vnsim-crash-"))
     out = tmp / "out"
-    mixed = invalid = inside = 0
+    mixed = invalid = inside = journal = 0
     t0 = time.perf_counter()
     try:
         for i in range(a.kills):
@@ -72,8 +73,11 @@ def main(argv=None) -> int:
             if out.is_dir():
                 if len(run_ids(out)) > 1:
                     mixed += 1
-                if any(q.name.startswith((".vnsim-old-", ".vnsim-staging-")) for q in out.iterdir()):
+                names = [q.name for q in out.iterdir()]
+                if any(n.startswith(".vnsim-staging-") for n in names):
                     inside += 1
+                if any(n.startswith(".vnsim-old-") for n in names):
+                    journal += 1
                 with ResultDir(out, NAMES, force=True):
                     pass
                 try:
@@ -83,7 +87,8 @@ def main(argv=None) -> int:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     doc = {"kills": a.kills, "mixed_before_recovery": mixed, "invalid_after_recovery": invalid,
-           "killed_inside_a_commit": inside, "seed": a.seed, "max_delay_ms": a.max_delay_ms,
+           "killed_while_staging_or_committing": inside,
+           "killed_inside_the_rename_journal": journal, "seed": a.seed, "max_delay_ms": a.max_delay_ms,
            "wall_s": round(time.perf_counter() - t0, 1)}
     print(json.dumps(doc))
     Path(a.out).write_text(json.dumps(doc, indent=1) + "\n")
