@@ -21,7 +21,8 @@ import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-from vnsim.config import MAX_RUNS, ConfigError, ScenarioConfig, check_limits, parse_config, read_toml, resolve_scenario
+from vnsim.config import (MAX_RUNS, ConfigError, ScenarioConfig, check_limits, parse_config, read_toml,
+                          resolve_scenario)
 from vnsim.metrics import SchemeStats
 from vnsim.scenario import Scenario
 
@@ -35,7 +36,7 @@ class EngineError(ValueError):
 
 # --- argument checks ------------------------------------------------------------------------------
 def _count(name: str, value, low: int = 1, high: int = MAX_RUNS, what: str = "") -> int | None:
-    """``value`` if it is None or a whole number in ``low..high``, else :class:`ConfigError` naming ``name``."""
+    """``value`` if None or a whole number in ``low..high``, else :class:`ConfigError` naming ``name``."""
     if value is None:
         return None
     if isinstance(value, bool) or not hasattr(value, "__index__"):
@@ -52,7 +53,8 @@ def _mapping(name: str, value, example: str) -> dict:
     if value is None:
         return {}
     if not isinstance(value, Mapping):
-        raise ConfigError(f"{name}: must be a mapping, e.g. {example}; got {type(value).__name__} {value!r:.60}")
+        raise ConfigError(f"{name}: must be a mapping, e.g. {example}; "
+                          f"got {type(value).__name__} {value!r:.60}")
     bad = [k for k in value if not isinstance(k, str)]
     if bad:
         raise ConfigError(f"{name}: keys must be strings, e.g. {example}; got {bad[0]!r}")
@@ -90,8 +92,8 @@ def apply_overrides(data: dict, overrides: Mapping[str, object] | None) -> dict:
         parts = key.split(".")
         table, value = parts[0], _plain(value)
         if len(parts) > 1 and any(p == "" for p in parts):
-            raise ConfigError(f"override {key!r}: an empty part in the dotted key (two dots in a row, or a dot at "
-                              "an end); write TABLE.KEY, e.g. 'vehicle.alphad_deg'")
+            raise ConfigError(f"override {key!r}: an empty part in the dotted key (two dots in a row, "
+                              "or a dot at an end); write TABLE.KEY, e.g. 'vehicle.alphad_deg'")
         if table not in tables:
             raise ConfigError(f"override {key!r}: unknown table {table!r}; allowed: {', '.join(tables)}")
         if len(parts) == 1:
@@ -153,8 +155,8 @@ def load_scenario(source, runs: int | None = None, overrides: Mapping[str, objec
         path = resolve_scenario(source)
         data, label = read_toml(path), str(path)
     else:
-        raise ConfigError(f"source: must be a scenario file path, a bundled name (e.g. 'paper/states') or a dict "
-                          f"shaped like the TOML file; got {type(source).__name__} {source!r:.60}")
+        raise ConfigError("source: must be a scenario file path, a bundled name (e.g. 'paper/states') or a "
+                          f"dict shaped like the TOML file; got {type(source).__name__} {source!r:.60}")
     runs = _count("runs", runs)
     overrides = _mapping("overrides", overrides, '{"vehicle.alphad_deg": 30}')
     if runs is not None:

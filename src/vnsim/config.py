@@ -59,7 +59,8 @@ def check_limits(doc, source: str = "<scenario>") -> None:
             items = [(f"{where}.{k}" if where else str(k), x) for k, x in v.items()]
         elif isinstance(v, (list, tuple)):
             if len(v) > MAX_ARRAY:
-                raise ConfigError(f"{source}: {where or '(top level)'}: {len(v)} entries; at most {MAX_ARRAY} allowed")
+                raise ConfigError(f"{source}: {where or '(top level)'}: {len(v)} entries; "
+                                  f"at most {MAX_ARRAY} allowed")
             items = [(f"{where}[{i}]", x) for i, x in enumerate(v)]
         else:
             continue
@@ -80,7 +81,8 @@ def parse_toml_text(path, read) -> dict:
     except OSError:
         size = 0  # read() reports it
     if size > MAX_FILE_BYTES:
-        raise ConfigError(f"{path}: {size} bytes; a scenario or sweep file may have at most {MAX_FILE_BYTES} bytes")
+        raise ConfigError(f"{path}: {size} bytes; a scenario or sweep file may have at most "
+                          f"{MAX_FILE_BYTES} bytes")
     text = read()
     try:
         data = tomllib.loads(text)

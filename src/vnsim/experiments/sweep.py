@@ -239,8 +239,9 @@ def read_sweep(path, engine: str = "auto") -> Sweep:
         raise ConfigError(f"{path}: sweep.base {sf.sweep.base!r}: {exc}") from None
     n_points = len(sf.axis[0].values) if sf.sweep.mode == "zip" else math.prod(len(a.values) for a in sf.axis)
     if n_points > MAX_POINTS:  # counted before any point is made: a huge product is refused at once
-        raise ConfigError(f"{path}: axis: {n_points} points ({' x '.join(str(len(a.values)) for a in sf.axis)}); "
-                          f"a sweep may have at most {MAX_POINTS} points")
+        sizes = " x ".join(str(len(a.values)) for a in sf.axis)
+        raise ConfigError(f"{path}: axis: {n_points} points ({sizes}); a sweep may have at most "
+                          f"{MAX_POINTS} points")
     if sf.sweep.mode == "zip":
         combos = list(zip(*(a.values for a in sf.axis)))
     else:
@@ -266,8 +267,9 @@ def read_sweep(path, engine: str = "auto") -> Sweep:
         points.append(Point(i, values, data, cfg, used))
         n_tasks += len(scn.triggers) * -(-scn.runs // block)
         if n_tasks > MAX_TASKS:  # counted before the tasks are made (identical ones not yet merged)
-            raise ConfigError(f"{path}: more than {MAX_TASKS} tasks (points x triggers x blocks of sweep.block = "
-                              f"{block} paths; {n_tasks} by point {i}); make sweep.block larger or the sweep smaller")
+            raise ConfigError(f"{path}: more than {MAX_TASKS} tasks (points x triggers x blocks of "
+                              f"sweep.block = {block} paths; {n_tasks} by point {i}); make sweep.block "
+                              "larger or the sweep smaller")
         per = {}
         for trig in scn.triggers:
             keys = []
@@ -469,8 +471,8 @@ class _LocalExecutor:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                                         initargs=(os.getpid(),))
+        self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                         initializer=_worker_init, initargs=(os.getpid(),))
 
     def submit(self, fn, task):
         return self._pool.submit(fn, task)
@@ -766,7 +768,8 @@ def _final_status(p: Path, doc: dict, exc: BaseException) -> None:
             pass  # nothing more can be done: the rerun rewrites it
 
 
-def _run_tasks(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts, box) -> SweepOutcome:
+def _run_tasks(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts,
+               box) -> SweepOutcome:
     from rich.console import Console
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn

@@ -284,8 +284,8 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         while v.poll() is None:  # a dead peer is noticed here, not by the vehicle's 30 s of resends
             for role in ("channel", "controller"):
                 if procs[role].poll() is not None and v.poll() is None:
-                    raise LiveError(f"node {role} died (status {procs[role].returncode}) while the vehicle ran: "
-                                    f"{_last_line(tmp / f'{role}.err')}; nothing written")
+                    raise LiveError(f"node {role} died (status {procs[role].returncode}) while the vehicle "
+                                    f"ran: {_last_line(tmp / f'{role}.err')}; nothing written")
             time.sleep(WATCH_S)
         if v.returncode != 0:
             raise LiveError(f"the vehicle node failed (status {v.returncode}): {_last_line(tmp / 'vehicle.err')}")
