@@ -440,6 +440,8 @@ def sweep(
         spec = sw.read_sweep(sweep_file, engine=engine, overrides=parse_sets(set_, seed))
     except ConfigError as exc:
         fail(str(exc))
+    except KeyboardInterrupt:  # planning (validating every point) can take a while: one line, not silence
+        fail("interrupted while planning the sweep; nothing written", 130)
     if executor == "dask":
         try:
             import dask.distributed  # noqa: F401
@@ -464,6 +466,9 @@ def sweep(
     except OSError as exc:
         fail(f"sweep into {out!r}: writing failed: {exc.strerror or exc}; finished tasks are kept, "
              "rerun the same command to continue", 1)
+    except KeyboardInterrupt:  # before the first task was started, or a second signal while writing
+        fail("interrupted; finished tasks are kept, rerun the same command to continue",
+             interrupts.exit_status())
     console.print(sweep_line(res), highlight=False)
     if res.status == "interrupted":
         err_console.print(f"interrupted: {len(res.incomplete_points)} points not complete; rerun the same command "

@@ -17,7 +17,7 @@ A sweep file names a base scenario and axes of dotted override keys (the keys of
 
 Every point × trigger × block of paths is one **task**; its result, the mergeable
 :class:`~vnsim.metrics.SchemeStats` of those paths, is a **fragment** file
-``DIR/fragments/<hash>.pkl`` named by the SHA-256 of everything that determines it: the
+``DIR/fragments/<hash>.npz`` named by the SHA-256 of everything that determines it: the
 validated point scenario with only this trigger (its name, description and ``runs``
 left out, since they do not change the paths), the block, the engine, the package
 version and the fragment format. Tasks with the same hash are one task (an axis of
@@ -38,8 +38,9 @@ Executors: ``local`` (a process pool on this machine's cores, the default) and `
 (``dask.distributed``: a ``LocalCluster`` of ``workers`` processes, or the scheduler of an
 existing cluster). Workers import the engines (and use the numba cache); only the task
 (a TOML-like dict and a few numbers) and its SchemeStats travel, nothing compiled.
-Fragments are pickles written by this program: do not load a sweep directory you did
-not make.
+Fragments are typed (``.npz`` arrays and a JSON schema, read with ``allow_pickle=False``) and
+carry the SHA-256 of their content, checked whenever one is read: loading a sweep directory
+executes no code from it, and a damaged fragment is recomputed (see "fragments" below).
 """
 
 from __future__ import annotations
@@ -47,13 +48,12 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import os
-import pickle
 import signal
 import socket
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata
@@ -65,12 +65,17 @@ from pydantic import Field, ValidationError, model_validator
 from vnsim.config import MAX_RUNS, ConfigError, _Strict, format_validation_error
 
 #: Bump when the fragment layout or the meaning of its hash changes.
-FRAGMENT_FORMAT = 1
+FRAGMENT_FORMAT = 2
 #: Files a sweep directory holds besides ``fragments/``.
 SWEEP_FILES = ("sweep.json", "results.parquet")
 EXECUTORS = ("local", "dask")
 #: ``serial`` (library only): tasks run one by one in this process, for debugging and tests.
 _ALL_EXECUTORS = (*EXECUTORS, "serial")
+#: Bounds on a sweep's size (README "Limits"): points, and tasks (points x triggers x blocks).
+MAX_POINTS = 10_000
+MAX_TASKS = 100_000
+#: seconds the driver waits for a task before it looks at signals again (a stop is answered within this)
+WAIT_S = 0.1
 #: Retries of a task whose worker died (dask ``retries=``; the local pool is rebuilt this often).
 RETRIES = 2
 
@@ -168,15 +173,16 @@ class Sweep:
 
 
 def _read_sweep_toml(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read sweep file {str(path)!r}: "
-                          f"{exc.strerror if isinstance(exc, OSError) else exc}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    from vnsim.config import parse_toml_text
+
+    def read():
+        try:
+            return path.read_text(encoding="utf-8-sig")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"cannot read sweep file {str(path)!r}: "
+                              f"{exc.strerror if isinstance(exc, OSError) else exc}") from None
+
+    return parse_toml_text(path, read)
 
 
 def _resolve_base(base: str, sweep_path: Path) -> Path:
@@ -192,13 +198,21 @@ def _canonical(doc) -> str:
 
 def fragment_key(config, trigger_name: str, start: int, stop: int, engine: str) -> str:
     """SHA-256 of everything that determines one task's result (see the module docstring)."""
+    return _keys_of(config, trigger_name, engine)(start, stop)
+
+
+def _keys_of(config, trigger_name: str, engine: str):
+    """``key(start, stop)`` of :func:`fragment_key` for one point and trigger (the dump made once)."""
     dump = config.model_dump(mode="json")
     for k in ("name", "description", "runs"):
         dump["scenario"].pop(k, None)
     dump["trigger"] = [t for t in dump["trigger"] if t["name"] == trigger_name]
-    content = {"format": FRAGMENT_FORMAT, "vnsim": _version("vnsim"), "engine": engine,
-               "config": dump, "paths": [start, stop]}
-    return hashlib.sha256(_canonical(content).encode()).hexdigest()
+    head = {"format": FRAGMENT_FORMAT, "vnsim": _version("vnsim"), "engine": engine, "config": dump}
+
+    def key(start: int, stop: int) -> str:
+        return hashlib.sha256(_canonical({**head, "paths": [start, stop]}).encode()).hexdigest()
+
+    return key
 
 
 def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
@@ -233,11 +247,18 @@ def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
             base = apply_overrides(base, overrides)
         except ConfigError as exc:
             raise ConfigError(f"--set: {exc}") from None
+    n_points = len(sf.axis[0].values) if sf.sweep.mode == "zip" else math.prod(len(a.values) for a in sf.axis)
+    if n_points > MAX_POINTS:  # counted before any point is made: a huge product is refused at once
+        sizes = " x ".join(str(len(a.values)) for a in sf.axis)
+        raise ConfigError(f"{path}: axis: {n_points} points ({sizes}); a sweep may have at most "
+                          f"{MAX_POINTS} points")
     if sf.sweep.mode == "zip":
         combos = list(zip(*(a.values for a in sf.axis)))
     else:
         combos = list(itertools.product(*(a.values for a in sf.axis)))
+    from vnsim.engine import memory
     points, plan, tasks = [], [], {}
+    n_tasks = 0
     block = sf.sweep.block
     for i, combo in enumerate(combos):
         values = {a.key: v for a, v in zip(sf.axis, combo)}
@@ -250,7 +271,8 @@ def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
             cfg = parse_config(data, str(base_path))
             scn = cfg.build()
             _, used = choose_engine(scn, engine)
-        except (ConfigError, EngineError) as exc:
+            memory.check(scn, used)  # the refusal of vnsim run, for every point
+        except (ConfigError, EngineError, memory.MemoryBudgetError) as exc:
             for j, a in enumerate(sf.axis):  # a key the base does not accept is the axis's fault
                 if f"{a.key}: unknown key" in str(exc) or f"override {a.key!r}" in str(exc):
                     why = str(exc).split(f"{a.key}: ", 1)[-1] if f"{a.key}: " in str(exc) else str(exc)
@@ -258,12 +280,18 @@ def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
                                       f"{str(base_path)!r})") from None
             raise ConfigError(f"{where}: {exc}") from None
         points.append(Point(i, values, data, cfg, used))
+        n_tasks += len(scn.triggers) * -(-scn.runs // block)
+        if n_tasks > MAX_TASKS:  # counted before the tasks are made (identical ones not yet merged)
+            raise ConfigError(f"{path}: more than {MAX_TASKS} tasks (points x triggers x blocks of "
+                              f"sweep.block = {block} paths; {n_tasks} by point {i}); make sweep.block "
+                              "larger or the sweep smaller")
         per = {}
         for trig in scn.triggers:
             keys = []
+            key = _keys_of(cfg, trig.name, used)
             for start in range(0, scn.runs, block):
                 stop = min(start + block, scn.runs)
-                k = fragment_key(cfg, trig.name, start, stop, used)
+                k = key(start, stop)
                 tasks.setdefault(k, Task(k, trig.name, start, stop, data, used))
                 keys.append(k)
             per[trig.name] = keys
@@ -300,20 +328,98 @@ def run_task(task: Task) -> TaskResult:
 
 
 # --- fragments -----------------------------------------------------------------------------------
+# A fragment is an uncompressed ``.npz`` (numpy's zip of ``.npy`` arrays) read with
+# ``allow_pickle=False``, so reading one executes no code: member ``schema`` is the UTF-8 JSON
+# of the header and of the SchemeStats as a tree of plain values (below), member ``a<i>`` the
+# i-th array of the tree, member ``sha256`` the SHA-256 of the schema and of every array (name,
+# dtype, shape, bytes); a fragment whose digest does not match is damaged and recomputed.
+#
+# The tree: JSON null/bool/int (exact at any size)/float/str/list; ``{"$a": i}`` array ``a<i>``;
+# ``{"$s": i}`` the numpy scalar in 0-d array ``a<i>``; ``{"$t": [...]}`` a tuple;
+# ``{"$d": [[k, v], ...]}`` a dict; ``{"$c": NAME, "f": {field: value}}`` a dataclass of
+# :data:`_FRAGMENT_CLASSES`. Nothing else is written or accepted.
+def _fragment_classes():
+    from vnsim.metrics import SchemeStats, StabilitySetup
+
+    return {"SchemeStats": SchemeStats, "StabilitySetup": StabilitySetup}
+
+
+def _encode(v, arrays: list):
+    import dataclasses
+
+    import numpy as np
+
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, np.ndarray) or isinstance(v, np.generic):
+        a = np.asarray(v)
+        if a.dtype.hasobject:
+            raise TypeError(f"fragment: object array of shape {a.shape} cannot be stored")
+        arrays.append(a)
+        return {"$a" if isinstance(v, np.ndarray) else "$s": len(arrays) - 1}
+    if isinstance(v, tuple):
+        return {"$t": [_encode(x, arrays) for x in v]}
+    if isinstance(v, list):
+        return [_encode(x, arrays) for x in v]
+    if isinstance(v, dict):
+        return {"$d": [[_encode(k, arrays), _encode(x, arrays)] for k, x in v.items()]}
+    name = type(v).__name__
+    if dataclasses.is_dataclass(v) and _fragment_classes().get(name) is type(v):
+        return {"$c": name, "f": {f.name: _encode(getattr(v, f.name), arrays) for f in dataclasses.fields(v)
+                                  if f.init}}
+    raise TypeError(f"fragment: a value of type {name} cannot be stored")
+
+
+def _decode(v, arrays):
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, list):
+        return [_decode(x, arrays) for x in v]
+    if isinstance(v, dict) and len(v) == 1:
+        (tag, x), = v.items()
+        if tag == "$a":
+            return arrays[x]
+        if tag == "$s":
+            return arrays[x][()]
+        if tag == "$t":
+            return tuple(_decode(y, arrays) for y in x)
+        if tag == "$d":
+            return {_decode(k, arrays): _decode(y, arrays) for k, y in x}
+    if isinstance(v, dict) and set(v) == {"$c", "f"}:
+        cls = _fragment_classes()[v["$c"]]  # KeyError: not a class a fragment may hold
+        return cls(**{k: _decode(y, arrays) for k, y in v["f"].items()})
+    raise ValueError(f"fragment: unknown node {str(v)[:60]!r}")
+
+
+def _digest(schema: bytes, arrays) -> str:
+    h = hashlib.sha256(schema)
+    for i, a in enumerate(arrays):
+        h.update(f"a{i}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def _fragment_path(out: Path, key: str) -> Path:
-    return out / "fragments" / f"{key}.pkl"
+    return out / "fragments" / f"{key}.npz"
 
 
 def write_fragment(out: Path, task: Task, res: TaskResult) -> None:
-    """Atomically (temporary name, fsync, rename) write one task's statistics."""
+    """Atomically (temporary name, fsync, rename) write one task's statistics (typed, checksummed)."""
+    import numpy as np
+
     path = _fragment_path(out, task.key)
+    arrays: list = []
     doc = {"format": FRAGMENT_FORMAT, "key": task.key, "trigger": task.trigger, "paths": [task.start, task.stop],
            "engine": task.engine, "vnsim": _version("vnsim"), "seconds": res.seconds, "worker": res.worker,
-           "stats": res.stats}
+           "stats": _encode(res.stats, arrays)}
+    schema = json.dumps(doc, separators=(",", ":")).encode()
+    members = {"schema": np.frombuffer(schema, np.uint8),
+               "sha256": np.frombuffer(_digest(schema, arrays).encode(), np.uint8),
+               **{f"a{i}": a for i, a in enumerate(arrays)}}
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
-            pickle.dump(doc, f, protocol=pickle.HIGHEST_PROTOCOL)
+            np.savez(f, **members)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -322,23 +428,48 @@ def write_fragment(out: Path, task: Task, res: TaskResult) -> None:
         raise
 
 
+def load_fragment(path) -> dict:
+    """The header and ``"stats"`` of a fragment file, after checking its SHA-256 (``ValueError`` if damaged).
+
+    Reads arrays and JSON only (``allow_pickle=False``): a fragment from anywhere executes no code.
+    """
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as z:
+        names = set(z.files)
+        schema = z["schema"].tobytes()
+        want = z["sha256"].tobytes().decode("ascii")
+        n = len(names - {"schema", "sha256"})
+        if names != {"schema", "sha256", *(f"a{i}" for i in range(n))}:
+            raise ValueError("fragment: unexpected members")
+        arrays = [z[f"a{i}"] for i in range(n)]
+    if _digest(schema, arrays) != want:
+        raise ValueError("fragment: SHA-256 does not match its content (damaged)")
+    doc = json.loads(schema)
+    doc["stats"] = _decode(doc["stats"], arrays)
+    return doc
+
+
 def read_fragment(out: Path, task: Task):
-    """The fragment of ``task`` if present and valid (its key, paths and runs match), else None."""
+    """The fragment of ``task`` if present and valid (its digest, key, paths and runs match), else None."""
     try:
-        with open(_fragment_path(out, task.key), "rb") as f:
-            doc = pickle.load(f)
-        ok = (isinstance(doc, dict) and doc.get("format") == FRAGMENT_FORMAT and doc.get("key") == task.key
+        doc = load_fragment(_fragment_path(out, task.key))
+        ok = (doc.get("format") == FRAGMENT_FORMAT and doc.get("key") == task.key
               and doc.get("paths") == [task.start, task.stop] and doc["stats"].runs == task.stop - task.start
               and doc["stats"].name == task.trigger)
-    except Exception:  # missing, truncated by an outside hand, or from another layout: recompute
+    except Exception:  # missing, damaged (digest), truncated, or from another layout: recompute
         return None
     return doc if ok else None
 
 
 # --- executors -----------------------------------------------------------------------------------
-def _worker_init():
+def _worker_init(driver: int | None = None):
     # the driver decides when to stop; a Ctrl-C in the terminal reaches every process of the group
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if driver is not None:  # a worker never outlives its driver, kill -9 included (vnsim.procs)
+        from vnsim.procs import follow
+
+        follow(driver)
 
 
 class _LocalExecutor:
@@ -355,7 +486,8 @@ class _LocalExecutor:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+        self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                         initializer=_worker_init, initargs=(os.getpid(),))
 
     def submit(self, fn, task):
         return self._pool.submit(fn, task)
@@ -448,6 +580,11 @@ class _DaskExecutor:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                          dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self._cluster, set_as_default=False)
+            # the cluster's workers never outlive this driver (kill -9 included; vnsim.procs)
+            register = getattr(self.client, "register_plugin", None) or self.client.register_worker_plugin
+            from vnsim.experiments._dask_plugin import FollowDriver
+
+            register(FollowDriver(os.getpid()), name="vnsim-follow-driver")
         self.workers = workers
 
     def submit(self, fn, task):
@@ -617,6 +754,37 @@ def _sweep_doc(sweep: Sweep, status: str, state: dict, info: dict) -> dict:
 
 
 def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts) -> SweepOutcome:
+    """:func:`_run_tasks`, and ``sweep.json`` ends in a final status whatever stops it (a write error such
+    as a full disk, a second Ctrl-C while writing): ``failed`` or ``interrupted``, with the ``reason``."""
+    box: dict = {}
+    try:
+        return _run_tasks(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts, box)
+    except BaseException as exc:
+        if "running" in box and not box.get("final"):
+            _final_status(p, box["running"], exc)
+        raise
+
+
+def _final_status(p: Path, doc: dict, exc: BaseException) -> None:
+    """Write ``sweep.json`` as ``doc`` with the final status for ``exc``; on a full disk, in place (a compact
+    document, shorter than the indented one there, so it needs no new blocks)."""
+    status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+    reason = (f"{type(exc).__name__}: {exc}".splitlines() or [""])[0] if status == "failed" else "interrupted"
+    doc = {**doc, "status": status, "reason": reason, "finished": _now()}
+    try:
+        _atomic_json(p / "sweep.json", doc)
+    except OSError:
+        try:
+            with open(p / "sweep.json", "r+b") as f:
+                data = json.dumps(doc, separators=(",", ":"), default=str).encode() + b"\n"
+                f.write(data)
+                f.truncate(len(data))
+        except OSError:
+            pass  # nothing more can be done: the rerun rewrites it
+
+
+def _run_tasks(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts,
+               box) -> SweepOutcome:
     from rich.console import Console
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -633,7 +801,13 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
     reused = len(state)
     todo = [t for k, t in sweep.tasks.items() if k not in state]
     info = {"created": created, "executor": executor, "tasks_total": len(sweep.tasks)}
-    _atomic_json(p / "sweep.json", _sweep_doc(sweep, "running", state, info))
+    # from now on the first Ctrl-C / SIGTERM waits for the loop, so that sweep.json ends in a final status
+    interrupts.finished_something()
+    import pandas  # noqa: F401 - the writer's imports now, not between a stop and the exit
+    import pyarrow.parquet  # noqa: F401
+
+    box["running"] = _sweep_doc(sweep, "running", state, info)
+    _atomic_json(p / "sweep.json", box["running"])
 
     owner = {}  # task key -> the first point that uses it (for messages)
     for pt, per in zip(sweep.points, sweep.plan):
@@ -646,7 +820,6 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
     nworkers = workers or _default_workers()
     show = progress and sys.stderr.isatty()
     ex = None
-    interrupts.finished_something()  # from now on the first Ctrl-C / SIGTERM waits for the loop
     try:
         with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                       TimeRemainingColumn(), console=err_console, transient=True, disable=not show) as bar:
@@ -660,7 +833,7 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
                 deaths = 0
                 while pending:
                     interrupts.check()
-                    for fut in ex.wait(set(pending), timeout=0.5):
+                    for fut in ex.wait(set(pending), timeout=WAIT_S):
                         task = pending.pop(fut)
                         res, exc = ex.outcome(fut)
                         if isinstance(exc, WorkerDied) and deaths < RETRIES:
@@ -697,6 +870,7 @@ def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, i
              "computed": sum(1 for k in state if state[k] == "done") - reused, "failed": failed,
              "workers": nworkers if not scheduler else None, "scheduler": scheduler}
     incomplete = write_outputs(sweep, p, state, info, status)
+    box["final"] = True
     return SweepOutcome(p, status, len(sweep.tasks), reused, info["computed"], failed, wall, info["task_s"],
                         incomplete)
 
