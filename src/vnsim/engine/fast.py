@@ -268,6 +268,7 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
         ei = stack_empty(N_OUT)  # noqa: F821
         es = stack_empty(N_OUT)  # noqa: F821
         em = stack_empty(N_OUT)  # noqa: F821
+        wt = stack_empty(N_OUT)  # noqa: F821 (the norm's weights at a constant length: its loop unrolls)
         for c in range(N_STATE):  # noqa: F821
             x[c] = X[c, ln]
         for c in range(N_TX):  # noqa: F821
@@ -277,6 +278,7 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
             ei[c] = EI[c, ln]
             es[c] = ES[c, ln]
             em[c] = EM[c, ln]
+            wt[c] = weights[c]
         a = alive[ln]
         k, lost_new, d = grid_check(x, xh, mp, lost[ln], dt, lost_link_s)
         ok = a & (k == 0)
@@ -292,7 +294,7 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
             EM[c, ln] = em[c]
             XB[c, ln] = xb[c]
             OUT[c, ln] = out[c]
-        NORM[ln] = weighted_norm(xb, weights)
+        NORM[ln] = weighted_norm(xb, wt)
 
 
 @lane_loop
