@@ -200,25 +200,22 @@ def test_no_failure_in_nominal_runs():
         assert s.failed_runs == 0 and s.failure_reasons == {}
 
 
-@pytest.mark.parametrize("name, math_name, lo, hi", [("exp", "exp", -700.0, 700.0), ("log", "log", 1e-300, 1e300),
-                                                     ("expm1", "expm1", -40.0, 40.0), ("log1p", "log1p", -0.999, 1e6),
-                                                     ("arctan2", "atan2", -5.0, 5.0)])
-def test_reference_libm_is_the_c_library_bit_for_bit(name, math_name, lo, hi):
-    """``_bind.LIBM`` (the reference engine's numpy) gives :mod:`math`'s values (the C library's) to the bit,
-    on arrays and scalars; where :mod:`math` raises, it follows compiled code: overflow inf, domain nan."""
+@pytest.mark.parametrize("name", ["sin", "cos", "exp", "expm1", "log", "log1p", "arctan2", "power"])
+def test_engines_bind_vnsim_s_own_elementary_functions(name):
+    """Both engines' namespaces give vnsim's elementary functions, not NumPy's or the C library's:
+    the reference's (NumPy, in Python) and the compiled one's (numba, on scalars) agree to the byte
+    on arrays and scalars, specials included (accuracy: tests/test_elementary_*.py)."""
     from vnsim.engine import _bind
 
+    _bind.install_numba_overloads()
     rng = np.random.default_rng(7)
-    f, m = getattr(_bind.LIBM, name), getattr(math, math_name)
-    if name == "log":
-        x = np.exp(rng.uniform(np.log(lo), np.log(hi), 5000))
-    else:
-        x = rng.uniform(lo, hi, 5000)
-    args = (x, rng.uniform(lo, hi, 5000)) if name == "arctan2" else (x,)
-    want = np.array([m(*v) for v in zip(*args)])
-    assert np.array_equal(f(*args), want)
-    assert f(*(a[3] for a in args)) == want[3]
-    if name in ("exp", "expm1"):
-        assert f(np.array([1e4]))[0] == np.inf
-    if name == "log":
-        assert f(0.0) == -np.inf and np.isnan(f(-1.0))
+    x = np.concatenate([rng.uniform(-30, 30, 300), [0.0, -0.0, np.inf, -np.inf, np.nan, 1e-300, 700.0]])
+    args = (x, rng.uniform(-3, 3, x.size)) if name in ("arctan2", "power") else (x,)
+    if name in ("log", "log1p", "power"):
+        args = (np.abs(args[0]),) + args[1:]
+    ref, comp = getattr(_bind.LIBM, name), getattr(_bind.SCALAR, name)
+    assert ref is _bind.ELEMENTARY[name]
+    with np.errstate(all="ignore"):
+        got = np.asarray(ref(*args), dtype=np.float64)
+    want = np.array([comp(*(float(a[k]) for a in args)) for k in range(x.size)])
+    assert got.tobytes() == want.tobytes()

@@ -110,7 +110,9 @@ def install_numba_overloads():
     # vectorises them in the lane loops and shares the reduction of sin(x) and cos(x))
     from numba import njit
 
-    jit = njit(cache=True, error_model="numpy", inline="always")  # callable from Python too
+    # not cached on disk: numba's cache of an inline="always" function called from Python crashes (numba
+    # 0.68); the kernels that inline them are cached, and a call from Python compiles in ~1 s
+    jit = njit(error_model="numpy", inline="always")
     memo: dict = {}
     base = _namespace("numpy_scalar_base", where=_where_scalar)
     for name, fn in ELEMENTARY.items():
