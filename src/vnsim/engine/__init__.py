@@ -87,6 +87,8 @@ def run_in_chunks(run_chunk, scn, trigger, runs: int | None = None, chunk: int |
     """
     from vnsim import interrupts
 
+    if chunk is not None and not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+        raise ValueError(f"chunk: paths per chunk must be a whole number >= 1 (or None), got {chunk!r}")
     paths = range(scn.runs if runs is None else runs) if paths is None else paths
     sizer = ChunkSizer(target_s) if chunk is None else None
     size = sizer.size if sizer else chunk
