@@ -232,12 +232,6 @@ static inline double vn_arctan2(double y, double x) {
 #define VN_LN2HI 6.93147180369123816490e-01
 #define VN_LN2LO 1.90821492927058770002e-10
 
-#define VN_P1 1.66666666666666019037e-01
-#define VN_P2 -2.77777777770155933842e-03
-#define VN_P3 6.61375632143793436117e-05
-#define VN_P4 -1.65339022054652515390e-06
-#define VN_P5 4.13813679705723846039e-08
-
 #define VN_LG1 6.666666666666735130e-01
 #define VN_LG2 3.999999999940941908e-01
 #define VN_LG3 2.857142874366239149e-01
@@ -287,6 +281,34 @@ static inline double vn_ldexp(double y, int64_t k) {
     return over ? INFINITY : r;
 }
 
+/* _ldexp_dd: (s + t) * 2**k for a double-double s + t in [0.5, 2), |k| <= 1100, rounded once */
+static inline double vn_ldexp_dd(double s, double t, int64_t k) {
+    double y = s + t;
+    int sub = k + (vn_shr(vn_float_bits(y), 52) - 1023) < -1022;
+    double sc = vn_bits_float(vn_shl((sub ? k + 1022 : 0) + 1023, 52));
+    double ys = s * sc;
+    double h = 1.0 + ys;
+    double v = vn_bits_float(vn_float_bits(h + (((1.0 - h) + ys) + t * sc)) - INT64_C(4607182418800017408));
+    double nv = vn_ldexp(y, sub ? 0 : k);
+    return sub ? v : nv;
+}
+
+/* _expm1_kernel: e**(r + c) - 1 = p + small as a double-double, for |r| <= 0.35 and a tiny c */
+static inline double vn_expm1_kernel(double r, double c, double *small) {
+    double hfx = 0.5 * r;
+    double hxs = r * hfx;
+    double r1 = 1.0 + hxs * (VN_Q1 + hxs * (VN_Q2 + hxs * (VN_Q3 + hxs * (VN_Q4 + hxs * VN_Q5))));
+    double t = 3.0 - r1 * hfx;
+    double e = hxs * ((r1 - t) / (6.0 - r * t));
+    double rh = vn_high(r);
+    double rl = r - rh;
+    double hh = 0.5 * rh * rh;
+    double hl = 0.5 * rl * (r + rh);
+    double p = r + hh;
+    *small = ((r - p) + hh) + ((hl - r * e) + c * (1.0 + p));
+    return p;
+}
+
 static inline double vn_exp(double x) {
     double xs = x > 709.8 ? 709.8 : (x < -745.2 ? -745.2 : x);
     xs = xs == xs ? xs : 0.0;
@@ -295,10 +317,11 @@ static inline double vn_exp(double x) {
     double hi = xs - kf * VN_LN2HI;
     double lo = kf * VN_LN2LO;
     double r = hi - lo;
-    double t = r * r;
-    double c = r - t * (VN_P1 + t * (VN_P2 + t * (VN_P3 + t * (VN_P4 + t * VN_P5))));
-    double y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
-    return x == x ? vn_ldexp(y, k) : x;
+    double small;
+    double p = vn_expm1_kernel(r, (hi - r) - lo, &small);
+    double s = 1.0 + p;
+    double res = vn_ldexp_dd(s, ((1.0 - s) + p) + small, k);
+    return x == x ? res : x;
 }
 
 static inline double vn_expm1(double x) {
@@ -310,39 +333,39 @@ static inline double vn_expm1(double x) {
     double lo = kf * VN_LN2LO;
     double r = hi - lo;
     double c = (hi - r) - lo;
-    double hfx = 0.5 * r;
-    double hxs = r * hfx;
-    double r1 = 1.0 + hxs * (VN_Q1 + hxs * (VN_Q2 + hxs * (VN_Q3 + hxs * (VN_Q4 + hxs * VN_Q5))));
-    double t = 3.0 - r1 * hfx;
-    double e = hxs * ((r1 - t) / (6.0 - r * t));
-    double res_0 = r - (r * e - hxs);
-    e = (r * (e - c) - c) - hxs;
-    double res_m1 = 0.5 * (r - e) - 0.5;
-    double res_1 = r < -0.25 ? -2.0 * (e - (r + 0.5)) : 1.0 + 2.0 * (r - e);
-    double res_far = vn_ldexp(1.0 - (e - r), k) - 1.0;
-    int64_t km = k > 56 ? 0 : (k < 0 ? 0 : k);
-    double two_k = vn_bits_float(vn_shl(km + 1023, 52));
-    double two_mk = vn_bits_float(vn_shl(1023 - km, 52));
-    double res_mid = ((1.0 - two_mk) - (e - r)) * two_k;
-    double res_high = ((r - (e + two_mk)) + 1.0) * two_k;
-    double res = k < 20 ? res_mid : res_high;
-    res = ((k <= -2) | (k > 56)) ? res_far : res;
-    res = k == 1 ? res_1 : res;
-    res = k == -1 ? res_m1 : res;
-    res = k == 0 ? res_0 : res;
+    double small;
+    double p = vn_expm1_kernel(r, c, &small);
+    double two_k = vn_bits_float(vn_shl((k > 56 ? 0 : k) + 1023, 52));
+    double a = two_k - 1.0;
+    double bb = a - two_k;
+    double ae = (two_k - (a - bb)) + (-1.0 - bb);
+    double b = two_k * p;
+    double sm = a + b;
+    double se = (a - sm) + b;
+    double res = sm + (se + (ae + two_k * small));
+    double s = 1.0 + p;
+    double res_far = vn_ldexp_dd(s, ((1.0 - s) + p) + small, k) - 1.0;
+    res = k > 56 ? res_far : res;
     res = fabs(x) < 5.551115123125783e-17 ? x : res;
     return x == x ? res : x;
 }
 
 static inline double vn_log_kernel(double f, int64_t k, double c) {
     double dk = vn_to_float(k);
-    double hfsq = 0.5 * f * f;
     double s = f / (2.0 + f);
     double z = s * s;
     double R = z * (VN_LG1 + z * (VN_LG2 + z * (VN_LG3 + z * (VN_LG4 + z * (VN_LG5 + z * (VN_LG6 + z * VN_LG7))))));
-    double near_1 = f - (hfsq - s * (hfsq + R));
-    double far = dk * VN_LN2HI - ((hfsq - (s * (hfsq + R) + (dk * VN_LN2LO + c))) - f);
-    return k == 0 ? near_1 : far;
+    double fh = vn_high(f);
+    double fl = f - fh;
+    double hh = 0.5 * fh * fh;
+    double hl = 0.5 * fl * (f + fh);
+    double p = f - hh;
+    double pe = (f - p) - hh;
+    double corr = s * ((hh + hl) + R) - hl;
+    double a = dk * VN_LN2HI;
+    double sm = a + p;
+    double se = (a - sm) + p;
+    return sm + (se + ((pe + corr) + (dk * VN_LN2LO + c)));
 }
 
 static inline int64_t vn_split_sqrt2(int64_t b, int64_t *mb) {
@@ -431,10 +454,10 @@ static inline double vn_exp2_dd(double p_h, double p_l) {
     double v = (p_l - (t - p_h)) * VN_LG2F + t * VN_LG2F_L;
     double z = u + v;
     double w = v - (z - u);
-    t = z * z;
-    double t1 = z - t * (VN_P1 + t * (VN_P2 + t * (VN_P3 + t * (VN_P4 + t * VN_P5))));
-    double r = (z * t1) / (t1 - 2.0) - (w + z * w);
-    return vn_ldexp(1.0 - (r - z), n);
+    double small;
+    double q = vn_expm1_kernel(z, w, &small);
+    double s = 1.0 + q;
+    return vn_ldexp_dd(s, ((1.0 - s) + q) + small, n);
 }
 
 static inline double vn_power(double x, double y) {
