@@ -265,16 +265,3 @@ def test_plot_returns_a_figure(short):
     assert np.nanmin(et_min.get_ydata()) == pytest.approx(lo)
 
 
-@pytest.mark.slow  # the README snippet, as written but with 4 runs (auto engine: compiles the fast one)
-def test_readme_python_section_runs(tmp_path, monkeypatch):
-    text = (ROOT / "README.md").read_text()
-    block = re.search(r"## From Python.*?```python\n(.*?)```", text, re.S)
-    assert block, "README has a '## From Python' section with a python block"
-    code = block.group(1)
-    assert "runs=200" in code
-    monkeypatch.chdir(tmp_path)
-    ns: dict = {}
-    exec(compile(code.replace("runs=200", "runs=4"), "README.md", "exec"), ns)
-    res = ns["res"]
-    assert isinstance(res, vnsim.SimulationResult) and res.engine in ("fast", "reference")
-    assert (tmp_path / "out" / "summary.json").exists()

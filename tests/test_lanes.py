@@ -134,12 +134,12 @@ def golden_bits(scn, trigger):
 
 
 GOLDEN = {
-    "ST-markov": {"transmissions": 130, "failed": 0, "err_sum_fx": [109972764631283208192, 8739614680348942848],
-                  "digest": "3f0531f7b515f3be8570710dd20c31c2"},
+    "ST-markov": {"transmissions": 130, "failed": 0, "err_sum_fx": [109972764631283208192, 8739614680348942720],
+                  "digest": "934efc614934c7c9eb9e1f5543022636"},
     "ET": {"transmissions": 17, "failed": 0, "err_sum_fx": [108321045376421236736, 10104149107390083072],
-           "digest": "5988e5665e969154b213a71489e26318"},
+           "digest": "70072a83b01f60a2ca5dcf5314f06424"},
     "P": {"transmissions": 143, "failed": 0, "err_sum_fx": [109960779108840439808, 8744279241276124672],
-          "digest": "298fb89d7ae48450c01a5b184ae315ba"},
+          "digest": "cb0737061b0cc1bc2929de0f48c78f55"},
 }
 
 

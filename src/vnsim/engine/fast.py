@@ -713,7 +713,7 @@ def _run(scn, trigger, cfg, inp, paths, cap, n_blocks, lanes=None):
     final = np.zeros((P, cfg.n_out))
     alpha_end = np.zeros(P)
     k = kernel(scn, trigger)
-    if not k.signatures:
+    if not getattr(k, "signatures", True):  # a dispatcher not compiled in this process (the live vehicle swaps in its own)
         _notice_compile(scn, trigger, k)
     _drive(k, n_blocks, (cfg, inp, paths, starts),
            (W, arrays, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time, fail_detail, final, alpha_end))
