@@ -214,7 +214,7 @@ def test_engines_bind_vnsim_s_own_elementary_functions(name):
     if name in ("log", "log1p", "power"):
         args = (np.abs(args[0]),) + args[1:]
     ref, comp = getattr(_bind.LIBM, name), getattr(_bind.SCALAR, name)
-    assert ref is _bind.ELEMENTARY[name]
+    assert ref._fn is _bind.ELEMENTARY[name]
     with np.errstate(all="ignore"):
         got = np.asarray(ref(*args), dtype=np.float64)
     want = np.array([comp(*(float(a[k]) for a in args)) for k in range(x.size)])

@@ -54,7 +54,45 @@ def _where_python(condition, x, y):
     return np.where(condition, x, y)
 
 
-LIBM = _namespace("numpy_libm", where=_where_python, **ELEMENTARY)
+class _Vectorized:
+    """``np.<name>`` of the reference engine: vnsim's function compiled element-wise (a NumPy ufunc).
+
+    Built on first use with :func:`numba.vectorize` from the same bound source the compiled
+    engine inlines, so its values are bitwise those of NumPy evaluating the function over arrays
+    (the kernel's tests check all three forms), at a few ns per element instead of ~50 NumPy
+    passes. Floating-point flags raised inside (underflow of a discarded lane, overflow to inf)
+    are the function's business, not warnings.
+    """
+
+    def __init__(self, name: str, fn):
+        self.__name__ = name
+        self._fn, self._ufunc = fn, None
+
+    def _compile(self):
+        from numba import njit, vectorize
+
+        install_numba_overloads()
+        base = _namespace("numpy_scalar_base", where=_where_scalar)
+        copy = bind(self._fn, base, {}, jit=njit(error_model="numpy"), top=lambda f: f)
+        sig = "float64(" + ", ".join(["float64"] * self._fn.__code__.co_argcount) + ")"
+        self._ufunc = vectorize([sig], cache=True)(copy)
+        return self._ufunc
+
+    def __call__(self, *args):
+        uf = self._ufunc or self._compile()
+        with np.errstate(all="ignore"):
+            return uf(*args)
+
+
+def _sincos_vectorized(x):
+    """:func:`vnsim.kernel.trig.sincos` in the reference engine: its two halves, each vectorized
+    (``sin``/``cos`` are ``sincos`` with one output kept: the same bits)."""
+    return LIBM.sin(x), LIBM.cos(x)
+
+
+LIBM = _namespace("numpy_libm", where=_where_python, **{k: _Vectorized(k, f) for k, f in ELEMENTARY.items()})
+#: kernel functions block math calls by bare name, and what the reference engine calls instead
+LIBM._substitutes = {id(trig.sincos): _sincos_vectorized}
 
 
 def _where_scalar(condition, x, y):
@@ -189,9 +227,12 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
     out.__module__, out.__doc__ = fn.__module__, fn.__doc__
     memo[mkey] = out
     child_inline = (_inline or lane) and inline_jit is not None
+    subs = getattr(np_module, "_substitutes", {})
     for name in _code_names(fn.__code__):
         v = g.get(name)
-        if _is_block_function(v):
+        if id(v) in subs:
+            g[name] = subs[id(v)]
+        elif _is_block_function(v):
             g[name] = bind(v, np_module, roles, jit, tag, None, share, memo, lane_jit, inline_jit, child_inline)
     if top is not None:
         compile_ = top
