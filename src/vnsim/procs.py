@@ -1,4 +1,4 @@
-"""Child processes that die with their parent (issue 18): sweep workers, Dask workers, live nodes.
+"""Child processes that die with their parent: sweep workers, Dask workers, live nodes.
 
 A process started by vnsim must not outlive the process that started it, whatever ends that
 one (``kill -9`` included): a worker left running holds memory and CPU, a live node its UDP
