@@ -363,7 +363,9 @@ static int simulate_path(uint64_t path, Acc *acc, double *env_min, double *env_m
         int finite = isfinite(x[0]) && isfinite(x[1]) && isfinite(x[2]);
         double lost = !in_range(x[1]) ? lk.lost + dt : 0.0;
         lk.lost = lost;
-        code = !finite ? 1 : (x[0] <= 0.0 ? 2 : (lost > lost_link_s + TIME_EPS ? 3 : 0));
+        /* the model is undefined at L <= 0 and past the bearing bound |alpha| > pi (vnsim/dynamics/alpha_l.py) */
+        code = !finite ? 1 : ((x[0] <= 0.0 || fabs(x[1]) > 3.141592653589793) ? 2
+                              : (lost > lost_link_s + TIME_EPS ? 3 : 0));
         if (code) {
             *fail_time = t1;
             break;
