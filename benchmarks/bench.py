@@ -747,11 +747,11 @@ def headline(res) -> list[dict]:
     cp = cli.get("paths")
     row(f"`vnsim run`, {cp} paths ST-markov, 1 core, whole process (ns/path-step)",
         get(cli, "ns_per_path_step", "vnsim_run"), None, None,
-        "issue 22 measured 443 ns (engine before lanes) and 135 ns (b9988d3) this way; not in results.json")
+        "measured the same way on another machine of this class before the lanes: 443 ns (the block-math rewrite) and 135 ns (b9988d3); not in results.json")
     for bld in TIME_BUILDS:
         row(f"C {bld}, same paths, whole process (ns/path-step)", get(cli, "ns_per_path_step", bld))
         row(f"C time / `vnsim run` time, C {bld}", get(cli, "ratio_c_over_vnsim_run", bld), None, ">= 3",
-            "issue 22: 0.33 with C -O3 -march=native" if bld == "libm-O3-native" else None)
+            "0.33 before the lanes, on another machine of this class" if bld == "libm-O3-native" else None)
     how = ""
     if mil:
         how = ("measured" if mil.get("measured") else
