@@ -133,6 +133,18 @@ def _ldexp_dd(s, t, k):
     return np.where(sub, v, _ldexp(y, np.where(sub, 0, k)))
 
 
+def _reduce_ln2(x, lowest):
+    """Cody–Waite ``x = k ln2 + r + c`` for ``x`` clamped to ``[lowest, 709.8]`` (NaN: 0): ``k`` (int64),
+    ``r`` with ``|r| <= ln2/2`` and ``c`` the rounding error of ``r`` (``ln2`` in two parts, ``k _LN2HI`` exact)."""
+    xs = np.where(x > 709.8, 709.8, np.where(x < lowest, lowest, x))
+    xs = np.where(xs == xs, xs, 0.0)
+    kf, k = _rint(xs * _INVLN2)
+    hi = xs - kf * _LN2HI
+    lo = kf * _LN2LO
+    r = hi - lo
+    return k, r, (hi - r) - lo
+
+
 # --- exp --------------------------------------------------------------------------------------
 def exp(x):
     """``e**x`` in float64, below one ulp; ``exp(-inf) = 0``, ``exp(inf) = inf``, NaN stays NaN.
@@ -142,13 +154,8 @@ def exp(x):
     :func:`_expm1_kernel` as an exact double-double, and ``2**k`` from exponent bits
     (:func:`_ldexp_dd`: one rounding, subnormal results included; overflow to ``inf``).
     """
-    xs = np.where(x > 709.8, 709.8, np.where(x < -745.2, -745.2, x))
-    xs = np.where(xs == xs, xs, 0.0)
-    kf, k = _rint(xs * _INVLN2)
-    hi = xs - kf * _LN2HI
-    lo = kf * _LN2LO
-    r = hi - lo
-    p, small = _expm1_kernel(r, (hi - r) - lo)
+    k, r, c = _reduce_ln2(x, -745.2)
+    p, small = _expm1_kernel(r, c)
     s = 1.0 + p                                                 # e**r = s + t exactly as a double-double
     return np.where(x == x, _ldexp_dd(s, ((1.0 - s) + p) + small, k), x)
 
@@ -184,13 +191,7 @@ def expm1(x):
     (TwoSum, Fast2Sum), so only the last sum rounds. For ``k > 56`` the ``-1`` no longer
     matters: ``2**k (1 + em) - 1``.
     """
-    xs = np.where(x > 709.8, 709.8, np.where(x < -40.0, -40.0, x))
-    xs = np.where(xs == xs, xs, 0.0)
-    kf, k = _rint(xs * _INVLN2)
-    hi = xs - kf * _LN2HI
-    lo = kf * _LN2LO
-    r = hi - lo
-    c = (hi - r) - lo
+    k, r, c = _reduce_ln2(x, -40.0)
     p, small = _expm1_kernel(r, c)
     two_k = bits_float((np.where(k > 56, 0, k) + 1023) << 52)
     a = two_k - 1.0
