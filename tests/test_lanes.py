@@ -80,38 +80,46 @@ def test_a_lane_that_fails_leaves_its_neighbours_alone():
         assert bits(alone["tx"]) == bits(group.samples[p]["tx"]), p
 
 
-def _lane_loop_ir(fn, scn, trigger):
-    roles = fast.kernel_roles(scn, trigger)
-    from numba import njit
-
-    opts = dict(error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True)
-    lane = _bind.bind(fn, _bind.SCALAR, roles, tag="irtest", jit=njit(**opts), lane_jit=njit(_nrt=False, **opts),
-                      inline_jit=njit(inline="always", **opts))
-    return lane
+def _lane_loop(fn, scn, trigger):
+    """``fn`` bound and compiled as the engine compiles it (same decorators), but not cached."""
+    jits = {k: v for k, v in fast.jits(False).items() if k != "top"}  # fn is a lane loop, not the kernel's top
+    return _bind.bind(fn, _bind.SCALAR, fast.kernel_roles(scn, trigger), tag="irtest", **jits)
 
 
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="checks x86 vector instructions")
-def test_the_rk4_lane_loop_is_vectorised():
-    """LLVM turns the RK4 lane loop of α–L (8 sincos, 4 right-hand sides) into packed double-precision code.
+@pytest.mark.parametrize("name", ["lanes_rk4", "lanes_grid"])
+def test_the_lane_loops_are_vectorised(name):
+    """LLVM turns the RK4 lane loop of α–L (8 sincos, 4 right-hand sides) and the grid point's lane
+    loop (16 arrays) into packed double-precision code.
 
-    A branch, a libm call or an allocation in the block math would make it scalar (the engine
-    stays correct, only slower): this test says which.
+    A branch, a libm call or an allocation in the block math would make a loop scalar (the
+    engine stays correct, only slower), and so would arrays not marked ``noalias`` (LLVM gives
+    up on a loop that needs too many overlap tests): this test says which.
     """
     scn = scenario()
-    lane = _lane_loop_ir(fast.lanes_rk4, scn, ST)
-    from numba import njit
-
-    @njit
-    def call(X, XH, Wn, H, mp, mask):  # the lane loop has no CPython wrapper: call it from compiled code
-        lane(X, XH, Wn, H, mp, mask, 0, X.shape[1])
-
+    lane = _lane_loop(getattr(fast, name), scn, ST)
     W = 16
     X = np.vstack([np.full(W, 15.0), np.linspace(-0.5, 0.5, W)])
-    call(X, np.zeros((1, W)), np.zeros((2, W)), np.full(W, 1e-3), scn.model.params(), np.ones(W, np.bool_))
+    z = lambda *s: np.zeros(s)  # noqa: E731
+    args = {"lanes_rk4": (X, z(1, W), z(2, W), np.full(W, 1e-3), scn.model.params(), np.ones(W, np.bool_)),
+            "lanes_grid": (X, z(1, W), scn.model.params(), z(W), np.zeros(W, np.int64), z(W), np.ones(W, np.bool_),
+                           1e-3, 1.0, scn.model.setpoint, np.ones(2), z(2, W), z(2, W), z(2, W), z(W), z(2, W),
+                           z(2, W), z(2, W))}[name]
+    _call_compiled(lane, args + (0, W))
     ir = lane.inspect_llvm(lane.signatures[0])
-    assert "<4 x double>" in ir or "<2 x double>" in ir or "<8 x double>" in ir, "lanes_rk4 is not vectorised"
-    body = ir[ir.index("define "):]
-    assert "NRT_" not in body.split("\n}\n")[0], "the lane loop calls numba's runtime"
+    body = ir[ir.index("define "):].split("\n}\n")[0]
+    assert "<4 x double>" in body or "<2 x double>" in body or "<8 x double>" in body, f"{name} is not vectorised"
+    assert "NRT_" not in body, "the lane loop calls numba's runtime"
+
+
+def _call_compiled(fn, args):
+    """Call ``fn`` (compiled without a CPython wrapper) from a compiled function of the same arguments."""
+    from numba import njit
+
+    names = ", ".join(f"a{i}" for i in range(len(args)))
+    g = {"fn": fn}
+    exec(f"def call({names}):\n    fn({names})", g)
+    njit(g["call"])(*args)
 
 
 # --- golden bits: the same seed gives the same bits on any machine --------------------------------

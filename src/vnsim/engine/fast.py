@@ -603,14 +603,19 @@ def kernel(scn: Scenario, trigger):
         cache = _cacheable(*classes)
         tag = "_".join([c.__name__ for c in classes[:2]] + [str(s) for s in key[n_cls:]]
                        + ([c.__name__ for c in classes[5:]] if n_cls > 5 else []))
-        opts = dict(cache=cache, error_model="numpy")
-        _VARIANTS[key] = _bind.bind(
-            KERNEL_LOOP, _bind.SCALAR, kernel_roles(scn, trigger), tag=tag, share=("fast", cache),
-            jit=njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts),
-            top=njit(nogil=True, **opts),
-            lane_jit=njit(no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False, **opts),
-            inline_jit=njit(inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts))
+        _VARIANTS[key] = _bind.bind(KERNEL_LOOP, _bind.SCALAR, kernel_roles(scn, trigger), tag=tag,
+                                    share=("fast", cache), **jits(cache))
     return _VARIANTS[key]
+
+
+def jits(cache: bool) -> dict:
+    """The numba decorators :func:`kernel` binds with (:func:`vnsim.engine._bind.bind`'s ``jit``, ``top``,
+    ``lane_jit`` and ``inline_jit``): lane loops without numba's runtime and with ``noalias`` arrays
+    (:mod:`vnsim.kernel.lanes`), everything they call inlined, the top loop without the GIL."""
+    opts = dict(cache=cache, error_model="numpy")
+    inner = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts)
+    return dict(jit=njit(**inner), top=njit(nogil=True, **opts), lane_jit=njit(_nrt=False, _noalias=True, **inner),
+                inline_jit=njit(inline="always", **inner))
 
 
 #: called with one line before a kernel is compiled (not when numba loads it from its cache); the CLI

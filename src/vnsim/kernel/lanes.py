@@ -13,6 +13,12 @@ value of the body must live in registers and every choice must be a ``select``:
   numba's runtime off (``_nrt=False``), as a GPU kernel would have to.
 * :func:`select` is ``a if c else b`` as one LLVM ``select`` instruction (numba lowers a
   conditional expression to branches, which the vectoriser does not always flatten).
+* The arrays a lane loop takes are distinct (the fields of the engine's lane work), and the
+  loops are compiled with the option ``_noalias=True`` (:func:`install_numba_overloads` teaches
+  it to numba: its ``noalias`` flag, which numba has but does not expose), which marks their
+  array arguments ``noalias`` for LLVM. Without it the vectoriser must test at run time that no
+  two of the arrays overlap: a loop that touches many arrays (the grid point's touches 16) then
+  stays scalar ("too many memory checks"), and the others pay the tests at every call.
 
 Both are plain Python functions too (NumPy semantics), so the same source runs in
 Python. :func:`install_numba_overloads` registers the compiled form of :func:`select`;
@@ -121,4 +127,11 @@ def install_numba_overloads():
             return lambda c, a, b: _select(c, a, b)
         return lambda c, a, b: np.where(c, a, b)
 
+    # numba's compile flags have ``noalias`` (array arguments get LLVM's noalias attribute) but no
+    # decorator option maps to it; add one (numba's own TargetOptions.Mapping; the supported numba
+    # range is pinned in pyproject.toml and the lane tests check the loops still vectorise)
+    from numba.core import cpu, options
+
+    if not hasattr(cpu.CPUTargetOptions, "_noalias"):
+        cpu.CPUTargetOptions._noalias = options.TargetOptions.Mapping("noalias")
     _READY = True
