@@ -482,11 +482,12 @@ _BOUND: dict = {}
 def bound_blocks(scn, trig):
     """SPEC 4 at a transmission (``semantics.start_link``, ``semantics.transmission``, one link) and the
     trigger's grid test, bound to the blocks as the reference engine binds them (NumPy with libm)."""
-    from vnsim.engine import _bind, semantics
+    from vnsim.engine import semantics
+    from vnsim.kernel import binding
     key = (type(scn.model), type(scn.channel), type(trig))
     if key not in _BOUND:
         roles, memo = semantics.roles(scn.model, scn.channel, trig), {}
-        fns = {name: _bind.bind(fn, _bind.LIBM, roles, _memo=memo) for name, fn in
+        fns = {name: binding.bind(fn, binding.LIBM, roles, _memo=memo) for name, fn in
                (("start_link", semantics.start_link), ("transmission", semantics.transmission),
                 ("fires", roles["trigger_fires"]))}
         _BOUND[key] = argparse.Namespace(**fns)

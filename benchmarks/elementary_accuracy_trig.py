@@ -218,9 +218,9 @@ def speed(n: int = 100_003, seed: int = 1) -> dict:
     """
     from numba import njit
 
-    from vnsim.engine import _bind
+    from vnsim.kernel import binding
 
-    _bind.install_numba_overloads()
+    binding.install_numba_overloads()
     rng = np.random.default_rng(seed)
     x = rng.uniform(-10.0, 10.0, n)
     y = rng.standard_normal(n)
@@ -247,10 +247,10 @@ def speed(n: int = 100_003, seed: int = 1) -> dict:
         args = (y, x) if two else (x,)
         fn = getattr(trig, name)
         nj = njit(error_model="numpy")  # as the engines bind
-        lanes = loop_of(_bind.bind(fn, _bind.SCALAR, {}, jit=njit(error_model="numpy", inline="always")), two)
+        lanes = loop_of(binding.bind(fn, binding.SCALAR, {}, jit=njit(error_model="numpy", inline="always")), two)
         r = {"numpy": _best_ns(libm[name], args, n), "numpy_vnsim": _best_ns(fn, args, n, repeat=5),
              "numba_libm": _best_ns(loop_of(libm[name], two), args + (out,), n),
-             "numba_vnsim_scalar": _best_ns(loop_of(_bind.bind(fn, _bind.SCALAR, {}, jit=nj), two),
+             "numba_vnsim_scalar": _best_ns(loop_of(binding.bind(fn, binding.SCALAR, {}, jit=nj), two),
                                             args + (out,), n),
              "numba_vnsim_lanes": _best_ns(lanes, args + (out,), n)}
         asm = lanes.inspect_asm(lanes.signatures[0])

@@ -5,7 +5,7 @@ times, on 10^4 float64 arguments, the best of 15 rounds in which the variants al
 (so that all see the same load):
 
 * ``for i in range(n): out[i] = f(x[i])`` compiled with ``njit(error_model="numpy")``, ``f``
-  the kernel bound as the compiled engine binds it (``_bind.SCALAR``), once with
+  the kernel bound as the compiled engine binds it (``binding.SCALAR``), once with
   ``inline="never"`` (numba's default: LLVM decides) and once with ``inline="always"``;
   with the number of packed AVX2 instructions in the loop's assembly;
 * the same loop calling the C library (``math.exp`` etc.; ``a ** b`` for power);
@@ -28,7 +28,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "src"))
 
 from numba import njit  # noqa: E402
 
-from vnsim.engine import _bind  # noqa: E402
+from vnsim.kernel import binding  # noqa: E402
 from vnsim.kernel import bits, explog  # noqa: E402
 
 N = 10_000
@@ -59,7 +59,7 @@ def _packed(loop):
 
 
 def main(rounds: int = 15):
-    _bind.install_numba_overloads()
+    binding.install_numba_overloads()
     bits.install_numba_overloads()
     rng = np.random.default_rng(0)
     cases = {
@@ -77,7 +77,7 @@ def main(rounds: int = 15):
         loops = []
         for inline in ("never", "always"):
             jit = njit(error_model="numpy", inline=inline)
-            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=jit)
+            c = binding.bind(getattr(explog, name), binding.SCALAR, {}, jit=jit)
             loops.append(_loop(c, len(args)))
             loops[-1](*args, out)
         lib = _loop(njit(error_model="numpy")(libm), len(args))

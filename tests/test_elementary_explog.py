@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from vnsim.engine import _bind
+from vnsim.kernel import binding
 from vnsim.kernel import bits, explog
 from vnsim.kernel.bits import bits_float, float_bits
 
@@ -212,11 +212,11 @@ class _Compiled:
         if key not in self._done:
             from numba import njit
 
-            _bind.install_numba_overloads()
+            binding.install_numba_overloads()
             bits.install_numba_overloads()
             name, inline = key
             jit = njit(error_model="numpy", inline=inline)
-            c = _bind.bind(getattr(explog, name), _bind.SCALAR, {}, jit=jit)
+            c = binding.bind(getattr(explog, name), binding.SCALAR, {}, jit=jit)
             self._done[key] = (c, _lane_loop(c, 2 if name == "power" else 1, njit))
         return self._done[key]
 
@@ -252,7 +252,7 @@ def test_bitwise_equal_across_engines(name, compiled):
         got = np.array([_no_warnings(fn, *r) for r in rows])
         assert np.array_equal(_bits(got), ref[:n_py]), mode
     # the reference engine's binding (NumPy with a scalar-keeping where), on arrays and scalars
-    ref_bound = _bind.bind(fn, _bind.LIBM, {})
+    ref_bound = binding.bind(fn, binding.LIBM, {})
     assert np.array_equal(_bits(ref_bound(*args)), ref)
     got = np.array([ref_bound(*r) for r in zip(*(a[:n_py].tolist() for a in args))])
     assert np.array_equal(_bits(got), ref[:n_py])

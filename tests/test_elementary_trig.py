@@ -81,11 +81,11 @@ def compiled():
     the function bound with numba's inlining, so that LLVM vectorises it."""
     from numba import njit
 
-    from vnsim.engine import _bind
+    from vnsim.kernel import binding
 
-    _bind.install_numba_overloads()
-    scalar = {n: _bind.bind(getattr(trig, n), _bind.SCALAR, {}, jit=njit(error_model="numpy")) for n in NAMES}
-    inl = {n: _bind.bind(getattr(trig, n), _bind.SCALAR, {}, jit=njit(error_model="numpy", inline="always"))
+    binding.install_numba_overloads()
+    scalar = {n: binding.bind(getattr(trig, n), binding.SCALAR, {}, jit=njit(error_model="numpy")) for n in NAMES}
+    inl = {n: binding.bind(getattr(trig, n), binding.SCALAR, {}, jit=njit(error_model="numpy", inline="always"))
            for n in NAMES}
     def loops(f):
         return {"sin": _loop1(f["sin"]), "cos": _loop1(f["cos"]), "sincos": _loop_sincos(f["sincos"]),
@@ -257,9 +257,9 @@ def test_bitwise_equal_numpy_scalars_numba_lanes(name, compiled):
     for loop in (lanes[name], loops[name]):  # vectorised, then scalar compiled code
         np.testing.assert_array_equal(bits(stacked(_run_lanes(name, loop, args))), bits(want))
     # bound to the reference engine's namespace (its `where` keeps scalars scalar)
-    from vnsim.engine import _bind
+    from vnsim.kernel import binding
 
-    ref_bound = _bind.bind(fn, _bind.LIBM, {})
+    ref_bound = binding.bind(fn, binding.LIBM, {})
     with no_fp_warnings():
         np.testing.assert_array_equal(bits(stacked(ref_bound(*args))), bits(want))
     # called one value at a time: from Python into numba, and NumPy / Python scalars (slow: a

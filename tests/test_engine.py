@@ -205,16 +205,16 @@ def test_engines_bind_vnsim_s_own_elementary_functions(name):
     """Both engines' namespaces give vnsim's elementary functions, not NumPy's or the C library's:
     the reference's (NumPy, in Python) and the compiled one's (numba, on scalars) agree to the byte
     on arrays and scalars, specials included (accuracy: tests/test_elementary_*.py)."""
-    from vnsim.engine import _bind
+    from vnsim.kernel import binding
 
-    _bind.install_numba_overloads()
+    binding.install_numba_overloads()
     rng = np.random.default_rng(7)
     x = np.concatenate([rng.uniform(-30, 30, 300), [0.0, -0.0, np.inf, -np.inf, np.nan, 1e-300, 700.0]])
     args = (x, rng.uniform(-3, 3, x.size)) if name in ("arctan2", "power") else (x,)
     if name in ("log", "log1p", "power"):
         args = (np.abs(args[0]),) + args[1:]
-    ref, comp = getattr(_bind.LIBM, name), getattr(_bind.SCALAR, name)
-    assert ref._fn is _bind.ELEMENTARY[name]
+    ref, comp = getattr(binding.LIBM, name), getattr(binding.SCALAR, name)
+    assert ref._fn is binding.ELEMENTARY[name]
     with np.errstate(all="ignore"):
         got = np.asarray(ref(*args), dtype=np.float64)
     want = np.array([comp(*(float(a[k]) for a in args)) for k in range(x.size)])

@@ -1,7 +1,7 @@
 """The fast (numba) engine gives the reference engine's results on the same draws, to the bit.
 
 Both engines run the same functions (:mod:`vnsim.engine.semantics` and the block math),
-the reference in Python with the C library's ``exp``/``log``/… (``_bind.LIBM``), the fast
+the reference in Python with the C library's ``exp``/``log``/… (``binding.LIBM``), the fast
 one compiled; so every count, time, ``R_k``, state and sum must be *equal*, over the full
 horizon, not only close (module docstring of :mod:`vnsim.engine.fast`).
 """
@@ -212,10 +212,10 @@ def test_bundled_scenario_full_horizon(path, index):
 
 def test_uniform_keyed_compiled_is_uniform():
     """The compiled draws are the reference's: the same SplitMix64 hash of (seed, path, stream, counter)."""
-    from vnsim.engine import _bind
+    from vnsim.kernel import binding
 
-    keyed = _bind.bind(rng.uniform_keyed, _bind.SCALAR, {}, jit=njit)
-    key = _bind.bind(rng.key_scalar, _bind.SCALAR, {}, jit=njit)
+    keyed = binding.bind(rng.uniform_keyed, binding.SCALAR, {}, jit=njit)
+    key = binding.bind(rng.key_scalar, binding.SCALAR, {}, jit=njit)
     args = [(0, 0, 0, 0), (1, 7, rng.STREAM_CHANNEL, 123), (2**40, 10**6, rng.STREAM_NOISE, 2**33)]
     with np.errstate(over="ignore"):
         for a in args:

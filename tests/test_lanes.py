@@ -5,7 +5,7 @@ The golden values below are bit patterns of results computed on one machine (x86
 when the lanes landed. They are not "expected outputs" of an independent model: they pin the
 promise that the same seed gives the same bits on any x86-64 or ARM machine, with any NumPy
 and any C library (the engines call no libm function whose last bit may differ: see
-:mod:`vnsim.engine._bind`). A change of the block math or of the elementary functions
+:mod:`vnsim.kernel.binding`). A change of the block math or of the elementary functions
 changes them on purpose; then they are regenerated with :func:`golden_bits`, and the commit
 says why.
 """
@@ -21,7 +21,8 @@ import pytest
 from vnsim.channel import SDEBB, GilbertElliott
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL
-from vnsim.engine import _bind, fast, reference
+from vnsim.engine import fast, reference
+from vnsim.kernel import binding
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
@@ -83,7 +84,7 @@ def test_a_lane_that_fails_leaves_its_neighbours_alone():
 def _lane_loop(fn, scn, trigger):
     """``fn`` bound and compiled as the engine compiles it (same decorators), but not cached."""
     jits = {k: v for k, v in fast.jits(False).items() if k != "top"}  # fn is a lane loop, not the kernel's top
-    return _bind.bind(fn, _bind.SCALAR, fast.kernel_roles(scn, trigger), tag="irtest", **jits)
+    return binding.bind(fn, binding.SCALAR, fast.kernel_roles(scn, trigger), tag="irtest", **jits)
 
 
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="checks x86 vector instructions")

@@ -141,11 +141,11 @@ def test_box_noise_margin():
 
 def test_st_times_rounded_up_to_the_grid():
     """ST's next time: (TI) at the same state, rounded up to the 20 ms grid, at least one sample ahead."""
-    from vnsim.engine import _bind
+    from vnsim.kernel import binding
     from vnsim.experiments.robots.sim import grid_self_schedule
 
     trig, ch, h = SCN.trigger("self"), SCN.channel, SCN.sample
-    fn = _bind.bind(grid_self_schedule, _bind.LIBM, {"channel_law": ch.math.law})
+    fn = binding.bind(grid_self_schedule, binding.LIBM, {"channel_law": ch.math.law})
     tp, cp, law = trig.params(), ch.params(), np.zeros(ch.packets + 1)
     for k, L, alpha in [(0, 3.0, -0.44), (17, 1.0, 0.0), (250, 0.6, 0.3), (3, 8.0, 1.4)]:
         t = k * h

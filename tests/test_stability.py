@@ -68,9 +68,9 @@ def test_book_norm_numpy_numba_agree_with_definition():
     for i in range(N + 1):
         book_norm(a.stab_at, a.stab_sup, np.arange(P), i, v[i], m)
     at_j, sup_j = np.full((P, n_pts), np.nan), np.full((P, n_pts - 1), np.nan)
-    from vnsim.engine import _bind
+    from vnsim.kernel import binding
 
-    jit = _bind.bind(book_norm, _bind.SCALAR, {}, jit=numba.njit)  # as the engines compile block math
+    jit = binding.bind(book_norm, binding.SCALAR, {}, jit=numba.njit)  # as the engines compile block math
     for p in range(P):
         for i in range(N + 1):
             jit(at_j, sup_j, p, i, v[i, p], m)

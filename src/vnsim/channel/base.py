@@ -12,7 +12,7 @@ Rules for implementing a new channel
 ------------------------------------
 The math is written once, as plain functions on floats for one path, collected in
 the class attribute ``math`` (:class:`ChannelMath`); both engines bind and call them
-as written (:mod:`vnsim.engine._bind`), with the channel's constants ``cp =
+as written (:mod:`vnsim.kernel.binding`), with the channel's constants ``cp =
 channel.params()`` (:data:`C_POWER` … and the subclass's extras from :data:`C_EXTRA`):
 
 * ``init(L, α, u, cp) -> g``: the channel's own state at ``t = 0`` from one uniform
@@ -35,6 +35,8 @@ from dataclasses import dataclass
 from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
+
+from vnsim.kernel.roles import channel_init, channel_packets, channel_law
 
 HALF_PI = float(np.pi / 2)
 
@@ -80,7 +82,7 @@ def deliver(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X):
     fades, and the ``received`` rule: ``"prefix"`` counts leading packets,
     ``"count"`` all of them (Example 2).
     """
-    g = channel_packets(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X)  # noqa: F821 (a role, see _bind)
+    g = channel_packets(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X)
     blocked = fading(t, fades) or (cp[C_DIRECTIONAL] != 0.0 and not in_antenna_range(alpha))
     count = cp[C_COUNT] != 0.0
     R = 0
@@ -204,12 +206,12 @@ class Channel(abc.ABC):
 
 def _init_loop(L, alpha, u, cp, out):
     for i in range(L.shape[0]):
-        out[i] = channel_init(L[i], alpha[i], u[i], cp)  # noqa: F821
+        out[i] = channel_init(L[i], alpha[i], u[i], cp)
 
 
 def _packets_loop(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X, g_out):
     for i in range(L.shape[0]):
-        g_out[i] = channel_packets(L[i], alpha[i], L_prev[i], alpha_prev[i], gap[i], g[i], u[i], cp,  # noqa: F821
+        g_out[i] = channel_packets(L[i], alpha[i], L_prev[i], alpha_prev[i], gap[i], g[i], u[i], cp,
                                    X[i])
 
 
@@ -220,7 +222,7 @@ def _deliver_loop(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X, R, g
 
 def _law_loop(L, alpha, cp, out):
     for i in range(L.shape[0]):
-        channel_law(L[i], alpha[i], cp, out[i])  # noqa: F821
+        channel_law(L[i], alpha[i], cp, out[i])
 
 
 _LOOPS: dict = {}
@@ -228,14 +230,14 @@ _LOOPS: dict = {}
 
 def _loop(cls, which):
     """The loop ``which`` over states of channel class ``cls``, compiled once (numba; cached on disk
-    for the package's channels, whose cache stamp :mod:`vnsim.engine.fast` keeps)."""
+    for the package's channels, under the stamp of :mod:`vnsim.kernel.cache`)."""
     if (cls, which) not in _LOOPS:
         from numba import njit
 
-        import vnsim.engine.fast  # noqa: F401  (installs the cache stamp that knows the block sources)
-        from vnsim.engine._bind import SCALAR, bind
+        from vnsim.kernel import cache as kcache
+        from vnsim.kernel.binding import SCALAR, bind
 
-        cache = cls.__module__.startswith("vnsim.")
+        cache = kcache.in_package(cls)
         fn = {"init": _init_loop, "packets": _packets_loop, "deliver": _deliver_loop, "law": _law_loop}[which]
         roles = {"channel_init": cls.math.init, "channel_packets": cls.math.packets, "channel_law": cls.math.law}
         _LOOPS[cls, which] = bind(fn, SCALAR, roles,

@@ -38,7 +38,7 @@ component ``c`` — a float in the compiled engine (one path), an array over pat
 the reference engine — and results are written into ``out[c]``. So the functions use
 only element-wise operations (``np.where``, not ``if``, on values), loops over
 components, and the model's constants from ``p = model.params()`` (a float array).
-Both engines bind and call these functions as written (:mod:`vnsim.engine._bind`); the
+Both engines bind and call these functions as written (:mod:`vnsim.kernel.binding`); the
 array methods below (``rhs``, ``outputs``, …, shape ``(P, n)``) wrap them for other
 callers.
 Nothing in the engine depends on a particular model.

@@ -5,7 +5,7 @@ the same draws, to the bit: the kernel runs the *same* functions — :mod:`vnsim
 (:func:`~vnsim.engine.semantics.rk4_step`, :func:`~vnsim.engine.semantics.link_transmission`,
 :func:`~vnsim.engine.semantics.grid_check`, :func:`~vnsim.engine.semantics.track`) and the
 block math they call, with vnsim's own elementary functions (:mod:`vnsim.kernel`) — bound to
-the scenario's blocks by :mod:`vnsim.engine._bind` and compiled with :func:`numba.njit`.
+the scenario's blocks by :mod:`vnsim.kernel.binding` and compiled with :func:`numba.njit`.
 What this module decides is only how paths are looped.
 
 Lanes
@@ -28,7 +28,7 @@ The ``lanes_*`` functions are *lane loops* (:func:`vnsim.kernel.lanes.lane_loop`
 over lanes whose body copies one lane into stack arrays of compile-time length
 (:func:`~vnsim.kernel.lanes.stack_empty`; the model's sizes are constants of the variant,
 :func:`lane_roles`), calls the block math as written, and writes the lane back through a
-``select`` where it is masked (failed, finished or padding lanes). :func:`vnsim.engine._bind.bind`
+``select`` where it is masked (failed, finished or padding lanes). :func:`vnsim.kernel.binding.bind`
 compiles them without numba's runtime and inlines everything they call, so LLVM sees one
 straight-line body of ``+ − × ÷``, comparisons and selects (the elementary functions are
 branch-free) and vectorises it across lanes. No fast-math and no FMA contraction anywhere:
@@ -62,17 +62,14 @@ transmissions kept rare by the same structure (one partial step, then rejoin). I
 
 from __future__ import annotations
 
-import hashlib
-import os
-from pathlib import Path
 from typing import NamedTuple
 
 import numba
 import numpy as np
 from numba import njit
-from numba.core import caching
 
-from vnsim.engine import _bind, run_in_chunks, scheme_meta, semantics
+from vnsim.engine import run_in_chunks, scheme_meta, semantics
+from vnsim.kernel import binding, cache
 from vnsim.engine.reference import failure_reasons, lost_at_horizon
 from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream, uniform_keyed
 from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, grid_check, link_fires,
@@ -82,62 +79,16 @@ from vnsim.kernel.lanes import lane_loop, select, stack_empty
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, book_norm_at, stability_setup, weighted_norm
 from vnsim.codec.quantizer import grow
 from vnsim.scenario import Scenario
+from vnsim.kernel.roles import (model_measured, model_outputs, model_channel_state, N_STATE, N_TX, N_DIST,
+                               N_OUT, N_XBAR)
 
-_bind.install_numba_overloads()
+binding.install_numba_overloads()
 
-# --- numba cache that knows the kernel's dependencies ---------------------------------------------
-# numba invalidates a cached function when *its own* file changes, not when a function it calls
-# (a block's math in another file) changes. For vnsim files the stamp below is the hash of every
-# module the kernels compile code from (the blocks, the engine, the metrics), so editing any of
-# them recompiles the kernels.
-_PACKAGE_DIR = Path(__file__).resolve().parent.parent
-_KERNEL_SOURCES = ("kernel", "engine", "dynamics", "channel", "codec", "triggers", "metrics.py")
-
-
-def source_stamp(names) -> bytes:
-    """The hash of the package's files ``names`` (folders: every ``.py`` below them), in order."""
-    h = hashlib.sha256()
-    for name in names:
-        p = _PACKAGE_DIR / name
-        for path in sorted(p.rglob("*.py")) if p.is_dir() else [p]:
-            h.update(path.read_bytes())
-    return h.digest()
-
-
-def install_stamped_locators(stamp: bytes, name: str, accept=None) -> None:
-    """Put numba cache locators in front that stamp the package's functions with ``stamp``.
-
-    A function of a file of this package (and, with ``accept``, for which ``accept(py_func)``
-    is true) is cached under ``stamp`` instead of its own file's time; others go on to the
-    next locators. ``name`` names the locator classes (each install goes in front of the
-    ones before, so a narrower ``accept`` installed later wins for its functions).
-    """
-    def locator(base):
-        class Locator(base):
-            def get_source_stamp(self):
-                return stamp
-
-            @classmethod
-            def from_function(cls, py_func, py_file):
-                if not os.path.abspath(py_file).startswith(str(_PACKAGE_DIR)):
-                    return None
-                if accept is not None and not accept(py_func):
-                    return None
-                return super().from_function(py_func, py_file)
-
-        Locator.__name__ = Locator.__qualname__ = name + base.__name__
-        return Locator
-
-    caching.CacheImpl._locator_classes = [
-        locator(b) for b in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
-                             caching.UserWideCacheLocator)] + list(caching.CacheImpl._locator_classes)
-
-
-_STAMP = source_stamp(_KERNEL_SOURCES)
-
-if not getattr(caching.CacheImpl, "_vnsim_locators", False):
-    install_stamped_locators(_STAMP, "Vnsim")
-    caching.CacheImpl._vnsim_locators = True
+# numba's cache of the kernels is stamped with the hash of every file they compile code from
+# (vnsim.kernel.cache); installed when vnsim.kernel.binding is imported
+cache.install()
+# (kept for vnsim.live.compiled until it imports them from vnsim.kernel.cache)
+source_stamp, install_stamped_locators = cache.source_stamp, cache.install_stamped_locators
 
 
 class AccArrays(NamedTuple):
@@ -233,23 +184,23 @@ def lanes_rk4(X, XH, Wn, H, mp, mask, lo, hi):
     """One RK4 step of length ``H[ℓ]`` (:func:`~vnsim.engine.semantics.rk4_step`) of lanes ``lo..hi−1`` where ``mask``."""
     for i in range(lo, hi):
         ln = np.uint64(i)  # unsigned: no wrap-around test on the index, so the loop vectorises
-        x = stack_empty(N_STATE)  # noqa: F821 (lane constants, see lane_roles)
-        xh = stack_empty(N_TX)  # noqa: F821
-        w = stack_empty(N_DIST)  # noqa: F821
-        ws = (stack_empty(N_STATE), stack_empty(N_STATE), stack_empty(N_STATE), stack_empty(N_STATE),  # noqa: F821
-              stack_empty(N_TX), stack_empty(N_TX), stack_empty(N_TX), stack_empty(N_TX),  # noqa: F821
-              stack_empty(N_STATE), stack_empty(N_TX))  # noqa: F821
-        for c in range(N_STATE):  # noqa: F821
+        x = stack_empty(N_STATE)
+        xh = stack_empty(N_TX)
+        w = stack_empty(N_DIST)
+        ws = (stack_empty(N_STATE), stack_empty(N_STATE), stack_empty(N_STATE), stack_empty(N_STATE),
+              stack_empty(N_TX), stack_empty(N_TX), stack_empty(N_TX), stack_empty(N_TX),
+              stack_empty(N_STATE), stack_empty(N_TX))
+        for c in range(N_STATE):
             x[c] = X[c, ln]
-        for c in range(N_TX):  # noqa: F821
+        for c in range(N_TX):
             xh[c] = XH[c, ln]
-        for c in range(N_DIST):  # noqa: F821
+        for c in range(N_DIST):
             w[c] = Wn[c, ln]
         rk4_step(x, xh, w, H[ln], mp, ws)
         a = mask[ln]
-        for c in range(N_STATE):  # noqa: F821
+        for c in range(N_STATE):
             X[c, ln] = select(a, x[c], X[c, ln])
-        for c in range(N_TX):  # noqa: F821
+        for c in range(N_TX):
             XH[c, ln] = select(a, xh[c], XH[c, ln])
 
 
@@ -260,20 +211,20 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
     the tracking error (:func:`~vnsim.engine.semantics.track`) and the stability norm, for lanes ``alive``."""
     for i in range(lo, hi):
         ln = np.uint64(i)
-        x = stack_empty(N_STATE)  # noqa: F821
-        xh = stack_empty(N_TX)  # noqa: F821
-        out = stack_empty(N_OUT)  # noqa: F821
-        xbar = stack_empty(N_OUT)  # noqa: F821
-        xb = stack_empty(N_OUT)  # noqa: F821
-        ei = stack_empty(N_OUT)  # noqa: F821
-        es = stack_empty(N_OUT)  # noqa: F821
-        em = stack_empty(N_OUT)  # noqa: F821
-        wt = stack_empty(N_OUT)  # noqa: F821 (the norm's weights at a constant length: its loop unrolls)
-        for c in range(N_STATE):  # noqa: F821
+        x = stack_empty(N_STATE)
+        xh = stack_empty(N_TX)
+        out = stack_empty(N_OUT)
+        xbar = stack_empty(N_OUT)
+        xb = stack_empty(N_OUT)
+        ei = stack_empty(N_OUT)
+        es = stack_empty(N_OUT)
+        em = stack_empty(N_OUT)
+        wt = stack_empty(N_OUT)  # the norm's weights at a constant length: its loop unrolls
+        for c in range(N_STATE):
             x[c] = X[c, ln]
-        for c in range(N_TX):  # noqa: F821
+        for c in range(N_TX):
             xh[c] = XH[c, ln]
-        for c in range(N_OUT):  # noqa: F821
+        for c in range(N_OUT):
             xbar[c] = XBAR[c, ln]
             ei[c] = EI[c, ln]
             es[c] = ES[c, ln]
@@ -285,9 +236,9 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
         lost[ln] = select(a, lost_new, lost[ln])
         code[ln] = select(a, k, 0)
         detail[ln] = d
-        model_outputs(x, mp, out)  # noqa: F821
+        model_outputs(x, mp, out)
         track(out, sp, xbar, ei, es, em, xb, dt, ok)
-        for c in range(N_OUT):  # noqa: F821
+        for c in range(N_OUT):
             XBAR[c, ln] = xbar[c]
             EI[c, ln] = ei[c]
             ES[c, ln] = es[c]
@@ -302,19 +253,19 @@ def lanes_fires(X, XH, XB, inp, l, alive, fire, lo, hi):
     """The grid test of link ``l`` (:func:`~vnsim.engine.semantics.link_fires`) in lanes ``lo..hi−1`` that are alive."""
     for i in range(lo, hi):
         ln = np.uint64(i)
-        x = stack_empty(N_STATE)  # noqa: F821
-        xh = stack_empty(N_TX)  # noqa: F821
-        y = stack_empty(N_TX)  # noqa: F821
-        e = stack_empty(N_TX)  # noqa: F821
-        xb = stack_empty(N_OUT)  # noqa: F821
-        xs = stack_empty(N_XBAR)  # noqa: F821
-        for c in range(N_STATE):  # noqa: F821
+        x = stack_empty(N_STATE)
+        xh = stack_empty(N_TX)
+        y = stack_empty(N_TX)
+        e = stack_empty(N_TX)
+        xb = stack_empty(N_OUT)
+        xs = stack_empty(N_XBAR)
+        for c in range(N_STATE):
             x[c] = X[c, ln]
-        for c in range(N_TX):  # noqa: F821
+        for c in range(N_TX):
             xh[c] = XH[c, ln]
-        for c in range(N_OUT):  # noqa: F821
+        for c in range(N_OUT):
             xb[c] = XB[c, ln]
-        model_measured(x, inp.mp, y)  # noqa: F821
+        model_measured(x, inp.mp, y)
         f = link_fires(inp, l, y, xh, xb, e, xs)
         fire[ln] = alive[ln] & f
 
@@ -324,8 +275,8 @@ def lanes_noise(Wn, knoise, step, M, lo, hi):
     """The disturbance of grid step ``step`` (uniform in ``[−M, M]``, docs/semantics.md#one-path) in lanes ``lo..hi−1``."""
     for i in range(lo, hi):
         ln = np.uint64(i)
-        for c in range(N_DIST):  # noqa: F821
-            Wn[c, ln] = M * (2.0 * uniform_keyed(knoise[ln], step * N_DIST + c) - 1.0)  # noqa: F821
+        for c in range(N_DIST):
+            Wn[c, ln] = M * (2.0 * uniform_keyed(knoise[ln], step * N_DIST + c) - 1.0)
 
 
 # --- one group of lanes over the horizon ---------------------------------------------------------
@@ -379,7 +330,7 @@ def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, tx
         for l in range(K):  # link l: its own channel stream and initial counter (see vnsim.engine.rng)
             wk.keys[ln, l] = key_scalar(cfg.seed, path, link_stream(l))
             start_link_l(cfg, inp, l, inp.x0, uniform_keyed(key_init, l), wk.links[ln, l])
-        model_outputs(inp.x0, inp.mp, wk.out1)  # noqa: F821 (a role, see vnsim.engine._bind)
+        model_outputs(inp.x0, inp.mp, wk.out1)
         for c in range(wk.out1.shape[0]):
             wk.XBAR[c, ln] = np.abs(wk.out1[c] - sp[c])
             wk.EM[c, ln] = wk.XBAR[c, ln]
@@ -476,13 +427,13 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
         for c in range(wk.x1.shape[0]):
             v = wk.X[c, ln]
             wk.x1[c] = v if np.isfinite(v) else 0.0
-        model_outputs(wk.x1, inp.mp, wk.out1)  # noqa: F821
+        model_outputs(wk.x1, inp.mp, wk.out1)
         for c in range(wk.out1.shape[0]):
             final[j, c] = wk.out1[c]
             acc.abs_error_integral[j, c] = wk.EI[c, ln]
             acc.sq_error_integral[j, c] = wk.ES[c, ln]
             acc.abs_error_max[j, c] = wk.EM[c, ln]
-        L, a = model_channel_state(wk.x1, inp.mp)  # noqa: F821
+        L, a = model_channel_state(wk.x1, inp.mp)
         alpha_end[j] = a
         if srows[j] >= 0:
             ntx[srows[j]] = wk.nlog[ln]
@@ -543,9 +494,6 @@ KERNEL_LOOP = _run_blocks
 _VARIANTS: dict = {}
 
 
-def _cacheable(*classes) -> bool:
-    """Only the package's own blocks are cached on disk: the stamp knows their sources, not a user's."""
-    return all(c.__module__.startswith("vnsim.") for c in classes)
 
 
 def lane_roles(scn: Scenario, trigger) -> dict:
@@ -575,9 +523,9 @@ _DISPATCH: dict = {}
 def _trigger_roles(classes) -> dict:
     if classes not in _DISPATCH:
         _DISPATCH[classes] = dict(
-            trigger_schedule=_bind.dispatch("trigger_schedule", [c.math.schedule for c in classes],
+            trigger_schedule=binding.dispatch("trigger_schedule", [c.math.schedule for c in classes],
                                             ("t", "L", "alpha", "tp", "cp", "law")),
-            trigger_fires=_bind.dispatch("trigger_fires", [c.math.fires for c in classes], ("e", "xbar", "tp")))
+            trigger_fires=binding.dispatch("trigger_fires", [c.math.fires for c in classes], ("e", "xbar", "tp")))
     return _DISPATCH[classes]
 
 
@@ -600,16 +548,18 @@ def kernel(scn: Scenario, trigger):
     if key not in _VARIANTS:
         n_cls = 2 + len(trigger_classes(trigger))
         classes = key[:n_cls]
-        cache = _cacheable(*classes)
+        # a block from outside the package is cached too: the hash of its sources goes into the names
+        src = cache.source_tag(classes)
         tag = "_".join([c.__name__ for c in classes[:2]] + [str(s) for s in key[n_cls:]]
-                       + ([c.__name__ for c in classes[5:]] if n_cls > 5 else []))
-        _VARIANTS[key] = _bind.bind(KERNEL_LOOP, _bind.SCALAR, kernel_roles(scn, trigger), tag=tag,
-                                    share=("fast", cache), **jits(cache))
+                       + ([c.__name__ for c in classes[5:]] if n_cls > 5 else []) + ([src] if src else []))
+        on_disk = src is not None
+        _VARIANTS[key] = binding.bind(KERNEL_LOOP, binding.SCALAR, kernel_roles(scn, trigger), tag=tag,
+                                      share=("fast", on_disk), **jits(on_disk))
     return _VARIANTS[key]
 
 
 def jits(cache: bool) -> dict:
-    """The numba decorators :func:`kernel` binds with (:func:`vnsim.engine._bind.bind`'s ``jit``, ``top``,
+    """The numba decorators :func:`kernel` binds with (:func:`vnsim.kernel.binding.bind`'s ``jit``, ``top``,
     ``lane_jit`` and ``inline_jit``): lane loops without numba's runtime and with ``noalias`` arrays
     (:mod:`vnsim.kernel.lanes`), everything they call inlined, the top loop without the GIL."""
     opts = dict(cache=cache, error_model="numpy")
@@ -624,17 +574,7 @@ COMPILE_NOTICE = None
 _NOTICED: set = set()
 
 
-def cached_on_disk(dispatcher) -> bool:
-    """Whether numba holds a compiled copy of ``dispatcher`` on disk for its current sources.
-
-    Reads numba's cache index (``Dispatcher._cache``, numba's own cache class; the supported
-    numba range is pinned in ``pyproject.toml`` and a test checks this against a real compile).
-    Anything unexpected counts as "not cached", so at worst the notice is shown once too often.
-    """
-    try:
-        return bool(dispatcher._cache._cache_file._load_index())
-    except Exception:  # noqa: BLE001 (a private API: never let it break a run)
-        return False
+cached_on_disk = cache.cached_on_disk
 
 
 def variant_name(scn: Scenario, trigger) -> str:

@@ -4,7 +4,7 @@ One call of :func:`run_chunk` simulates a block of paths of one scheme. The ODE 
 grid-point rules run vectorised over paths with NumPy (component-major arrays: ``X[c]``
 is component ``c`` of every path); each transmission runs for its path alone. Every
 step is a function of :mod:`vnsim.engine.semantics` or of a block, bound to the
-scenario's blocks by :mod:`vnsim.engine._bind` with :data:`~vnsim.engine._bind.LIBM`
+scenario's blocks by :mod:`vnsim.kernel.binding` with :data:`~vnsim.kernel.binding.LIBM`
 (NumPy with the C library's ``exp``, ``log``, … so that the compiled engine, which runs
 the same functions, gives the same bits). Per path:
 
@@ -34,7 +34,8 @@ import numpy as np
 
 from vnsim.channel.base import in_antenna_range
 from vnsim.codec.quantizer import grow
-from vnsim.engine import _bind, rng, run_in_chunks, scheme_meta, semantics
+from vnsim.engine import rng, run_in_chunks, scheme_meta, semantics
+from vnsim.kernel import binding
 from vnsim.engine.semantics import FAILURE_REASONS, LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
 from vnsim.scenario import Scenario
@@ -52,7 +53,7 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
         memo: dict = {}
 
         def b(fn):
-            return _bind.bind(fn, _bind.LIBM, roles, _memo=memo)
+            return binding.bind(fn, binding.LIBM, roles, _memo=memo)
 
         _BOUND[classes] = SimpleNamespace(
             rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),

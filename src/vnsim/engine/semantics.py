@@ -1,7 +1,7 @@
 """docs/semantics.md#one-path, written once: the steps both engines run, on one path or on many.
 
 The functions here are plain Python on floats and arrays, as the block math is. Both
-engines bind them to the scenario's blocks (:mod:`vnsim.engine._bind`: the role names
+engines bind them to the scenario's blocks (:mod:`vnsim.kernel.binding`: the role names
 ``model_rhs``, ``channel_packets``, ``trigger_schedule``, … become the scenario's
 functions) and call them as written — the reference engine in Python, the fast engine
 compiled:
@@ -41,6 +41,9 @@ from vnsim.channel.base import HALF_PI, deliver, in_antenna_range
 from vnsim.codec.quantizer import Q_BOUND, box_update, grow, quantizer_params
 from vnsim.engine.rng import uniform_keyed
 from vnsim.metrics import RATE_BIN, book_link, book_transmission, stability_setup
+from vnsim.kernel.roles import (model_rhs, model_predictor, model_measured, model_channel_state,
+                               model_trigger_state, model_link_state, model_broken, model_on_reception,
+                               channel_init, trigger_schedule, trigger_fires)
 
 #: Times closer than this to a grid point count as on it (s).
 TIME_EPS = 1e-12
@@ -140,26 +143,26 @@ def rk4_step(x, xh, w, h, mp, ws):
     (four), then one of each for the stages.
     """
     k1, k2, k3, k4, q1, q2, q3, q4, xs, xhs = ws
-    model_rhs(x, xh, w, mp, k1)  # noqa: F821 (roles, see vnsim.engine._bind)
-    model_predictor(x, xh, mp, q1)  # noqa: F821
+    model_rhs(x, xh, w, mp, k1)
+    model_predictor(x, xh, mp, q1)
     for c in range(x.shape[0]):
         xs[c] = x[c] + 0.5 * h * k1[c]
     for c in range(xh.shape[0]):
         xhs[c] = xh[c] + 0.5 * h * q1[c]
-    model_rhs(xs, xhs, w, mp, k2)  # noqa: F821
-    model_predictor(xs, xhs, mp, q2)  # noqa: F821
+    model_rhs(xs, xhs, w, mp, k2)
+    model_predictor(xs, xhs, mp, q2)
     for c in range(x.shape[0]):
         xs[c] = x[c] + 0.5 * h * k2[c]
     for c in range(xh.shape[0]):
         xhs[c] = xh[c] + 0.5 * h * q2[c]
-    model_rhs(xs, xhs, w, mp, k3)  # noqa: F821
-    model_predictor(xs, xhs, mp, q3)  # noqa: F821
+    model_rhs(xs, xhs, w, mp, k3)
+    model_predictor(xs, xhs, mp, q3)
     for c in range(x.shape[0]):
         xs[c] = x[c] + h * k3[c]
     for c in range(xh.shape[0]):
         xhs[c] = xh[c] + h * q3[c]
-    model_rhs(xs, xhs, w, mp, k4)  # noqa: F821
-    model_predictor(xs, xhs, mp, q4)  # noqa: F821
+    model_rhs(xs, xhs, w, mp, k4)
+    model_predictor(xs, xhs, mp, q4)
     h6 = h / 6.0
     for c in range(x.shape[0]):
         x[c] = x[c] + h6 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
@@ -180,19 +183,19 @@ def box_half_width(U_plus, tau, cfg):
 
 def start_link(cfg, inp, x, u_init, link):
     """The link state at ``t = 0^−``: box ``U(0)``, channel at its stationary law at ``x(0)``."""
-    L, a = model_channel_state(x, inp.mp)  # noqa: F821
+    L, a = model_channel_state(x, inp.mp)
     _start(cfg, inp, L, a, u_init, link)
 
 
 def start_link_l(cfg, inp, l, x, u_init, link):
     """:func:`start_link` of link ``l`` (``link`` its row of the path's link states)."""
-    L, a = model_link_state(x, inp.mp, l)  # noqa: F821
+    L, a = model_link_state(x, inp.mp, l)
     _start(cfg, inp, L, a, u_init, link)
 
 
 def single_link_state(x, p, l):
     """``model_link_state`` of a model with one link (no ``ModelMath.link_state``): its channel state."""
-    return model_channel_state(x, p)  # noqa: F821
+    return model_channel_state(x, p)
 
 
 def _start(cfg, inp, L, a, u_init, link):
@@ -202,7 +205,7 @@ def _start(cfg, inp, L, a, u_init, link):
     link[LK_K] = 0.0
     link[LK_LP] = L
     link[LK_AP] = a
-    link[LK_G] = 1.0 if channel_init(L, a, u_init, inp.cp) else 0.0  # noqa: F821
+    link[LK_G] = 1.0 if channel_init(L, a, u_init, inp.cp) else 0.0
     link[LK_LOST] = 0.0
 
 
@@ -214,9 +217,9 @@ def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
     accumulators and ``j`` the path's row; ``y``, ``u``, ``X``, ``law`` are work arrays
     (``n_tx``, ``R̄ + 1``, ``R̄``, ``R̄ + 1``). Returns ``(R_k, U(t_k), saturated)``.
     """
-    L, a = model_channel_state(x, inp.mp)  # noqa: F821
-    model_measured(x, inp.mp, y)  # noqa: F821
-    L_tr, a_tr = model_trigger_state(x, inp.mp)  # noqa: F821
+    L, a = model_channel_state(x, inp.mp)
+    model_measured(x, inp.mp, y)
+    L_tr, a_tr = model_trigger_state(x, inp.mp)
     return _sequence(cfg, inp, 0, t, L, a, L_tr, a_tr, y, xh, inp.bounds, link, key_ch, acc, j, u, X, law)
 
 
@@ -227,12 +230,12 @@ def link_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law):
     The link reads its channel state ``model_link_state(x, p, l)`` (also what its trigger
     reads) and its components ``off[l]:off[l+1]`` of ``y`` and ``x̂`` (``inp.link_off``).
     """
-    L, a = model_link_state(x, inp.mp, l)  # noqa: F821
-    model_measured(x, inp.mp, y)  # noqa: F821
+    L, a = model_link_state(x, inp.mp, l)
+    model_measured(x, inp.mp, y)
     lo, hi = inp.link_off[l], inp.link_off[l + 1]
     R, U_k, saturated = _sequence(cfg, inp, l, t, L, a, L, a, y[lo:hi], xh[lo:hi], inp.bounds[lo:hi], links[l],
                                   keys[l], acc, j, u, X, law)
-    model_on_reception(x, inp.mp, l, R, links[l][LK_U])  # noqa: F821 (what the receiver keeps, if anything)
+    model_on_reception(x, inp.mp, l, R, links[l][LK_U])  # what the receiver keeps, if anything
     return R, U_k, saturated
 
 
@@ -256,7 +259,7 @@ def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc
     # 3. the decoder jumps (x̂, U); the ACK tells the encoder R_k
     U_new, saturated = box_update(y, xh, U_k, R, inp.qp, bounds)
     # 4. the trigger picks t_{k+1} from x(t_k) as the encoder reads it (the true one but for the robots)
-    t_next, outside = trigger_schedule(t, L_tr, a_tr, inp.tp, inp.cp, law)  # noqa: F821
+    t_next, outside = trigger_schedule(t, L_tr, a_tr, inp.tp, inp.cp, law)
     # 5. booked; time outside Ω_x only inside the run
     book_transmission(acc, j, t, R, gap, link[LK_K] > 0.0, saturated,
                       (min(t_next, cfg.horizon) - t) if outside else 0.0)
@@ -284,8 +287,8 @@ def grid_check(x, xh, mp, lost, dt, lost_link_s):
         finite = finite & np.isfinite(x[c])
     for c in range(xh.shape[0]):
         finite = finite & np.isfinite(xh[c])
-    broken = model_broken(x, mp)  # noqa: F821
-    L, alpha = model_channel_state(x, mp)  # noqa: F821
+    broken = model_broken(x, mp)
+    L, alpha = model_channel_state(x, mp)
     lost_new = np.where(np.logical_not(in_antenna_range(alpha)), lost + dt, 0.0)
     code = np.where(np.logical_not(finite), 1,
                     np.where(broken, 2, np.where(lost_new > lost_link_s + TIME_EPS, 3, 0)))
@@ -318,7 +321,7 @@ def link_fires(inp, l, y, xh, xb, e, xs):
         e[c] = y[lo + c] - xh[lo + c]
     for c in range(inp.link_xbar.shape[1]):
         xs[c] = xb[inp.link_xbar[l, c]]
-    return trigger_fires(e[:hi - lo], xs, inp.tp)  # noqa: F821
+    return trigger_fires(e[:hi - lo], xs, inp.tp)
 
 
 def roles(model, channel, trigger) -> dict:

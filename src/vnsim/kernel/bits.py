@@ -6,7 +6,7 @@ arrays and scalars (a view, no copy, no conversion); :func:`install_numba_overlo
 teaches numba the same two names on scalars as an LLVM ``bitcast`` (a register move,
 which vectorises) and on arrays as a view.
 
-Both are instances of :class:`_BitCast`, not plain functions: :func:`vnsim.engine._bind.bind`
+Both are instances of :class:`_BitCast`, not plain functions: :func:`vnsim.kernel.binding.bind`
 copies every plain function a kernel calls, and a copy would not be the object numba's
 overload is registered for. A callable object is left as it is, so compiled code still
 reaches the overload.

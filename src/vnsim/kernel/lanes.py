@@ -32,7 +32,7 @@ import numpy as np
 
 def lane_loop(fn):
     """Mark ``fn`` as a lane loop: the compiled engine compiles it without numba's runtime and inlines
-    everything it calls (:func:`vnsim.engine._bind.bind`), so that LLVM can vectorise it."""
+    everything it calls (:func:`vnsim.kernel.binding.bind`), so that LLVM can vectorise it."""
     fn._lane_loop = True
     return fn
 

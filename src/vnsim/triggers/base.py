@@ -5,7 +5,7 @@ Rules for implementing a new trigger
 A trigger is a frozen dataclass with a ``name``, a ``kind`` tag, its constants as a
 float array ``tp = trigger.params()``, and its math in the class attribute ``math``
 (:class:`TriggerMath`), plain functions that both engines bind and call as written
-(:mod:`vnsim.engine._bind`):
+(:mod:`vnsim.kernel.binding`):
 
 * ``schedule(t, L, α, tp, cp, law) -> (t_next, outside)``: at a transmission at ``t``
   (one path), the next transmission time and whether ``x(t_k)`` lies outside the

@@ -10,6 +10,7 @@ import numpy as np
 from vnsim.channel.base import Channel, resolution
 from vnsim.channel.sdebb import SDEBB, G_from_h_gamma, sdebb_gamma, sdebb_h
 from vnsim.triggers.base import TriggerMath, never_fires
+from vnsim.kernel.roles import channel_law
 
 #: indices into ``SelfTriggered.params()``
 (T_MARKOV, T_LE, T_RHO, T_C, T_FLOOR, T_SD_POWER, T_SD_PACKETS, T_SD_HGAIN, T_SD_HDECAY,
@@ -36,7 +37,7 @@ def transmission_interval(G, L_e, rho, c):
 def G_at(L, alpha, tp, cp, law):
     """``G(x)`` at channel state ``(L, α)`` (one path): exact ``E[2^{−R}]`` or Lemma 1's bound."""
     if tp[T_MARKOV] != 0.0:
-        channel_law(L, alpha, cp, law)  # noqa: F821 (a role, see vnsim.engine._bind)
+        channel_law(L, alpha, cp, law)
         return resolution(law)
     h = sdebb_h(L, alpha, tp[T_SD_POWER], tp[T_SD_PACKETS], tp[T_SD_HGAIN], tp[T_SD_HDECAY])
     return G_from_h_gamma(h, sdebb_gamma(L, alpha, tp[T_SD_POWER], tp[T_SD_GGAIN]))
@@ -90,7 +91,7 @@ class SelfTriggered:
 
     def G_value(self, channel: Channel, L, alpha):
         """``G(x)`` at the channel states ``(L, α)`` (arrays); 1 outside the antenna range."""
-        from vnsim.engine._bind import LIBM, bind
+        from vnsim.kernel.binding import LIBM, bind
 
         # the reference engine's namespace (NumPy and vnsim's elementary functions, in Python): its bits
         fn = bind(G_at, LIBM, {"channel_law": channel.math.law})

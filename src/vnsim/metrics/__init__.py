@@ -17,13 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vnsim.kernel.lanes import inline_in_kernel
+from vnsim.metrics.booking import (RATE_BIN, BIN_EPS, book_link, book_norm, book_norm_at, book_transmission,  # noqa: F401
+                                   interval_bin, weighted_norm)
 
 #: Interval histogram of docs/semantics.md#metrics: 0.01 s bins over [0, 0.1] plus one overflow bin.
 INTERVAL_EDGES = np.round(np.linspace(0.0, 0.1, 11), 10)
-#: Transmission-rate bins (s) for the rate-over-time curve.
-RATE_BIN = 0.1
-_EPS = 1e-9
 #: Sums over paths are kept exactly, as integers in units of 2**-FIXED_BITS, so that the
 #: result does not depend on how paths were chunked or merged (docs/semantics.md#one-path); per-path values
 #: are rounded to that grid (2**-60 ≈ 9e-19), far below any reported digit.
@@ -59,15 +57,6 @@ def from_fixed(total) -> float:
         return total / 2**FIXED_BITS  # int / int: correctly rounded
     except OverflowError:
         return float("inf") if total > 0 else float("-inf")
-
-
-def interval_bin(T):
-    """Histogram bin of intervals ``T``: 0..9 for ``[i·0.01, (i+1)·0.01)``, 10 for ``>= 0.1``.
-
-    A nudge of 1e-9 s keeps intervals that are exact multiples of ``dt``
-    (event-triggered) in the bin they belong to despite round-off.
-    """
-    return np.minimum(np.floor(np.asarray(T) / 0.01 + _EPS), 10).astype(np.int64)
 
 
 @dataclass
@@ -138,21 +127,6 @@ class PathAccumulators:
         self.link_interval_hist = np.zeros((P, K, 11), np.int64)
         self.link_R_counts = np.zeros((P, K, self.packets + 1), np.int64)
         self.link_saturations = np.zeros((P, K), np.int64)
-
-    def record_transmissions(self, idx, t, R, interval, has_interval, saturated, outside_T):
-        """Book transmissions of paths ``idx`` at times ``t`` with ``R`` packets usable."""
-        self.transmissions[idx] += 1
-        self.R_counts[idx, R] += 1
-        self.saturations[idx] += saturated
-        self.time_outside_omega[idx] += outside_T
-        rb = np.minimum((np.asarray(t) / RATE_BIN + _EPS).astype(np.int64), self.n_rate_bins - 1)
-        self.rate_counts[idx, rb] += 1
-        j = idx[has_interval]
-        T = interval[has_interval]
-        self.n_intervals[j] += 1
-        self.interval_sum[j] += T
-        self.interval_min[j] = np.minimum(self.interval_min[j], T)
-        self.interval_hist[j, interval_bin(T)] += 1
 
     def record_grid(self, i, out, alive):
         """Envelope of the outputs at grid point ``i`` over paths alive there."""
@@ -620,38 +594,6 @@ def stability_setup(scn) -> StabilitySetup:
     return spec.resolve(scn.horizon, scn.dt, scn.model.output_names, scn.model.error_bound().M)
 
 
-def weighted_norm(xbar, weights):
-    """``|x̄|_w = max_c weights[c] * |x̄[c]|`` of a component-major ``xbar`` (NaN propagates).
-
-    ``xbar[c]`` is component ``c``: a float in compiled code, an array over paths
-    in NumPy. Written so that numba compiles it as is (no ``axis=``, no Python max).
-    """
-    r = weights[0] * np.abs(xbar[0])
-    for c in range(1, len(weights)):
-        r = np.maximum(r, weights[c] * np.abs(xbar[c]))
-    return r
-
-
-def book_norm(stab_at, stab_sup, j, i, v, m):
-    """Book the norm ``v`` of row(s) ``j`` at fine grid point ``i`` (``t = i * dt``).
-
-    ``stab_at[j, b]`` is the value at ``t = b * step`` (``i = b * m``);
-    ``stab_sup[j, b]`` the supremum over the fine points in ``(b * step, (b + 1) * step]``.
-    Together they give ``sup_{t >= τ}`` on the fine grid for any τ on the stability grid.
-    """
-    book_norm_at(stab_at, stab_sup, j, i // m if i % m == 0 else -1, (i - 1) // m if i > 0 else -1, v)
-
-
-def book_norm_at(stab_at, stab_sup, j, at, sup, v):
-    """:func:`book_norm` with its columns given: ``at`` of ``stab_at`` (``-1``: not a point of the
-    stability grid), ``sup`` of ``stab_sup`` (``-1``: none). The compiled engine computes them once a
-    grid step for all its lanes (two integer divisions per lane and step were a tenth of its time)."""
-    if at >= 0:
-        stab_at[j, at] = v
-    if sup >= 0:
-        stab_sup[j, sup] = np.fmax(stab_sup[j, sup], v)
-
-
 #: Limb width (bits) of :func:`exact_moments`: limb products stay below 2**48, so int64
 #: sums of up to 2**15 rows cannot overflow (three limbs hold any norm below 4096).
 _LIMB = 24
@@ -713,44 +655,3 @@ def stability_counts(setup: StabilitySetup, stab_at, stab_sup, failed):
     return p1, p2.astype(np.int64)
 
 
-# --- booking one transmission (both engines, one path at a time) -----------------------------------
-def interval_bin_of(T):
-    """:func:`interval_bin` of one interval (a float), for one path."""
-    return min(int(np.floor(T / 0.01 + _EPS)), 10)
-
-
-@inline_in_kernel
-def book_transmission(acc, j, t, R, interval, has_interval, saturated, outside_T):
-    """Book a transmission of path row ``j`` at ``t`` with ``R`` packets usable (docs/semantics.md#metrics).
-
-    ``acc`` is a :class:`PathAccumulators` (reference engine) or the tuple of the same
-    arrays with the same names (compiled engine); ``interval`` is ``t_k − t_{k−1}``,
-    counted when ``has_interval`` (not for the first transmission); ``outside_T`` is the
-    time until the next transmission spent outside ``Ω_x`` (0 inside).
-    """
-    acc.transmissions[j] += 1
-    acc.R_counts[j, R] += 1
-    if saturated:
-        acc.saturations[j] += 1
-    acc.time_outside_omega[j] += outside_T
-    rb = min(int(t / RATE_BIN + _EPS), acc.rate_counts.shape[1] - 1)
-    acc.rate_counts[j, rb] += 1
-    if has_interval:
-        acc.n_intervals[j] += 1
-        acc.interval_sum[j] += interval
-        acc.interval_min[j] = min(acc.interval_min[j], interval)
-        acc.interval_hist[j, interval_bin_of(interval)] += 1
-
-
-@inline_in_kernel
-def book_link(acc, j, l, R, interval, has_interval, saturated):
-    """Book the same transmission on link ``l`` of path row ``j`` (the ``link_*`` arrays, docs/semantics.md#metrics per link)."""
-    acc.link_transmissions[j, l] += 1
-    acc.link_R_counts[j, l, R] += 1
-    if saturated:
-        acc.link_saturations[j, l] += 1
-    if has_interval:
-        acc.link_n_intervals[j, l] += 1
-        acc.link_interval_sum[j, l] += interval
-        acc.link_interval_min[j, l] = min(acc.link_interval_min[j, l], interval)
-        acc.link_interval_hist[j, l, interval_bin_of(interval)] += 1
