@@ -46,12 +46,25 @@ def in_antenna_range(alpha):
     return np.abs(alpha) < HALF_PI
 
 
+def received(X, blocked, count):
+    """``R_k`` of one transmission from its per-packet receptions ``X`` (``R̄`` flags): nothing when
+    ``blocked`` (antenna, deep fade); ``count``: every packet that arrived, else the leading ones."""
+    R = 0
+    prefix = True
+    for j in range(X.shape[0]):
+        got = X[j] and not blocked
+        prefix = prefix and got
+        if got if count else prefix:
+            R += 1
+    return R
+
+
 def received_packets(X, rule: str):
-    """``R_k`` from per-packet receptions ``X`` ``(P, R̄)`` under ``rule`` (``"prefix"`` or ``"count"``)."""
+    """``R_k`` from per-packet receptions ``X`` ``(…, R̄)`` under ``rule`` (``"prefix"`` or ``"count"``):
+    :func:`received` on each transmission."""
     X = np.asarray(X, dtype=bool)
-    if rule == "count":
-        return X.sum(axis=-1).astype(np.int64)
-    return np.cumprod(X, axis=-1).sum(axis=-1).astype(np.int64)
+    rows = X.reshape(-1, X.shape[-1])
+    return np.array([received(r, False, rule == "count") for r in rows], np.int64).reshape(X.shape[:-1])
 
 
 #: indices into ``Channel.params()``
@@ -84,15 +97,7 @@ def deliver(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X):
     """
     g = channel_packets(L, alpha, L_prev, alpha_prev, gap, g, u, cp, X)
     blocked = fading(t, fades) or (cp[C_DIRECTIONAL] != 0.0 and not in_antenna_range(alpha))
-    count = cp[C_COUNT] != 0.0
-    R = 0
-    prefix = True
-    for j in range(X.shape[0]):
-        got = X[j] and not blocked
-        prefix = prefix and got
-        if got if count else prefix:
-            R += 1
-    return R, g
+    return received(X, blocked, cp[C_COUNT] != 0.0), g
 
 
 def prefix_law(p_first, p_next, packets, out):
@@ -122,12 +127,11 @@ def resolution(law):
 
 
 def in_fade(t, fades):
-    """Whether time ``t`` lies in one of the deep-fade intervals ``[start, start + duration)``."""
+    """Whether times ``t`` (an array) lie in one of the deep-fade intervals ``[start, start + duration)``:
+    :func:`fading` at each."""
     t = np.asarray(t, dtype=float)
-    out = np.zeros(t.shape, dtype=bool)
-    for start, duration in fades:
-        out |= (t >= start) & (t < start + duration)
-    return out
+    f = np.asarray(fades, dtype=float).reshape(-1, 2)
+    return np.array([fading(v, f) for v in t.ravel().tolist()], bool).reshape(t.shape)
 
 
 def expected_resolution(dist):

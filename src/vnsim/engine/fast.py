@@ -68,11 +68,10 @@ import numba
 import numpy as np
 from numba import njit
 
-from vnsim.engine import run_in_chunks, scheme_meta, semantics
+from vnsim.engine import run_in_chunks, semantics
 from vnsim.kernel import binding, cache
-from vnsim.engine.reference import failure_reasons, lost_at_horizon
 from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream, uniform_keyed
-from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, grid_check, link_fires,
+from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, disturbance, grid_check, link_fires,
                                     link_transmission, rk4_step, start_link_l, track)
 from vnsim.kernel import lanes
 from vnsim.kernel.lanes import lane_loop, select, stack_empty
@@ -272,11 +271,11 @@ def lanes_fires(X, XH, XB, inp, l, alive, fire, lo, hi):
 
 @lane_loop
 def lanes_noise(Wn, knoise, step, M, lo, hi):
-    """The disturbance of grid step ``step`` (uniform in ``[−M, M]``, docs/semantics.md#one-path) in lanes ``lo..hi−1``."""
+    """The disturbance of grid step ``step`` (:func:`~vnsim.engine.semantics.disturbance`) in lanes ``lo..hi−1``."""
     for i in range(lo, hi):
         ln = np.uint64(i)
         for c in range(N_DIST):
-            Wn[c, ln] = M * (2.0 * uniform_keyed(knoise[ln], step * N_DIST + c) - 1.0)
+            Wn[c, ln] = disturbance(knoise[ln], step, c, M, N_DIST)
 
 
 # --- one group of lanes over the horizon ---------------------------------------------------------
@@ -687,13 +686,8 @@ def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None, lanes:
         scn, trigger, cfg, inp, paths, cap, n_blocks, lanes)
     if len(ntx) and ntx.max() > cap:  # more transmissions than rows: rerun the sample paths alone
         _, _, traj, txlog, ntx, *_ = _run(scn, trigger, cfg, inp, paths[sample], int(ntx.max()), 1, lanes)
-    reasons = failure_reasons(scn.model, fail_code, fail_detail)
-    failed = fail_code != 0
-    failed, fail_time, reasons = lost_at_horizon(alpha_end, failed, fail_time, reasons, scn.horizon)
-    samples = [{"path": int(paths[j]), "state": traj[s], "tx": txlog[s, :ntx[s], :4].copy(),
-                "tx_link": txlog[s, :ntx[s], 4].astype(np.int64), "failed": bool(failed[j]),
-                "fail_time": float(fail_time[j]), "fail_reason": str(reasons[j])} for s, j in enumerate(sample)]
-    return SchemeStats.from_paths(scheme_meta(scn, trigger), acc, failed, fail_time, reasons, final, samples)
+    return semantics.finish(scn, trigger, paths, acc, fail_code, fail_time, fail_detail, final, alpha_end, sample,
+                            list(traj), [txlog[s, :ntx[s]] for s in range(len(sample))])
 
 
 def run_scheme(scn: Scenario, trigger, runs: int | None = None, chunk: int = 20000) -> SchemeStats:

@@ -20,7 +20,7 @@ the same functions, gives the same bits). Per path:
 * a path fails (and stops) on a non-finite state, where the model is
   undefined (α–L: ``L <= 0``), or after more than ``lost_link_s`` with
   ``|α| >= π/2``, or when it ends the horizon outside the antenna range
-  (:func:`lost_at_horizon`); failures are counted with their time and reason;
+  (:func:`~vnsim.engine.semantics.lost_at_horizon`); failures are counted with their time and reason;
   a sample path's trajectory ends with the state that failed (NaN after it);
 * every draw is ``uniform(seed, path, stream, counter)``, so a path's result
   does not depend on chunking (see :mod:`vnsim.engine.rng`).
@@ -32,15 +32,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from vnsim.channel.base import in_antenna_range
 from vnsim.codec.quantizer import grow
-from vnsim.engine import rng, run_in_chunks, scheme_meta, semantics
+from vnsim.engine import rng, run_in_chunks, semantics
+from vnsim.engine.semantics import LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, finish
 from vnsim.kernel import binding
-from vnsim.engine.semantics import FAILURE_REASONS, LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
 from vnsim.scenario import Scenario
 
-__all__ = ["TIME_EPS", "failure_reasons", "lost_at_horizon", "run_chunk", "run_scheme"]
+__all__ = ["TIME_EPS", "run_chunk", "run_scheme"]
 
 _BOUND: dict = {}
 
@@ -58,36 +57,10 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
         _BOUND[classes] = SimpleNamespace(
             rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),
             grid_check=b(semantics.grid_check), start_link=b(semantics.start_link_l),
-            link_fires=b(semantics.link_fires), track=b(semantics.track),
+            link_fires=b(semantics.link_fires), track=b(semantics.track), disturbance=b(semantics.disturbance),
             grow=b(grow), outputs=b(roles["model_outputs"]), measured=b(roles["model_measured"]),
             channel_state=b(roles["model_channel_state"]), fires=b(roles["trigger_fires"]))
     return _BOUND[classes]
-
-
-def failure_reasons(model, fail_code, fail_detail):
-    """The reason of each path's failure (object array): the engine's, as the model words it
-    (:meth:`~vnsim.dynamics.base.VehicleModel.failure_reason`, e.g. the vehicle that collided)."""
-    out = np.array(FAILURE_REASONS, dtype=object)[fail_code]
-    for j in np.flatnonzero(fail_code):
-        out[j] = model.failure_reason(str(out[j]), float(fail_detail[j]))
-    return out
-
-
-def lost_at_horizon(alpha_end, failed, fail_time, fail_reason, horizon):
-    """Count a path that ends the horizon outside the antenna range as failed.
-
-    The semantics (docs/semantics.md#one-path) fail a path after ``lost_link_s`` outside ``|α| < π/2``; a path that
-    left less than ``lost_link_s`` before the end has not met that rule yet, but
-    its α (unbounded in the α–L model) is no tracking result either: one such
-    run can dominate the survivors' mean error. Our decision where the paper is
-    silent: it fails at the horizon, reason ``"lost link at horizon"``. Both
-    engines call this on their final state.
-    """
-    new = ~failed & ~in_antenna_range(np.where(np.isfinite(alpha_end), alpha_end, np.pi))
-    fail_time = np.where(new, horizon, fail_time)
-    fail_reason = fail_reason.copy()
-    fail_reason[new] = "lost link at horizon"
-    return failed | new, fail_time, fail_reason
 
 
 def _outputs(F, X, mp, n_out):
@@ -115,6 +88,7 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     with np.errstate(over="ignore"):  # uint64 arithmetic wraps by design
         # link l draws from its own stream (rng.link_stream) and its own initial counter (l)
         keys = [[int(k) for k in rng.key(cfg.seed, paths, rng.link_stream(l))] for l in range(K)]
+        key_noise = rng.key(cfg.seed, paths, rng.STREAM_NOISE)  # the disturbance's stream
     key_ch = [[keys[l][j] for l in range(K)] for j in range(P)]
     u_init = np.stack([rng.uniform(cfg.seed, paths, rng.STREAM_INIT, l) for l in range(K)], axis=1)
     for j in range(P):
@@ -157,9 +131,9 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     for i in range(N):
         t0, t1 = i * dt, (i + 1) * dt
         W = np.zeros((cfg.n_dist, P))
-        if cfg.M != 0.0 and cfg.n_dist:  # n_c uniform in [−M, M], constant over the step (docs/semantics.md#one-path)
-            counters = i * cfg.n_dist + np.arange(cfg.n_dist)
-            W = cfg.M * (2.0 * rng.uniform(cfg.seed, paths[None, :], rng.STREAM_NOISE, counters[:, None]) - 1.0)
+        if cfg.M != 0.0 and cfg.n_dist:
+            with np.errstate(over="ignore"):  # the counter-based draws wrap mod 2**64 by design
+                W = np.stack([F.disturbance(key_noise, i, c, cfg.M, cfg.n_dist) for c in range(cfg.n_dist)])
         tau = np.full(P, t0)
         # integrate to the grid point, stopping exactly at scheduled transmissions
         while True:
@@ -206,16 +180,9 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     Xf = np.where(np.isfinite(X), X, 0.0)
     final = _outputs(F, Xf, inp.mp, n_out).T
     _, alpha_end = F.channel_state(Xf, inp.mp)
-    reasons = failure_reasons(scn.model, fail_code, fail_detail)
-    failed, fail_time, reasons = lost_at_horizon(np.broadcast_to(alpha_end, (P,)), ~alive, fail_time, reasons,
-                                                 T_end)
-    samples = []
-    for j in sample_rows:
-        tx = np.array(log[j], dtype=float).reshape(-1, 5)
-        samples.append({"path": int(paths[j]), "state": traj[j], "tx": tx[:, :4].copy(),
-                        "tx_link": tx[:, 4].astype(np.int64), "failed": bool(failed[j]),
-                        "fail_time": float(fail_time[j]), "fail_reason": str(reasons[j])})
-    return SchemeStats.from_paths(scheme_meta(scn, trigger), acc, failed, fail_time, reasons, final, samples)
+    return finish(scn, trigger, paths, acc, fail_code, fail_time, fail_detail, final, np.broadcast_to(alpha_end, (P,)),
+                  sample_rows, [traj[j] for j in sample_rows], [np.array(log[j], dtype=float).reshape(-1, 5)
+                                                               for j in sample_rows])
 
 
 def run_scheme(scn: Scenario, trigger, runs: int | None = None, chunk: int = 100) -> SchemeStats:

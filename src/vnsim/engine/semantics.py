@@ -324,6 +324,59 @@ def link_fires(inp, l, y, xh, xb, e, xs):
     return trigger_fires(e[:hi - lo], xs, inp.tp)
 
 
+def disturbance(key_noise, step, c, M, n_dist):
+    """Component ``c`` of the disturbance over grid step ``step``: uniform in ``[−M, M]``, constant over
+    the step (docs/semantics.md#one-path), drawn from the path's noise stream ``key_noise`` at counter
+    ``step · n_dist + c``. One path (a key) in compiled code, an array of keys in NumPy."""
+    return M * (2.0 * uniform_keyed(key_noise, step * n_dist + c) - 1.0)
+
+
+def failure_reasons(model, fail_code, fail_detail):
+    """The reason of each path's failure (object array): the engine's, as the model words it
+    (:meth:`~vnsim.dynamics.base.VehicleModel.failure_reason`, e.g. the vehicle that collided)."""
+    out = np.array(FAILURE_REASONS, dtype=object)[fail_code]
+    for j in np.flatnonzero(fail_code):
+        out[j] = model.failure_reason(str(out[j]), float(fail_detail[j]))
+    return out
+
+
+def lost_at_horizon(alpha_end, failed, fail_time, fail_reason, horizon):
+    """Count a path that ends the horizon outside the antenna range as failed.
+
+    The semantics (docs/semantics.md#one-path) fail a path after ``lost_link_s`` outside ``|α| < π/2``; a path that
+    left less than ``lost_link_s`` before the end has not met that rule yet, but
+    its α (unbounded in the α–L model) is no tracking result either: one such
+    run can dominate the survivors' mean error. Our decision where the paper is
+    silent: it fails at the horizon, reason ``"lost link at horizon"``. Both
+    engines call this on their final state.
+    """
+    new = ~failed & ~in_antenna_range(np.where(np.isfinite(alpha_end), alpha_end, np.pi))
+    fail_time = np.where(new, horizon, fail_time)
+    fail_reason = fail_reason.copy()
+    fail_reason[new] = "lost link at horizon"
+    return failed | new, fail_time, fail_reason
+
+
+def finish(scn, trigger, paths, acc, fail_code, fail_time, fail_detail, final, alpha_end, sample_rows, trajs, txlogs):
+    """The statistics of one chunk from what an engine kept of its paths (both engines end here).
+
+    ``fail_code``, ``fail_time`` and ``fail_detail`` are per path (code 0: alive at the
+    horizon); ``final`` the outputs and ``alpha_end`` the bearing of the final state (non-finite
+    components read as 0); ``sample_rows`` the rows of the sample paths, with their trajectories
+    ``trajs`` and their transmissions ``txlogs`` (rows ``t, R, U_before, saturated, link``).
+    A path that ends outside the antenna range fails at the horizon (:func:`lost_at_horizon`).
+    """
+    from vnsim.engine import scheme_meta
+    from vnsim.metrics import SchemeStats
+
+    reasons = failure_reasons(scn.model, fail_code, fail_detail)
+    failed, fail_time, reasons = lost_at_horizon(alpha_end, fail_code != 0, fail_time, reasons, scn.horizon)
+    samples = [{"path": int(paths[j]), "state": traj, "tx": tx[:, :4].copy(), "tx_link": tx[:, 4].astype(np.int64),
+                "failed": bool(failed[j]), "fail_time": float(fail_time[j]), "fail_reason": str(reasons[j])}
+               for j, traj, tx in zip(sample_rows, trajs, txlogs)]
+    return SchemeStats.from_paths(scheme_meta(scn, trigger), acc, failed, fail_time, reasons, final, samples)
+
+
 def roles(model, channel, trigger) -> dict:
     """The role names of this module and of the blocks, bound to the scenario's blocks.
 
@@ -340,6 +393,6 @@ def roles(model, channel, trigger) -> dict:
                 trigger_schedule=tm.schedule, trigger_fires=tm.fires)
 
 
-__all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "box_half_width", "config", "grid_check",
-           "inputs", "link_fires", "link_transmission", "rk4_step", "roles", "single_link_state", "start_link",
-           "start_link_l", "track", "transmission"]
+__all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "box_half_width", "config",
+           "disturbance", "failure_reasons", "finish", "grid_check", "inputs", "link_fires", "link_transmission", "lost_at_horizon",
+           "rk4_step", "roles", "single_link_state", "start_link", "start_link_l", "track", "transmission"]

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
+import numpy as np
+
 
 class TriggerMath(NamedTuple):
     """A trigger's math (module docstring)."""
@@ -32,3 +34,42 @@ class TriggerMath(NamedTuple):
 def never_fires(e, xbar, tp):
     """``TriggerMath.fires`` of triggers that do not check the grid."""
     return False
+
+
+_BOUND: dict = {}
+
+
+def _bound(which, trigger, channel=None):
+    """``trigger.math.schedule`` (with ``channel``'s law) or ``.fires``, bound as the reference engine binds them."""
+    from vnsim.kernel.binding import LIBM, bind
+
+    key = (which, type(trigger), type(channel))
+    if key not in _BOUND:
+        m = type(trigger).math
+        law = {} if channel is None else {"channel_law": type(channel).math.law}
+        _BOUND[key] = bind(m.schedule, LIBM, law) if which == "schedule" else bind(m.fires, LIBM, {})
+    return _BOUND[key]
+
+
+def schedule_arrays(trigger, channel, t, L, alpha):
+    """``trigger.math.schedule`` at each transmission of arrays ``t, L, α`` (broadcast): the next
+    transmission times and whether each ``x(t_k)`` lies outside ``Ω_x``. What a trigger's
+    ``schedule`` method returns (one copy of the math: the engines' own); ``channel`` may be None
+    for a trigger whose schedule reads no channel."""
+    schedule = _bound("schedule", trigger, channel)
+    t, L, alpha = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (t, L, alpha)))
+    tp = trigger.params()
+    cp, law = (np.zeros(0), np.zeros(1)) if channel is None else (channel.params(), np.zeros(channel.packets + 1))
+    t_next, outside = np.empty(t.shape), np.empty(t.shape, dtype=bool)
+    for i in np.ndindex(t.shape):
+        t_next[i], outside[i] = schedule(float(t[i]), float(L[i]), float(alpha[i]), tp, cp, law)
+    return t_next, outside
+
+
+def fires_arrays(trigger, e, xbar):
+    """``trigger.math.fires`` of ``(P, n)`` arrays ``e`` and ``x̄`` (one row per path): flags ``(P,)``.
+    What a trigger's ``fires`` method returns."""
+    fires = _bound("fires", trigger)
+    e = np.asarray(e, dtype=float)
+    flags = fires(e.T, np.asarray(xbar, dtype=float).T, trigger.params())
+    return np.broadcast_to(np.asarray(flags, dtype=bool), e.shape[:1]).copy()

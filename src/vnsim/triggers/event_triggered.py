@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from vnsim.metrics import weighted_norm
-from vnsim.triggers.base import TriggerMath
+from vnsim.triggers.base import TriggerMath, fires_arrays, schedule_arrays
 
 
 def inf_norm(v):
@@ -73,8 +73,9 @@ class EventTriggered:
         return np.array([self.sigma, *(self.weights or ())], dtype=np.float64)
 
     def schedule(self, channel, t, L, alpha):
-        return np.full(np.shape(t), np.inf), np.zeros(np.shape(t), dtype=bool)
+        """Next transmission times and whether each ``x(t_k)`` lies outside ``Ω_x`` (arrays; the math above)."""
+        return schedule_arrays(self, channel, t, L, alpha)
 
     def fires(self, e, xbar):
-        """``(P, n)`` arrays → flags ``(P,)``."""
-        return event_fires(np.asarray(e).T, np.asarray(xbar).T, self.params())
+        """``(P, n)`` arrays → flags ``(P,)`` (the math above)."""
+        return fires_arrays(self, e, xbar)

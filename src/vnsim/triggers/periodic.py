@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from vnsim.triggers.base import TriggerMath, never_fires
+from vnsim.triggers.base import TriggerMath, fires_arrays, schedule_arrays, never_fires
 
 
 def periodic_schedule(t, L, alpha, tp, cp, law):
@@ -29,7 +29,9 @@ class Periodic:
         return np.array([self.period], dtype=np.float64)
 
     def schedule(self, channel, t, L, alpha):
-        return t + self.period, np.zeros(np.shape(t), dtype=bool)
+        """Next transmission times and whether each ``x(t_k)`` lies outside ``Ω_x`` (arrays; the math above)."""
+        return schedule_arrays(self, channel, t, L, alpha)
 
     def fires(self, e, xbar):
-        return np.zeros(e.shape[0], dtype=bool)
+        """``(P, n)`` arrays → flags ``(P,)`` (the math above)."""
+        return fires_arrays(self, e, xbar)

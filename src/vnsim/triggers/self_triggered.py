@@ -9,7 +9,7 @@ import numpy as np
 
 from vnsim.channel.base import Channel, resolution
 from vnsim.channel.sdebb import SDEBB, G_from_h_gamma, sdebb_gamma, sdebb_h
-from vnsim.triggers.base import TriggerMath, never_fires
+from vnsim.triggers.base import TriggerMath, fires_arrays, never_fires, schedule_arrays
 from vnsim.kernel.roles import channel_law
 
 #: indices into ``SelfTriggered.params()``
@@ -103,13 +103,9 @@ class SelfTriggered:
         return out
 
     def schedule(self, channel: Channel, t, L, alpha):
-        """Next transmission times and whether each ``x(t_k)`` lies outside ``Ω_x`` (arrays)."""
-        G = self.G_value(channel, L, alpha)
-        outside = self.rho * G >= 1.0
-        T = transmission_interval(G, self.L_e, self.rho, self.c)
-        T = np.where(outside, self.T_floor, np.maximum(T, self.T_floor))
-        return t + T, outside
+        """Next transmission times and whether each ``x(t_k)`` lies outside ``Ω_x`` (arrays; :func:`self_schedule`)."""
+        return schedule_arrays(self, channel, t, L, alpha)
 
     def fires(self, e, xbar):
         """Self-triggered schemes never fire on the grid."""
-        return np.zeros(e.shape[0], dtype=bool)
+        return fires_arrays(self, e, xbar)
