@@ -10,7 +10,7 @@ from helpers import CHANNELS, MODELS
 from typer.testing import CliRunner
 
 from vnsim import registry
-from vnsim.config import ConfigError, _Strict, bundled_scenarios, parse_config
+from vnsim.config import ConfigError, Strict, bundled_scenarios, parse_config
 from vnsim.dynamics.platoon import Platoon
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
@@ -46,7 +46,7 @@ def test_every_bundled_scenario_names_registered_kinds():
 
 
 def test_register_takes_the_tag_from_the_schema_and_keeps_published_tags():
-    class Other(_Strict):
+    class Other(Strict):
         kind: Literal["self"]
 
     with pytest.raises(ValueError, match="already registered"):
@@ -54,7 +54,7 @@ def test_register_takes_the_tag_from_the_schema_and_keeps_published_tags():
     k = registry.get("trigger", "self")
     assert registry.register("trigger", k.schema, k.block, k.description) == k  # the same again is fine
 
-    class NoTag(_Strict):
+    class NoTag(Strict):
         x: float = 1.0
 
     with pytest.raises(TypeError, match="Literal"):

@@ -6,16 +6,25 @@ The library API (:mod:`vnsim.api`)::
     scn = vnsim.load_scenario("paper/states", runs=200, overrides={"vehicle.alphad_deg": 30})
     res = vnsim.simulate(scn)
     res.summary(); res.save("out/")
+
+A model, channel or trigger from outside the package: ``vnsim.register_model(tag, schema, block)``
+(or an entry point of the group ``vnsim.blocks``), then ``vnsim.check_model(block)``
+(docs/architecture.md).
 """
 
-__all__ = ["ConfigError", "EngineError", "Scenario", "SchemeResult", "SimulationResult", "__version__",
-           "load_result", "load_scenario", "load_sweep", "simulate"]
+__all__ = ["BlockCheckError", "ConfigError", "EngineError", "Scenario", "SchemeResult", "SimulationResult",
+           "__version__", "check_channel", "check_model", "check_trigger", "load_result", "load_scenario", "load_sweep",
+           "register_channel", "register_model", "register_trigger", "simulate"]
 
 #: Where each public name lives. Imported on first use (PEP 562): ``import vnsim`` stays instant,
 #: so the ``vnsim`` command (:mod:`vnsim.__main__`) catches a Ctrl-C during its heavy imports.
 _LAZY = {"ConfigError": "vnsim.config", "EngineError": "vnsim.api", "Scenario": "vnsim.scenario",
          "SchemeResult": "vnsim.api", "SimulationResult": "vnsim.api", "load_scenario": "vnsim.api",
-         "simulate": "vnsim.api", "load_sweep": "vnsim.experiments.sweep", "load_result": "vnsim.results"}
+         "simulate": "vnsim.api", "load_sweep": "vnsim.experiments.sweep", "load_result": "vnsim.results",
+         # extending vnsim with blocks from outside the package (docs/architecture.md)
+         "register_model": "vnsim.registry", "register_channel": "vnsim.registry",
+         "register_trigger": "vnsim.registry", "check_model": "vnsim.checks", "check_channel": "vnsim.checks",
+         "check_trigger": "vnsim.checks", "BlockCheckError": "vnsim.checks"}
 
 
 def _version() -> str:
