@@ -118,6 +118,11 @@ def test_versions_a_bare_tag_is_version_0(plugin):
         vnsim.register_channel("bernoulli-v1", other, k.block)
     with pytest.raises(ValueError, match="name different kinds"):
         vnsim.register_channel("bernoulli-v2", k.schema, k.block)
+    bad = type("Bad", (Strict,), {"__annotations__": {"model": Literal["x-v01"]}, "build": lambda self: None})
+    with pytest.raises(ValueError, match="tag 'x-v01' is not a valid tag .*no leading zeros"):
+        vnsim.register_model("x-v01", bad, k.block)
+    with pytest.raises(TypeError, match="must be a pydantic model"):
+        vnsim.register_model("x", dict, k.block)
 
 
 def test_a_plugin_that_fails_is_named_and_the_rest_works(tmp_path, monkeypatch):
@@ -247,7 +252,10 @@ def test_the_plugin_scenario_runs_bitwise_equal_on_both_engines_and_passes_the_c
     assert a.runs == 6 and a.failed_runs == 0 and a.transmissions > 6
     assert int(a.R_counts.sum()) == a.transmissions
     assert int(a.R_counts[0]) > 0  # the channel loses packets (success 0.7)...
-    assert max(abs(a.final_min[0]), abs(a.final_max[0])) < 0.2  # ...and the loop still converges (x0 = 1)
+    # ...and x(1) stays near the loop's nominal x0 e^{(a − k) t}: the deviation is at most
+    # ∫ e^{−1.5 (1 − s)} (k |e| + |w|) ds <= (k η + M) / 1.5 = 0.06 while |e| <= η (a loss delays by one dt)
+    nominal = math.exp(-1.5)
+    assert max(abs(a.final_min[0] - nominal), abs(a.final_max[0] - nominal)) < 0.07
     for report in (vnsim.check_model(scn.model, scn.channel, scn.triggers),
                    vnsim.check_channel(scn.channel, scn.model, scn.triggers),
                    vnsim.check_trigger(scn.triggers[0], scn.model, scn.channel)):

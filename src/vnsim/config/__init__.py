@@ -1,4 +1,4 @@
-"""Scenario files: TOML → validated, typed config → :class:`vnsim.scenario.Scenario` (docs/semantics.md#user-contract).
+"""Scenario files: TOML → validated config → :class:`vnsim.scenario.Scenario` (docs/semantics.md#user-contract).
 
 Unknown keys, wrong types and out-of-range values are errors; each becomes one
 line naming the key and what is allowed (:class:`ConfigError`). Angles are
@@ -18,9 +18,9 @@ The package, by concern (every name is importable from ``vnsim.config``):
 from vnsim.config.errors import ConfigError, did_you_mean, format_validation_error
 from vnsim.config.files import (bundled_dir, bundled_names, bundled_scenarios, check_limits, parse_toml_text,
                                 read_toml, resolve_scenario)
-from vnsim.config.kinds import (KEY_UNITS, AlphaLVehicle, ChannelKeys, DeepFade, EventTrigger, GEChannel, IdealChannel,
-                                LeaderProfile, LinearVehicle, OutageChannel, PeriodicTrigger, PlatoonVehicle,
-                                SelfTrigger, UnicyclesVehicle, key_doc)
+from vnsim.config.kinds import (KEY_UNITS, AlphaLVehicle, ChannelKeys, DeepFade, EventTrigger, GEChannel,
+                                IdealChannel, LeaderProfile, LinearVehicle, OutageChannel, PeriodicTrigger,
+                                PlatoonVehicle, SelfTrigger, UnicyclesVehicle, key_doc)
 from vnsim.config.primitives import (MAX_ARRAY, MAX_DEPTH, MAX_FILE_BYTES, MAX_RUNS, MAX_STAB_POINTS, MAX_STEPS,
                                      Finite, NonNeg, Pos, Strict)
 from vnsim.config.scenario import (QuantizerSection, ScenarioConfig, ScenarioSection, SDEBBSection,
@@ -29,10 +29,11 @@ from vnsim.config.scenario import (QuantizerSection, ScenarioConfig, ScenarioSec
 #: The former private name, kept for code not yet moved to :class:`Strict` (``experiments/sweep.py``).
 _Strict = Strict
 
-__all__ = ["KEY_UNITS", "MAX_ARRAY", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_RUNS", "MAX_STAB_POINTS", "MAX_STEPS",
-           "AlphaLVehicle", "ChannelKeys", "ConfigError", "DeepFade", "EventTrigger", "Finite", "GEChannel", "IdealChannel",
-           "LeaderProfile", "LinearVehicle", "NonNeg", "OutageChannel", "PeriodicTrigger", "PlatoonVehicle", "Pos",
-           "QuantizerSection", "SDEBBSection", "ScenarioConfig", "ScenarioSection", "SelfTrigger",
-           "StabilitySection", "Strict", "UnicyclesVehicle", "bundled_dir", "bundled_names", "bundled_scenarios",
-           "check_limits", "did_you_mean", "format_validation_error", "key_doc", "load_scenario", "parse_config",
-           "parse_toml_text", "read_config", "read_toml", "resolve_scenario", "scenario_model"]
+__all__ = ["KEY_UNITS", "MAX_ARRAY", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_RUNS", "MAX_STAB_POINTS",
+           "MAX_STEPS", "AlphaLVehicle", "ChannelKeys", "ConfigError", "DeepFade", "EventTrigger", "Finite",
+           "GEChannel", "IdealChannel", "LeaderProfile", "LinearVehicle", "NonNeg", "OutageChannel",
+           "PeriodicTrigger", "PlatoonVehicle", "Pos", "QuantizerSection", "SDEBBSection", "ScenarioConfig",
+           "ScenarioSection", "SelfTrigger", "StabilitySection", "Strict", "UnicyclesVehicle",
+           "bundled_dir", "bundled_names", "bundled_scenarios", "check_limits", "did_you_mean",
+           "format_validation_error", "key_doc", "load_scenario", "parse_config", "parse_toml_text",
+           "read_config", "read_toml", "resolve_scenario", "scenario_model"]

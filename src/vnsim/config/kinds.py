@@ -247,7 +247,8 @@ class PeriodicTrigger(Strict):
         return Periodic(name=self.name, period=self.period)
 
 
-# the shipped kinds (vnsim.registry): the tag is each schema's Literal; the unions below read the registry
+# the shipped kinds (vnsim.registry): the tag is each schema's Literal; vnsim.config.scenario builds its unions
+# from the registry when it validates
 for _family, _schema, _block, _what in (
     ("model", AlphaLVehicle, AlphaL, "reduced α–L model of the leader–follower pair, state (L, α)"),
     ("model", UnicyclesVehicle, TwoUnicycles, "two unicycles (leader and follower poses), α–L controller"),
