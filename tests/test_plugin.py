@@ -262,3 +262,13 @@ def test_the_plugin_scenario_runs_bitwise_equal_on_both_engines_and_passes_the_c
         assert report.schemes == ("TH",) and report.fields > 30
         assert report.stats["TH"].transmissions > 0
     assert sys.modules["vnsim_scalar"].Scalar is type(scn.model)
+
+
+def test_check_model_passes_a_shipped_model_with_the_default_companions():
+    """α–L over Gilbert–Elliott with periodic, event- and self-triggered: the paper's kernel (cached on disk)."""
+    from vnsim.dynamics import AlphaL
+
+    report = vnsim.check_model(AlphaL, horizon=0.2, runs=2)
+    assert report.block == "vnsim.dynamics.alpha_l.AlphaL" and report.schemes == ("P", "ET", "ST")
+    assert report.runs == 2 and all(s.runs == 2 and s.transmissions > 0 for s in report.stats.values())
+    assert "vnsim.dynamics.alpha_l.alpha_l_rhs" in report.functions
