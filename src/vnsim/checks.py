@@ -201,9 +201,17 @@ def _function_violations(fn, component_major: bool) -> list[str]:
 
 
 def _callees(fn) -> list:
-    from vnsim.engine._bind import _code_names, _is_block_function
-
-    return [v for n in sorted(_code_names(fn.__code__)) if _is_block_function(v := fn.__globals__.get(n))]
+    """The plain functions ``fn`` names by a bare global name (what the binding follows and rebinds)."""
+    try:
+        names = {n.id for n in ast.walk(_tree(fn)) if isinstance(n, ast.Name)}
+    except (OSError, TypeError, SyntaxError, UnicodeDecodeError):
+        return []
+    out = []
+    for name in sorted(names):
+        v = fn.__globals__.get(name)
+        if isinstance(v, types.FunctionType) and not v.__module__.startswith(("numpy", "numba", "math")):
+            out.append(v)
+    return out
 
 
 def static_violations(functions) -> list[str]:
