@@ -264,11 +264,28 @@ def test_the_plugin_scenario_runs_bitwise_equal_on_both_engines_and_passes_the_c
     assert sys.modules["vnsim_scalar"].Scalar is type(scn.model)
 
 
+@pytest.mark.slow
 def test_check_model_passes_a_shipped_model_with_the_default_companions():
-    """α–L over Gilbert–Elliott with periodic, event- and self-triggered: the paper's kernel (cached on disk)."""
+    """α–L over Gilbert–Elliott with periodic, event- and self-triggered: the paper's kernel (cached on disk;
+    4 s on an idle machine, mostly loading it)."""
     from vnsim.dynamics import AlphaL
 
     report = vnsim.check_model(AlphaL, horizon=0.2, runs=2)
     assert report.block == "vnsim.dynamics.alpha_l.AlphaL" and report.schemes == ("P", "ET", "ST")
     assert report.runs == 2 and all(s.runs == 2 and s.transmissions > 0 for s in report.stats.values())
     assert "vnsim.dynamics.alpha_l.alpha_l_rhs" in report.functions
+
+
+def test_the_command_line_lists_the_plugin_kinds_and_refuses_them_without_it(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from vnsim.cli import app
+
+    res = CliRunner().invoke(app, ["run", str(SCENARIO), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2 and "vehicle: unknown value 'scalar'" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "out").exists()
+    with installed(tmp_path, monkeypatch):
+        res = CliRunner().invoke(app, ["scenarios", "--kinds"])
+        assert res.exit_code == 0, res.output
+        for text in ('"scalar"', "Scalar", '"bernoulli-v1"', "Bernoulli", '"threshold"', "Threshold", "eta"):
+            assert text in res.output, text
