@@ -14,6 +14,8 @@ from typing import Literal
 
 import numpy as np
 import pytest
+from math import exp
+from numpy import sqrt
 
 import vnsim
 from vnsim import checks, registry
@@ -150,6 +152,7 @@ def _bad_rhs(x, xh, w, p, out):
 def _bad_out(x, p, out):
     m = np.abs(x[0])
     out[0] = np.tanh(m) if m > 1.0 else np.power(m, 2.0) + 2.0 ** -3 + m ** 2
+    out[0] = np.where(0.0 < m < 1.0, sqrt(m), exp(m))
 
 
 def _ok_state(x, p):
@@ -194,7 +197,7 @@ def test_check_model_names_every_broken_rule_with_its_function_and_line():
     with pytest.raises(checks.BlockCheckError) as err:
         vnsim.check_model(Bad())
     lines = str(err.value).splitlines()
-    assert lines[0] == "Bad breaks 6 rule(s) of the block math:"
+    assert lines[0] == "Bad breaks 9 rule(s) of the block math:"
     where = {fn: f"test_plugin.{fn.__name__} ({__file__}:" for fn in (_bad_rhs, _bad_out)}
     want = [
         (_bad_rhs, "if x[0] > 0.0", "`if` on a value of the state (x)"),
@@ -203,6 +206,9 @@ def test_check_model_names_every_broken_rule_with_its_function_and_line():
         (_bad_rhs, "np.hypot", "math.exp: not bound"),
         (_bad_out, "np.tanh", "`x if c else y` on a value of the state (m)"),
         (_bad_out, "np.tanh", "np.tanh: NumPy's and numba's bits differ"),
+        (_bad_out, "0.0 < m < 1.0", "a chained comparison `a < x < b`"),
+        (_bad_out, "0.0 < m < 1.0", "sqrt: a NumPy function imported by name is not bound"),
+        (_bad_out, "0.0 < m < 1.0", "exp: math's function imported by name is not bound"),
     ]
     for fn, text, msg in want:
         assert any(s.strip().startswith(f"{where[fn]}{_line(fn, text)}): {msg}") for s in lines[1:]), (text, msg)

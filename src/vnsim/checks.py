@@ -173,6 +173,16 @@ def _function_violations(fn, component_major: bool) -> list[str]:
         elif component_major and isinstance(n, ast.UnaryOp) and isinstance(n.op, ast.Not) \
                 and _value_names(n.operand) & tainted:
             what = "`not` on a value of the state: use `~` on a comparison, or np.where"
+        elif component_major and isinstance(n, ast.Compare) and len(n.ops) > 1 and _value_names(n) & tainted:
+            what = "a chained comparison `a < x < b` is an `and` on values of the state: write (a < x) & (x < b)"
+        elif isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load) and n.id not in tainted:
+            v = g.get(n.id)
+            home = getattr(v, "__module__", None) or ""
+            if isinstance(v, np.ufunc) or (callable(v) and not isinstance(v, type) and home.startswith("numpy")):
+                what = (f"{n.id}: a NumPy function imported by name is not bound (the binding replaces the "
+                        f"global np only); write np.{getattr(v, '__name__', n.id)}")
+            elif callable(v) and home == "math" and n.id not in EXACT_MATH:
+                what = f"{n.id}: math's function imported by name is not bound (the C library's bits); use np"
         elif isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow):
             exact_square = isinstance(n.right, ast.Constant) and n.right.value in (2, 2.0)
             if not (exact_square or _power_of_two(n.left)):
