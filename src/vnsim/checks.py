@@ -8,14 +8,15 @@ Two checks (docs/architecture.md, "Adding a model, a channel, a trigger"):
 
    * component-major functions (a model's math, a trigger's ``fires``: arrays over paths in
      the reference engine) branch with ``np.where``, never with ``if``, ``while``, ``x if c
-     else y``, ``and``/``or``/``not`` on a value that depends on the state (a test on the
-     constants ``p``/``tp``, on ``len(v)`` or ``v.shape`` is fine);
+     else y``, ``and``/``or``/``not`` or a chained comparison ``a < x < b`` on a value that depends
+     on the state (a test on the constants ``p``/``tp``, on ``len(v)`` or ``v.shape`` is fine);
    * no ``hypot`` (write ``np.sqrt(x * x + y * y)``), no ``math.<function>`` (not bound: the
      C library's bits), no NumPy transcendental outside vnsim's own (:data:`ELEMENTARY`: ``sin``,
      ``cos``, ``arctan2``, ``exp``, ``expm1``, ``log``, ``log1p``, ``power``);
    * no ``**`` except ``x ** 2`` and an exact power of two (``2.0 ** -k``): write ``np.power``;
    * a helper is called by its bare name (``helper(x)``, not ``module.helper(x)``) and is not
-     a default argument: the binding replaces only bare global names.
+     a default argument: the binding replaces only bare global names; NumPy is reached as ``np.f``
+     (``from numpy import f`` and ``from math import f`` escape the binding).
 
 2. **Both engines, bit for bit** (:func:`compare_engines`): a short scenario with the block
    runs through ``engine="reference"`` and ``engine="fast"``, and every field of the two
