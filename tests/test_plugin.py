@@ -95,6 +95,8 @@ def test_a_kind_registered_after_import_is_read_by_the_next_validation():
             parse_config({**doc, "trigger": [{"name": "a", "kind": "late", "perod": 1.0}]})
     with pytest.raises(ConfigError, match="unknown value 'late'"):  # gone with the with block
         parse_config(doc)
+    with pytest.raises(TypeError, match=r"ScenarioConfig.model_validate\(dict\) or vnsim.config.parse_config"):
+        vnsim.config.ScenarioConfig(**doc)  # its fields are the registry's unions only when it validates
 
 
 def test_without_the_plugin_its_tags_are_unknown():
