@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from vnsim.experiments.sweep import run_task
+from vnsim.sweep import run_task
 
 #: A point index: its tasks raise (``VNSIM_TEST_FAIL_POINT`` names the task data's alphad_deg).
 FAIL_ENV = "VNSIM_TEST_FAIL_ALPHAD"

@@ -139,7 +139,7 @@ def test_case4_flipped_bit_in_a_fragment_is_detected_and_recomputed(tmp_path):
     import numpy as np
     import pandas as pd
 
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
 
     f, ts = _small_sweep(tmp_path)
     spec = sw.read_sweep(f, engine="reference")
@@ -163,7 +163,7 @@ def test_case4_consistent_zip_with_changed_content_fails_the_sha256(tmp_path):
     """A fragment rewritten with a valid zip (CRCs right) but one count changed: only the digest sees it."""
     import numpy as np
 
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
 
     f, ts = _small_sweep(tmp_path)
     spec = sw.read_sweep(f, engine="reference")
@@ -188,7 +188,7 @@ def test_case4_loading_a_sweep_directory_executes_no_code(tmp_path):
 
     import numpy as np
 
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
 
     f, ts = _small_sweep(tmp_path)
     spec = sw.read_sweep(f, engine="reference")
@@ -248,7 +248,7 @@ DRIVER = """
 import sys
 sys.path.insert(0, {tests!r})
 import sweep_faults
-from vnsim.experiments import sweep as sw
+from vnsim import sweep as sw
 spec = sw.read_sweep({sweep!r}, engine="reference")
 sw.run_sweep(spec, {out!r}, executor={executor!r}, workers=2, task_fn=sweep_faults.sleepy_task)
 """
@@ -526,11 +526,11 @@ def test_case5_disk_full_leaves_sweep_json_failed_with_the_reason(tmp_path, monk
     import errno
 
     from vnsim import results
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
 
     f, ts = _small_sweep(tmp_path)
     spec = sw.read_sweep(f, engine="reference")
-    real, calls = results._atomic_write, []
+    real, calls = results.atomic_write, []
 
     def full(path, write):
         calls.append(path)
@@ -538,20 +538,20 @@ def test_case5_disk_full_leaves_sweep_json_failed_with_the_reason(tmp_path, monk
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(path, write)
 
-    monkeypatch.setattr(results, "_atomic_write", full)
+    monkeypatch.setattr(results, "atomic_write", full)
     with pytest.raises(OSError):
         sw.run_sweep(spec, tmp_path / "out", executor="serial")
     doc = json.loads((tmp_path / "out" / "sweep.json").read_text())
     assert doc["status"] == "failed" and "No space left on device" in doc["reason"]
     assert len(doc["points"]) == len(spec.points)  # still the whole document: a rerun resumes it
-    monkeypatch.setattr(results, "_atomic_write", real)
+    monkeypatch.setattr(results, "atomic_write", real)
     again = sw.run_sweep(spec, tmp_path / "out", executor="serial", resume=True)
     assert again.status == "complete" and again.reused == len(spec.tasks)
 
 
 def test_case5_ctrl_c_before_the_first_task_ends_interrupted(tmp_path):
     from vnsim import interrupts
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
 
     f, ts = _small_sweep(tmp_path)
     spec = sw.read_sweep(f, engine="reference")
@@ -680,7 +680,7 @@ def fuzz_dir(tmp_path_factory):
 @given(text=sweep_files())
 def test_every_generated_sweep_file_plans_or_is_refused_in_one_line(text, fuzz_dir):
     from vnsim.config import ConfigError
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
 
     f = fuzz_dir / "s.toml"
     f.write_text(text)

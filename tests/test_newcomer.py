@@ -415,7 +415,7 @@ def test_reproduce_cached_simulation_reports_progress(tmp_path, capsys, monkeypa
 
 
 def test_sweep_set_applies_to_the_base_and_refuses_an_axis(tmp_path):
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
 
     base = _write(tmp_path, SMALL, "base.toml")
     f = _write(tmp_path, f'[sweep]\nbase = "{base}"\n[[axis]]\nkey = "vehicle.alphad_deg"\nvalues = [0.0, 10.0]\n',

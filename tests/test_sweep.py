@@ -24,7 +24,7 @@ import sweep_faults
 import vnsim
 from helpers import small_scenario_toml, stats_differences
 from vnsim import cli
-from vnsim.experiments import sweep as sw
+from vnsim import sweep as sw
 from vnsim.resultdir import DirLock
 
 runner = CliRunner()
@@ -65,7 +65,7 @@ def reference_sweep(tmp_path_factory):
 @pytest.fixture
 def serial_cli(monkeypatch):
     """``vnsim sweep`` in this process: the local pool replaced by the serial executor (no spawning)."""
-    monkeypatch.setattr(sw, "_LocalExecutor", lambda n: sw._SerialExecutor())
+    monkeypatch.setattr(sw.driver, "LocalExecutor", lambda n: sw.SerialExecutor())
 
 
 def results(out) -> pd.DataFrame:
@@ -296,7 +296,7 @@ def test_bad_out_refused(tmp_path, serial_cli):
 def test_failing_task_reported_with_its_point_sweep_continues(reference_sweep, tmp_path, serial_cli, monkeypatch):
     _, out_ref = reference_sweep
     monkeypatch.setenv(sweep_faults.FAIL_ENV, "30")
-    monkeypatch.setattr(sw, "run_task", sweep_faults.failing_task)
+    monkeypatch.setattr(sw.driver, "run_task", sweep_faults.failing_task)
     f = make(tmp_path)
     out = tmp_path / "out"
     res = sweep_cli(f, out)
@@ -313,7 +313,7 @@ def test_failing_task_reported_with_its_point_sweep_continues(reference_sweep, t
     ref = results(out_ref)
     pd.testing.assert_frame_equal(results(out), ref[ref["point"] < 2].reset_index(drop=True))
     # fixed, the rerun computes only the failed tasks
-    monkeypatch.setattr(sw, "run_task", sweep_faults.run_task)
+    monkeypatch.setattr(sw.driver, "run_task", sweep_faults.run_task)
     res = sweep_cli(f, out)
     assert res.exit_code == 0 and "6 tasks reused, 6 computed, 0 failed" in res.output
     pd.testing.assert_frame_equal(results(out), ref)
@@ -328,7 +328,7 @@ def test_fragment_write_error_exit_1_finished_fragments_kept(tmp_path, serial_cl
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return real(*a, **k)
 
-    monkeypatch.setattr(sw, "write_fragment", full)
+    monkeypatch.setattr(sw.driver, "write_fragment", full)
     f = make(tmp_path)
     res = sweep_cli(f, tmp_path / "out")
     assert res.exit_code == 1
@@ -337,7 +337,7 @@ def test_fragment_write_error_exit_1_finished_fragments_kept(tmp_path, serial_cl
     assert "Traceback" not in res.output
     assert len(list((tmp_path / "out" / "fragments").glob("*.npz"))) == 3
     assert not list((tmp_path / "out").rglob(".*.tmp*"))
-    monkeypatch.setattr(sw, "write_fragment", real)
+    monkeypatch.setattr(sw.driver, "write_fragment", real)
     res = sweep_cli(f, tmp_path / "out")
     assert res.exit_code == 0 and "3 tasks reused, 9 computed" in res.output
 

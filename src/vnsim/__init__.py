@@ -15,7 +15,7 @@ __all__ = ["ConfigError", "EngineError", "Scenario", "SchemeResult", "Simulation
 #: so the ``vnsim`` command (:mod:`vnsim.__main__`) catches a Ctrl-C during its heavy imports.
 _LAZY = {"ConfigError": "vnsim.config", "EngineError": "vnsim.api", "Scenario": "vnsim.scenario",
          "SchemeResult": "vnsim.api", "SimulationResult": "vnsim.api", "load_scenario": "vnsim.api",
-         "simulate": "vnsim.api", "load_sweep": "vnsim.experiments.sweep", "load_result": "vnsim.results"}
+         "simulate": "vnsim.api", "load_sweep": "vnsim.sweep", "load_result": "vnsim.results"}
 
 
 def _version() -> str:

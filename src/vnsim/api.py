@@ -306,7 +306,7 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
 
 
 # --- results --------------------------------------------------------------------------------------
-def _flat_row(doc: dict) -> dict:
+def flat_row(doc: dict) -> dict:
     """One scheme's summary as flat scalar columns (see :meth:`SimulationResult.to_pandas`)."""
     row: dict = {}
 
@@ -446,7 +446,7 @@ class SimulationResult(Mapping):
         """
         import pandas as pd
 
-        rows = {name: _flat_row(doc) for name, doc in self.summary()["schemes"].items()}
+        rows = {name: flat_row(doc) for name, doc in self.summary()["schemes"].items()}
         df = pd.DataFrame.from_dict(rows, orient="index")
         df.index.name = "scheme"
         df.attrs["units"] = _frame_units(df.columns, self.scenario.model)

@@ -427,7 +427,7 @@ def sweep(
     the same command to continue).
     """
     from vnsim import interrupts
-    from vnsim.experiments import sweep as sw
+    from vnsim import sweep as sw
     from vnsim.resultdir import OutDirError
 
     if executor not in sw.EXECUTORS:

@@ -212,7 +212,7 @@ def _asdict(obj):
     return {k: (_asdict(v) if is_dataclass(v) else v) for k, v in asdict(obj).items()} if is_dataclass(obj) else obj
 
 
-def _atomic_write(path: Path, write):
+def atomic_write(path: Path, write):
     """``write(tmp)`` then rename onto ``path``; the temporary file never outlives a failure."""
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
@@ -224,7 +224,7 @@ def _atomic_write(path: Path, write):
 
 
 def write_json(path: Path, doc: dict):
-    _atomic_write(path, lambda p: p.write_text(json.dumps(_clean(doc), indent=2) + "\n"))
+    atomic_write(path, lambda p: p.write_text(json.dumps(_clean(doc), indent=2) + "\n"))
 
 
 def _write_parquet(path: Path, columns: dict, metadata: dict | None = None, units: dict | None = None):
@@ -239,7 +239,7 @@ def _write_parquet(path: Path, columns: dict, metadata: dict | None = None, unit
                                      metadata=table.schema.metadata))
     if metadata:
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
-    _atomic_write(path, lambda p: pq.write_table(table, p))
+    atomic_write(path, lambda p: pq.write_table(table, p))
 
 
 def _file_unit(u: str) -> str:
@@ -399,7 +399,7 @@ def write_stats(path: Path, stats: dict[str, SchemeStats], run_id: str) -> None:
         with open(p, "wb") as fh:  # a file object: np.savez would add ".npz" to a bare name
             np.savez(fh, header=header, **{f"a{i}": a for i, a in enumerate(arrays)})
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def read_stats(path: Path) -> tuple[dict[str, SchemeStats], str]:
@@ -457,7 +457,7 @@ def write_summary_png(out, res, dpi: int = 150) -> Path:
     from vnsim.plotting.style import rc_context
 
     with rc_context():
-        _atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, format="png"))
+        atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, format="png"))
     return path
 
 

@@ -16,7 +16,7 @@ Steps (one rich console line each, with its wall time):
 ``--quick`` keeps the horizon at 10 s and every α_d, with 8 runs, 3-point sweeps
 and a coarser SD-EBB grid.
 
-Every simulation goes through :func:`vnsim.experiments.sweep.simulate_cached`: its blocks of
+Every simulation goes through :func:`vnsim.sweep.simulate_cached`: its blocks of
 paths are kept in ``DIR/.vnsim-cache`` as they finish, so ``vnsim reproduce --out DIR`` run
 again after an interruption continues where it stopped (the cache is removed at the end).
 """
@@ -102,11 +102,11 @@ def _block_progress(scn, engine: str, cache, block: int = 50):
     import threading
 
     from vnsim.api import choose_engine
-    from vnsim.experiments.sweep import _fragment_path, scenario_key
+    from vnsim.sweep import fragment_path, scenario_key
     from vnsim.progress import PlainProgress
 
     _, used = choose_engine(scn, engine)
-    paths = [_fragment_path(Path(cache), scenario_key(scn, t, a, min(a + block, scn.runs), used))
+    paths = [fragment_path(Path(cache), scenario_key(scn, t, a, min(a + block, scn.runs), used))
              for t in scn.triggers for a in range(0, scn.runs, block)]
     done0 = sum(p.exists() for p in paths)
     prog = PlainProgress(f"{scn.name}: blocks of {block} paths", len(paths), done=done0)
@@ -135,7 +135,7 @@ def _config_key(cfg) -> str:
 
 def _simulate(scn, engine: str, cache=None):
     if cache is not None:  # every block of paths kept in ``cache``: a rerun after a stop continues
-        from vnsim.experiments.sweep import simulate_cached
+        from vnsim.sweep import simulate_cached
 
         with _block_progress(scn, engine, cache):
             return simulate_cached(scn, engine, cache)
@@ -269,7 +269,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     figs, data = out / "figures", out / "data"
     figs.mkdir(parents=True, exist_ok=True)
     plan = Plan.make(runs, quick)
-    # finished blocks of paths of every simulation (vnsim.experiments.sweep.simulate_cached): a
+    # finished blocks of paths of every simulation (vnsim.sweep.simulate_cached): a
     # reproduction stopped by Ctrl-C, SIGTERM or kill -9 and started again continues where it
     # stopped; removed once the report is written
     cache = out / ".vnsim-cache"
