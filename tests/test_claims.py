@@ -517,3 +517,52 @@ def test_et_scaling_notes_explain_the_units_and_set_the_weighted_rule_beside():
     assert "11 m" in notes[1] and "metres and radians" in notes[1] and "0: 80%" not in notes[1]
     assert "0°: 80%" in notes[1] and f"{np.log(2) / 3:.3g} s" in notes[1]
     assert "rate 1.9 → 9 /s" in notes[2] and "weights = [0.0, 1.0]" in notes[2]
+
+
+# --- the report text is unchanged by the move to Rule objects -------------------------------------------
+GOLDEN = __import__("pathlib").Path(__file__).parent / "data" / "claims_report_golden.json"
+
+
+def claims_report_document() -> str:
+    """Everything the claims report (``claims.json``, ``report.md``) takes from the claims module, for a fixed set
+    of synthetic inputs (every case above), as JSON text: the verdict rows, the findings, C8 from robot
+    summaries, the rules, their histories, statements and the trade-off notes."""
+    import json
+
+    cases = {"holding": holding_inputs()}
+    for mutate, _, _ in CASES:
+        inp = holding_inputs()
+        mutate(inp)
+        cases[mutate.__name__] = inp
+    missing = holding_inputs()
+    missing["deep_fade"], missing["alphad"] = {}, {}
+    cases["missing"] = missing
+    doc = {"claims": {k: [c.to_dict() for c in C.evaluate_claims(v, ST, "ET")] for k, v in cases.items()}}
+    findings = {**holding_inputs(), **_floor(2.165, 0.532)}
+    findings["arguments"].update(_c0(0.2247)["arguments"])
+    partly = {**holding_inputs(), **_floor(2.9, 0.532)}
+    partly["arguments"].update(_c0(0.0419)["arguments"])
+    doc["findings"] = {k: [c.to_dict() for c in C.evaluate_findings(v, ST, "ET")]
+                       for k, v in (("fails", findings), ("partly", partly), ("none", holding_inputs()))}
+    rng = np.random.default_rng(0)
+    runs = [_robot_summary(k, et=(1.0, 40.0 * np.exp(0.1 * rng.standard_normal()), 49),
+                           st=(1.5, 1.3 * np.exp(0.05 * rng.standard_normal()), 2)) for k in range(5)]
+    doc["c8"] = [C.claim_c8(x).to_dict() for x in (None, _robot_summary(0), runs, runs[:4],
+                                                    {"claims": {"C8": {"verdict": "holds", "measured": "m"}}},
+                                                    [{"claims": {"C8": {"verdict": "partly"}}}])]
+    doc["rules"], doc["finding_rules"] = C.RULES, C.FINDING_RULES
+    doc["rule_history"] = {k: C.rule_history(k) for k in C.RULE_HISTORY}
+    doc["rule_fixed"] = {k: C.rule_fixed(k) for k in C.RULE_HISTORY}
+    doc["first_table"], doc["all_runs"] = C.FIRST_TABLE, C.ALL_RUNS
+    doc["statements"], doc["figures"] = C.STATEMENTS, C.FIGURES
+    pts = [_pt(0.04, 2.1, 3.0, 0.2), _pt(0.1591, 2.0, 5.0, 0.3), _pt(0.64, 1.0, 12.3, 2.0, failed=41, err_all=40.0),
+           _pt(0.64, 1.2, 6.0, 0.5, bound="antenna")]
+    doc["tradeoff_notes"] = C.tradeoff_notes(pts)
+    return json.dumps(doc, ensure_ascii=False, indent=1) + "\n"
+
+
+def test_claims_report_text_is_unchanged():
+    """The report's claims part, byte for byte, as the claims module gave it before the rules became
+    :class:`Rule` objects (``tests/data/claims_report_golden.json`` was written by
+    :func:`claims_report_document` with ``vnsim/experiments/claims.py`` of commit 116695d, the last one with it)."""
+    assert claims_report_document() == GOLDEN.read_text(encoding="utf-8")
