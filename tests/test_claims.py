@@ -520,7 +520,7 @@ def test_et_scaling_notes_explain_the_units_and_set_the_weighted_rule_beside():
 
 
 # --- the report text is unchanged by the move to Rule objects -------------------------------------------
-GOLDEN = __import__("pathlib").Path(__file__).parent / "data" / "claims_report_golden.json"
+GOLDEN = __import__("pathlib").Path(__file__).parent / "data" / "claims_report_golden.json.gz"
 
 
 def claims_report_document() -> str:
@@ -564,5 +564,8 @@ def claims_report_document() -> str:
 def test_claims_report_text_is_unchanged():
     """The report's claims part, byte for byte, as the claims module gave it before the rules became
     :class:`Rule` objects (``tests/data/claims_report_golden.json`` was written by
-    :func:`claims_report_document` with ``vnsim/experiments/claims.py`` of commit 116695d, the last one with it)."""
-    assert claims_report_document() == GOLDEN.read_text(encoding="utf-8")
+    :func:`claims_report_document` with ``vnsim/experiments/claims.py`` of commit 116695d, the last one with it;
+    gzip'd: its rows repeat each rule's text)."""
+    import gzip
+
+    assert claims_report_document() == gzip.decompress(GOLDEN.read_bytes()).decode("utf-8")
