@@ -7,7 +7,7 @@ import copy
 import numpy as np
 import pytest
 
-from vnsim.experiments import claims as C
+from vnsim.experiments.reproduce import claims as C
 
 ST = ("ST-sdebb", "ST-markov")
 ALPHAS = ("0", "10", "20", "30", "40", "50")
@@ -569,3 +569,22 @@ def test_claims_report_text_is_unchanged():
     import gzip
 
     assert claims_report_document() == gzip.decompress(GOLDEN.read_bytes()).decode("utf-8")
+
+
+def test_each_rule_object_gives_rows_with_its_own_text():
+    """Rule(id, statement, rule_text, evaluate): a rule's rows carry its id, statement and text, and the views
+    RULES / FINDING_RULES / STATEMENTS are those of the objects."""
+    inp = {**holding_inputs(), **_floor(2.9, 3.0), "robots": [_robot_summary(k) for k in range(5)]}
+    inp["arguments"].update(_c0(0.0419)["arguments"])
+    sch = inp["arguments"]["c0"]["schemes"]
+    sch["ST-sdebb"] = sch["ST-markov"]
+    for a in C.T1_ALPHAD:  # T1 "relatively close": ET's mean interval within 2x of ST's 0.065 s
+        inp["alphad"][a]["ET"]["interval_mean"] = 0.1
+    for r in (*C.PAPER_RULES, C.RULE_C8, *C.FINDINGS):
+        rows = r.evaluate(inp, ST, "ET")
+        n = {"C6": 3, "C8": 1, "A1": 1}.get(r.id, 2)
+        assert len(rows) == n, r.id
+        assert {(x.id, x.statement, x.rule, x.figure) for x in rows} == {(r.id, r.statement, r.rule_text, r.figure)}
+        assert {x.verdict for x in rows} == {C.HOLDS}, (r.id, [x.why for x in rows])
+        assert (C.RULES | C.FINDING_RULES)[r.id] == r.rule_text and C.RULE_HISTORY[r.id] == list(r.history)
+    assert list(C.RULES) == ["C1", "C2", "C3", "C4", "C5", "C6", "C8", "C7"]  # the report's order, kept

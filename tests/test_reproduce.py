@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from vnsim.cli import app
-from vnsim.experiments import claims as C
+from vnsim.experiments.reproduce import claims as C
 
 # one worker computes the module's reproduction fixture (``pytest -n auto --dist loadgroup``)
 pytestmark = pytest.mark.xdist_group("reproduce")
@@ -182,7 +182,7 @@ def test_c0_argument_by_hand(states):
         assert d["T_x0"] == pytest.approx(np.log(1 + (1 - g) / g) / 3.0, rel=1e-9)
     assert a["schemes"]["ST-markov"]["T_x0"] == pytest.approx(0.225, abs=1e-3)
     assert a["schemes"]["ST-sdebb"]["T_x0"] == pytest.approx(1.61, abs=5e-3)
-    from vnsim.experiments.claims import claim_a2
+    from vnsim.experiments.reproduce.claims import claim_a2
 
     assert {claim_a2({"arguments": {"c0": a}}, st).verdict for st in G} == {C.FAILS}
 

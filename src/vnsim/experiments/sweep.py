@@ -14,4 +14,4 @@ from vnsim.sweep import (  # noqa: F401 - re-exported for old imports
     sweep_doc, write_fragment, write_outputs,
 )
 
-from vnsim.sweep import __all__  # noqa: E402, F401 - the same list
+from vnsim.sweep import __all__  # noqa: F401 - the same list

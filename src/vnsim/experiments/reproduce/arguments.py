@@ -3,7 +3,7 @@
 Nothing here is typed in: every number comes from the scenario's blocks (the
 channel's ``R̄``, the SD-EBB ``h, γ``, the model's ``L_x``, the triggers'
 ``L_e, ρ, c``), so a scenario with other constants gives other numbers. The
-verdict rules are in :mod:`vnsim.experiments.claims` (``FINDING_RULES``).
+verdict rules are in :mod:`vnsim.experiments.reproduce.claims` (``FINDING_RULES``).
 
 A1 (docs/decisions.md#lemma1-floor). ``R ≤ R̄`` packets, so ``E[2^{−R}] ≥ 2^{−R̄}`` for *any*
 channel. Lemma 1's ``G_sdebb = e^{−hγ}(1 + hγ)`` can therefore bound

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vnsim.experiments import claims as C
+from vnsim.experiments.reproduce import claims as C
 from vnsim.metrics import SchemeStats, interval_bin
 from vnsim.records import SamplePaths, Transmissions
 
@@ -34,7 +34,7 @@ class RunMetrics:
     final_dev_alpha_deg: list = field(default_factory=list)
     excursion_deg: list = field(default_factory=list)
     cell_halfwidth_max_deg: list = field(default_factory=list)
-    #: over every run, failed ones included (:data:`vnsim.experiments.claims.ALL_RUNS`): one entry per run
+    #: over every run, failed ones included (:data:`vnsim.experiments.reproduce.claims.ALL_RUNS`): one entry per run
     all_err_L: list = field(default_factory=list)
     all_err_alpha_deg: list = field(default_factory=list)
     all_n_intervals: list = field(default_factory=list)
@@ -46,7 +46,7 @@ def held_error(t, v, target, horizon) -> float:
     """``(1/T)∫₀ᵀ |v − target| dt`` (trapezoid on the grid, as the engines) with ``v`` held at its last finite value.
 
     A failed path's rows after its failure hold the state it failed in (or NaN); either way the
-    error from then on is the one it had when it failed (:data:`vnsim.experiments.claims.ALL_RUNS`).
+    error from then on is the one it had when it failed (:data:`vnsim.experiments.reproduce.claims.ALL_RUNS`).
     """
     v = np.asarray(v, float)
     ok = np.isfinite(v)
@@ -112,7 +112,7 @@ def slim(stats: SchemeStats, keep: int | None = 1, stride: int = 1) -> SchemeSta
 
 
 def scheme_inputs(stats: SchemeStats, rm: RunMetrics | None) -> dict:
-    """The per-scheme entry of the claims' ``alphad`` inputs (see :mod:`vnsim.experiments.claims`)."""
+    """The per-scheme entry of the claims' ``alphad`` inputs (see :mod:`vnsim.experiments.reproduce.claims`)."""
     err, ci = stats.tracking_error()
     d = {
         "runs": stats.runs, "failed": stats.failed_runs,

@@ -10,7 +10,7 @@ Steps (one rich console line each, with its wall time):
 4. the SD-EBB check on a grid of (L, α) (no simulation of the loop);
 5. the trade-off sweep: the states scenario with the margin c (ST), σ (ET) and the period varied,
    and ET's σ values once more with ``[quantizer] bound = "antenna"`` (docs/decisions.md#antenna-bound);
-6. claims C1–C7 (:mod:`vnsim.experiments.claims`), C8 from every ``DIR/robots/**/robots_summary.json`` (one per seed);
+6. claims C1–C7 (:mod:`vnsim.experiments.reproduce.claims`), C8 from every ``DIR/robots/**/robots_summary.json`` (one per seed);
 7. ``report.md``, ``report.html`` (self-contained), ``claims.json``.
 
 ``--quick`` keeps the horizon at 10 s and every α_d, with 8 runs, 3-point sweeps
@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from vnsim.config import read_config, resolve_scenario
-from vnsim.experiments import claims as C
+from vnsim.experiments.reproduce import claims as C
 from vnsim.experiments.reproduce import arguments as A
 from vnsim.experiments.reproduce import data as D
 from vnsim.experiments.reproduce import sdebb_check as SC
@@ -219,7 +219,7 @@ def _tradeoff_points(scn, meta, engine: str, bound: str = "none", cache=None):
 
     A trigger with failed runs is simulated once more with every path kept (same seed and paths,
     so the same runs: the failure count is checked) to get the all-runs error
-    (:data:`vnsim.experiments.claims.ALL_RUNS`); the others need no trajectories.
+    (:data:`vnsim.experiments.reproduce.claims.ALL_RUNS`); the others need no trajectories.
     """
     stats, used = _simulate(scn, engine, cache)
     points = []

@@ -245,9 +245,9 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         rows.append([c["id"], c["scheme"], c["statement"], c["measured"], Verdict(c["verdict"]),
                      c["why"]])
     B.append(("table", ["id", "scheme", "the paper says", "we measure (95% CI)", "verdict", "why"], rows))
-    B.append(("p", "**Rules** — applied by `vnsim.experiments.claims` (a pure function of the statistics, tested "
-                   "on synthetic data where each claim must hold and must fail). ST = each self-triggered variant in "
-                   "turn. Not every rule was fixed before a result was seen: each rule's history says when each "
+    B.append(("p", "**Rules** — applied by `vnsim.experiments.reproduce.claims` (a pure function of the "
+                   "statistics, tested on synthetic data where each claim must hold and must fail). ST = each "
+                   "self-triggered variant in turn. Not every rule was fixed before a result was seen: each rule's history says when each "
                    "version was written and whether a claims table existed then (the first one: "
                    f"{doc.get('first_table', 'cbd5ab0')})."))
     hist = doc.get("rule_history", {})

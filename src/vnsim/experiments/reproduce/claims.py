@@ -1,13 +1,19 @@
-"""The paper's claims C1–C7 (docs/claims.md#claims) as verdicts computed from statistics, and the findings A1, A2, T1.
+"""The paper's claims C1–C8 (docs/claims.md#claims) as :class:`Rule` objects, and the findings A1, A2, T1.
 
-Everything here is a pure function of plain numbers (a JSON-able dict built by
-:func:`vnsim.experiments.reproduce.data.claim_inputs`), so it can be tested on
-synthetic statistics. Each rule is the text in :data:`RULES` and the code right
-below it — change both together, never one to make a claim pass. Not every rule
-was fixed before a result was seen: :data:`RULE_HISTORY` gives, per rule, the
-commit and date of each version and whether a claims table had been generated
-before it (the first one was, in the README, on 2026-12-13 at 22:58, commit
+Each rule is one :class:`Rule`: its id, the paper's statement, the rule text the report prints,
+the function that applies it and the rule's history, written right below the code that evaluates
+it — change the text and the code together, never one to make a claim pass. Everything here is a
+pure function of plain numbers (a JSON-able dict built by
+:func:`vnsim.experiments.reproduce.data.claim_inputs`), so it can be tested on synthetic
+statistics. Not every rule was fixed before a result was seen: each rule's ``history`` (and
+:data:`RULE_HISTORY`) gives the commit and date of each version and whether a claims table had
+been generated before it (the first one was, in the README, on 2026-12-13 at 22:58, commit
 cbd5ab0); the report prints it beside the rule.
+
+:data:`RULES`, :data:`FINDING_RULES`, :data:`STATEMENTS`, :data:`FIGURES` and :data:`RULE_HISTORY`
+are views of the rule objects (the dicts ``claims.json`` and the report read), built at the end.
+This module was ``vnsim.experiments.claims`` before; the report it feeds is byte for byte the
+same (``tests/test_claims.py::test_claims_report_text_is_unchanged``).
 
 Input layout (``inputs``)
 -------------------------
@@ -35,6 +41,7 @@ scheme's designed first interval; with it C3 and ST's part of C6 can be "by cons
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -78,94 +85,33 @@ ALL_RUNS = ("all runs: a failed run counts with what it did up to its failure ti
             "error integral), and its |x − x^d| held at the value it had when it failed until the end of "
             "the horizon — the last measured cost of a run that lost the link, not a bound on it")
 
-RULES = {
-    "C1": (f"Per run, converged = max |L − L_d| ≤ {C1_TOL_L} m and max |α − α_d| ≤ {C1_TOL_ALPHA_DEG}° over the "
-           f"last {C1_WINDOW_S:g} s (a failed run has not converged). Measured: fraction converged, Wilson 95% CI. "
-           "holds: every run converged (the max/min envelopes reach the set-point); partly: ≥ 90%; "
-           "does not hold: < 90%."),
-    "C2": (f"Per run, ratio = mean T_k of intervals starting in [{C2_LATE_S:g} s, end) / mean T_k of intervals "
-           f"starting in [0, {C2_EARLY_S:g} s). Measured: mean ratio over surviving runs, normal 95% CI (a run "
-           "that failed has no late intervals: it is counted beside the ratio). "
-           f"holds: CI lower bound ≥ 1.25 (intervals grow by ≥ 25%); partly: lower bound ≥ {C2_MIN_GROWTH:g} "
-           f"(≥ {C2_MIN_GROWTH - 1:.0%} growth); does not hold: otherwise (growth under {C2_MIN_GROWTH - 1:.0%} is "
-           "not growth)."),
-    "C3": ("Ratio = min over α_d = 0°..50° of (ST T_min / ET T_min) at that α_d (minima have no CI; the number "
-           "of pooled intervals is given). by construction: at every α_d ST's T_min is within "
-           f"{CONSTRUCTION_RTOL:.0%} of T(x(0)) of the design (the interval c was calibrated to give, docs/decisions.md#calibrated-c) "
-           "and ET's T_min is the event-check grid dt — the ratio is then T(x(0))/dt, fixed before any run. "
-           "Otherwise holds: ratio ≥ 20; partly: ≥ 5; does not hold: < 5."),
-    "C4": (f"For each α_d = 0°..50° and each of L and α, the ST/ET tracking-error ratio r with a delta-method "
-           f"CI on log r. equivalent (TOST, margin ±log {C4_MARGIN:g}): the 90% CI of r lies inside "
-           f"[{1 / C4_MARGIN:g}, {C4_MARGIN:g}] (both one-sided tests reject at 5%); ST-better: not equivalent and the "
-           "95% CI of r lies below 1; ST-worse: not equivalent and it lies above 1; undecided: otherwise (no "
-           "difference detected is not equivalence). holds: all 12 pairs equivalent; does not hold: any pair "
-           "ST-worse; partly: otherwise. Measured: the ratio (delta-method 95% CI) of the pair farthest from 1. "
-           "Errors are over surviving runs (the paper's footnote); where a scheme has failed runs the same rule "
-           "is also applied to the all-runs errors and a different outcome is stated."),
-    "C5": (f"ST mean interval T̄ at α_d = 20°, 30°, 40°, 50° (95% CI over runs). drop = 1 − T̄(50°)/T̄(20°) with a "
-           f"delta-method 95% CI; margin: a drop counts as a decrease when its CI lower bound is ≥ {C5_MARGIN:.0%} "
-           f"(our margin, 5% of the mean interval). holds: T̄ strictly decreasing over 20°→30°→40°→50° and the "
-           f"drop's CI lower bound ≥ {C5_MARGIN:.0%}; partly: the drop's CI lower bound > 0 (a significant drop) "
-           "but not both; does not hold: otherwise."),
-    "C6": ("Fraction of intervals < 10 ms over surviving runs (95% CI clustered by run; Wilson on pooled "
-           "intervals when no short interval or no per-run data). Two parts, one row each. ET (row 'ET'): "
-           f"consistent with the paper's 'nearly 30%' at an α_d if its 95% CI contains a value within "
-           f"±{C6_TOL * 100:.0f} points of {C6_TARGET:.0%}, i.e. meets [{C6_TARGET - C6_TOL:.0%}, "
-           f"{C6_TARGET + C6_TOL:.0%}]; holds: consistent at every α_d = 0°..50°; partly: at some α_d; "
-           "does not hold: at none. ST (one row per variant): by construction if at every α_d it has no "
-           f"interval < 10 ms and its T_min is within {CONSTRUCTION_RTOL:.0%} of the designed T(x(0)) ≥ 10 ms "
-           "(its shortest interval is the calibrated one, docs/decisions.md#calibrated-c); holds: no interval < 10 ms at every α_d "
-           "(not by construction); partly: none at α_d = 0° only; does not hold: otherwise."),
-    "C8": (f"Per robot run (`vnsim robots`, one seed): ratio = transmissions per second after the formation is "
-           "reached / before, for ET and for ST; ET reaches its maximum in a run if its peak 1-s window rate after "
-           "the formation is ≥ 90% of 1/sample. Measured over the runs with different seeds (at least "
-           f"{C8_MIN_RUNS}): the mean of log ratio per scheme with its 95% Student CI, shown as a ratio, and the runs "
-           "in which ET reaches its maximum (Wilson 95% CI). ET rises: its ratio's CI lower bound > 1 and it reaches "
-           "its maximum in every run; ST falls: its ratio's CI upper bound < 1. holds: both; partly: one; does not "
-           f"hold: neither; not run: fewer than {C8_MIN_RUNS} runs (one run's verdict is shown beside it)."),
-    "C7": (f"Per run, excursion = max |α − α_d| over t ∈ [{C7_WINDOW[0]:g}, {C7_WINDOW[1]:g}] s minus "
-           f"|α(3 s) − α_d| (clipped at 0); large if > {C7_LARGE_DEG:g}° (a failed run counts as large). "
-           "Measured: fraction of runs with a large excursion, Wilson 95% CI, for ET and ST. "
-           "holds: ET ≥ 0.5, ST ≤ 0.05 and the CIs are disjoint; partly: ET's mean excursion exceeds ST's "
-           "with disjoint 95% CIs; does not hold: otherwise."),
-}
 
 #: The first claims table (README, commit cbd5ab0, 2026-12-13 22:58 UTC): after it, results had been seen.
 FIRST_TABLE = "cbd5ab0, 2026-12-13 22:58 UTC"
 _AFTER = "after results were seen (the first claims table was generated before)"
 _BEFORE = "before any claims table"
 _I19 = ("the audit of the estimates", "2026-12-17")
-#: Per rule, its versions: ``(commit, date, what changed, seen)``; the last one is the rule in force. Found
-#: with ``git log -p src/vnsim/experiments/claims.py`` and the README's history (``git log -S C2 README.md``).
-RULE_HISTORY = {
-    "C1": [("31d226c", "2026-12-13", "written", _BEFORE)],
-    "C2": [("31d226c", "2026-12-13", "written: partly at a CI lower bound > 1", _BEFORE),
-           ("3040db8", "2026-12-14", "partly needs a CI lower bound ≥ 1.05 (was > 1; stricter: ST-sdebb's 1.001, "
-            "'partly' in the first table, became 'does not hold'); surviving runs only, failures beside", _AFTER)],
-    "C3": [("31d226c", "2026-12-13", "written", _BEFORE),
-           ("3040db8", "2026-12-14", "'by construction' added (ST's T_min is the calibrated T(x(0)), ET's the grid)",
-            _AFTER)],
-    "C4": [("31d226c", "2026-12-13", "written: similar = ratio in [0.8, 1.25] or overlapping 95% CIs", _BEFORE),
-           ("3040db8", "2026-12-14", "the same rule also on the all-runs errors where runs failed", _AFTER),
-           (*_I19, "TOST equivalence with the margin [0.8, 1.25]; overlapping CIs no longer count as similar "
-            "(no difference detected is not equivalence); an 'undecided' class", _AFTER)],
-    "C5": [("31d226c", "2026-12-13", "written: a drop ≥ 5% (point value) with disjoint CIs of T̄(20°), T̄(50°)",
-            _BEFORE),
-           (*_I19, "the margin stated and applied to the drop's CI lower bound (ST-markov had held on a 6.1% "
-            "point drop against the 5% threshold)", _AFTER)],
-    "C6": [("31d226c", "2026-12-13", "written: ET's CI overlaps [20%, 40%] and ST has none < 10 ms", _BEFORE),
-           ("3040db8", "2026-12-14", "band [25%, 35%] (±5 points of 30%; stricter); ET and ST rows apart; ST "
-            "'by construction'", _AFTER),
-           (*_I19, "ST's by-construction text corrected: T_floor allows intervals below 10 ms; none occurred",
-            _AFTER)],
-    "C7": [("31d226c", "2026-12-13", "written", _BEFORE)],
-    "C8": [("f9fc9c2", "2026-12-13", "the rule of `vnsim robots` (robots/summary.py), one run, outside RULES",
-            _BEFORE),
-           (*_I19, f"in RULES: at least {C8_MIN_RUNS} runs with different seeds, ratios with CIs", _AFTER)],
-    "A1": [("3040db8", "2026-12-14", "written", _AFTER)],
-    "A2": [("3040db8", "2026-12-14", "written", _AFTER)],
-    "T1": [("3040db8", "2026-12-14", "written", _AFTER)],
-}
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One claim of the paper (or finding) and the rule that gives its verdict.
+
+    ``evaluate(inputs, st_schemes, et)`` returns its verdict rows (:class:`Claim`), one per
+    self-triggered variant where the rule compares one (C6 adds ET's row first; A1 and C8 give one
+    row; C8 reads ``inputs["robots"]``, the ``vnsim robots`` summaries). ``history``: the rule's
+    versions, ``(commit, date, what changed, seen)``, the one in force last.
+    """
+
+    id: str
+    statement: str
+    rule_text: str
+    evaluate: Callable[[dict, tuple, str], list]
+    figure: str
+    history: tuple = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "history", tuple(self.history))
 
 
 def rule_history(cid: str) -> str:
@@ -179,45 +125,7 @@ def rule_fixed(cid: str) -> str:
     return f"{h[-1][0]}, {h[-1][1]}" if h else "—"
 
 
-#: Rules of the findings that are not claims of the paper: two arguments computed from the scenario (A1, A2)
-#: and one sentence of the text (T1). Same discipline as RULES.
-FINDING_RULES = {
-    "A1": ("R ≤ R̄ packets, so E[2^−R] ≥ 2^−R̄ for any channel; Lemma 1's G_sdebb can bound E[2^−R] at a state "
-           "only if G_sdebb ≥ 2^−R̄ there. G_sdebb = e^(−hγ)(1 + hγ) is increasing in r = L/(p cos α) for the "
-           "paper's h, γ (hγ falls with r), so G_sdebb < 2^−R̄ exactly where r < r*, r* solving "
-           "G_sdebb(r*) = 2^−R̄ (computed from the scenario's h, γ and R̄). Measured: r*, the fraction of the "
-           "SD-EBB-check grid with r < r*, and whether x(0) and the set-point have r < r*. holds (Lemma 1 can "
-           "bound at both): neither is in r < r*; partly: one is; does not hold: both are."),
-    "A2": ("The paper's constants give c = L_x χ̄1 / (L_e w1) (Theorem 1); for α–L its own L_x = 0 gives c = 0 "
-           "whatever χ̄1 is, and c = 0 gives the longest interval any c ≥ 0 can give. T(x(0)) from (TI) at that c "
-           "with this scheme's G. holds (the paper's T_min = 0.04 s can come from its constants): T(x(0)) within "
-           f"{A2_RTOL:.0%} of {PAPER_T_MIN:g} s; does not hold: otherwise; not run: L_x > 0 (c needs χ̄1, not given)."),
-    "T1": (f"The text: ST's average interval is 'relatively close' to ET's at α_d = "
-           f"{', '.join(a + '°' for a in T1_ALPHAD)}. close at an α_d = the pooled mean intervals (surviving "
-           f"runs) are within a factor {T1_FACTOR:g} of each other. holds: close at all of them; partly: at some; "
-           "does not hold: at none."),
-}
-FINDING_STATEMENTS = {
-    "A1": "Lemma 1's G_sdebb can bound E[2^−R] at x(0) and at the set-point (for some channel)",
-    "A2": f"the paper's T_min = {PAPER_T_MIN:g} s follows from the paper's constants",
-    "T1": "ST's average interval is relatively close to ET's in good channel regions (α_d = 0°, 10°, 20°)",
-}
-FINDING_FIGURES = {"A1": "SD-EBB check (docs/decisions.md#lemma1-floor)", "A2": "eq. (TI), docs/decisions.md#calibrated-c", "T1": "fig:min-ave-tracking-error"}
 
-STATEMENTS = {
-    "C1": "ST: max and min over 100 runs of L and α converge to (4 m, 20°)",
-    "C2": "ST: T_k starts small (bad channel far away) and grows as the formation converges",
-    "C3": "ST T_min ≈ 0.04 s vs ET T_min = 0.001 s (≈ 40×)",
-    "C4": "ST and ET give similar tracking error for α_d = 0°..50°",
-    "C5": "ST average interval decreases as α_d moves to worse channel (30°–50°)",
-    "C6": "≈ 30% of ET intervals are below 0.01 s; 0% for ST, at α_d = 0° and for all α_d",
-    "C7": "0.6 s deep fade near 3 s: ET's α makes a large excursion, ST's does not",
-    "C8": ("robots: ET's transmission rate rises to its maximum once in formation; ST's falls"),
-}
-FIGURES = {"C1": "fig:states", "C2": "fig:states", "C3": "fig:min-ave-tracking-error",
-           "C4": "fig:min-ave-tracking-error", "C5": "fig:min-ave-tracking-error",
-           "C6": "fig:distribution_TT, fig:distribution-TI-changing-formation", "C7": "fig:comp_alpha_L",
-           "C8": "fig:snapshots-*"}
 
 
 @dataclass(frozen=True)
@@ -307,10 +215,8 @@ def _ci_str(ci, fmt="{:.3g}"):
 
 
 def _mk(cid, scheme, measured, value, ci, verdict, why):
-    if cid in FINDING_RULES:
-        return Claim(cid, scheme, FINDING_STATEMENTS[cid], measured, value, ci, verdict, why, FINDING_RULES[cid],
-                     FINDING_FIGURES[cid])
-    return Claim(cid, scheme, STATEMENTS[cid], measured, value, ci, verdict, why, RULES[cid], FIGURES[cid])
+    r = _BY_ID[cid]
+    return Claim(cid, scheme, r.statement, measured, value, ci, verdict, why, r.rule_text, r.figure)
 
 
 def _failed_note(d) -> str:
@@ -336,6 +242,30 @@ def _alphads(inputs) -> list[str]:
     return sorted(inputs.get("alphad", {}), key=float)
 
 
+# --- how a rule's function gives its rows (Rule.evaluate) ------------------------------------
+def _each_st(fn):
+    """``fn(inputs, st)`` once per self-triggered variant."""
+    return lambda inputs, st_schemes, et: [fn(inputs, st) for st in st_schemes]
+
+
+def _each_st_et(fn):
+    """``fn(inputs, st, et)`` once per self-triggered variant."""
+    return lambda inputs, st_schemes, et: [fn(inputs, st, et) for st in st_schemes]
+
+
+def _c6_rows(inputs, st_schemes, et):
+    """C6: ET's part first, then one row per self-triggered variant."""
+    return [claim_c6_et(inputs, et)] + [claim_c6(inputs, st, et) for st in st_schemes]
+
+
+def _a1_rows(inputs, st_schemes, et):
+    return [claim_a1(inputs)]
+
+
+def _c8_rows(inputs, st_schemes, et):
+    return [claim_c8(inputs.get("robots"))]
+
+
 # --- the claims -----------------------------------------------------------------------------
 def claim_c1(inputs: dict, st: str) -> Claim:
     s = inputs["states"][st]
@@ -359,6 +289,19 @@ def claim_c1(inputs: dict, st: str) -> Claim:
                frac, ci, v, why)
 
 
+RULE_C1 = Rule(
+    "C1",
+    statement="ST: max and min over 100 runs of L and α converge to (4 m, 20°)",
+    rule_text=(f"Per run, converged = max |L − L_d| ≤ {C1_TOL_L} m and max |α − α_d| ≤ {C1_TOL_ALPHA_DEG}° over the "
+               f"last {C1_WINDOW_S:g} s (a failed run has not converged). Measured: fraction converged, Wilson 95% CI. "
+               "holds: every run converged (the max/min envelopes reach the set-point); partly: ≥ 90%; "
+               "does not hold: < 90%."),
+    evaluate=_each_st(claim_c1),
+    figure="fig:states",
+    history=[("31d226c", "2026-12-13", "written", _BEFORE)],
+)
+
+
 def claim_c2(inputs: dict, st: str) -> Claim:
     s = inputs["states"][st]
     ratios = [r for r in s.get("interval_ratio", []) if r is not None and np.isfinite(r)]
@@ -375,6 +318,23 @@ def claim_c2(inputs: dict, st: str) -> Claim:
                          + ("no growth" if lo <= 1 else f"growth under {C2_MIN_GROWTH - 1:.0%}"))
     return _mk("C2", st, f"T_late/T_early = {m:.4g}, CI {_ci_str(ci, '{:.4g}')} over {len(ratios)} surviving runs"
                + _failed_note(s), m, ci, v, why)
+
+
+RULE_C2 = Rule(
+    "C2",
+    statement="ST: T_k starts small (bad channel far away) and grows as the formation converges",
+    rule_text=(f"Per run, ratio = mean T_k of intervals starting in [{C2_LATE_S:g} s, end) / mean T_k of intervals "
+               f"starting in [0, {C2_EARLY_S:g} s). Measured: mean ratio over surviving runs, normal 95% CI (a run "
+               "that failed has no late intervals: it is counted beside the ratio). "
+               f"holds: CI lower bound ≥ 1.25 (intervals grow by ≥ 25%); partly: lower bound ≥ {C2_MIN_GROWTH:g} "
+               f"(≥ {C2_MIN_GROWTH - 1:.0%} growth); does not hold: otherwise (growth under {C2_MIN_GROWTH - 1:.0%} is "
+               "not growth)."),
+    evaluate=_each_st(claim_c2),
+    figure="fig:states",
+    history=[("31d226c", "2026-12-13", "written: partly at a CI lower bound > 1", _BEFORE),
+             ("3040db8", "2026-12-14", "partly needs a CI lower bound ≥ 1.05 (was > 1; stricter: ST-sdebb's 1.001, "
+              "'partly' in the first table, became 'does not hold'); surviving runs only, failures beside", _AFTER)],
+)
 
 
 def claim_c3(inputs: dict, st: str, et: str = "ET") -> Claim:
@@ -402,6 +362,22 @@ def claim_c3(inputs: dict, st: str, et: str = "ET") -> Claim:
     fails = "".join(_failed_note(inputs["alphad"][b][x]).replace("; ", f"; α_d = {b}° {x}: ")
                     for b in _alphads(inputs) for x in (st, et))
     return _mk("C3", st, f"min ratio {r:.3g}× (α_d = {a}°; {ns} ST / {ne} ET intervals){fails}", r, None, v, why)
+
+
+RULE_C3 = Rule(
+    "C3",
+    statement="ST T_min ≈ 0.04 s vs ET T_min = 0.001 s (≈ 40×)",
+    rule_text=("Ratio = min over α_d = 0°..50° of (ST T_min / ET T_min) at that α_d (minima have no CI; the number "
+               "of pooled intervals is given). by construction: at every α_d ST's T_min is within "
+               f"{CONSTRUCTION_RTOL:.0%} of T(x(0)) of the design (the interval c was calibrated to give, docs/decisions.md#calibrated-c) "
+               "and ET's T_min is the event-check grid dt — the ratio is then T(x(0))/dt, fixed before any run. "
+               "Otherwise holds: ratio ≥ 20; partly: ≥ 5; does not hold: < 5."),
+    evaluate=_each_st_et(claim_c3),
+    figure="fig:min-ave-tracking-error",
+    history=[("31d226c", "2026-12-13", "written", _BEFORE),
+             ("3040db8", "2026-12-14", "'by construction' added (ST's T_min is the calibrated T(x(0)), ET's the grid)",
+              _AFTER)],
+)
 
 
 def _ratio_ci(a, ha, b, hb):
@@ -484,6 +460,26 @@ def claim_c4(inputs: dict, st: str, et: str = "ET") -> Claim:
     return _mk("C4", st, measured, far[1], far[2], v, why)
 
 
+RULE_C4 = Rule(
+    "C4",
+    statement="ST and ET give similar tracking error for α_d = 0°..50°",
+    rule_text=(f"For each α_d = 0°..50° and each of L and α, the ST/ET tracking-error ratio r with a delta-method "
+               f"CI on log r. equivalent (TOST, margin ±log {C4_MARGIN:g}): the 90% CI of r lies inside "
+               f"[{1 / C4_MARGIN:g}, {C4_MARGIN:g}] (both one-sided tests reject at 5%); ST-better: not equivalent and the "
+               "95% CI of r lies below 1; ST-worse: not equivalent and it lies above 1; undecided: otherwise (no "
+               "difference detected is not equivalence). holds: all 12 pairs equivalent; does not hold: any pair "
+               "ST-worse; partly: otherwise. Measured: the ratio (delta-method 95% CI) of the pair farthest from 1. "
+               "Errors are over surviving runs (the paper's footnote); where a scheme has failed runs the same rule "
+               "is also applied to the all-runs errors and a different outcome is stated."),
+    evaluate=_each_st_et(claim_c4),
+    figure="fig:min-ave-tracking-error",
+    history=[("31d226c", "2026-12-13", "written: similar = ratio in [0.8, 1.25] or overlapping 95% CIs", _BEFORE),
+             ("3040db8", "2026-12-14", "the same rule also on the all-runs errors where runs failed", _AFTER),
+             (*_I19, "TOST equivalence with the margin [0.8, 1.25]; overlapping CIs no longer count as similar "
+              "(no difference detected is not equivalence); an 'undecided' class", _AFTER)],
+)
+
+
 def claim_c5(inputs: dict, st: str) -> Claim:
     need = [a for a in ("20", "30", "40", "50") if a in inputs.get("alphad", {})]
     if len(need) < 4:
@@ -519,6 +515,23 @@ def claim_c5(inputs: dict, st: str) -> Claim:
     fails = "".join(_failed_note(inputs["alphad"][a][st]).replace("; ", f"; α_d = {a}°: ") for a in need)
     return _mk("C5", st, f"T̄ (s) {seq}; drop 20°→50° = {drop:.1%}, CI {_ci_str(dci, '{:.1%}')} "
                          f"(margin {C5_MARGIN:.0%}){fails}", drop, dci, v, why)
+
+
+RULE_C5 = Rule(
+    "C5",
+    statement="ST average interval decreases as α_d moves to worse channel (30°–50°)",
+    rule_text=(f"ST mean interval T̄ at α_d = 20°, 30°, 40°, 50° (95% CI over runs). drop = 1 − T̄(50°)/T̄(20°) with a "
+               f"delta-method 95% CI; margin: a drop counts as a decrease when its CI lower bound is ≥ {C5_MARGIN:.0%} "
+               f"(our margin, 5% of the mean interval). holds: T̄ strictly decreasing over 20°→30°→40°→50° and the "
+               f"drop's CI lower bound ≥ {C5_MARGIN:.0%}; partly: the drop's CI lower bound > 0 (a significant drop) "
+               "but not both; does not hold: otherwise."),
+    evaluate=_each_st(claim_c5),
+    figure="fig:min-ave-tracking-error",
+    history=[("31d226c", "2026-12-13", "written: a drop ≥ 5% (point value) with disjoint CIs of T̄(20°), T̄(50°)",
+              _BEFORE),
+             (*_I19, "the margin stated and applied to the drop's CI lower bound (ST-markov had held on a 6.1% "
+              "point drop against the 5% threshold)", _AFTER)],
+)
 
 
 def _frac_below(d, suffix=""):
@@ -598,6 +611,28 @@ def claim_c6(inputs: dict, st: str, et: str = "ET") -> Claim:
                + fails, ps0, cis0, v, why)
 
 
+RULE_C6 = Rule(
+    "C6",
+    statement="≈ 30% of ET intervals are below 0.01 s; 0% for ST, at α_d = 0° and for all α_d",
+    rule_text=("Fraction of intervals < 10 ms over surviving runs (95% CI clustered by run; Wilson on pooled "
+               "intervals when no short interval or no per-run data). Two parts, one row each. ET (row 'ET'): "
+               f"consistent with the paper's 'nearly 30%' at an α_d if its 95% CI contains a value within "
+               f"±{C6_TOL * 100:.0f} points of {C6_TARGET:.0%}, i.e. meets [{C6_TARGET - C6_TOL:.0%}, "
+               f"{C6_TARGET + C6_TOL:.0%}]; holds: consistent at every α_d = 0°..50°; partly: at some α_d; "
+               "does not hold: at none. ST (one row per variant): by construction if at every α_d it has no "
+               f"interval < 10 ms and its T_min is within {CONSTRUCTION_RTOL:.0%} of the designed T(x(0)) ≥ 10 ms "
+               "(its shortest interval is the calibrated one, docs/decisions.md#calibrated-c); holds: no interval < 10 ms at every α_d "
+               "(not by construction); partly: none at α_d = 0° only; does not hold: otherwise."),
+    evaluate=_c6_rows,
+    figure="fig:distribution_TT, fig:distribution-TI-changing-formation",
+    history=[("31d226c", "2026-12-13", "written: ET's CI overlaps [20%, 40%] and ST has none < 10 ms", _BEFORE),
+             ("3040db8", "2026-12-14", "band [25%, 35%] (±5 points of 30%; stricter); ET and ST rows apart; ST "
+              "'by construction'", _AFTER),
+             (*_I19, "ST's by-construction text corrected: T_floor allows intervals below 10 ms; none occurred",
+              _AFTER)],
+)
+
+
 def claim_c7(inputs: dict, st: str, et: str = "ET") -> Claim:
     df = inputs.get("deep_fade", {})
     if st not in df or et not in df:
@@ -630,8 +665,20 @@ def claim_c7(inputs: dict, st: str, et: str = "ET") -> Claim:
                          f"{st} {ms:.3g}° CI {_ci_str(mcs)}", fe, cie, v, why)
 
 
-CLAIMS = {"C1": claim_c1, "C2": claim_c2, "C3": claim_c3, "C4": claim_c4, "C5": claim_c5,
-          "C6": claim_c6, "C7": claim_c7}
+
+
+RULE_C7 = Rule(
+    "C7",
+    statement="0.6 s deep fade near 3 s: ET's α makes a large excursion, ST's does not",
+    rule_text=(f"Per run, excursion = max |α − α_d| over t ∈ [{C7_WINDOW[0]:g}, {C7_WINDOW[1]:g}] s minus "
+               f"|α(3 s) − α_d| (clipped at 0); large if > {C7_LARGE_DEG:g}° (a failed run counts as large). "
+               "Measured: fraction of runs with a large excursion, Wilson 95% CI, for ET and ST. "
+               "holds: ET ≥ 0.5, ST ≤ 0.05 and the CIs are disjoint; partly: ET's mean excursion exceeds ST's "
+               "with disjoint 95% CIs; does not hold: otherwise."),
+    evaluate=_each_st_et(claim_c7),
+    figure="fig:comp_alpha_L",
+    history=[("31d226c", "2026-12-13", "written", _BEFORE)],
+)
 
 
 def evaluate_claims(inputs: dict, st_schemes=("ST-sdebb", "ST-markov"), et: str = "ET") -> list[Claim]:
@@ -639,13 +686,7 @@ def evaluate_claims(inputs: dict, st_schemes=("ST-sdebb", "ST-markov"), et: str 
 
     C6 has one more row, ET's part (scheme ``et``), before the ST rows.
     """
-    out = []
-    for cid, fn in CLAIMS.items():
-        if cid == "C6":
-            out.append(claim_c6_et(inputs, et))
-        for st in st_schemes:
-            out.append(fn(inputs, st) if cid in ("C1", "C2", "C5") else fn(inputs, st, et))
-    return out
+    return [row for r in PAPER_RULES for row in r.evaluate(inputs, tuple(st_schemes), et)]
 
 
 # --- findings that are not claims of the paper (FINDING_RULES) ---------------------------------------
@@ -669,6 +710,21 @@ def claim_a1(inputs: dict) -> Claim:
     return _mk("A1", "ST-sdebb", measured, f["r_star"], None, v, why)
 
 
+RULE_A1 = Rule(
+    "A1",
+    statement="Lemma 1's G_sdebb can bound E[2^−R] at x(0) and at the set-point (for some channel)",
+    rule_text=("R ≤ R̄ packets, so E[2^−R] ≥ 2^−R̄ for any channel; Lemma 1's G_sdebb can bound E[2^−R] at a state "
+               "only if G_sdebb ≥ 2^−R̄ there. G_sdebb = e^(−hγ)(1 + hγ) is increasing in r = L/(p cos α) for the "
+               "paper's h, γ (hγ falls with r), so G_sdebb < 2^−R̄ exactly where r < r*, r* solving "
+               "G_sdebb(r*) = 2^−R̄ (computed from the scenario's h, γ and R̄). Measured: r*, the fraction of the "
+               "SD-EBB-check grid with r < r*, and whether x(0) and the set-point have r < r*. holds (Lemma 1 can "
+               "bound at both): neither is in r < r*; partly: one is; does not hold: both are."),
+    evaluate=_a1_rows,
+    figure="SD-EBB check (docs/decisions.md#lemma1-floor)",
+    history=[("3040db8", "2026-12-14", "written", _AFTER)],
+)
+
+
 def claim_a2(inputs: dict, st: str) -> Claim:
     """A2: T(x(0)) at the paper's own c (c = 0 for α–L) against its T_min = 0.04 s; ``inputs["arguments"]["c0"]``."""
     a = inputs.get("arguments", {}).get("c0")
@@ -687,6 +743,19 @@ def claim_a2(inputs: dict, st: str) -> Claim:
            f"with the paper's constants the first interval is {T:.4g} s, not {PAPER_T_MIN:g} s; c = 0 is the "
            "longest any c ≥ 0 gives, so the 0.04 s needs a c the paper does not state (docs/decisions.md#calibrated-c calibrates it)")
     return _mk("A2", st, measured, T, None, HOLDS if ok else FAILS, why)
+
+
+RULE_A2 = Rule(
+    "A2",
+    statement=f"the paper's T_min = {PAPER_T_MIN:g} s follows from the paper's constants",
+    rule_text=("The paper's constants give c = L_x χ̄1 / (L_e w1) (Theorem 1); for α–L its own L_x = 0 gives c = 0 "
+               "whatever χ̄1 is, and c = 0 gives the longest interval any c ≥ 0 can give. T(x(0)) from (TI) at that c "
+               "with this scheme's G. holds (the paper's T_min = 0.04 s can come from its constants): T(x(0)) within "
+               f"{A2_RTOL:.0%} of {PAPER_T_MIN:g} s; does not hold: otherwise; not run: L_x > 0 (c needs χ̄1, not given)."),
+    evaluate=_each_st(claim_a2),
+    figure="eq. (TI), docs/decisions.md#calibrated-c",
+    history=[("3040db8", "2026-12-14", "written", _AFTER)],
+)
 
 
 def claim_t1(inputs: dict, st: str, et: str = "ET") -> Claim:
@@ -711,10 +780,22 @@ def claim_t1(inputs: dict, st: str, et: str = "ET") -> Claim:
     return _mk("T1", st, "; ".join(parts), hi, None, v, why)
 
 
+RULE_T1 = Rule(
+    "T1",
+    statement="ST's average interval is relatively close to ET's in good channel regions (α_d = 0°, 10°, 20°)",
+    rule_text=(f"The text: ST's average interval is 'relatively close' to ET's at α_d = "
+               f"{', '.join(a + '°' for a in T1_ALPHAD)}. close at an α_d = the pooled mean intervals (surviving "
+               f"runs) are within a factor {T1_FACTOR:g} of each other. holds: close at all of them; partly: at some; "
+               "does not hold: at none."),
+    evaluate=_each_st_et(claim_t1),
+    figure="fig:min-ave-tracking-error",
+    history=[("3040db8", "2026-12-14", "written", _AFTER)],
+)
+
+
 def evaluate_findings(inputs: dict, st_schemes=("ST-sdebb", "ST-markov"), et: str = "ET") -> list[Claim]:
     """A1, A2 (per ST variant) and T1 (per ST variant), in order; same contract as :func:`evaluate_claims`."""
-    return ([claim_a1(inputs)] + [claim_a2(inputs, st) for st in st_schemes]
-            + [claim_t1(inputs, st, et) for st in st_schemes])
+    return [row for r in FINDINGS for row in r.evaluate(inputs, tuple(st_schemes), et)]
 
 
 #: Trade-off notes: two rates are "about the same" within this relative distance.
@@ -909,3 +990,43 @@ def claim_c8(robots_summary: dict | None) -> Claim:
                  row.get("value") if isinstance(row.get("value"), (int, float)) else None,
                  tuple(ci) if isinstance(ci, (list, tuple)) and len(ci) == 2 else None,
                  verdict, str(row.get("why", "")), str(row.get("rule", rule)), FIGURES["C8"])
+
+
+RULE_C8 = Rule(
+    "C8",
+    statement="robots: ET's transmission rate rises to its maximum once in formation; ST's falls",
+    rule_text=(f"Per robot run (`vnsim robots`, one seed): ratio = transmissions per second after the formation is "
+               "reached / before, for ET and for ST; ET reaches its maximum in a run if its peak 1-s window rate after "
+               "the formation is ≥ 90% of 1/sample. Measured over the runs with different seeds (at least "
+               f"{C8_MIN_RUNS}): the mean of log ratio per scheme with its 95% Student CI, shown as a ratio, and the runs "
+               "in which ET reaches its maximum (Wilson 95% CI). ET rises: its ratio's CI lower bound > 1 and it reaches "
+               "its maximum in every run; ST falls: its ratio's CI upper bound < 1. holds: both; partly: one; does not "
+               f"hold: neither; not run: fewer than {C8_MIN_RUNS} runs (one run's verdict is shown beside it)."),
+    evaluate=_c8_rows,
+    figure="fig:snapshots-*",
+    history=[("f9fc9c2", "2026-12-13", "the rule of `vnsim robots` (robots/summary.py), one run, outside RULES",
+              _BEFORE),
+             (*_I19, f"in RULES: at least {C8_MIN_RUNS} runs with different seeds, ratios with CIs", _AFTER)],
+)
+
+
+# --- the rules, and the views of them that claims.json and the report read --------------------------
+#: C1–C7 in the order of the claims table (C8, from the robot runs, is :data:`RULE_C8`).
+PAPER_RULES = (RULE_C1, RULE_C2, RULE_C3, RULE_C4, RULE_C5, RULE_C6, RULE_C7)
+#: The findings that are not claims of the paper, in the order of their table.
+FINDINGS = (RULE_A1, RULE_A2, RULE_T1)
+_BY_ID = {r.id: r for r in (*PAPER_RULES, RULE_C8, *FINDINGS)}
+
+#: The claims' rule texts, in the order the report lists them (C8's rule came in before C7's in this list).
+RULES = {r.id: r.rule_text for r in (*PAPER_RULES[:6], RULE_C8, RULE_C7)}
+STATEMENTS = {r.id: r.statement for r in (*PAPER_RULES, RULE_C8)}
+FIGURES = {r.id: r.figure for r in (*PAPER_RULES, RULE_C8)}
+#: Rules of the findings that are not claims of the paper: two arguments computed from the scenario (A1, A2)
+#: and one sentence of the text (T1). Same discipline as RULES.
+FINDING_RULES = {r.id: r.rule_text for r in FINDINGS}
+FINDING_STATEMENTS = {r.id: r.statement for r in FINDINGS}
+FINDING_FIGURES = {r.id: r.figure for r in FINDINGS}
+#: Per rule, its versions: ``(commit, date, what changed, seen)``; the last one is the rule in force. Found
+#: with ``git log -p src/vnsim/experiments/claims.py`` (this module's old place) and the README's history
+#: (``git log -S C2 README.md``).
+RULE_HISTORY = {r.id: list(r.history) for r in (*PAPER_RULES, RULE_C8, *FINDINGS)}
