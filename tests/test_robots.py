@@ -15,14 +15,15 @@ mujoco = pytest.importorskip("mujoco")
 from vnsim.experiments.robots.control import MotionLimits, limit_command, wheel_speeds  # noqa: E402
 from vnsim.experiments.robots.model import Pioneer3DX, load_model, robots_mjcf  # noqa: E402
 from vnsim.experiments.robots.road import Road  # noqa: E402
-from vnsim.experiments.robots.sim import RobotScenario, simulate  # noqa: E402
+from vnsim.experiments.robots.scenario import RobotScenario  # noqa: E402
+from vnsim.experiments.robots.sim import simulate_robots  # noqa: E402
 
 SCN = RobotScenario(seconds=5.0, seed=3)
 
 
 @pytest.fixture(scope="module")
 def runs():
-    return {s: simulate(SCN, s) for s in ("event", "self")}
+    return {s: simulate_robots(SCN, s) for s in ("event", "self")}
 
 
 def test_import_does_not_need_mujoco():
@@ -57,10 +58,10 @@ def test_straight_drive_matches_kinematics():
 
 
 def test_deterministic_for_a_seed(runs):
-    again = simulate(SCN, "event")
+    again = simulate_robots(SCN, "event")
     for name, arr in runs["event"].arrays().items():
         np.testing.assert_array_equal(arr, again.arrays()[name], err_msg=name)
-    other = simulate(RobotScenario(seconds=5.0, seed=4), "event")
+    other = simulate_robots(RobotScenario(seconds=5.0, seed=4), "event")
     assert not np.array_equal(other.alpha_meas, runs["event"].alpha_meas)
 
 
@@ -114,7 +115,7 @@ def test_transmissions_recorded(runs, scheme):
 def test_robots_run_the_engines_transmission():
     """At a transmission the robots run SPEC 4 as the engines do (issue 8): the same code, the robots' roles."""
     from vnsim.engine import semantics
-    from vnsim.experiments.robots.sim import link_functions, robot_measured, robot_trigger_state
+    from vnsim.experiments.robots.link import link_functions, robot_measured, robot_trigger_state
 
     for scheme in ("event", "self"):
         F = link_functions(SCN.channel, SCN.trigger(scheme))
@@ -128,7 +129,7 @@ def test_box_noise_margin():
     """U = e^{L_e τ}(U⁺ + ν) + (e^{L_e τ} − 1) M / L_e + ν; ν = 0 (every scenario) is Prop. 2 to the bit."""
     from vnsim.codec.quantizer import grow
     from vnsim.engine.semantics import box_half_width
-    from vnsim.experiments.robots.sim import link_config
+    from vnsim.experiments.robots.link import link_config
 
     cfg = link_config(SCN, SCN.trigger("self"))
     assert cfg.nu == SCN.nu > 0 and cfg.L_e == pytest.approx(1.2) and cfg.L_w == 1.0
@@ -142,7 +143,7 @@ def test_box_noise_margin():
 def test_st_times_rounded_up_to_the_grid():
     """ST's next time: (TI) at the same state, rounded up to the 20 ms grid, at least one sample ahead."""
     from vnsim.engine import _bind
-    from vnsim.experiments.robots.sim import grid_self_schedule
+    from vnsim.experiments.robots.trigger import grid_self_schedule
 
     trig, ch, h = SCN.trigger("self"), SCN.channel, SCN.sample
     fn = _bind.bind(grid_self_schedule, _bind.LIBM, {"channel_law": ch.math.law})
@@ -157,9 +158,28 @@ def test_st_times_rounded_up_to_the_grid():
         assert t_raw[0] - 1e-9 <= t_next < max(t_raw[0], t + h) + h
 
 
+def test_parameter_and_state_layouts_are_generated_from_the_blocks():
+    """T_GRID is the slot after every SelfTriggered's parameters (markov and sdebb alike); x's indices are
+    RobotState's fields; the roles read x through them."""
+    from vnsim.experiments.robots.link import (X_ALPHA, X_ALPHA_MEAS, X_L, X_L_MEAS, RobotState, robot_channel_state,
+                                               robot_trigger_state)
+    from vnsim.experiments.robots.trigger import T_GRID
+    from vnsim.triggers.self_triggered import T_FLOOR, T_LE
+
+    for G in ("markov", "sdebb"):
+        scn = RobotScenario(seconds=1.0, G=G, sample=0.04)
+        st, tp = scn.self_trigger(), scn.trigger("self").params()
+        assert tp.shape == (st.params().size + 1,) and T_GRID == st.params().size
+        assert tp[T_GRID] == 0.04 and tp[T_FLOOR] == 0.04 and tp[T_LE] == scn.L_e
+        np.testing.assert_array_equal(tp[:T_GRID], st.params())
+    x = np.array(RobotState(L=1.0, alpha=2.0, L_meas=3.0, alpha_meas=4.0))
+    assert (x[X_L], x[X_ALPHA], x[X_L_MEAS], x[X_ALPHA_MEAS]) == (1.0, 2.0, 3.0, 4.0)
+    assert robot_channel_state(x, None) == (1.0, 2.0) and robot_trigger_state(x, None) == (3.0, 4.0)
+
+
 def test_event_test_reads_range_and_bearing():
     """ET's test is |e| > σ max(|α_m − α_d|, |L_m − L_d|): a range error alone holds it back."""
-    from vnsim.experiments.robots.sim import link_functions
+    from vnsim.experiments.robots.link import link_functions
 
     trig = SCN.trigger("event")
     F = link_functions(SCN.channel, trig)

@@ -20,7 +20,8 @@ import numpy as np  # noqa: E402
 from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
-from vnsim.experiments.robots.sim import LABELS, RobotRun, RobotScenario  # noqa: E402
+from vnsim.experiments.robots.run import RobotRun  # noqa: E402
+from vnsim.experiments.robots.scenario import LABELS, RobotScenario  # noqa: E402
 from vnsim.experiments.robots.summary import formation_time, window_rate  # noqa: E402
 
 SNAPSHOT_TIMES = (1.0, 7.0, 13.0, 20.0)

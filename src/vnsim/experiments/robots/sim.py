@@ -74,297 +74,30 @@ eq:pre_alpha over one sample (the follower acts on the 20 ms grid only). Draws:
 the reference engine's streams and counters for ``path = 0`` (initial channel
 state, per-transmission channel draws) and ``STREAM_NOISE`` for the sensors, so a
 run is a pure function of its seed.
+
+The code, one module per concern: :mod:`~vnsim.experiments.robots.scenario` (every number),
+:mod:`~vnsim.experiments.robots.trigger` (ST on the grid), :mod:`~vnsim.experiments.robots.link`
+(the sequence's roles and settings), :mod:`~vnsim.experiments.robots.run` (the sampled record) and
+this module, the loop that steps MuJoCo (:func:`simulate_robots`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
-from types import SimpleNamespace
-from typing import ClassVar
 
 import numpy as np
 
-from vnsim.channel.base import HALF_PI
-from vnsim.channel.gilbert_elliott import GilbertElliott
-from vnsim.channel.sdebb import SDEBB
-from vnsim.codec.quantizer import BoxQuantizer, quantizer_params
 from vnsim.dynamics.unicycles import follower_control, relative_pose
-from vnsim.engine import _bind, rng, semantics
+from vnsim.engine import rng
 from vnsim.engine.semantics import LK_N, LK_TLAST, LK_TNEXT, LK_U
-from vnsim.experiments.robots.control import MotionLimits, limit_command, wheel_speeds
-from vnsim.experiments.robots.model import Pioneer3DX, load_model, robots_mjcf
-from vnsim.experiments.robots.road import Road, pure_pursuit
-from vnsim.metrics import RATE_BIN, PathAccumulators
-from vnsim.triggers.base import TriggerMath, never_fires
-from vnsim.triggers.event_triggered import EventTriggered
-from vnsim.triggers.self_triggered import SelfTriggered, self_schedule
-
-SCHEMES = ("event", "self")
-LABELS = {"event": "ET (event-triggered)", "self": "ST (self-triggered)"}
-GRID_EPS = 1e-9
-
-
-@dataclass(frozen=True)
-class RobotScenario:
-    """Every number of the robot experiment (SI units, angles in rad unless ``_deg``).
-
-    Parameters
-    ----------
-    seconds : horizon (s); sample : control and sampling period (s), 20 ms;
-    physics_dt : MuJoCo step (s), <= 2 ms; seed : root of the channel draws
-    robot, limits, road : the blocks
-    cruise : leader cruise speed (m/s); lookahead : pure-pursuit look-ahead (m)
-    L0, alpha0_deg : initial formation (m, deg); the follower heads along the road
-    Ld, alphad_deg : set-point (m, deg); K_L, K_alpha : gains of eq:control (1/s)
-    channel, quantizer : Gilbert–Elliott channel and box quantizer
-    sigma : ET threshold; G : ST's ``"markov"`` or ``"sdebb"``
-    v1_max, L_min, M : constants of the certified error bound (module docstring)
-    c : margin of (TI); with ``c = 0`` the box's expected contraction ``G e^{L_e T}`` is exactly 1,
-        so with ``M > 0`` it would not stay bounded; ``c = 0.5`` gives ``(1 + c) G / (G + c) ≈ 0.29``
-        at the set-point
-    noise_alpha_deg, noise_L : bounds of the uniform sensor noise on the measured ``α`` (leader's
-        bearing sensor) and ``L`` (range, used by both robots); 0 gives perfect sensors
-    formation_L, formation_alpha_deg, formation_hold : "formation reached" when
-        ``|L − L_d| < formation_L`` and ``|α − α_d| < formation_alpha_deg`` hold for ``formation_hold`` s
-    """
-
-    seconds: float = 20.0
-    sample: float = 0.02
-    physics_dt: float = 0.001
-    seed: int = 0
-    robot: Pioneer3DX = field(default_factory=Pioneer3DX)
-    limits: MotionLimits = field(default_factory=MotionLimits)
-    road: Road = field(default_factory=Road)
-    cruise: float = 0.5
-    lookahead: float = 0.8
-    L0: float = 3.0
-    alpha0_deg: float = -25.0
-    Ld: float = 1.0
-    alphad_deg: float = 0.0
-    K_L: float = 1.0
-    K_alpha: float = 1.0
-    channel: GilbertElliott = field(default_factory=GilbertElliott)
-    quantizer: BoxQuantizer = field(default_factory=BoxQuantizer)
-    sigma: float = 0.1591
-    G: str = "markov"
-    v1_max: float = 0.6
-    L_min: float = 0.5
-    M: float = 0.4
-    c: float = 0.5
-    noise_alpha_deg: float = 0.5
-    noise_L: float = 0.01
-    formation_L: float = 0.1
-    formation_alpha_deg: float = 5.0
-    formation_hold: float = 1.0
-
-    def __post_init__(self):
-        if not self.seconds > 0:
-            raise ValueError(f"seconds must be > 0, got {self.seconds}")
-        if not 0 < self.physics_dt <= 0.002:
-            raise ValueError(f"physics_dt must be in (0, 0.002] s, got {self.physics_dt}")
-        ratio = self.sample / self.physics_dt
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise ValueError("sample must be a whole number of physics steps")
-        if self.G not in ("markov", "sdebb"):
-            raise ValueError(f"G must be 'markov' or 'sdebb', got {self.G!r}")
-        if self.channel.packets != self.quantizer.packets:
-            raise ValueError(f"channel packets ({self.channel.packets}) and quantizer packets "
-                             f"({self.quantizer.packets}) differ")
-
-    @property
-    def alphad(self) -> float:
-        return math.radians(self.alphad_deg)
-
-    @property
-    def d(self) -> float:
-        return self.robot.front
-
-    @property
-    def nu(self) -> float:
-        """Bound on the bearing-measurement noise (rad)."""
-        return math.radians(self.noise_alpha_deg)
-
-    @property
-    def L_e(self) -> float:
-        """Certified ``L_e = v1_max / L_min`` (1/s), see the module docstring."""
-        return self.v1_max / self.L_min
-
-    @property
-    def n_samples(self) -> int:
-        return int(round(self.seconds / self.sample))
-
-    def initial_poses(self):
-        """Leader at the origin heading +x; follower's front ``L0`` behind at bearing ``α0``.
-
-        ``α = θ1 − β`` with ``β`` the line of sight from the follower's front to the
-        leader (:func:`vnsim.dynamics.unicycles.relative_pose`), so with ``θ1 = 0`` the
-        front point is ``P1 − L0 (cos β, sin β)``, ``β = −α0``. The follower heads along
-        the road (``θ2 = 0``), its centre ``d`` behind its front.
-        """
-        beta = -math.radians(self.alpha0_deg)
-        fx, fy = -self.L0 * math.cos(beta), -self.L0 * math.sin(beta)
-        return (0.0, 0.0, 0.0), (fx - self.d, fy, 0.0)
-
-    def self_trigger(self) -> SelfTriggered:
-        return SelfTriggered(name="ST", G=self.G, L_e=self.L_e, rho=1.0, c=self.c, T_floor=self.sample,
-                             sdebb=SDEBB(power=self.channel.power, packets=self.quantizer.packets))
-
-    def trigger(self, scheme: str):
-        """The trigger block of ``scheme``: ET checked every sample, or ST on the sampling grid."""
-        if scheme == "event":
-            return EventTriggered(name="ET", sigma=self.sigma)
-        return GridSelfTriggered(self.self_trigger(), self.sample)
-
-
-#: index of the sampling period in :meth:`GridSelfTriggered.params` (after :class:`SelfTriggered`'s)
-T_GRID = 10
-
-
-def grid_self_schedule(t, L, alpha, tp, cp, law):
-    """``TriggerMath.schedule`` of the robots' ST: eq. (TI), rounded *up* to the grid ``tp[T_GRID]``.
-
-    Never earlier than the law allows, and at least one sample ahead: the robots act
-    on the sampling grid only.
-    """
-    t_raw, outside = self_schedule(t, L, alpha, tp, cp, law)
-    if not t_raw < np.inf:  # (TI) gives no next time (c = 0 and G = 0): none on the grid either
-        return t_raw, outside
-    h = tp[T_GRID]
-    steps = max(1.0, np.ceil((t_raw - t) / h - GRID_EPS))
-    return t + steps * h, outside
-
-
-@dataclass(frozen=True)
-class GridSelfTriggered:
-    """The robots' ST: :class:`SelfTriggered`'s (TI) with its times rounded up to the ``sample`` grid."""
-
-    st: SelfTriggered
-    sample: float
-    kind: str = "self"
-    math: ClassVar[TriggerMath] = TriggerMath(schedule=grid_self_schedule, fires=never_fires)
-    checks_grid: ClassVar[bool] = False
-
-    @property
-    def name(self) -> str:
-        return self.st.name
-
-    def params(self) -> np.ndarray:
-        tp = self.st.params()
-        assert tp.shape == (T_GRID,), "SelfTriggered.params() changed: move T_GRID"
-        return np.append(tp, self.sample)
-
-
-# --- what the docs/semantics.md#one-path sequence reads of the robots: x = (L, α, L_m, α_m) at the sample ---------------
-X_L, X_ALPHA, X_L_MEAS, X_ALPHA_MEAS = range(4)
-
-
-def robot_channel_state(x, p):
-    """Role ``model_channel_state``: the true ``(L, α)``, the geometry the physical channel sees."""
-    return x[X_L], x[X_ALPHA]
-
-
-def robot_measured(x, p, out):
-    """Role ``model_measured``: the measured bearing ``α_m``, what the encoder quantizes."""
-    out[0] = x[X_ALPHA_MEAS]
-
-
-def robot_trigger_state(x, p):
-    """Role ``model_trigger_state``: the measured ``(L_m, α_m)``, all the leader's trigger knows."""
-    return x[X_L_MEAS], x[X_ALPHA_MEAS]
-
-
-def link_config(scn: RobotScenario, trigger) -> semantics.SimConfig:
-    """The scalars :func:`~vnsim.engine.semantics.transmission` reads, for the robots.
-
-    One path on the sampling grid; the certified constants ``L_e = v1_max / L_min``,
-    ``L_w = 1``, ``M`` and the sensor-noise margin ``ν`` of the box (module docstring).
-    The robots never stop a run, so ``lost_link_s`` is infinite.
-    """
-    q = scn.quantizer
-    return semantics.SimConfig(
-        seed=int(scn.seed), n_steps=scn.n_samples, dt=float(scn.sample), horizon=float(scn.seconds),
-        lost_link_s=math.inf, n_rate=int(np.ceil(scn.seconds / RATE_BIN - 1e-9)), n_state=4, n_tx=1, n_out=2,
-        n_dist=0, packets=int(q.packets), U0=float(q.U0), L_e=float(scn.L_e), L_w=1.0, M=float(scn.M),
-        checks_grid=bool(type(trigger).checks_grid), stab_m=0, nu=float(scn.nu))
-
-
-def link_inputs(scn: RobotScenario, trigger) -> semantics.Inputs:
-    """The arrays :func:`~vnsim.engine.semantics.transmission` reads, for the robots.
-
-    ``bounds``: a reception proves ``|α| < π/2``, so the measured ``α_m`` lies within
-    ``π/2 + ν`` (read only with ``quantizer.bound = "antenna"``). ``x0`` is NaN: the
-    robots' state comes from MuJoCo.
-    """
-    ch = scn.channel
-    return semantics.Inputs(
-        mp=np.zeros(0), cp=np.ascontiguousarray(ch.params(), dtype=np.float64), qp=quantizer_params(scn.quantizer),
-        tp=np.ascontiguousarray(trigger.params(), dtype=np.float64),
-        fades=np.array(ch.fades, dtype=np.float64).reshape(-1, 2),
-        bounds=np.array([[-HALF_PI - scn.nu, HALF_PI + scn.nu]]), x0=np.full(4, np.nan), xh0=np.zeros(1),
-        setpoint=np.array([scn.Ld, scn.alphad]), weights=np.ones(2))
-
-
-_BOUND: dict = {}
-
-
-def link_functions(channel, trigger) -> SimpleNamespace:
-    """The docs/semantics.md#one-path steps bound to the robots' roles and blocks (NumPy with libm, as the reference engine)."""
-    classes = (type(channel), type(trigger))
-    if classes not in _BOUND:
-        cm, tm = type(channel).math, type(trigger).math
-        roles = dict(model_channel_state=robot_channel_state, model_measured=robot_measured,
-                     model_trigger_state=robot_trigger_state, channel_init=cm.init, channel_packets=cm.packets,
-                     channel_law=cm.law, trigger_schedule=tm.schedule, trigger_fires=tm.fires)
-        memo: dict = {}
-
-        def b(fn):
-            return _bind.bind(fn, _bind.LIBM, roles, _memo=memo)
-
-        _BOUND[classes] = SimpleNamespace(
-            transmission=b(semantics.transmission), start_link=b(semantics.start_link),
-            box_half_width=b(semantics.box_half_width), measured=b(robot_measured), fires=b(tm.fires))
-    return _BOUND[classes]
-
-
-@dataclass
-class RobotRun:
-    """Sampled trajectories of one scheme (row ``k`` is ``t = k·sample``; SI units).
-
-    ``leader``/``follower``: ``(x, y, θ)`` of each axle midpoint; ``L, alpha, phi`` from
-    :func:`relative_pose` (true); ``alpha_meas``, ``L_meas``: what the sensors report; ``alpha_hat`` and ``U`` after the decoder's jump at that
-    sample; ``cmd_leader``/``cmd_follower``: limited ``(v, ω)`` commands sent at the
-    sample; ``v1w1``: the leader's measured ``(v1, ω1)``; ``tx``: transmitted at the
-    sample; ``R``: packets usable (``-1`` if no transmission).
-    """
-
-    scheme: str
-    t: np.ndarray
-    leader: np.ndarray
-    follower: np.ndarray
-    L: np.ndarray
-    alpha: np.ndarray
-    alpha_meas: np.ndarray
-    L_meas: np.ndarray
-    phi: np.ndarray
-    alpha_hat: np.ndarray
-    U: np.ndarray
-    cmd_leader: np.ndarray
-    cmd_follower: np.ndarray
-    v1w1: np.ndarray
-    tx: np.ndarray
-    R: np.ndarray
-    saturations: int = 0
-    outside_omega: int = 0
-    M_needed: np.ndarray | None = None
-
-    @property
-    def tx_times(self) -> np.ndarray:
-        return self.t[self.tx]
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """All arrays by name (for determinism checks and export)."""
-        return {k: v for k, v in asdict(self).items() if isinstance(v, np.ndarray)}
+from vnsim.experiments.robots.control import limit_command, wheel_speeds
+from vnsim.experiments.robots.link import N_STATE, RobotState, link_config, link_functions, link_inputs
+from vnsim.experiments.robots.model import load_model, robots_mjcf
+from vnsim.experiments.robots.road import pure_pursuit
+from vnsim.experiments.robots.run import RobotRun
+from vnsim.experiments.robots.scenario import SCHEMES, RobotScenario
+from vnsim.experiments.robots.trigger import GRID_EPS
+from vnsim.metrics import PathAccumulators
 
 
 def _pose(data, qadr):
@@ -378,7 +111,7 @@ def _velocity(data, dadr, th):
     return float(v[0] * math.cos(th) + v[1] * math.sin(th)), float(v[5])
 
 
-def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
+def simulate_robots(scn: RobotScenario, scheme: str) -> RobotRun:
     """Run one scheme (``"event"`` or ``"self"``) on the robots; return the sampled run."""
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
@@ -410,7 +143,7 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
     with np.errstate(over="ignore"):  # uint64 arithmetic wraps by design
         key_ch = int(rng.key(scn.seed, 0, rng.STREAM_CHANNEL))
     y, u, Xp, law = np.zeros(1), np.zeros(q.packets + 1), np.zeros(q.packets, bool), np.zeros(q.packets + 1)
-    x = np.zeros(4)                   # (L, α, L_m, α_m) at the sample: what the sequence reads
+    x = np.zeros(N_STATE)             # RobotState (L, α, L_m, α_m) at the sample: what the sequence reads
     alpha_hat = np.zeros(1)           # α̂(0^−) = 0 (docs/semantics.md#one-path)
     outside = 0
     e_prev_plus = None
@@ -438,7 +171,7 @@ def simulate(scn: RobotScenario, scheme: str) -> RobotRun:
         rows["follower"][k] = (xf, yf, thf)
         rows["L"][k], rows["alpha"][k], rows["phi"][k] = L, alpha, phi
         rows["v1w1"][k] = (v1, w1)
-        x[:] = (L, alpha, L_m, alpha_m)
+        x[:] = RobotState(L=L, alpha=alpha, L_meas=L_m, alpha_meas=alpha_m)
         if k == 0:  # the channel at its stationary law at x(0), the box U(0), a transmission due at t = 0
             F.start_link(cfg, inp, x, float(rng.uniform(scn.seed, 0, rng.STREAM_INIT, 0)), link)
         if k == N:  # final sample: state only, no transmission or command at the horizon

@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-from vnsim.experiments.robots.sim import RobotRun, RobotScenario
+from vnsim.experiments.robots.run import RobotRun
+from vnsim.experiments.robots.scenario import RobotScenario
 
 #: Fraction of the grid maximum that counts as "its maximum" in the C8 rule.
 MAX_FRACTION = 0.9
