@@ -101,7 +101,7 @@ def states_scenario():
     """The fig:states scenario: the bundled file if present, else built directly."""
     if SCENARIO.exists():
         try:
-            from vnsim.config import load_scenario
+            from vnsim.api import load_scenario
             return load_scenario(SCENARIO), str(SCENARIO.relative_to(ROOT))
         except ImportError:
             pass

@@ -503,7 +503,8 @@ def test_tradeoff_notes_sigma_and_bound():
 
 
 def test_et_scaling_notes_explain_the_units_and_set_the_weighted_rule_beside():
-    from vnsim.config import load_scenario, resolve_scenario
+    from vnsim.api import load_scenario
+    from vnsim.config import resolve_scenario
 
     scn = load_scenario(resolve_scenario("paper/states"))
     pts = [{"family": "ET", "sigma": s, "bound": "none", "rate": r, "err": e, "ci": 0.1}

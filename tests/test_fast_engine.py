@@ -172,8 +172,9 @@ def _bundled():
 
 
 def _load(path):
-    config = pytest.importorskip("vnsim.config")
-    return config.load_scenario(path)
+    from vnsim.api import load_scenario
+
+    return load_scenario(path)
 
 
 BUNDLED = _bundled()

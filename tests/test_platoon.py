@@ -9,7 +9,8 @@ from scipy.integrate import solve_ivp
 
 from vnsim.channel import GilbertElliott, Ideal
 from vnsim.codec import BoxQuantizer
-from vnsim.config import ConfigError, load_scenario
+from vnsim.api import load_scenario
+from vnsim.config import ConfigError
 from vnsim.dynamics.platoon import Platoon, platoon_summary
 from vnsim.engine import fast, reference
 from vnsim.scenario import Scenario

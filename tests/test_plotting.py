@@ -9,7 +9,8 @@ import pytest
 from matplotlib.container import BarContainer, ErrorbarContainer, StemContainer
 
 from vnsim import plotting as VP
-from vnsim.config import load_scenario, resolve_scenario
+from vnsim.api import load_scenario
+from vnsim.config import resolve_scenario
 from vnsim.engine.reference import run_scheme
 from vnsim.experiments.reproduce import sdebb_check as SC
 from vnsim.records import Transmissions
@@ -131,8 +132,8 @@ def _fade():
 def test_sdebb_check(states):
     scn, _ = states
     sd = scn.triggers[0].sdebb
-    grid = SC.grid_check(sd, scn.channel, np.linspace(0.5, 20, 12), np.linspace(-80, 80, 9))
-    line = SC.line_check(sd, scn.channel, 20.0, np.linspace(0.5, 20, 30), (2.0, 4.0), 500)
+    grid = SC.check_grid(sd, scn.channel, np.linspace(0.5, 20, 12), np.linspace(-80, 80, 9))
+    line = SC.check_line(sd, scn.channel, 20.0, np.linspace(0.5, 20, 30), (2.0, 4.0), 500)
     fig = VP.fig_sdebb_check(grid, line, marks=[(4.0, 20.0, "set-point")])
     a = fig.axes[0]
     assert len(fig.axes) == 4  # map, colour bar, G along L (log, linear)
@@ -143,7 +144,7 @@ def test_sdebb_check(states):
     assert b.get_yscale() == "log" and c.get_yscale() == "linear"
     assert a.collections  # the map and the hatched violated region
     # the headline: at the set-point the exact G is far above the SD-EBB G
-    p = SC.point_check(sd, scn.channel, 4.0, 20.0)
+    p = SC.check_point(sd, scn.channel, 4.0, 20.0)
     assert p["G_sdebb"] < 1e-15 and 0.2 < p["G_prefix"] < 0.25
 
 

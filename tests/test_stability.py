@@ -26,7 +26,7 @@ from vnsim.engine import reference, run_in_chunks
 from vnsim.records import SamplePaths
 from vnsim.metrics import (PathAccumulators, SchemeStats, StabilitySpec, book_norm, exact_moments, exact_sum,
                            weighted_norm)
-from vnsim.theory.stability import estimate, proportion
+from vnsim.theory.stability import stability_estimate, proportion
 
 SPEC = StabilitySpec(step=0.05, tau=(0.1, 0.25), eps=(0.05, 9.5, 20.0), delta=0.0)
 
@@ -109,7 +109,7 @@ def test_deterministic_paths_give_the_paths_own_norm(channel):
     scn = _scn(channel)
     st = run(scn, chunk=2)
     assert st.failed_runs == 0 and st.runs == 3
-    est = estimate(st)
+    est = stability_estimate(st)
     paths = SamplePaths.from_stats(st, model=scn.model)
     norms = [_path_norms(scn, paths, j) for j in range(len(paths))]
     assert all(np.array_equal(norms[0], x) for x in norms)  # the paths are identical
@@ -137,7 +137,7 @@ def test_weights_select_components():
     scn = _scn(Ideal(), runs=2, horizon=0.2, spec=spec)
     st = run(scn)
     alpha = SamplePaths.from_stats(st)["alpha"][0]
-    assert np.array_equal(estimate(st).mean, np.abs(alpha - scn.model.setpoint[1])[::100])
+    assert np.array_equal(stability_estimate(st).mean, np.abs(alpha - scn.model.setpoint[1])[::100])
 
 
 def test_failed_runs_count_as_exceedances_and_stay_out_of_the_curve():
@@ -153,7 +153,7 @@ def test_failed_runs_count_as_exceedances_and_stay_out_of_the_curve():
                 output_units=("m",), stability=setup)
     st = SchemeStats.from_paths(meta, acc, failed, np.array([np.nan, np.nan, 0.2]),
                                 np.array(["", "", "lost link"], dtype=object), np.zeros((3, 1)), [])
-    est = estimate(st)
+    est = stability_estimate(st)
     assert est.mean == pytest.approx([2.0, 0.3, 0.2], rel=1e-15)  # paths 0 and 1 only
     assert est.failed_runs == 1 and est.runs == 3
     # sup_{t>=0}: 1.0, 3.0 (+ failed); sup_{t>=0.1}: 0.2, 0.4 (+ failed)
@@ -204,7 +204,7 @@ def test_binomial_simulation_through_the_accumulators():
         book_norm(acc.stab_at, acc.stab_sup, np.arange(n), 1, x, 1)
         st = SchemeStats.from_paths(meta, acc, np.zeros(n, bool), np.full(n, np.nan),
                                     np.full(n, "", dtype=object), np.zeros((n, 1)), [])
-        pr = estimate(st).P2[0.5]
+        pr = stability_estimate(st).P2[0.5]
         assert pr.count == int(x.sum())
         total += pr.count
         for k in hits:

@@ -203,7 +203,8 @@ def test_event_trigger_weights_off_by_default_and_the_weighted_norm_when_given()
 
 
 def test_weighted_event_trigger_config_and_rate(tmp_path):
-    from vnsim.config import ConfigError, load_scenario
+    from vnsim.api import load_scenario
+    from vnsim.config import ConfigError
     from vnsim.engine import reference
 
     runs = {}

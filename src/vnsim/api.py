@@ -366,9 +366,9 @@ class SchemeResult:
 
     def summary(self) -> dict:
         """``summary.json["schemes"][name]`` (with the model's own block: a platoon's ``"platoon"``)."""
-        from vnsim.results import _with_model_block, scheme_summary
+        from vnsim.results import with_model_block, scheme_summary
 
-        return _with_model_block(self._scn, scheme_summary(self.stats), self.stats)
+        return with_model_block(self._scn, scheme_summary(self.stats), self.stats)
 
     @property
     def samples(self):
@@ -389,9 +389,9 @@ class SchemeResult:
         """E1/E2/P1/P2 (paper Definition 1), a :class:`~vnsim.theory.stability.StabilityEstimate`
         (``.to_dict()`` is summary.json's ``"stability"``, ``.to_pandas()`` the curve); ``None``
         where the engine did not measure them."""
-        from vnsim.theory.stability import estimate
+        from vnsim.theory.stability import stability_estimate
 
-        return estimate(self.stats)
+        return stability_estimate(self.stats)
 
     def __repr__(self) -> str:
         s = self.stats
@@ -485,11 +485,3 @@ class SimulationResult(Mapping):
 def api_wording(msg: str) -> str:
     """A result-directory message in the API's words (``force=True``, ``save(out)``), not the CLI's."""
     return msg.replace("--force", "force=True")
-
-
-def load_result(out) -> "SimulationResult":
-    """The :class:`SimulationResult` saved in ``out`` by ``vnsim run`` or :meth:`SimulationResult.save`
-    (see :func:`vnsim.results.load_result`): bit-identical to the one that was saved."""
-    from vnsim.results import load_result as _load
-
-    return _load(out)

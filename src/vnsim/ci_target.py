@@ -134,7 +134,7 @@ def check_targets(scn, targets: Mapping[str, float]) -> dict[str, float]:
 def intervals(stats: SchemeStats, name: str) -> list[tuple[float, float, float]]:
     """``[(estimate, ci_low, ci_high), …]`` of metric ``name`` in ``stats`` (one entry, or one per
     table entry for ``stability.P1`` / ``stability.P2``); NaN where undefined."""
-    from vnsim.theory.stability import estimate, proportion
+    from vnsim.theory.stability import stability_estimate, proportion
 
     nan = (float("nan"),) * 3
     if name.startswith("tracking_error."):
@@ -148,7 +148,7 @@ def intervals(stats: SchemeStats, name: str) -> list[tuple[float, float, float]]
     if name == "interval.frac_below_10ms":
         p = proportion(int(stats.interval_hist[0]), stats.n_intervals)
         return [(p.p, *p.wilson)]
-    est = estimate(stats)
+    est = stability_estimate(stats)
     if est is None:
         return [nan]
     if (m := _E.match(name)):

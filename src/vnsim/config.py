@@ -687,11 +687,6 @@ def read_toml(path: str | Path, with_text: bool = False):
     return (data, box.get("text")) if with_text else data
 
 
-def load_scenario(path: str | Path, runs: int | None = None) -> Scenario:
-    """Read a scenario file and build its :class:`Scenario`."""
-    return read_config(path).build(runs=runs)
-
-
 def bundled_dir() -> Path:
     """Folder of the bundled scenarios: inside the installed wheel, or ``scenarios/`` of a source checkout."""
     installed = Path(__file__).resolve().parent / "_bundled_scenarios"

@@ -118,19 +118,19 @@ def scheme_summary(s: SchemeStats) -> dict:
 
 
 def _stability_block(s: SchemeStats):
-    from vnsim.theory.stability import estimate
+    from vnsim.theory.stability import stability_estimate
 
-    est = estimate(s)
+    est = stability_estimate(s)
     return None if est is None else est.to_dict()
 
 
 def stability_table(stats: dict[str, SchemeStats]) -> dict:
     """Columns of ``stability.parquet``: ``scheme, t, mean, ci_low, ci_high, n``."""
-    from vnsim.theory.stability import estimate
+    from vnsim.theory.stability import stability_estimate
 
     cols = {k: [] for k in ("scheme", "t", "mean", "ci_low", "ci_high", "n")}
     for name, s in stats.items():
-        est = estimate(s)
+        est = stability_estimate(s)
         if est is None:
             continue
         c = est.curve()
@@ -150,11 +150,11 @@ def summary(scn: Scenario, stats: dict[str, SchemeStats], engine: str, partial: 
         "seed": scn.seed,
         "horizon": scn.horizon,
         "dt": scn.dt,
-        "schemes": {name: _with_model_block(scn, scheme_summary(s), s) for name, s in stats.items()},
+        "schemes": {name: with_model_block(scn, scheme_summary(s), s) for name, s in stats.items()},
     }
 
 
-def _with_model_block(scn: Scenario, d: dict, s: SchemeStats) -> dict:
+def with_model_block(scn: Scenario, d: dict, s: SchemeStats) -> dict:
     """A model's own block of a scheme's summary (a platoon's ``"platoon"``:
     :func:`vnsim.dynamics.platoon.platoon_summary`)."""
     from vnsim.dynamics.platoon import Platoon, platoon_summary

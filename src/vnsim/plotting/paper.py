@@ -132,7 +132,8 @@ def fig_min_ave_tracking_error(sweep: dict[float, dict[str, SchemeStats]],
     return fig
 
 
-def _fractions(s: SchemeStats) -> np.ndarray:
+def interval_fractions(s: SchemeStats) -> np.ndarray:
+    """The fraction of a scheme's intervals in each bin of :data:`~vnsim.metrics.INTERVAL_EDGES` (zeros if none)."""
     n = s.interval_hist.sum()
     return s.interval_hist / n if n else np.zeros(len(s.interval_hist))
 
@@ -146,7 +147,7 @@ def fig_distribution_TT(stats: dict[str, SchemeStats], alphad_deg: float = 0.0,
     x = np.arange(11)
     for i, name in enumerate(schemes):
         s = stats[name]
-        f = _fractions(s)
+        f = interval_fractions(s)
         st = scheme_style(name, s.kind)
         a = ax[i, 0]
         a.bar(x, f, color=st["color"], width=0.8, label=name)
@@ -174,7 +175,7 @@ def fig_distribution_TI_changing_formation(sweep: dict[float, dict[str, SchemeSt
     for i, name in enumerate(schemes):
         a = ax[i, 0]
         for j, ad in enumerate(alphas):
-            f = _fractions(sweep[ad][name])
+            f = interval_fractions(sweep[ad][name])
             a.bar(x - 0.4 + (j + 0.5) * w, f, width=w, color=cmap(j / max(len(alphas) - 1, 1)),
                   label=f"α_d = {ad:g}°")
         a.set(ylim=(0, 1.22), ylabel="fraction of T_k", title=name)
@@ -257,8 +258,8 @@ def fig_sdebb_check(grid: dict, line: dict, marks=()) -> Figure:
 
     Parameters
     ----------
-    grid : from :func:`vnsim.experiments.reproduce.sdebb_check.grid_check`
-    line : from :func:`vnsim.experiments.reproduce.sdebb_check.line_check`
+    grid : from :func:`vnsim.experiments.reproduce.sdebb_check.check_grid`
+    line : from :func:`vnsim.experiments.reproduce.sdebb_check.check_line`
     marks : ``[(L, α_deg, label), ...]`` states to mark on the map
     """
     fig, ax = new_figure(FULL_W, 3.4, 1, 2)

@@ -128,12 +128,12 @@ def _envelope_panel(ax, schemes: _Schemes, j: int, name: str, unit: str, setpoin
 
 
 def _interval_panel(ax, schemes: _Schemes):
-    from vnsim.plotting.paper import BIN_LABELS, _fractions
+    from vnsim.plotting.paper import BIN_LABELS, interval_fractions
 
     x = np.arange(11)
     w = 0.8 / max(len(schemes), 1)
     for k, (s, label) in enumerate(zip(schemes, schemes.names)):
-        ax.bar(x - 0.4 + (k + 0.5) * w, _fractions(s), width=w, color=schemes.styles[label]["color"],
+        ax.bar(x - 0.4 + (k + 0.5) * w, interval_fractions(s), width=w, color=schemes.styles[label]["color"],
                label=f"{label} ({s.n_intervals} intervals)")
     ax.set_xticks(x, BIN_LABELS, rotation=45)
     ax.set(xlabel="T_k (ms)", ylabel="fraction of the intervals", title="distribution of the intervals T_k",

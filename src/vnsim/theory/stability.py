@@ -180,7 +180,7 @@ def _mean_and_half(s1: int, s2: int, n: int):
     return mean, Z95 * math.sqrt(var / n)
 
 
-def estimate(stats: SchemeStats) -> StabilityEstimate | None:
+def stability_estimate(stats: SchemeStats) -> StabilityEstimate | None:
     """The stability estimates of ``stats``; ``None`` where the engine did not measure them."""
     s = stats.stability
     if s is None or stats.stab_sum_fx is None:

@@ -360,14 +360,14 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     sd = next(t.sdebb for t in scn_states.triggers if getattr(t, "G", None) == "sdebb")
     ch = scn_states.channel
     Ls, As = float(setpoint[0]), float(np.degrees(setpoint[1]))
-    grid = SC.grid_check(sd, ch, np.linspace(0.5, 20.0, plan.grid_L), np.linspace(-80.0, 80.0, plan.grid_alpha))
-    line = SC.line_check(sd, ch, As, np.linspace(0.5, 20.0, 200), (1.0, 2.0, Ls, 8.0, 15.0), plan.sdebb_samples,
+    grid = SC.check_grid(sd, ch, np.linspace(0.5, 20.0, plan.grid_L), np.linspace(-80.0, 80.0, plan.grid_alpha))
+    line = SC.check_line(sd, ch, As, np.linspace(0.5, 20.0, 200), (1.0, 2.0, Ls, 8.0, 15.0), plan.sdebb_samples,
                          seed=scn_states.seed)
     L0, a0 = float(model.initial_state()[0]), float(np.degrees(model.initial_state()[1]))
     fig_out("sdebb-check", P.fig_sdebb_check(grid, line, marks=[(Ls, As, "set-point"), (L0, a0, "x(0)")]))
     sdebb = {
-        "setpoint": SC.point_check(sd, ch, Ls, As),
-        "x0": SC.point_check(sd, ch, L0, a0),
+        "setpoint": SC.check_point(sd, ch, Ls, As),
+        "x0": SC.check_point(sd, ch, L0, a0),
         "grid": {"L_range": [0.5, 20.0], "alpha_deg_range": [-80.0, 80.0], "points": int(grid["G_sdebb"].size),
                  "bound_violated_fraction": float(1 - grid["bound_holds"].mean()),
                  "ebb_inequality_violated_fraction": float(1 - grid["ebb_holds"].mean())},

@@ -388,10 +388,10 @@ def _sdebb_implication(doc, sweep) -> str:
 
 def write_report(out: Path, doc: dict, scenario, fade_scenario, sweep, states, figure_titles) -> None:
     """Write ``report.md`` and ``report.html`` into ``out``."""
-    from vnsim.results import _atomic_write
+    from vnsim.results import atomic_write
 
     blocks = build_blocks(doc, scenario, fade_scenario, sweep, states, figure_titles)
     md = to_markdown(blocks)
     page = to_html(blocks, out, "vnsim reproduce — report")
-    _atomic_write(out / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
-    _atomic_write(out / "report.html", lambda p: p.write_text(page, encoding="utf-8"))
+    atomic_write(out / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
+    atomic_write(out / "report.html", lambda p: p.write_text(page, encoding="utf-8"))

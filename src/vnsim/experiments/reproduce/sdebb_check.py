@@ -17,7 +17,7 @@ from vnsim.channel.base import received_packets
 from vnsim.theory import check_sdebb, exact_G
 
 
-def grid_check(sdebb, channel, L_grid, alpha_grid_deg) -> dict:
+def check_grid(sdebb, channel, L_grid, alpha_grid_deg) -> dict:
     """``G_sdebb``, exact ``G`` (prefix and count) and the EBB-inequality check on a grid.
 
     Arrays have shape ``(len(alpha_grid_deg), len(L_grid))`` (rows = α) so they plot as an image.
@@ -52,7 +52,7 @@ def sampled_G(channel, L, alpha, n: int, seed: int = 0):
     return m, (m - h, m + h)
 
 
-def line_check(sdebb, channel, alpha_deg: float, L_line, L_sampled, n_samples: int, seed: int = 0) -> dict:
+def check_line(sdebb, channel, alpha_deg: float, L_line, L_sampled, n_samples: int, seed: int = 0) -> dict:
     """``G`` along ``L`` at fixed ``α``: SD-EBB, exact (prefix, count) and sampled (prefix, count) with CIs."""
     a = np.radians(alpha_deg)
     L = np.asarray(L_line, float)
@@ -70,7 +70,7 @@ def line_check(sdebb, channel, alpha_deg: float, L_line, L_sampled, n_samples: i
     return out
 
 
-def point_check(sdebb, channel, L: float, alpha_deg: float) -> dict:
+def check_point(sdebb, channel, L: float, alpha_deg: float) -> dict:
     """The headline numbers at one state (e.g. the set-point (4 m, 20°))."""
     a = np.radians(alpha_deg)
     return {"L": L, "alpha_deg": alpha_deg,

@@ -58,7 +58,7 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     from vnsim.experiments.robots.plots import animation, snapshot_figures
     from vnsim.experiments.robots.scenario import RobotScenario
     from vnsim.experiments.robots.sim import simulate_robots
-    from vnsim.experiments.robots.summary import c8_verdict, scenario_record, scheme_summary
+    from vnsim.experiments.robots.summary import c8_verdict, scenario_record, run_summary
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -74,7 +74,7 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
         run = simulate_robots(scn, name)
         step()
         timing[f"simulate_{name}_s"] = time.perf_counter() - t0
-        schemes[name] = scheme_summary(run, scn)
+        schemes[name] = run_summary(run, scn)
         np.savez_compressed(out / f"robots_{name}.npz", **run.arrays())
         t0 = time.perf_counter()
         if figures:
@@ -87,7 +87,7 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     clean = replace(scn, noise_alpha_deg=0.0, noise_L=0.0)
     noise_free = {}
     for name in TRIGGERS[trigger]:
-        s = scheme_summary(simulate_robots(clean, name), clean)
+        s = run_summary(simulate_robots(clean, name), clean)
         step()
         noise_free[name] = {k: s[k] for k in ("transmissions", "formation_time", "rate_before", "rate_after",
                                               "peak_window_rate_after", "saturations")}

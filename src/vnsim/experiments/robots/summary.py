@@ -53,7 +53,7 @@ def formation_time(run: RobotRun, scn: RobotScenario) -> float | None:
     return float(run.t[hits[0]]) if hits.size else None
 
 
-def scheme_summary(run: RobotRun, scn: RobotScenario) -> dict:
+def run_summary(run: RobotRun, scn: RobotScenario) -> dict:
     """Per-scheme numbers for ``robots_summary.json`` (seconds, metres, degrees)."""
     T = scn.seconds
     t_tx = run.tx_times
