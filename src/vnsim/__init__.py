@@ -20,7 +20,7 @@ __all__ = ["BlockCheckError", "ConfigError", "EngineError", "Scenario", "SchemeR
 #: so the ``vnsim`` command (:mod:`vnsim.__main__`) catches a Ctrl-C during its heavy imports.
 _LAZY = {"ConfigError": "vnsim.config", "EngineError": "vnsim.api", "Scenario": "vnsim.scenario",
          "SchemeResult": "vnsim.api", "SimulationResult": "vnsim.api", "load_scenario": "vnsim.api",
-         "simulate": "vnsim.api", "load_sweep": "vnsim.experiments.sweep", "load_result": "vnsim.results",
+         "simulate": "vnsim.api", "load_sweep": "vnsim.sweep", "load_result": "vnsim.results",
          # extending vnsim with blocks from outside the package (docs/architecture.md)
          "register_model": "vnsim.registry", "register_channel": "vnsim.registry",
          "register_trigger": "vnsim.registry", "check_model": "vnsim.checks", "check_channel": "vnsim.checks",

@@ -269,9 +269,3 @@ def read_config(path: str | Path) -> ScenarioConfig:
     return parse_config(data, str(Path(path)), text)
 
 
-
-def load_scenario(path: str | Path, runs: int | None = None) -> Scenario:
-    """Read a scenario file and build its :class:`Scenario`."""
-    return read_config(path).build(runs=runs)
-
-

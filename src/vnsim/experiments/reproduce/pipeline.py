@@ -10,13 +10,13 @@ Steps (one rich console line each, with its wall time):
 4. the SD-EBB check on a grid of (L, α) (no simulation of the loop);
 5. the trade-off sweep: the states scenario with the margin c (ST), σ (ET) and the period varied,
    and ET's σ values once more with ``[quantizer] bound = "antenna"`` (docs/decisions.md#antenna-bound);
-6. claims C1–C7 (:mod:`vnsim.experiments.claims`), C8 from every ``DIR/robots/**/robots_summary.json`` (one per seed);
+6. claims C1–C7 (:mod:`vnsim.experiments.reproduce.claims`), C8 from every ``DIR/robots/**/robots_summary.json`` (one per seed);
 7. ``report.md``, ``report.html`` (self-contained), ``claims.json``.
 
 ``--quick`` keeps the horizon at 10 s and every α_d, with 8 runs, 3-point sweeps
 and a coarser SD-EBB grid.
 
-Every simulation goes through :func:`vnsim.experiments.sweep.simulate_cached`: its blocks of
+Every simulation goes through :func:`vnsim.sweep.simulate_cached`: its blocks of
 paths are kept in ``DIR/.vnsim-cache`` as they finish, so ``vnsim reproduce --out DIR`` run
 again after an interruption continues where it stopped (the cache is removed at the end).
 """
@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from vnsim.config import read_config, resolve_scenario
-from vnsim.experiments import claims as C
+from vnsim.experiments.reproduce import claims as C
 from vnsim.experiments.reproduce import arguments as A
 from vnsim.experiments.reproduce import data as D
 from vnsim.experiments.reproduce import sdebb_check as SC
@@ -102,11 +102,11 @@ def _block_progress(scn, engine: str, cache, block: int = 50):
     import threading
 
     from vnsim.api import choose_engine
-    from vnsim.experiments.sweep import _fragment_path, scenario_key
+    from vnsim.sweep import fragment_path, scenario_key
     from vnsim.progress import PlainProgress
 
     _, used = choose_engine(scn, engine)
-    paths = [_fragment_path(Path(cache), scenario_key(scn, t, a, min(a + block, scn.runs), used))
+    paths = [fragment_path(Path(cache), scenario_key(scn, t, a, min(a + block, scn.runs), used))
              for t in scn.triggers for a in range(0, scn.runs, block)]
     done0 = sum(p.exists() for p in paths)
     prog = PlainProgress(f"{scn.name}: blocks of {block} paths", len(paths), done=done0)
@@ -135,7 +135,7 @@ def _config_key(cfg) -> str:
 
 def _simulate(scn, engine: str, cache=None):
     if cache is not None:  # every block of paths kept in ``cache``: a rerun after a stop continues
-        from vnsim.experiments.sweep import simulate_cached
+        from vnsim.sweep import simulate_cached
 
         with _block_progress(scn, engine, cache):
             return simulate_cached(scn, engine, cache)
@@ -219,7 +219,7 @@ def _tradeoff_points(scn, meta, engine: str, bound: str = "none", cache=None):
 
     A trigger with failed runs is simulated once more with every path kept (same seed and paths,
     so the same runs: the failure count is checked) to get the all-runs error
-    (:data:`vnsim.experiments.claims.ALL_RUNS`); the others need no trajectories.
+    (:data:`vnsim.experiments.reproduce.claims.ALL_RUNS`); the others need no trajectories.
     """
     stats, used = _simulate(scn, engine, cache)
     points = []
@@ -269,7 +269,7 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     figs, data = out / "figures", out / "data"
     figs.mkdir(parents=True, exist_ok=True)
     plan = Plan.make(runs, quick)
-    # finished blocks of paths of every simulation (vnsim.experiments.sweep.simulate_cached): a
+    # finished blocks of paths of every simulation (vnsim.sweep.simulate_cached): a
     # reproduction stopped by Ctrl-C, SIGTERM or kill -9 and started again continues where it
     # stopped; removed once the report is written
     cache = out / ".vnsim-cache"
@@ -360,14 +360,14 @@ def reproduce(out, runs: int | None = None, quick: bool = False, engine: str = "
     sd = next(t.sdebb for t in scn_states.triggers if getattr(t, "G", None) == "sdebb")
     ch = scn_states.channel
     Ls, As = float(setpoint[0]), float(np.degrees(setpoint[1]))
-    grid = SC.grid_check(sd, ch, np.linspace(0.5, 20.0, plan.grid_L), np.linspace(-80.0, 80.0, plan.grid_alpha))
-    line = SC.line_check(sd, ch, As, np.linspace(0.5, 20.0, 200), (1.0, 2.0, Ls, 8.0, 15.0), plan.sdebb_samples,
+    grid = SC.check_grid(sd, ch, np.linspace(0.5, 20.0, plan.grid_L), np.linspace(-80.0, 80.0, plan.grid_alpha))
+    line = SC.check_line(sd, ch, As, np.linspace(0.5, 20.0, 200), (1.0, 2.0, Ls, 8.0, 15.0), plan.sdebb_samples,
                          seed=scn_states.seed)
     L0, a0 = float(model.initial_state()[0]), float(np.degrees(model.initial_state()[1]))
     fig_out("sdebb-check", P.fig_sdebb_check(grid, line, marks=[(Ls, As, "set-point"), (L0, a0, "x(0)")]))
     sdebb = {
-        "setpoint": SC.point_check(sd, ch, Ls, As),
-        "x0": SC.point_check(sd, ch, L0, a0),
+        "setpoint": SC.check_point(sd, ch, Ls, As),
+        "x0": SC.check_point(sd, ch, L0, a0),
         "grid": {"L_range": [0.5, 20.0], "alpha_deg_range": [-80.0, 80.0], "points": int(grid["G_sdebb"].size),
                  "bound_violated_fraction": float(1 - grid["bound_holds"].mean()),
                  "ebb_inequality_violated_fraction": float(1 - grid["ebb_holds"].mean())},

@@ -245,9 +245,9 @@ def build_blocks(doc: dict, scenario, fade_scenario, sweep, states, figure_title
         rows.append([c["id"], c["scheme"], c["statement"], c["measured"], Verdict(c["verdict"]),
                      c["why"]])
     B.append(("table", ["id", "scheme", "the paper says", "we measure (95% CI)", "verdict", "why"], rows))
-    B.append(("p", "**Rules** — applied by `vnsim.experiments.claims` (a pure function of the statistics, tested "
-                   "on synthetic data where each claim must hold and must fail). ST = each self-triggered variant in "
-                   "turn. Not every rule was fixed before a result was seen: each rule's history says when each "
+    B.append(("p", "**Rules** — applied by `vnsim.experiments.reproduce.claims` (a pure function of the "
+                   "statistics, tested on synthetic data where each claim must hold and must fail). ST = each "
+                   "self-triggered variant in turn. Not every rule was fixed before a result was seen: each rule's history says when each "
                    "version was written and whether a claims table existed then (the first one: "
                    f"{doc.get('first_table', 'cbd5ab0')})."))
     hist = doc.get("rule_history", {})
@@ -388,10 +388,10 @@ def _sdebb_implication(doc, sweep) -> str:
 
 def write_report(out: Path, doc: dict, scenario, fade_scenario, sweep, states, figure_titles) -> None:
     """Write ``report.md`` and ``report.html`` into ``out``."""
-    from vnsim.results import _atomic_write
+    from vnsim.results import atomic_write
 
     blocks = build_blocks(doc, scenario, fade_scenario, sweep, states, figure_titles)
     md = to_markdown(blocks)
     page = to_html(blocks, out, "vnsim reproduce — report")
-    _atomic_write(out / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
-    _atomic_write(out / "report.html", lambda p: p.write_text(page, encoding="utf-8"))
+    atomic_write(out / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
+    atomic_write(out / "report.html", lambda p: p.write_text(page, encoding="utf-8"))

@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-from vnsim.experiments.robots.sim import RobotRun, RobotScenario
+from vnsim.experiments.robots.run import RobotRun
+from vnsim.experiments.robots.scenario import RobotScenario
 
 #: Fraction of the grid maximum that counts as "its maximum" in the C8 rule.
 MAX_FRACTION = 0.9
@@ -52,7 +53,7 @@ def formation_time(run: RobotRun, scn: RobotScenario) -> float | None:
     return float(run.t[hits[0]]) if hits.size else None
 
 
-def scheme_summary(run: RobotRun, scn: RobotScenario) -> dict:
+def run_summary(run: RobotRun, scn: RobotScenario) -> dict:
     """Per-scheme numbers for ``robots_summary.json`` (seconds, metres, degrees)."""
     T = scn.seconds
     t_tx = run.tx_times
