@@ -138,7 +138,7 @@ CHANNEL = ("127.0.0.1", 9)
 
 
 def _controller():
-    from vnsim.live.nodes import Controller
+    from vnsim.live.controller import Controller
 
     scn = _load("paper/states", 1.0)
     node = Controller(scn, scn.triggers[1], 0, CHANNEL)

@@ -98,7 +98,7 @@ def live_node_command(
     from vnsim.terminal import fail
     from vnsim.config import ConfigError
     from vnsim.live.launcher import LiveError, check_rt_priority, load
-    from vnsim.live.nodes import main_node
+    from vnsim.live.serve import main_node
 
     if role not in ("vehicle", "channel", "controller"):
         fail(f"ROLE: unknown value {role!r}; allowed: 'vehicle', 'channel', 'controller'")

@@ -20,7 +20,7 @@ rules, the accumulators, the grid test), compiled with two roles swapped:
 
 So a grid step costs one compiled step (a few µs) and, at a transmission, the round trip.
 The node is one thread: it reads its socket while it waits, for an answer or for the next
-deadline (:meth:`~vnsim.live.nodes.Node.poll`: :func:`select.select`, which sleeps to the
+deadline (:meth:`~vnsim.live.node.Node.poll`: :func:`select.select`, which sleeps to the
 microsecond without spinning; no second thread, so no GIL hand-over on the way).
 ``lockstep``: no clock; a step is taken only when every message due at it has been handled.
 Real time: grid step ``i`` (``i = 1, 2, …``) must end at wall time ``start + i dt F``, with
@@ -43,7 +43,7 @@ from vnsim.engine.semantics import grid_check as spec_grid_check
 from vnsim.engine.semantics import link_transmission as spec_link_transmission
 from vnsim.live import packets as pk
 from vnsim.live import protocol
-from vnsim.live.nodes import Node, no_gc
+from vnsim.live.node import Node, no_gc
 from vnsim.live.protocol import cell_bits
 
 #: seconds before a transmission is sent again; and before the vehicle gives up
