@@ -38,7 +38,7 @@ def test_round_trip_and_header_layout():
     (lambda d: d + b"x", "length"),
     (lambda d: d[:30] + bytes([d[30] ^ 1]) + d[31:], "crc"),
     (lambda d: _recrc(b"XX" + d[2:-4]), "magic"),
-    (lambda d: _recrc(d[:2] + b"\x02" + d[3:-4]), "version"),
+    (lambda d: _recrc(d[:2] + b"\x01" + d[3:-4]), "version"),  # version 1: no heartbeat
     (lambda d: _recrc(d[:3] + b"\x09" + d[4:-4]), "type"),
     (lambda d: _recrc(d[:3] + b"\x02" + d[4:-4]), "payload"),  # an ack header with a data payload
 ])

@@ -93,11 +93,20 @@ def live_node_command(
     fd: Optional[int] = typer.Option(None, "--fd", help="Use this inherited, bound UDP socket (the launcher's)."),
     out_file: Optional[str] = typer.Option(None, "--out-file", help="Write the node's results/counters here."),
     ready_file: Optional[str] = typer.Option(None, "--ready-file", help="Create this file once listening."),
+    peer_wait: float = typer.Option(2.0, "--peer-wait", help="Seconds to wait for each peer's first heartbeat once "
+                                                             "this node runs (then 1.5 s of silence is a lost peer)."),
 ):
-    """Run one node of vnsim live alone (addresses configurable, loopback by default)."""
+    """Run one node of vnsim live alone (addresses configurable, loopback by default).
+
+    Each node sends heartbeats to the other two and exits when one is lost: no heartbeat
+    within --peer-wait s of its start, or none for 1.5 s after that. Exit status: 0 done (the
+    channel and the controller: SIGTERM, or the vehicle finished its path); 1 a socket error;
+    2 bad input; 3 a peer lost (one line naming it); 130 Ctrl-C.
+    """
     from vnsim.terminal import fail
     from vnsim.config import ConfigError
     from vnsim.live.launcher import LiveError, check_rt_priority, load
+    from vnsim.live.heartbeat import EXIT_PEER, PeerLost
     from vnsim.live.serve import main_node
 
     if role not in ("vehicle", "channel", "controller"):
@@ -107,12 +116,16 @@ def live_node_command(
     try:
         scn, trig = load(scenario, trigger, seconds, path)
         check_rt_priority(rt_priority)
+        if not 0.0 < peer_wait <= 3600.0:
+            raise LiveError(f"--peer-wait: must be in (0, 3600] s, got {peer_wait}")
     except (ConfigError, LiveError) as exc:
         fail(str(exc))
     addr = _addr("--bind", bind) if bind else peers[role]
     try:
         main_node(role, scn, trig, path, addr, fd, peers, out_file, ready_file, lockstep, speed, latency_ms,
-                  jitter_ms, rt_priority)
+                  jitter_ms, rt_priority, peer_wait)
+    except PeerLost as exc:
+        fail(f"{role}: {exc}", EXIT_PEER)
     except OSError as exc:
         fail(f"{role}: {exc.strerror or exc}", 1)
     except KeyboardInterrupt:

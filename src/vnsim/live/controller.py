@@ -22,8 +22,9 @@ class Controller(Node):
 
     role = "controller"
 
-    def __init__(self, scn, trigger, path, channel):
-        super().__init__(scn, trigger, path, {"channel": channel})
+    def __init__(self, scn, trigger, path, channel, vehicle=None):
+        # the vehicle's address: for its heartbeats only (its messages come through the channel)
+        super().__init__(scn, trigger, path, {"channel": channel, **({"vehicle": vehicle} if vehicle else {})})
         from vnsim.engine.semantics import config, inputs
         from vnsim.live.compiled import compiled
 

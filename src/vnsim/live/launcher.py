@@ -10,8 +10,12 @@ is killed (``kill -9`` included) takes its nodes with it: each node is started w
 parent-death signal SIGKILL (:func:`vnsim.procs.preexec`), and its temporary directory
 (``vnsim-live-PID-*`` in the system's temporary folder) is removed by the next ``vnsim live``.
 While the vehicle runs, the launcher watches the other two: a channel or controller that dies
-stops the run within :data:`WATCH_S` (one line naming the node) instead of the vehicle's
-resends running for 30 s.
+stops the run within :data:`WATCH_S` (one line naming the node). The nodes also watch each
+other (:mod:`vnsim.live.heartbeat`; the launcher gives them :data:`START_S` for a peer's first
+heartbeat, since it starts the vehicle only when the other two are ready, and watches the
+start itself). The launcher reads only typed files of its nodes (JSON, and the vehicle's
+statistics as a checksummed ``.npz`` fragment: :func:`vnsim.live.serve.read_vehicle`), so
+nothing a node wrote runs code in it.
 
 Outputs in ``DIR`` (one transaction, :mod:`vnsim.resultdir`): the files ``vnsim run``
 writes, for the one path (``summary.json`` …, engine ``"live"``); ``live.json`` (below);
@@ -23,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import pickle
 import signal
 import socket
 import subprocess
@@ -257,7 +260,8 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         ports = {r: s.getsockname()[1] for r, s in socks.items()}
         peers = [f"--{r}=127.0.0.1:{ports[r]}" for r in ROLES]
         common = [str(source), "--trigger", trigger_name, "--path", str(path), "--speed", repr(float(speed)),
-                  "--latency-ms", repr(float(latency_ms)), "--jitter-ms", repr(float(jitter_ms)), *peers]
+                  "--latency-ms", repr(float(latency_ms)), "--jitter-ms", repr(float(jitter_ms)), *peers,
+                  "--peer-wait", repr(START_S)]
         if seconds is not None:
             common += ["--seconds", repr(float(seconds))]
         if lockstep:
@@ -281,23 +285,29 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         if on_started is not None:
             on_started(ports)
         v = procs["vehicle"]
-        while v.poll() is None:  # a dead peer is noticed here, not by the vehicle's 30 s of resends
+        while v.poll() is None:  # a dead peer is noticed here (and by the nodes' heartbeats)
             for role in ("channel", "controller"):
-                if procs[role].poll() is not None and v.poll() is None:
+                # status 0: it ended because the vehicle said it is done (the vehicle exits next)
+                if procs[role].poll() not in (None, 0) and v.poll() is None:
                     raise LiveError(f"node {role} died (status {procs[role].returncode}) while the vehicle "
                                     f"ran: {_last_line(tmp / f'{role}.err')}; nothing written")
             time.sleep(WATCH_S)
         if v.returncode != 0:
             raise LiveError(f"the vehicle node failed (status {v.returncode}): {_last_line(tmp / 'vehicle.err')}")
         stop({r: p for r, p in procs.items() if r != "vehicle"})
-        with open(tmp / "vehicle.out", "rb") as f:
-            got = pickle.load(f)
+        from vnsim.live.serve import read_counters, read_vehicle
+
+        try:
+            stats, vehicle_live = read_vehicle(tmp / "vehicle.out", trigger.name, path)
+        except ValueError as exc:
+            raise LiveError(f"the vehicle node failed: its result {exc}") from None
+        got = {"stats": stats, "live": vehicle_live}
         node_stats = {}
         for role in ("channel", "controller"):
             try:
-                node_stats[role] = json.loads((tmp / f"{role}.out").read_text())
-            except (OSError, ValueError):
-                raise LiveError(f"node {role} wrote no counters (status {procs[role].returncode})") from None
+                node_stats[role] = read_counters(tmp / f"{role}.out")
+            except ValueError as exc:
+                raise LiveError(f"node {role} failed: it wrote no counters (status {procs[role].returncode}): {exc}") from None
         wall = time.perf_counter() - t0
         doc = live_document(scn, trigger, path, lockstep, speed, got["live"], node_stats, wall)
         doc["rt_priority"] = int(rt_priority)
@@ -316,9 +326,9 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
         if threading_main():
             signal.signal(signal.SIGTERM, old_term)
         tx.close()
-        for q in tmp.iterdir():
-            q.unlink()
-        tmp.rmdir()
+        import shutil
+
+        shutil.rmtree(tmp, ignore_errors=True)  # the nodes' files (and the vehicle's fragments/)
 
 
 def clean_stale_tmp() -> None:

@@ -32,6 +32,7 @@ import socket
 import time
 
 from vnsim.live import packets as pk
+from vnsim.live.heartbeat import CHECK_S, DEAD_S, PeerLost
 
 #: sequence numbers remembered per sender (duplicates)
 SEQ_WINDOW = 8192
@@ -46,6 +47,10 @@ _NAMES = {int(t): t.name.lower() for t in pk.Type}
 
 
 def origin(msg: pk.Message) -> str:
+    """The node a message comes from (data and geometry: the vehicle; the marker, ``j = 0``: the
+    channel; ack and control: the controller); a heartbeat names its sender in its payload."""
+    if msg.type is pk.Type.HEARTBEAT:
+        return pk.read_heartbeat(msg.payload) or "?"
     if msg.type is pk.Type.DATA:
         return "channel" if msg.j == 0 else "vehicle"
     return "vehicle" if msg.type is pk.Type.GEOMETRY else "controller"
@@ -85,6 +90,11 @@ class Node:
         self._timers: list = []  # (when, order, function, args): a heap
         self._outbox = None  # sends held back while poll handles a batch
         self._order = itertools.count()
+        self.beacon = None  # this node's heartbeat sender (vnsim.live.heartbeat.Beacon), for its counts
+        self.heard: dict = {}  # role → time.perf_counter() of its last heartbeat
+        self.left: set = set()  # roles whose BYE came
+        self.watching = None  # (since, first_s) once watch() ran
+        self.finished = False  # the vehicle left after its path: the channel and controller end
 
     def attach(self, transport):
         """Send and receive through ``transport`` (the node's socket; in tests anything with ``sendto``)."""
@@ -155,6 +165,58 @@ class Node:
         while (rest := deadline - time.perf_counter()) > 0.0:
             self.poll(rest)
 
+    # --- the peers' heartbeats (vnsim.live.heartbeat) ------------------------------------------
+    def watch(self, first_s: float):
+        """From now on, check every :data:`~vnsim.live.heartbeat.CHECK_S` s (from :meth:`poll`) that each
+        peer was heard within :data:`~vnsim.live.heartbeat.DEAD_S` s, and at all within ``first_s``
+        s of this call; :class:`~vnsim.live.heartbeat.PeerLost` is raised out of :meth:`poll` if not."""
+        if self.watching is None:
+            self.watching = (time.perf_counter(), float(first_s))
+            self.later(CHECK_S, self.check_peers)
+
+    def check_peers(self):
+        """The look at the peers (a timer of :meth:`watch`; raises ``PeerLost``)."""
+        now = time.perf_counter()
+        since, first_s = self.watching
+        for role, addr in self.peers.items():
+            if role in self.left:
+                if role == "vehicle":  # its path is done: so is the run
+                    self.finished = True
+                    return
+                raise PeerLost(role, addr, "left")
+            last = self.heard.get(role)
+            if last is None and now - since > first_s:
+                raise PeerLost(role, addr, f"sent no heartbeat within {first_s:g} s (not started, or not "
+                                           f"for this path and scenario)")
+            if last is not None and now - last > DEAD_S:
+                raise PeerLost(role, addr, f"fell silent: no heartbeat for {now - last:.1f} s (dead or cut off)")
+        self.later(CHECK_S, self.check_peers)
+
+    def heartbeat_received(self, msg, addr):
+        role = pk.read_heartbeat(msg.payload)
+        if role is None or role == self.role or self.peers.get(role) != addr:
+            self.count["dropped:wrong_sender"] += 1
+            return
+        if not self.fresh("heartbeat:" + role, msg.seq):
+            return
+        self.heard[role] = time.perf_counter()
+        if msg.flags & pk.F_BYE:
+            self.left.add(role)
+        self.count["accepted:heartbeat"] += 1
+
+    def fresh(self, sender: str, seq: int) -> bool:
+        """Whether ``seq`` is new from ``sender`` (the last :data:`SEQ_WINDOW` are remembered); a
+        repeat is counted as a duplicate."""
+        dq, seen = self._seen[sender]
+        if seq in seen:
+            self.count["dropped:duplicate"] += 1
+            return False
+        seen.add(seq)
+        dq.append(seq)
+        if len(dq) > SEQ_WINDOW:
+            seen.discard(dq.popleft())
+        return True
+
     # --- receiving -----------------------------------------------------------------------------
     def datagram_received(self, data, addr):
         now = time.monotonic_ns()
@@ -169,17 +231,14 @@ class Node:
             if msg.link != self.link or msg.Rbar != self.packets:
                 count["dropped:wrong_link"] += 1
                 return
+            if msg.type is pk.Type.HEARTBEAT:  # straight from the peer it names, not through the channel
+                self.heartbeat_received(msg, addr)
+                return
             if self.peers.get(self.hop(msg)) != addr:
                 count["dropped:wrong_sender"] += 1
                 return
-            dq, seen = self._seen[origin(msg)]
-            if msg.seq in seen:
-                count["dropped:duplicate"] += 1
+            if not self.fresh(origin(msg), msg.seq):
                 return
-            seen.add(msg.seq)
-            dq.append(msg.seq)
-            if len(dq) > SEQ_WINDOW:
-                seen.discard(dq.popleft())
             name = _NAMES[msg.type]
             lat = now - msg.send_ns
             if 0 <= lat < 60_000_000_000:
@@ -198,7 +257,12 @@ class Node:
         raise NotImplementedError
 
     def stats(self) -> dict:
-        return {"role": self.role, "counts": dict(self.count),
+        counts = dict(self.count)
+        if self.beacon is not None:
+            counts["sent:heartbeat"] = self.beacon.sent
+            if self.beacon.send_errors:
+                counts["heartbeat_send_errors"] = self.beacon.send_errors
+        return {"role": self.role, "counts": counts,
                 "latency_ns": {k: list(v) for k, v in self.latency_ns.items()}}
 
 

@@ -1,14 +1,15 @@
-"""The wire format of ``vnsim live``: one UDP datagram per message, version 1.
+"""The wire format of ``vnsim live``: one UDP datagram per message, version 2.
 
 Every datagram is a fixed little-endian header, a payload and a CRC-32 trailer
 (:func:`zlib.crc32` of header and payload)::
 
     offset size field        meaning
     0      2    magic        b"VN"
-    2      1    version      1 (:data:`VERSION`)
-    3      1    type         1 data, 2 ack, 3 control, 4 geometry (:class:`Type`)
+    2      1    version      2 (:data:`VERSION`; 2 added the heartbeat)
+    3      1    type         1 data, 2 ack, 3 control, 4 geometry, 5 heartbeat (:class:`Type`)
     4      1    flags        bit 0 RESEND (the same message sent again after a timeout),
-                             bit 1 PUBLISH (geometry of a grid step, not of a transmission)
+                             bit 1 PUBLISH (geometry of a grid step, not of a transmission),
+                             bit 2 BYE (heartbeat: the sender is done and leaves)
     5      1    j            packet index 1..R̄ (data); 0 on a data datagram is the end of the
                              transmission's R̄ slots (sent by the channel; carries no bits)
     6      1    Rbar         R̄, packets per transmission
@@ -29,7 +30,9 @@ Payloads (little-endian):
 * ack: ``R_k`` (u8), the packets the decoder used;
 * control: ``x̂(t_k^+)`` (``n_tx`` × f64) and ``U(t_k^+)`` (f64): the estimate the vehicle's
   control law ``κ(x̂)`` uses until the next transmission;
-* geometry: ``t`` (f64), ``L`` (f64, m), ``α`` (f64, rad), grid step ``i`` (u32).
+* geometry: ``t`` (f64), ``L`` (f64, m), ``α`` (f64, rad), grid step ``i`` (u32);
+* heartbeat: the sender's role (u8: 1 vehicle, 2 channel, 3 controller, :data:`ROLES`),
+  sent straight to each of the other two nodes (:mod:`vnsim.live.heartbeat`).
 
 A datagram that fails any check (length, CRC, magic, version, type, payload length for its
 type) raises :class:`Malformed` with the reason, which the nodes count and drop.
@@ -43,11 +46,14 @@ import zlib
 from typing import NamedTuple
 
 MAGIC = b"VN"
-VERSION = 1
+VERSION = 2
 HEADER = struct.Struct("<2sBBBBBBHHIIQ")
 CRC = struct.Struct("<I")
 F_RESEND = 1
 F_PUBLISH = 2
+F_BYE = 4
+#: the roles by their number in a heartbeat (1, 2, 3)
+ROLES = ("vehicle", "channel", "controller")
 #: the most bytes a datagram of ours may have (header, 2**16 − 1 payload bytes, CRC)
 MAX_DATAGRAM = HEADER.size + 0xFFFF + CRC.size
 
@@ -63,6 +69,7 @@ class Type(enum.IntEnum):
     ACK = 2
     CONTROL = 3
     GEOMETRY = 4
+    HEARTBEAT = 5
 
 
 class Malformed(ValueError):
@@ -107,6 +114,8 @@ def _payload_size(type_: Type, j: int, n_tx: int) -> int:
         return _ACK.size
     if type_ is Type.CONTROL:
         return 8 * (n_tx + 1)
+    if type_ is Type.HEARTBEAT:
+        return _ACK.size
     return _GEOM.size
 
 
@@ -196,3 +205,14 @@ def read_control(payload: bytes, n_tx: int):
     """``(x̂⁺ list, U⁺)``."""
     vals = struct.unpack(f"<{n_tx + 1}d", payload)
     return list(vals[:n_tx]), vals[n_tx]
+
+
+def heartbeat_payload(role: str) -> bytes:
+    """Payload of a heartbeat from ``role`` (one of :data:`ROLES`)."""
+    return _ACK.pack(ROLES.index(role) + 1)
+
+
+def read_heartbeat(payload: bytes):
+    """The sender's role of a heartbeat payload; None for a number that names no role."""
+    n = _ACK.unpack(payload)[0]
+    return ROLES[n - 1] if 1 <= n <= len(ROLES) else None

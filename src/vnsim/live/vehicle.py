@@ -43,6 +43,7 @@ from vnsim.engine.semantics import grid_check as spec_grid_check
 from vnsim.engine.semantics import link_transmission as spec_link_transmission
 from vnsim.live import packets as pk
 from vnsim.live import protocol
+from vnsim.live.heartbeat import FIRST_S
 from vnsim.live.node import Node, no_gc
 from vnsim.live.protocol import cell_bits
 
@@ -145,8 +146,11 @@ class Vehicle(Node):
 
     role = "vehicle"
 
-    def __init__(self, scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
-        super().__init__(scn, trigger, path, {"channel": channel})
+    def __init__(self, scn, trigger, path, sock, channel, lockstep=True, speed=1.0, controller=None,
+                 first_s=FIRST_S):
+        # the controller's address: for its heartbeats only (its messages come through the channel)
+        super().__init__(scn, trigger, path, {"channel": channel, **({"controller": controller} if controller else {})})
+        self.first_s = float(first_s)
         self.attach(sock)
         self.channel = channel
         self.lockstep, self.dt, self.step_s = bool(lockstep), float(scn.dt), float(scn.dt) * float(speed)
@@ -211,6 +215,7 @@ class Vehicle(Node):
         try:
             if self.first_hook is None:
                 self.first_hook = time.perf_counter()
+                self.watch(self.first_s)  # the loop runs (compiled, loaded): from now on the peers are watched
             R, (xh_c, U_c), rtt = self.exchange(int(k), float(t), float(L), float(a), self.grid, bits.tolist())
             answer[:-1] = xh_c
             answer[-1] = U_c
@@ -227,6 +232,7 @@ class Vehicle(Node):
     def clock(self, L, a, x, xh):
         """Grid point ``i`` (counted here): the trajectory, the geometry, the deadline; 0 stops the loop."""
         try:
+            self.watch(self.first_s)  # (once)
             self.grid += 1
             t = self.grid * self.dt
             self.traj.append((t, *x.tolist(), *xh.tolist()))
@@ -252,11 +258,19 @@ class Vehicle(Node):
             return 0
 
 
-def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
-    """Run one path as the vehicle; return ``(SchemeStats, live record)`` (module docstring)."""
+def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0, controller=None, beacon=None,
+                first_s=FIRST_S):
+    """Run one path as the vehicle; return ``(SchemeStats, live record)`` (module docstring).
+
+    ``controller``: its address, whose heartbeats the vehicle watches too; ``beacon``: this
+    node's heartbeat sender (for the counts); ``first_s``: the wait for a peer's first heartbeat
+    (:mod:`vnsim.live.heartbeat`), counted from the loop's first call into Python. A lost peer
+    stops the loop: :class:`~vnsim.live.heartbeat.PeerLost` is raised.
+    """
     from vnsim.engine import fast
 
-    node = Vehicle(scn, trigger, path, sock, channel, lockstep, speed)
+    node = Vehicle(scn, trigger, path, sock, channel, lockstep, speed, controller, first_s)
+    node.beacon = beacon
     compiled_kernel = kernel(scn, trigger)
     runs = []
 
