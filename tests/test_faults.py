@@ -118,6 +118,54 @@ def test_case2_existing_results_checked_after_the_lock(tmp_path):
     assert not list(tmp_path.glob(".*vnsim-lock"))  # B's lock released
 
 
+def _leftovers(tmp_path: Path) -> set:
+    """What is under ``tmp_path`` besides ``out`` and its result files (names relative to ``tmp_path``)."""
+    out = tmp_path / "out"
+    left = {q.name for q in tmp_path.iterdir() if q.name != "out"}
+    if out.is_dir():
+        left |= {f"out/{q.name}" for q in out.iterdir() if q.name not in (*NAMES, RECORD)}
+    return left
+
+
+#: what the README's "What survives kill -9" names for a run into OUT (here ``out``), as patterns
+SURVIVORS = {r"\.out\.vnsim-lock": "`.OUT.vnsim-lock`", r"\.out\.staging-[\w-]+": "`.OUT.staging-RUNID`",
+             r"out/\.vnsim-staging-[\w-]+": "`OUT/.vnsim-staging-RUNID`", r"out/\.vnsim-old-[\w-]+": "`OUT/.vnsim-old-RUNID`",
+             r"out/\.[\w.]+\.tmp\d+": "`OUT/.NAME.tmpPID`"}
+
+
+def test_case12_what_survives_kill_9_is_what_the_readme_lists_and_the_next_run_removes_it(tmp_path):
+    """Case 12: the README's list of what outlives a ``kill -9`` is literally true: after a kill at every
+    step of a first commit and of a ``--force`` commit, nothing else is left, and the next run into
+    the same directory leaves nothing at all."""
+    import re
+    import shutil
+
+    readme = (HERE.parent / "README.md").read_text()
+    section = readme[readme.index("**What survives `kill -9`**"):]
+    section = section[:section.index("\n- **")]
+    for text in SURVIVORS.values():
+        assert text in section, text
+    seen = set()
+    out = tmp_path / "out"
+    for first in (True, False):
+        for k in range(1, 50):
+            shutil.rmtree(out, ignore_errors=True)
+            if not first:
+                commit(out, "old", OLD_FILES)
+            r = child(out, "new", NEW_FILES, kill_at=k)
+            if r.returncode == 0:
+                break
+            assert r.returncode == 137, r.stderr
+            for name in _leftovers(tmp_path):
+                hits = [pat for pat in SURVIVORS if re.fullmatch(pat, name)]
+                assert hits, (first, k, name)  # a survivor the README does not name
+                seen.update(hits)
+            with ResultDir(out, NAMES, force=True):  # the next run, which holds the lock
+                pass
+            assert _leftovers(tmp_path) == set(), (first, k)
+    assert len(seen) >= 4, seen  # the lock file, both staging directories and the journal were seen
+
+
 # --- case 4: fragments are typed and checksummed ------------------------------------------------
 
 def _small_sweep(tmp_path):

@@ -264,9 +264,14 @@ def _rx_queue(port: int) -> int:
 
 
 class Trio:
-    """Three ``vnsim live-node`` processes as the launcher starts them (inherited sockets), but no launcher."""
+    """Three ``vnsim live-node`` processes as the launcher starts them (inherited sockets), but no launcher.
 
-    def __init__(self, tmp: Path, path_id: int, roles=ROLES, seconds=30.0, lockstep=False, peer_wait=30.0):
+    Real time at ``--speed 4`` (250 steps a second): on this shared 2-core machine a channel at
+    1000 published geometries a second falls behind its input, and a node notices a dead peer
+    only once it has read what that peer sent before it died.
+    """
+
+    def __init__(self, tmp: Path, path_id: int, roles=ROLES, seconds=30.0, lockstep=False, peer_wait=30.0, speed=4.0):
         self.tmp, self.procs, self.socks = tmp, {}, {}
         for r in ROLES:
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -281,7 +286,7 @@ class Trio:
             args = [sys.executable, "-m", "vnsim", "live-node", r, "paper/states", "--trigger", "ET", "--path",
                     str(path_id), "--seconds", repr(seconds), *[f"--{q}=127.0.0.1:{self.ports[q]}" for q in ROLES],
                     "--fd", str(fd), "--ready-file", str(tmp / f"{r}.ready"), "--out-file", str(tmp / f"{r}.out"),
-                    "--peer-wait", repr(peer_wait), *(["--lockstep"] if lockstep else [])]
+                    "--peer-wait", repr(peer_wait), "--speed", repr(speed), *(["--lockstep"] if lockstep else [])]
             self.procs[r] = subprocess.Popen(args, pass_fds=(fd,), env=env, stdout=subprocess.DEVNULL,
                                              stderr=subprocess.PIPE, text=True)
         for s in self.socks.values():
@@ -296,19 +301,20 @@ class Trio:
             time.sleep(0.05)
 
     def wait_running(self, limit=240.0):
-        """Until the vehicle's loop runs: its socket is drained at every step (while it loads its kernel,
-        its peers' heartbeats queue up there)."""
+        """Until the run goes: the vehicle's socket was full once (its peers' heartbeats queue up there
+        while it loads its kernel), then every node's socket is drained, in 10 looks in a row (each node
+        reads what comes; a node busy with set-up work would let its queue grow)."""
         self.wait_ready(ROLES)
         t0 = time.monotonic()
-        queued = False
-        while True:
-            assert self.procs["vehicle"].poll() is None, self.procs["vehicle"].stderr.read()
-            q = _rx_queue(self.ports["vehicle"])
-            queued = queued or q > 0
-            if queued and q == 0:
-                return
-            assert time.monotonic() - t0 < limit, "the vehicle's loop did not start"
-            time.sleep(0.02)
+        queued, calm = False, 0
+        while calm < 10:
+            for r, p in self.procs.items():
+                assert p.poll() is None, (r, p.stderr.read())
+            q = {r: _rx_queue(port) for r, port in self.ports.items()}
+            queued = queued or q["vehicle"] > 0
+            calm = calm + 1 if queued and max(q.values()) < 8192 else 0
+            assert time.monotonic() - t0 < limit, f"the run did not start: {q}"
+            time.sleep(0.03)
 
     def close(self):
         for p in self.procs.values():
@@ -341,9 +347,9 @@ def test_kill_9_of_one_node_the_others_exit_within_2_s(tmp_path, victim):
             assert p.returncode == hb.EXIT_PEER, (r, p.returncode, err)
             assert len(lines) == 1 and f"the {victim} node at 127.0.0.1:{trio.ports[victim]}" in lines[0], err
             assert "fell silent" in lines[0], err
-            # noticed within 1.6 s of the kill (DEAD_S after the last heartbeat, plus a look); the
-            # process's exit on top, and a margin for this shared 2-core machine
-            assert took[r] <= 2.5, (r, took)
+            # noticed 1.05-1.25 s after the kill (DEAD_S after the last heartbeat, plus a look), the exit
+            # at once; a margin for this shared 2-core machine
+            assert took[r] <= 2.0, (r, took)
     finally:
         trio.close()
 
@@ -375,18 +381,18 @@ def test_standalone_run_ends_cleanly_and_writes_typed_files(tmp_path):
     from vnsim.engine import reference
     from vnsim.live.serve import read_counters, read_vehicle
 
-    trio = Trio(tmp_path, 5300, seconds=0.5, lockstep=True)
+    trio = Trio(tmp_path, 0, seconds=0.5, lockstep=True)  # path 0: a sample path (its tx log)
     try:
         for r, p in trio.procs.items():
             assert p.wait(240) == 0, (r, p.stderr.read())
     finally:
         trio.close()
-    stats, live = read_vehicle(tmp_path / "vehicle.out", "ET", 5300)
+    stats, live = read_vehicle(tmp_path / "vehicle.out", "ET", 0)
     for r in ("channel", "controller"):
         c = read_counters(tmp_path / f"{r}.out")
         assert c["counts"]["accepted:heartbeat"] >= 1 and c["counts"]["sent:heartbeat"] >= 1
     scn = _load(0.5)
-    ref = reference.run_chunk(scn, next(t for t in scn.triggers if t.name == "ET"), [5300])
+    ref = reference.run_chunk(scn, next(t for t in scn.triggers if t.name == "ET"), [0])
     assert stats.transmissions == ref.transmissions and live["desync"] == 0
     np.testing.assert_array_equal(stats.R_counts, ref.R_counts)
     np.testing.assert_array_equal(np.array(live["tx"], float).reshape(-1, 4), ref.samples[0]["tx"][:, :4])

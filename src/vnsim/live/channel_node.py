@@ -43,6 +43,9 @@ class ChannelNode(Node):
         self.step = compiled(protocol.channel_step, scn, trigger, "node")
         self.step(self.key, 0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, True, np.zeros(self.packets + 1), self.cp, self.fades,
                   np.zeros(self.packets, bool))  # compiled (or loaded) now, not at the first transmission
+        # the same for the chain's start (bound to NumPy: its elementary ufuncs compile at the first call, and
+        # the node, busy with that at k = 0, would read no datagram for a second or more); pure, so no state
+        self.F.channel_init(1.0, 0.0, self.u_init, self.cp)
         self.k_next = 0
         self.g, self.L_prev, self.a_prev, self.t_last = True, 0.0, 0.0, 0.0
         self.records: dict = {}

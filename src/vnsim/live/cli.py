@@ -125,7 +125,14 @@ def live_node_command(
         main_node(role, scn, trig, path, addr, fd, peers, out_file, ready_file, lockstep, speed, latency_ms,
                   jitter_ms, rt_priority, peer_wait)
     except PeerLost as exc:
-        fail(f"{role}: {exc}", EXIT_PEER)
+        import os
+        import sys
+
+        try:
+            fail(f"{role}: {exc}", EXIT_PEER)
+        except typer.Exit:
+            sys.stderr.flush()
+            os._exit(EXIT_PEER)  # at once: no interpreter teardown (numba's) between the line and the exit
     except OSError as exc:
         fail(f"{role}: {exc.strerror or exc}", 1)
     except KeyboardInterrupt:

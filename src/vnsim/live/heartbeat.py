@@ -18,9 +18,12 @@ the role it names, duplicates) and stamps the time its role was last heard; ever
   default :data:`FIRST_S`; not started, or started for another path or scenario, whose
   heartbeats the filter drops as another link).
 
-A node that lost a peer writes one line naming it and exits with status :data:`EXIT_PEER`.
-So a dead peer is noticed 1.3–1.6 s after its last heartbeat left (``DEAD_S`` minus up to
-one heartbeat interval, plus up to one check interval). The vehicle that finished its path
+A node that lost a peer writes one line naming it and exits with status :data:`EXIT_PEER`
+at once (``os._exit``: nothing of the run is left to save; the channel and the controller
+have written their counters first). So a dead peer is noticed 1.05–1.25 s after it died
+(``DEAD_S`` minus up to one heartbeat interval, plus up to one check interval); a peer is
+declared dead only after 8 heartbeats in a row did not come, which on a loaded machine
+leaves room for a node that is not scheduled for a while. The vehicle that finished its path
 says so with heartbeats flagged BYE; the channel and the controller then end as after
 SIGTERM (status 0, counters written) instead of reporting it lost.
 
@@ -37,11 +40,11 @@ import time
 from vnsim.live import packets as pk
 
 #: seconds between two heartbeats to each peer
-HEARTBEAT_S = 0.2
+HEARTBEAT_S = 0.15
 #: seconds of silence after which a peer heard before counts as dead
-DEAD_S = 1.5
+DEAD_S = 1.2
 #: seconds between two looks at the peers
-CHECK_S = 0.1
+CHECK_S = 0.05
 #: seconds a node waits for a peer's first heartbeat once its loop runs (``--peer-wait``)
 FIRST_S = 2.0
 #: exit status of a node that lost a peer
