@@ -105,6 +105,41 @@ def test_check_peers_dead_never_started_and_bye(monkeypatch):
         fresh.check_peers()
 
 
+def test_a_peer_setting_up_may_be_silent_longer(monkeypatch):
+    """A heartbeat flagged BUSY (the peer compiles) allows BUSY_DEAD_S of silence; its first plain
+    heartbeat brings DEAD_S back."""
+    node = _controller()
+    clock = {"t": 100.0}
+    monkeypatch.setattr(time, "perf_counter", lambda: clock["t"])
+    node.watch(first_s=2.0)
+    node.datagram_received(_beat("channel", 1), CHANNEL)
+    node.datagram_received(_beat("vehicle", 1, pk.F_BUSY), VEHICLE)
+    for seq in range(2, 9):  # the channel keeps beating, the vehicle compiles silently for 7 s
+        clock["t"] += 1.0
+        node.datagram_received(_beat("channel", seq), CHANNEL)
+        node.check_peers()
+    node.datagram_received(_beat("vehicle", 2), VEHICLE)  # its loop runs
+    clock["t"] += hb.DEAD_S + 0.01
+    node.datagram_received(_beat("channel", 9), CHANNEL)
+    with pytest.raises(hb.PeerLost, match="vehicle node .* fell silent"):
+        node.check_peers()
+    node.datagram_received(_beat("vehicle", 3, pk.F_BUSY), VEHICLE)
+    clock["t"] += hb.BUSY_DEAD_S + 0.01
+    node.datagram_received(_beat("channel", 10), CHANNEL)
+    with pytest.raises(hb.PeerLost, match="while setting up"):
+        node.check_peers()
+
+
+def test_watching_ends_the_own_busy_flag():
+    node = _controller()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    node.beacon = hb.Beacon(tx, "controller", 0, 4, {})
+    assert node.beacon.busy
+    node.watch(2.0)
+    assert not node.beacon.busy
+    tx.close()
+
+
 def test_bye_of_the_channel_is_a_lost_peer(monkeypatch):
     node = _controller()
     node.watch(first_s=2.0)

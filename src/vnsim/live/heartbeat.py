@@ -14,6 +14,9 @@ the role it names, duplicates) and stamps the time its role was last heard; ever
 :data:`CHECK_S` s the loop looks, and raises :class:`PeerLost` for a peer
 
 * heard before and silent for more than :data:`DEAD_S` s (dead, killed, its host gone), or
+* heard before, flagged BUSY (still setting up: loading or compiling its steps), and silent
+  for more than :data:`BUSY_DEAD_S` s (a compile may hold the GIL, and with it the heartbeat
+  thread, for a good part of a second), or
 * never heard within ``first_s`` s of the loop's start (``vnsim live-node --peer-wait``,
   default :data:`FIRST_S`; not started, or started for another path or scenario, whose
   heartbeats the filter drops as another link).
@@ -43,6 +46,9 @@ from vnsim.live import packets as pk
 HEARTBEAT_S = 0.15
 #: seconds of silence after which a peer heard before counts as dead
 DEAD_S = 1.2
+#: the same for a peer whose last heartbeat said BUSY (setting up: a compile holds the GIL for up to
+#: ~0.6 s at a time on this shared machine, and a loaded machine may not run the process for a while)
+BUSY_DEAD_S = 10.0
 #: seconds between two looks at the peers
 CHECK_S = 0.05
 #: seconds a node waits for a peer's first heartbeat once its loop runs (``--peer-wait``)
@@ -80,6 +86,7 @@ class Beacon:
         self.interval = float(interval)
         self.sent = 0
         self.send_errors = 0
+        self.busy = True  # until the node's loop runs (Node.watch): heartbeats flagged BUSY
         self._seq = 0  # its own sequence numbers: the receiver keeps heartbeats apart from other messages
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"vnsim-heartbeat-{role}", daemon=True)
@@ -92,7 +99,7 @@ class Beacon:
         payload = pk.heartbeat_payload(self.role)
         for addr in self.peers.values():
             self._seq = (self._seq + 1) & 0xFFFFFFFF
-            data = pk.encode(pk.Type.HEARTBEAT, flags=flags, Rbar=self.packets, link=self.link, seq=self._seq,
+            data = pk.encode(pk.Type.HEARTBEAT, flags=flags | (pk.F_BUSY if self.busy else 0), Rbar=self.packets, link=self.link, seq=self._seq,
                              send_ns=time.monotonic_ns(), payload=payload)
             try:
                 self.sock.sendto(data, addr)

@@ -32,7 +32,7 @@ import socket
 import time
 
 from vnsim.live import packets as pk
-from vnsim.live.heartbeat import CHECK_S, DEAD_S, PeerLost
+from vnsim.live.heartbeat import BUSY_DEAD_S, CHECK_S, DEAD_S, PeerLost
 
 #: sequence numbers remembered per sender (duplicates)
 SEQ_WINDOW = 8192
@@ -93,6 +93,7 @@ class Node:
         self.beacon = None  # this node's heartbeat sender (vnsim.live.heartbeat.Beacon), for its counts
         self.heard: dict = {}  # role → time.perf_counter() of its last heartbeat
         self.left: set = set()  # roles whose BYE came
+        self.busy: set = set()  # roles whose last heartbeat said BUSY
         self.watching = None  # (since, first_s) once watch() ran
         self.finished = False  # the vehicle left after its path: the channel and controller end
 
@@ -171,6 +172,8 @@ class Node:
         peer was heard within :data:`~vnsim.live.heartbeat.DEAD_S` s, and at all within ``first_s``
         s of this call; :class:`~vnsim.live.heartbeat.PeerLost` is raised out of :meth:`poll` if not."""
         if self.watching is None:
+            if self.beacon is not None:
+                self.beacon.busy = False  # the loop runs: this node's heartbeats no longer say BUSY
             self.watching = (time.perf_counter(), float(first_s))
             self.later(CHECK_S, self.check_peers)
 
@@ -188,8 +191,10 @@ class Node:
             if last is None and now - since > first_s:
                 raise PeerLost(role, addr, f"sent no heartbeat within {first_s:g} s (not started, or not "
                                            f"for this path and scenario)")
-            if last is not None and now - last > DEAD_S:
-                raise PeerLost(role, addr, f"fell silent: no heartbeat for {now - last:.1f} s (dead or cut off)")
+            limit = BUSY_DEAD_S if role in self.busy else DEAD_S
+            if last is not None and now - last > limit:
+                raise PeerLost(role, addr, f"fell silent: no heartbeat for {now - last:.1f} s (dead or cut off"
+                                           f"{', while setting up' if role in self.busy else ''})")
         self.later(CHECK_S, self.check_peers)
 
     def heartbeat_received(self, msg, addr):
@@ -200,6 +205,7 @@ class Node:
         if not self.fresh("heartbeat:" + role, msg.seq):
             return
         self.heard[role] = time.perf_counter()
+        (self.busy.add if msg.flags & pk.F_BUSY else self.busy.discard)(role)
         if msg.flags & pk.F_BYE:
             self.left.add(role)
         self.count["accepted:heartbeat"] += 1

@@ -9,7 +9,8 @@ Every datagram is a fixed little-endian header, a payload and a CRC-32 trailer
     3      1    type         1 data, 2 ack, 3 control, 4 geometry, 5 heartbeat (:class:`Type`)
     4      1    flags        bit 0 RESEND (the same message sent again after a timeout),
                              bit 1 PUBLISH (geometry of a grid step, not of a transmission),
-                             bit 2 BYE (heartbeat: the sender is done and leaves)
+                             bit 2 BYE (heartbeat: the sender is done and leaves),
+                             bit 3 BUSY (heartbeat: the sender is setting up, e.g. compiling)
     5      1    j            packet index 1..R̄ (data); 0 on a data datagram is the end of the
                              transmission's R̄ slots (sent by the channel; carries no bits)
     6      1    Rbar         R̄, packets per transmission
@@ -52,6 +53,7 @@ CRC = struct.Struct("<I")
 F_RESEND = 1
 F_PUBLISH = 2
 F_BYE = 4
+F_BUSY = 8
 #: the roles by their number in a heartbeat (1, 2, 3)
 ROLES = ("vehicle", "channel", "controller")
 #: the most bytes a datagram of ours may have (header, 2**16 − 1 payload bytes, CRC)
