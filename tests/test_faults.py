@@ -353,9 +353,17 @@ def _live(tmp_path, path_id):
     t0 = time.monotonic()
     while len(_node_pids(str(path_id))) < 3 and time.monotonic() - t0 < 90:
         time.sleep(0.1)
-    time.sleep(1.0)
     pids = _node_pids(str(path_id))
     assert len(pids) == 3
+    # the vehicle's ready file (named on its command line): the launcher is past its start-up watch
+    # then (a node that dies before it is reported as failing to start), and the run goes
+    cmd = [open(f"/proc/{q}/cmdline", "rb").read().split(b"\0") for q in pids]
+    vehicle = next(c for c in cmd if b"vehicle" in c[:6])
+    ready = Path(vehicle[vehicle.index(b"--ready-file") + 1].decode())
+    while not ready.exists() and time.monotonic() - t0 < 90:
+        time.sleep(0.05)
+    assert ready.exists()
+    time.sleep(1.0)
     return p, pids
 
 

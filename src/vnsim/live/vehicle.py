@@ -21,7 +21,11 @@ rules, the accumulators, the grid test), compiled with two roles swapped:
 So a grid step costs one compiled step (a few µs) and, at a transmission, the round trip.
 The node is one thread: it reads its socket while it waits, for an answer or for the next
 deadline (:meth:`~vnsim.live.node.Node.poll`: :func:`select.select`, which sleeps to the
-microsecond without spinning; no second thread, so no GIL hand-over on the way).
+microsecond without spinning; the only other thread is the heartbeat's, :mod:`vnsim.live.heartbeat`,
+which takes the GIL for a few microseconds about seven times a second). From the loop's first
+call into Python on, the vehicle watches its peers' heartbeats: a lost peer stops the loop
+(:class:`~vnsim.live.heartbeat.PeerLost`), long before :data:`GIVE_UP_S`, which is left for
+peers that are alive but do not answer.
 ``lockstep``: no clock; a step is taken only when every message due at it has been handled.
 Real time: grid step ``i`` (``i = 1, 2, …``) must end at wall time ``start + i dt F``, with
 ``start`` set when step 1 ends (after the set-up and the compile); a step that ends later
