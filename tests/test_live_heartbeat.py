@@ -431,3 +431,14 @@ def test_standalone_run_ends_cleanly_and_writes_typed_files(tmp_path):
     assert stats.transmissions == ref.transmissions and live["desync"] == 0
     np.testing.assert_array_equal(stats.R_counts, ref.R_counts)
     np.testing.assert_array_equal(np.array(live["tx"], float).reshape(-1, 4), ref.samples[0]["tx"][:, :4])
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "4000"])
+def test_peer_wait_out_of_range_is_one_line_exit_2(value):
+    from typer.testing import CliRunner
+
+    from vnsim import cli
+
+    res = CliRunner().invoke(cli.app, ["live-node", "channel", "paper/states", "--trigger", "ET", "--peer-wait", value])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and "--peer-wait: must be in (0, 3600] s" in lines[0], res.output
