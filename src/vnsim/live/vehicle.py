@@ -20,8 +20,12 @@ rules, the accumulators, the grid test), compiled with two roles swapped:
 
 So a grid step costs one compiled step (a few µs) and, at a transmission, the round trip.
 The node is one thread: it reads its socket while it waits, for an answer or for the next
-deadline (:meth:`~vnsim.live.nodes.Node.poll`: :func:`select.select`, which sleeps to the
-microsecond without spinning; no second thread, so no GIL hand-over on the way).
+deadline (:meth:`~vnsim.live.node.Node.poll`: :func:`select.select`, which sleeps to the
+microsecond without spinning; the only other thread is the heartbeat's, :mod:`vnsim.live.heartbeat`,
+which takes the GIL for a few microseconds about seven times a second). From the loop's first
+call into Python on, the vehicle watches its peers' heartbeats: a lost peer stops the loop
+(:class:`~vnsim.live.heartbeat.PeerLost`), long before :data:`GIVE_UP_S`, which is left for
+peers that are alive but do not answer.
 ``lockstep``: no clock; a step is taken only when every message due at it has been handled.
 Real time: grid step ``i`` (``i = 1, 2, …``) must end at wall time ``start + i dt F``, with
 ``start`` set when step 1 ends (after the set-up and the compile); a step that ends later
@@ -43,7 +47,8 @@ from vnsim.engine.semantics import grid_check as spec_grid_check
 from vnsim.engine.semantics import link_transmission as spec_link_transmission
 from vnsim.live import packets as pk
 from vnsim.live import protocol
-from vnsim.live.nodes import Node, no_gc
+from vnsim.live.heartbeat import FIRST_S
+from vnsim.live.node import Node, no_gc
 from vnsim.live.protocol import cell_bits
 
 #: seconds before a transmission is sent again; and before the vehicle gives up
@@ -145,8 +150,11 @@ class Vehicle(Node):
 
     role = "vehicle"
 
-    def __init__(self, scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
-        super().__init__(scn, trigger, path, {"channel": channel})
+    def __init__(self, scn, trigger, path, sock, channel, lockstep=True, speed=1.0, controller=None,
+                 first_s=FIRST_S):
+        # the controller's address: for its heartbeats only (its messages come through the channel)
+        super().__init__(scn, trigger, path, {"channel": channel, **({"controller": controller} if controller else {})})
+        self.first_s = float(first_s)
         self.attach(sock)
         self.channel = channel
         self.lockstep, self.dt, self.step_s = bool(lockstep), float(scn.dt), float(scn.dt) * float(speed)
@@ -211,6 +219,7 @@ class Vehicle(Node):
         try:
             if self.first_hook is None:
                 self.first_hook = time.perf_counter()
+                self.watch(self.first_s)  # the loop runs (compiled, loaded): from now on the peers are watched
             R, (xh_c, U_c), rtt = self.exchange(int(k), float(t), float(L), float(a), self.grid, bits.tolist())
             answer[:-1] = xh_c
             answer[-1] = U_c
@@ -227,6 +236,7 @@ class Vehicle(Node):
     def clock(self, L, a, x, xh):
         """Grid point ``i`` (counted here): the trajectory, the geometry, the deadline; 0 stops the loop."""
         try:
+            self.watch(self.first_s)  # (once)
             self.grid += 1
             t = self.grid * self.dt
             self.traj.append((t, *x.tolist(), *xh.tolist()))
@@ -252,11 +262,19 @@ class Vehicle(Node):
             return 0
 
 
-def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0):
-    """Run one path as the vehicle; return ``(SchemeStats, live record)`` (module docstring)."""
+def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0, controller=None, beacon=None,
+                first_s=FIRST_S):
+    """Run one path as the vehicle; return ``(SchemeStats, live record)`` (module docstring).
+
+    ``controller``: its address, whose heartbeats the vehicle watches too; ``beacon``: this
+    node's heartbeat sender (for the counts); ``first_s``: the wait for a peer's first heartbeat
+    (:mod:`vnsim.live.heartbeat`), counted from the loop's first call into Python. A lost peer
+    stops the loop: :class:`~vnsim.live.heartbeat.PeerLost` is raised.
+    """
     from vnsim.engine import fast
 
-    node = Vehicle(scn, trigger, path, sock, channel, lockstep, speed)
+    node = Vehicle(scn, trigger, path, sock, channel, lockstep, speed, controller, first_s)
+    node.beacon = beacon
     compiled_kernel = kernel(scn, trigger)
     runs = []
 
