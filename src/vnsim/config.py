@@ -26,6 +26,7 @@ from vnsim.dynamics.platoon import Platoon
 from vnsim.metrics import StabilitySpec
 from vnsim.scenario import Scenario
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+from vnsim.triggers.policy import Policy, PolicyTriggerConfig
 
 
 class ConfigError(ValueError):
@@ -401,6 +402,7 @@ for _family, _schema, _block, _what in (
     ("trigger", SelfTrigger, SelfTriggered, "self-triggered, interval (TI) of Theorem 1 with G = sdebb | markov"),
     ("trigger", EventTrigger, EventTriggered, "event-triggered, |e| > σ|x̄| checked on the dt grid"),
     ("trigger", PeriodicTrigger, Periodic, "transmit every period seconds from t = 0"),
+    ("trigger", PolicyTriggerConfig, Policy, "learned rule (linear or MLP) over what the encoder knows, on the dt grid"),
 ):
     registry.register(_family, _schema, _block, _what)
 
@@ -646,7 +648,7 @@ def parse_config(data: dict, source: str = "<scenario>", text: str | None = None
     unknown key gets its line)."""
     check_limits(data, source)
     try:
-        return ScenarioConfig.model_validate(data)
+        return ScenarioConfig.model_validate(data, context={"source": source})  # relative policy files
     except ValidationError as exc:
         raise ConfigError(f"{source}: {format_validation_error(exc, text)}") from None
 

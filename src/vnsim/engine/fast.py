@@ -82,6 +82,7 @@ from vnsim.kernel.lanes import lane_loop, select, stack_empty
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, book_norm_at, stability_setup, weighted_norm
 from vnsim.codec.quantizer import grow
 from vnsim.scenario import Scenario
+from vnsim.triggers.base import decide_of
 
 _bind.install_numba_overloads()
 
@@ -298,8 +299,9 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
 
 
 @lane_loop
-def lanes_fires(X, XH, XB, inp, l, alive, fire, lo, hi):
-    """The grid test of link ``l`` (:func:`~vnsim.engine.semantics.link_fires`) in lanes ``lo..hi−1`` that are alive."""
+def lanes_fires(X, XH, XB, links, cfg, inp, l, t, alive, fire, lo, hi):
+    """The grid test of link ``l`` at ``t`` (:func:`~vnsim.engine.semantics.link_fires`) in lanes ``lo..hi−1``
+    that are alive."""
     for i in range(lo, hi):
         ln = np.uint64(i)
         x = stack_empty(N_STATE)  # noqa: F821
@@ -308,14 +310,18 @@ def lanes_fires(X, XH, XB, inp, l, alive, fire, lo, hi):
         e = stack_empty(N_TX)  # noqa: F821
         xb = stack_empty(N_OUT)  # noqa: F821
         xs = stack_empty(N_XBAR)  # noqa: F821
+        lk = stack_empty(LK_N)
+        ob = stack_empty(N_OBS)  # noqa: F821
         for c in range(N_STATE):  # noqa: F821
             x[c] = X[c, ln]
         for c in range(N_TX):  # noqa: F821
             xh[c] = XH[c, ln]
         for c in range(N_OUT):  # noqa: F821
             xb[c] = XB[c, ln]
+        for c in range(LK_N):
+            lk[c] = links[ln, l, c]
         model_measured(x, inp.mp, y)  # noqa: F821
-        f = link_fires(inp, l, y, xh, xb, e, xs)
+        f = link_fires(cfg, inp, l, t, x, y, xh, xb, lk, e, xs, ob)
         fire[ln] = alive[ln] & f
 
 
@@ -462,7 +468,7 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
             book_norm_at(acc.stab_at, acc.stab_sup, j, at, sup, wk.NORM[ln])
         if cfg.checks_grid and i + 1 < N:
             for l in range(K):  # link order; a link's test reads only its own components of x̂
-                lanes_fires(wk.X, wk.XH, wk.XB, inp, l, wk.alive, wk.fire, 0, W)
+                lanes_fires(wk.X, wk.XH, wk.XB, wk.links, cfg, inp, l, t1, wk.alive, wk.fire, 0, W)
                 for ln in range(W):
                     if wk.fire[ln]:
                         j = j0 + ln
@@ -551,8 +557,9 @@ def _cacheable(*classes) -> bool:
 def lane_roles(scn: Scenario, trigger) -> dict:
     """The compile-time sizes the lane loops read (component counts of the scenario's model)."""
     m = scn.model
+    n_xbar = int(np.shape(m.link_xbar())[1])
     return dict(N_STATE=int(m.n_state), N_TX=int(m.n_tx), N_DIST=int(m.n_dist), N_OUT=len(m.output_names),
-                N_XBAR=int(np.shape(m.link_xbar())[1]))
+                N_XBAR=n_xbar, N_OBS=semantics.N_OBS_BASE + int(m.n_tx) + n_xbar)
 
 
 def trigger_classes(trigger) -> tuple:
@@ -577,7 +584,9 @@ def _trigger_roles(classes) -> dict:
         _DISPATCH[classes] = dict(
             trigger_schedule=_bind.dispatch("trigger_schedule", [c.math.schedule for c in classes],
                                             ("t", "L", "alpha", "tp", "cp", "law")),
-            trigger_fires=_bind.dispatch("trigger_fires", [c.math.fires for c in classes], ("e", "xbar", "tp")))
+            trigger_fires=_bind.dispatch("trigger_fires", [c.math.fires for c in classes], ("e", "xbar", "tp")),
+            trigger_decide=_bind.dispatch("trigger_decide", [decide_of(c) for c in classes],
+                                          ("e", "xbar", "tp", "cfg", "t", "x", "mp", "l", "lk", "ob")))
     return _DISPATCH[classes]
 
 

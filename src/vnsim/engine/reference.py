@@ -196,8 +196,11 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
             ym = np.empty((m, live.size))
             F.measured(X[:, live], inp.mp, ym)
             e, xs = np.empty((m, live.size)), np.empty((cfg.n_xbar, live.size))
+            ob = np.empty((semantics.N_OBS_BASE + m + cfg.n_xbar, live.size))
             for l in range(K):  # link order; a link's test reads only its own components of x̂
-                fire = live[np.asarray(F.link_fires(inp, l, ym, XH[:, live], xb, e, xs), bool)]
+                lk = links[live, l, :].T  # component-major: lk[LK_*] over the live paths
+                fire = live[np.asarray(F.link_fires(cfg, inp, l, t1, X[:, live], ym, XH[:, live], xb, lk, e, xs, ob),
+                                       bool)]
                 transmit(fire, t1, l)
         snapshot(i + 1, t1, set(np.flatnonzero(new)))
 

@@ -48,7 +48,14 @@ TIME_EPS = 1e-12
 FAILURE_REASONS = ("", "non-finite", "undefined", "lost link")
 #: slots of the per-path link state ``link`` (a float array)
 LK_U, LK_TLAST, LK_TNEXT, LK_K, LK_LP, LK_AP, LK_G, LK_LOST = range(8)
-LK_N = 8
+#: the ACK history a trigger may read: ``link[LK_R + r]`` is the ``R`` of the ``(r+1)``-th latest
+#: transmission (``r < R_HIST``; 0 before there was one). Only the policy trigger reads it.
+R_HIST = 4
+LK_R = 8
+LK_N = LK_R + R_HIST
+#: features of :func:`observe` besides the link's ``e`` and ``x̄`` components: ``τ``, ``U``, the ACK
+#: history, the channel state ``(L, α)``
+N_OBS_BASE = 4 + R_HIST
 
 
 class SimConfig(NamedTuple):
@@ -204,6 +211,8 @@ def _start(cfg, inp, L, a, u_init, link):
     link[LK_AP] = a
     link[LK_G] = 1.0 if channel_init(L, a, u_init, inp.cp) else 0.0  # noqa: F821
     link[LK_LOST] = 0.0
+    for r in range(R_HIST):
+        link[LK_R + r] = 0.0
 
 
 def transmission(cfg, inp, t, x, xh, link, key_ch, acc, j, y, u, X, law):
@@ -268,6 +277,9 @@ def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc
     link[LK_LP] = L
     link[LK_AP] = a
     link[LK_G] = 1.0 if g else 0.0
+    for r in range(R_HIST - 1, 0, -1):  # the ACK history, latest first
+        link[LK_R + r] = link[LK_R + r - 1]
+    link[LK_R] = R
     return R, U_k, saturated
 
 
@@ -310,15 +322,57 @@ def track(out, sp, xbar, ei, es, em, xb, dt, ok):
         xb[c] = out[c] - sp[c]
 
 
-def link_fires(inp, l, y, xh, xb, e, xs):
-    """The grid test of link ``l`` (component-major): ``e = y − x̂`` on its components, ``x̄`` on
-    the outputs ``inp.link_xbar[l]`` (``xb = outputs − setpoint``); ``e``, ``xs`` are work values."""
+def link_fires(cfg, inp, l, t, x, y, xh, xb, lk, e, xs, ob):
+    """The grid test of link ``l`` at grid time ``t`` (component-major): ``e = y − x̂`` on its components,
+    ``x̄`` on the outputs ``inp.link_xbar[l]`` (``xb = outputs − setpoint``); ``e``, ``xs``, ``ob`` are
+    work values (``ob``: ``N_OBS_BASE + n_tx + n_xbar`` rows, :func:`observe`).
+
+    The trigger's ``decide`` (:func:`vnsim.triggers.base.decide_of`) also sees what else the encoder
+    knows: the true state ``x`` and the link state ``lk`` (``lk[LK_*]``; box, last transmission, ACK
+    history). Triggers that only test ``e`` and ``x̄`` ignore them (nothing is computed for them).
+    """
     lo, hi = inp.link_off[l], inp.link_off[l + 1]
     for c in range(hi - lo):
         e[c] = y[lo + c] - xh[lo + c]
     for c in range(inp.link_xbar.shape[1]):
         xs[c] = xb[inp.link_xbar[l, c]]
-    return trigger_fires(e[:hi - lo], xs, inp.tp)  # noqa: F821
+    return trigger_decide(e[:hi - lo], xs, inp.tp, cfg, t, x, inp.mp, l, lk, ob)  # noqa: F821
+
+
+def observe(cfg, t, x, mp, l, e, xbar, lk, ob):
+    """The encoder's observation at grid time ``t`` on link ``l`` (docs/learned.md#features), into ``ob``.
+
+    In order: ``τ = t − t_last`` (s), ``U(t)`` the box half-width now (:func:`box_half_width`),
+    ``R_1 … R_{R_HIST}`` the ACK history (latest first, 0 before a transmission), ``e = y − x̂``
+    (the link's components), the link's channel state ``(L, α)`` and ``x̄`` (the set-point error
+    of the outputs the link's grid test reads). Component-major (each entry a float or an array
+    over paths). Returns the number of features written. The policy trigger and
+    :mod:`vnsim.gym` read this one function.
+    """
+    tau = t - lk[LK_TLAST]
+    ob[0] = tau
+    ob[1] = box_half_width(lk[LK_U], tau, cfg)
+    for r in range(R_HIST):
+        ob[2 + r] = lk[LK_R + r]
+    o = 2 + R_HIST
+    for c in range(e.shape[0]):
+        ob[o + c] = e[c]
+    o = o + e.shape[0]
+    L, a = model_link_state(x, mp, l)  # noqa: F821
+    ob[o] = L
+    ob[o + 1] = a
+    for c in range(xbar.shape[0]):
+        ob[o + 2 + c] = xbar[c]
+    return o + 2 + xbar.shape[0]
+
+
+def observation_names(model, l: int = 0) -> list[str]:
+    """The names of :func:`observe`'s features on link ``l`` of ``model`` (what a policy file lists)."""
+    off = np.asarray(model.link_tx())
+    tx = list(model.tx_names)[int(off[l]):int(off[l + 1])]
+    xbar = [model.output_names[int(i)] for i in np.asarray(model.link_xbar()).reshape(int(model.n_links), -1)[l]]
+    return (["tau", "U"] + [f"R{r + 1}" for r in range(R_HIST)] + [f"e_{n}" for n in tx] + ["chan_L", "chan_alpha"]
+            + [f"xbar_{n}" for n in xbar])
 
 
 def roles(model, channel, trigger) -> dict:
@@ -327,6 +381,8 @@ def roles(model, channel, trigger) -> dict:
     ``model_trigger_state`` (what the trigger reads at ``t_k``) is the channel state: every
     model's encoder reads the exact state; only the robot experiment binds another.
     """
+    from vnsim.triggers.base import decide_of  # here: vnsim.triggers.policy imports this module
+
     mm, cm, tm = type(model).math, type(channel).math, type(trigger).math
     return dict(model_rhs=mm.rhs, model_predictor=mm.predictor, model_measured=mm.measured,
                 model_outputs=mm.outputs, model_channel_state=mm.channel_state, model_broken=mm.broken,
@@ -334,9 +390,9 @@ def roles(model, channel, trigger) -> dict:
                 model_link_state=mm.link_state if mm.link_state is not None else single_link_state,
                 model_on_reception=mm.on_reception if mm.on_reception is not None else no_reception_hook,
                 channel_init=cm.init, channel_packets=cm.packets, channel_law=cm.law,
-                trigger_schedule=tm.schedule, trigger_fires=tm.fires)
+                trigger_schedule=tm.schedule, trigger_fires=tm.fires, trigger_decide=decide_of(type(trigger)))
 
 
-__all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "SimConfig", "TIME_EPS", "box_half_width", "config", "grid_check",
-           "inputs", "link_fires", "link_transmission", "rk4_step", "roles", "single_link_state", "start_link",
+__all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "LK_N", "LK_R", "N_OBS_BASE", "R_HIST", "SimConfig", "TIME_EPS",
+           "box_half_width", "config", "grid_check", "inputs", "link_fires", "observation_names", "observe", "link_transmission", "rk4_step", "roles", "single_link_state", "start_link",
            "start_link_l", "track", "transmission"]

@@ -1,0 +1,132 @@
+"""The ``policy`` trigger (docs/learned.md): file format and checks, its math, and both engines to the bit.
+
+One compiled kernel serves every policy of a model (its weights are run-time constants), so the
+engine tests below compile one variant (~1-2 min cold, then numba's disk cache).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.test_fast_engine import assert_same
+from tests.test_lanes import assert_bitwise
+from vnsim.channel import GilbertElliott
+from vnsim.codec import BoxQuantizer
+from vnsim.dynamics import AlphaL
+from vnsim.engine import _bind, fast, reference, semantics
+from vnsim.scenario import Scenario
+from vnsim.triggers.policy import (Policy, PolicyFileError, load_policy, policy_params, policy_score, save_policy,
+                                   tanh)
+
+FEATURES = semantics.observation_names(AlphaL())
+NF = len(FEATURES)
+# a feature scale that makes every input O(1) on fig:states (s, rad, packets, m, rad, m, rad)
+SCALE = np.array([20.0, 2.0, 0.5, 0.5, 0.5, 0.5, 10.0, 0.1, 1.0, 0.1, 1.0])
+
+
+def mlp(seed=0, hidden=4, bias=-0.5):
+    """Random weights, plus a first hidden unit that grows with τ (so that the rule fires every few tens of ms,
+    earlier or later as the other features say)."""
+    r = np.random.default_rng(seed)
+    W1, b1, w2 = 0.5 * r.normal(size=(hidden, NF)), 0.5 * r.normal(size=hidden), 0.5 * r.normal(size=hidden)
+    W1[0, 0], b1[0], w2[0] = 3.0, -1.5, 2.0
+    return dict(kind="mlp", features=FEATURES, shift=np.zeros(NF), scale=SCALE, W1=W1, b1=b1, w2=w2, b2=bias)
+
+
+def linear(w_tau=1.0, tau0=0.05):
+    w = np.zeros(NF)
+    w[0] = w_tau  # transmit once tau * scale > tau0 * scale
+    return dict(kind="linear", features=FEATURES, shift=np.r_[tau0, np.zeros(NF - 1)], scale=SCALE, w=w, b=0.0)
+
+
+def scenario(triggers, horizon=1.0, runs=8, seed=3):
+    return Scenario("policy-test", AlphaL(), GilbertElliott(), BoxQuantizer(), tuple(triggers), horizon=horizon,
+                    runs=runs, seed=seed, sample_paths=3)
+
+
+def test_feature_names_are_the_documented_vector():
+    assert FEATURES == ["tau", "U", "R1", "R2", "R3", "R4", "e_alpha", "chan_L", "chan_alpha", "xbar_L",
+                        "xbar_alpha"]
+
+
+def test_tanh_is_accurate_odd_and_saturates():
+    z = np.linspace(-30, 30, 20001)
+    F = _bind.bind(tanh, _bind.LIBM, {})
+    got = F(z)
+    assert np.max(np.abs(got - np.tanh(z))) <= 4 * np.finfo(float).eps
+    assert np.array_equal(got, -F(-z))
+    assert F(25.0) == 1.0 and F(-25.0) == -1.0 and F(0.0) == 0.0
+
+
+def test_the_score_is_the_documented_formula():
+    p = mlp(seed=2)
+    tp = policy_params(p["kind"], p["shift"], p["scale"], W1=p["W1"], b1=p["b1"], w2=p["w2"], b2=p["b2"])
+    ob = np.random.default_rng(5).normal(size=NF)
+    z = (ob - p["shift"]) * p["scale"]
+    expected = p["b2"] + p["w2"] @ np.tanh(p["W1"] @ z + p["b1"])
+    got = _bind.bind(policy_score, _bind.LIBM, {})(ob, tp)
+    assert got == pytest.approx(expected, rel=1e-12)
+    q = linear()
+    tq = policy_params("linear", q["shift"], q["scale"], w=q["w"], b=q["b"])
+    assert _bind.bind(policy_score, _bind.LIBM, {})(ob, tq) == pytest.approx((ob[0] - 0.05) * 20.0, rel=1e-12)
+
+
+def test_file_round_trip_and_clear_errors(tmp_path):
+    f = save_policy(tmp_path / "p.npz", **mlp())
+    pol = Policy.from_file("L", f, AlphaL())
+    assert pol.features == tuple(FEATURES) and pol.params()[:2].tolist() == [NF, 4]
+    d = load_policy(f)
+    for key, value, msg in [("W1", np.zeros((4, NF - 1)), r"W1 must have shape \(hidden >= 1, 11\)"),
+                            ("b1", np.r_[np.nan, 0, 0, 0], "b1 holds non-finite values"),
+                            ("kind", np.array("tree"), "kind is 'tree'; allowed: 'linear', 'mlp'"),
+                            ("features", np.array(FEATURES[::-1]), "do not match the scenario's observation"),
+                            ("format", np.array("v0"), "format is 'v0'")]:
+        bad = dict(d, **{key: value})
+        np.savez(tmp_path / "bad.npz", **bad)
+        with pytest.raises(PolicyFileError, match=msg):
+            load_policy(tmp_path / "bad.npz", FEATURES)
+    (tmp_path / "junk.npz").write_text("not a zip")
+    with pytest.raises(PolicyFileError, match="not a readable .npz"):
+        load_policy(tmp_path / "junk.npz")
+    with pytest.raises(PolicyFileError, match="no such file"):
+        load_policy(tmp_path / "none.npz")
+
+
+def test_linear_rule_on_tau_is_periodic_on_the_grid():
+    """``transmit when τ > 50.5 ms``: every 51 grid steps (τ is read at the grid test: the first grid point after
+    the threshold), a check of the features' meaning that needs no simulator of its own."""
+    pol = Policy.from_weights("lin", **linear(tau0=0.0505))
+    scn = scenario([pol], horizon=1.0, runs=2)
+    st = reference.run_chunk(scn, pol, [0, 1])
+    t = st.samples[0]["tx"][:, 0]
+    assert np.allclose(np.diff(t), 0.051, atol=1e-9)
+    assert len(t) == 20
+
+
+@pytest.mark.parametrize("make", [lambda: mlp(seed=0), lambda: mlp(seed=1, hidden=2, bias=0.3),
+                                  lambda: linear(tau0=0.02)], ids=["mlp4", "mlp2", "linear"])
+def test_engines_agree_to_the_bit(make):
+    pol = Policy.from_weights("pol", **make())
+    scn = scenario([pol])
+    paths = np.arange(scn.runs)
+    a = reference.run_chunk(scn, pol, paths)
+    b = fast.run_chunk(scn, pol, paths)
+    assert_same(a, b)
+    assert_bitwise(a, b)
+    assert 10 * scn.runs <= a.transmissions <= 900 * scn.runs  # the rule fires, and not at every grid point
+
+
+def test_lanes_and_threads_change_no_bit():
+    pol = Policy.from_weights("pol", **mlp(seed=3))
+    scn = scenario([pol], horizon=0.5, runs=11, seed=5)
+    paths = np.arange(scn.runs)
+    ref = reference.run_chunk(scn, pol, paths)
+    for lanes, blocks in ((1, 1), (3, 4), (16, 1)):
+        assert_bitwise(ref, fast.run_chunk(scn, pol, paths, n_blocks=blocks, lanes=lanes))
+
+
+def test_one_kernel_serves_every_policy():
+    a, b = (Policy.from_weights("a", **mlp(seed=0)), Policy.from_weights("b", **mlp(seed=9, hidden=7)))
+    scn = scenario([a, b])
+    assert fast.kernel(scn, a) is fast.kernel(scn, b)
