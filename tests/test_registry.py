@@ -12,12 +12,12 @@ from typer.testing import CliRunner
 from vnsim import registry
 from vnsim.config import ConfigError, _Strict, bundled_scenarios, parse_config
 from vnsim.dynamics.platoon import Platoon
-from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+from vnsim.triggers import EventTriggered, Periodic, Policy, SelfTriggered
 
 SHIPPED = {
     "model": ("alpha-L", "unicycles", "linear", "platoon"),
     "channel": ("gilbert-elliott", "iid-outage", "ideal"),
-    "trigger": ("self", "event", "periodic"),
+    "trigger": ("self", "event", "periodic", "policy"),
 }
 
 
@@ -31,7 +31,7 @@ def test_the_shipped_kinds_are_registered():
     # (but the platoon: N vehicles and N − 1 links take other keys; tests/test_platoon.py covers it)
     assert {k.block for k in registry.kinds("model")} - {Platoon} == set(MODELS.values())
     assert {k.block for k in registry.kinds("channel")} == set(CHANNELS.values())
-    assert {k.block for k in registry.kinds("trigger")} == {SelfTriggered, EventTriggered, Periodic}
+    assert {k.block for k in registry.kinds("trigger")} == {SelfTriggered, EventTriggered, Periodic, Policy}
     assert registry.get("model", "unicycles").keys[-1] == "d"  # keys besides the tag
     with pytest.raises(KeyError, match="allowed: 'alpha-L', 'unicycles', 'linear'"):
         registry.get("model", "bicycle")

@@ -1,4 +1,4 @@
-"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots`` (docs/semantics.md#user-contract)."""
+"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots | learn`` (docs/semantics.md#user-contract)."""
 
 from __future__ import annotations
 
@@ -498,6 +498,36 @@ def warmup(
         for variant, fresh, secs in fast.warmup(scn):
             console.print(f"{escape(Path(name).stem if Path(name).exists() else name)}: {escape(variant)}: "
                           f"{'compiled' if fresh else 'cached'} in {secs:.1f} s")
+
+
+@app.command()
+def learn(
+    scenario: str = typer.Argument(..., help="Scenario file or bundled name (its model and channel; its triggers "
+                                             "are not used)."),
+    out: str = typer.Option(..., "--out", help="Folder for policy.npz and learn.json (created)."),
+    budget: int = typer.Option(300, "--budget", min=1, metavar="N", help="Candidate evaluations of CMA-ES."),
+    hidden: int = typer.Option(4, "--hidden", min=0, help="Hidden units of the MLP (0: a linear rule)."),
+    paths: int = typer.Option(200, "--paths", min=2, help="Training paths per evaluation (from path 10^6)."),
+    lam: float = typer.Option(0.05, "--lam", min=0.0, help="Cost of one transmission per second, in error units."),
+    output: str = typer.Option("alpha", "--output", help="The output whose tracking error is the cost."),
+    seed: int = typer.Option(1, "--seed", min=0, help="Seed of CMA-ES and of the initial weights."),
+):
+    """Train a policy trigger with CMA-ES on the compiled engine (docs/learned.md); evaluate it on held-out paths.
+
+    Exit status: 0 done; 2 bad input.
+    """
+    from vnsim.learn import learn_command
+
+    _load(scenario, runs=1)  # bad input: one line, exit 2
+    try:
+        import cma  # noqa: F401
+    except ImportError:
+        fail("vnsim learn needs the extra: pip install 'vnsim[learn]'")
+    try:
+        learn_command(scenario, out, budget=budget, hidden=hidden, paths=paths, lam=lam, output=output, seed=seed,
+                      log=lambda line: console.print(escape(line), highlight=False))
+    except ValueError as exc:
+        fail(str(exc))
 
 
 def _register_robots():
