@@ -130,3 +130,72 @@ def test_one_kernel_serves_every_policy():
     a, b = (Policy.from_weights("a", **mlp(seed=0)), Policy.from_weights("b", **mlp(seed=9, hidden=7)))
     scn = scenario([a, b])
     assert fast.kernel(scn, a) is fast.kernel(scn, b)
+
+
+# --- the scenario file and the command line ---------------------------------------------------------
+def _scenario_file(tmp_path, file_line='file = "p.npz"', horizon=0.2):
+    from tests.helpers import small_scenario_toml
+
+    text = small_scenario_toml(horizon=horizon, runs=2) + f'[[trigger]]\nname = "learned"\nkind = "policy"\n{file_line}\n'
+    p = tmp_path / "scn.toml"
+    p.write_text(text)
+    return p
+
+
+def test_policy_kind_in_a_scenario_file_reads_the_file_next_to_it(tmp_path, monkeypatch):
+    from vnsim.api import load_scenario
+
+    save_policy(tmp_path / "p.npz", **mlp(seed=0))
+    monkeypatch.chdir("/")  # a relative file is the scenario's folder's, not the working directory's
+    scn = load_scenario(_scenario_file(tmp_path))
+    pol = scn.triggers[-1]
+    assert isinstance(pol, Policy) and pol.params()[:2].tolist() == [NF, 4]
+    assert pol == Policy.from_file("learned", tmp_path / "p.npz", AlphaL())
+
+
+def test_cli_bad_policy_file_is_one_line_exit_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from vnsim.cli import app
+
+    runner = CliRunner()
+    bad = dict(mlp(), features=FEATURES[:-1], shift=np.zeros(NF - 1), scale=SCALE[:-1])
+    bad["W1"] = bad["W1"][:, :-1]
+    save_policy(tmp_path / "p.npz", **bad)  # a policy of another model: 10 features
+    res = runner.invoke(app, ["run", str(_scenario_file(tmp_path)), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    msg = res.output.strip()
+    assert "trigger[2].file" in msg and "do not match the scenario's observation" in msg and "Traceback" not in msg
+    assert not (tmp_path / "o").exists()
+    res = runner.invoke(app, ["run", str(_scenario_file(tmp_path, 'file = "none.npz"')), "--out",
+                              str(tmp_path / "o")])
+    assert res.exit_code == 2 and "no such file" in res.output and len(res.output.strip().splitlines()) == 1
+
+
+def test_learn_trains_writes_a_valid_policy_and_evaluates_held_out_paths(tmp_path):
+    """Two CMA-ES generations on a 0.2 s scenario: the file loads as a trigger, the cost never rose above the
+    start's (CMA-ES keeps the best), and the held-out paths are 0 … runs − 1, training ones from 10^6."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from vnsim.cli import app
+
+    res = CliRunner().invoke(app, ["learn", str(_plain(tmp_path)), "--out", str(tmp_path / "L"), "--budget", "16",
+                                   "--paths", "4", "--hidden", "2"])
+    assert res.exit_code == 0, res.output
+    out = json.loads((tmp_path / "L" / "learn.json").read_text())
+    assert out["train_paths"] == [10**6, 10**6 + 3] and out["held_out"]["paths"] == [0, 1]
+    assert out["evaluations"] >= 16 and out["train"]["cost"] == min(h["best_cost"] for h in out["history"])
+    pol = Policy.from_file("x", tmp_path / "L" / "policy.npz", AlphaL())
+    assert pol.params()[1] == 2
+    bad = CliRunner().invoke(app, ["learn", str(_plain(tmp_path)), "--out", str(tmp_path / "M"), "--output", "v"])
+    assert bad.exit_code == 2 and "--output: 'v' is not an output" in bad.output
+
+
+def _plain(tmp_path):
+    from tests.helpers import small_scenario_toml
+
+    p = tmp_path / "plain.toml"
+    p.write_text(small_scenario_toml(horizon=0.2, runs=2))
+    return p
