@@ -89,8 +89,10 @@ def evaluate(scn, trigger, paths, output: str = "alpha", lam: float = 0.0, fail_
     rate = st.transmissions / (P * scn.horizon)
     failed = int(st.failed_runs)
     cost = (err if np.isfinite(err) else 1e3) + lam * rate + fail_penalty * failed / P
+    others = {f"error_{n}": float(mean[i]) * (180 / math.pi if scn.model.output_units[i] == "rad" else 1.0)
+              for i, n in enumerate(scn.model.output_names)}
     return Evaluation(cost=cost, rate=rate, error=err, error_ci=hw, failed=failed, saturations=int(st.saturations),
-                      paths=P)
+                      paths=P, extra=others)
 
 
 def initial_weights(kind: str, n_f: int, hidden: int, scale_tau: float, T0: float, rng) -> np.ndarray:
