@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.test_fast_engine import assert_same
-from tests.test_lanes import assert_bitwise
+from test_fast_engine import assert_same
+from test_lanes import assert_bitwise
 from vnsim.channel import GilbertElliott
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL
@@ -134,7 +134,7 @@ def test_one_kernel_serves_every_policy():
 
 # --- the scenario file and the command line ---------------------------------------------------------
 def _scenario_file(tmp_path, file_line='file = "p.npz"', horizon=0.2):
-    from tests.helpers import small_scenario_toml
+    from helpers import small_scenario_toml
 
     text = small_scenario_toml(horizon=horizon, runs=2) + f'[[trigger]]\nname = "learned"\nkind = "policy"\n{file_line}\n'
     p = tmp_path / "scn.toml"
@@ -194,7 +194,7 @@ def test_learn_trains_writes_a_valid_policy_and_evaluates_held_out_paths(tmp_pat
 
 
 def _plain(tmp_path):
-    from tests.helpers import small_scenario_toml
+    from helpers import small_scenario_toml
 
     p = tmp_path / "plain.toml"
     p.write_text(small_scenario_toml(horizon=0.2, runs=2))
