@@ -86,8 +86,8 @@ def main():
                      ("channel.power", 6.0), ("channel.power", 12.0)):
         s2 = load_scenario("paper/states", overrides={key: val})
         print(f"{key} = {val}")
-        rows = run_set(s2, [learned, EventTriggered("ET σ=0.1591", 0.1591), Periodic(f"periodic {per * 1000:g} ms", per)],
-                       paths)
+        trigs = [learned, EventTriggered("ET σ=0.1591", 0.1591), Periodic(f"periodic {per * 1000:g} ms", per)]
+        rows = run_set(s2, trigs, paths)
         res["robust"].append({"key": key, "value": val, "rows": rows})
     (ROOT / "docs" / "learned-results.json").write_text(json.dumps(res, indent=1))
     figures(scn, learned, res, paths)

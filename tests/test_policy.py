@@ -136,7 +136,8 @@ def test_one_kernel_serves_every_policy():
 def _scenario_file(tmp_path, file_line='file = "p.npz"', horizon=0.2):
     from helpers import small_scenario_toml
 
-    text = small_scenario_toml(horizon=horizon, runs=2) + f'[[trigger]]\nname = "learned"\nkind = "policy"\n{file_line}\n'
+    text = (small_scenario_toml(horizon=horizon, runs=2)
+            + f'[[trigger]]\nname = "learned"\nkind = "policy"\n{file_line}\n')
     p = tmp_path / "scn.toml"
     p.write_text(text)
     return p

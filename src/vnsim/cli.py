@@ -1,4 +1,5 @@
-"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots | learn`` (docs/semantics.md#user-contract)."""
+"""Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots | learn``
+(docs/semantics.md#user-contract)."""
 
 from __future__ import annotations
 

@@ -394,5 +394,6 @@ def roles(model, channel, trigger) -> dict:
 
 
 __all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "LK_N", "LK_R", "N_OBS_BASE", "R_HIST", "SimConfig", "TIME_EPS",
-           "box_half_width", "config", "grid_check", "inputs", "link_fires", "observation_names", "observe", "link_transmission", "rk4_step", "roles", "single_link_state", "start_link",
+           "box_half_width", "config", "grid_check", "inputs", "link_fires", "observation_names", "observe",
+           "link_transmission", "rk4_step", "roles", "single_link_state", "start_link",
            "start_link_l", "track", "transmission"]

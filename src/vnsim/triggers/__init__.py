@@ -8,4 +8,5 @@ from vnsim.triggers.self_triggered import SelfTriggered, transmission_interval
 
 Trigger = SelfTriggered | EventTriggered | Periodic | Policy
 
-__all__ = ["EventTriggered", "Periodic", "Policy", "SelfTriggered", "Trigger", "TriggerMath", "event_condition", "transmission_interval"]
+__all__ = ["EventTriggered", "Periodic", "Policy", "SelfTriggered", "Trigger", "TriggerMath", "event_condition",
+           "transmission_interval"]
