@@ -19,6 +19,7 @@ from vnsim.config.primitives import Finite, NonNeg, Pos, Strict
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
 from vnsim.dynamics.platoon import Platoon
 from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+from vnsim.triggers.policy import Policy, PolicyTriggerConfig
 
 
 class _AlphaLKeys(Strict):
@@ -260,6 +261,7 @@ for _family, _schema, _block, _what in (
     ("trigger", SelfTrigger, SelfTriggered, "self-triggered, interval (TI) of Theorem 1 with G = sdebb | markov"),
     ("trigger", EventTrigger, EventTriggered, "event-triggered, |e| > σ|x̄| checked on the dt grid"),
     ("trigger", PeriodicTrigger, Periodic, "transmit every period seconds from t = 0"),
+    ("trigger", PolicyTriggerConfig, Policy, "learned rule (linear or MLP) over what the encoder knows, on the dt grid"),
 ):
     registry.register(_family, _schema, _block, _what)
 

@@ -258,7 +258,7 @@ def parse_config(data: dict, source: str = "<scenario>", text: str | None = None
     unknown key gets its line)."""
     check_limits(data, source)
     try:
-        return ScenarioConfig.model_validate(data)
+        return ScenarioConfig.model_validate(data, context={"source": source})  # relative policy files
     except ValidationError as exc:
         raise ConfigError(f"{source}: {format_validation_error(exc, text)}") from None
 

@@ -77,12 +77,17 @@ ROLES: dict[str, Role] = {r.name: r for r in (
     Role("trigger_schedule", ("t", "L", "alpha", "tp", "cp", "law"),
          "``(t_next, outside)``: the next transmission time after one at ``t``."),
     Role("trigger_fires", ("e", "xbar", "tp"), "Whether the grid test fires (event-triggered schemes)."),
+    Role("trigger_decide", ("e", "xbar", "tp", "cfg", "t", "x", "mp", "l", "lk", "ob"),
+         "The grid test with all the encoder knows (the link state ``lk``; ``ob`` the observation's work array)."),
+    Role("encoder_observe", ("cfg", "t", "x", "mp", "l", "e", "xbar", "lk", "ob"),
+         "The encoder's observation on link ``l`` at grid time ``t`` into ``ob`` (the engine's ``observe``)."),
     Role("stack_empty", ("n",), "A float64 array of compile-time length ``n`` (on the stack when compiled)."),
     Role("N_STATE", (), "Lane size: components of x."),
     Role("N_TX", (), "Lane size: transmitted components (y, x̂)."),
     Role("N_DIST", (), "Lane size: disturbance components w."),
     Role("N_OUT", (), "Lane size: outputs."),
     Role("N_XBAR", (), "Lane size: the set-point errors a link's trigger reads."),
+    Role("N_OBS", (), "Lane size: features of the encoder's observation (the policy trigger's input)."),
 )}
 
 #: functions of :mod:`vnsim.engine.semantics` and the channel base that a client may replace by name
@@ -103,12 +108,15 @@ channel_packets = _placeholder(ROLES["channel_packets"])
 channel_law = _placeholder(ROLES["channel_law"])
 trigger_schedule = _placeholder(ROLES["trigger_schedule"])
 trigger_fires = _placeholder(ROLES["trigger_fires"])
+trigger_decide = _placeholder(ROLES["trigger_decide"])
+encoder_observe = _placeholder(ROLES["encoder_observe"])
 stack_empty = _placeholder(ROLES["stack_empty"])
 N_STATE = _size(ROLES["N_STATE"])
 N_TX = _size(ROLES["N_TX"])
 N_DIST = _size(ROLES["N_DIST"])
 N_OUT = _size(ROLES["N_OUT"])
 N_XBAR = _size(ROLES["N_XBAR"])
+N_OBS = _size(ROLES["N_OBS"])
 
 
 def role_of(v) -> Role | None:
