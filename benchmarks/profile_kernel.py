@@ -11,6 +11,8 @@ the parts one by one, on one core (CPU time, best of ``--rounds``), for fig:stat
 * the cost of one transmission (partial step, transmission sequence, booking, log): the
   kernel's time with a periodic trigger at two periods, the difference over the difference of
   the transmission counts;
+* the trigger's schedule alone (ST's (TI) with G from the channel law), per call, times the
+  transmissions per path-step (a periodic transmission does not pay it);
 * the whole kernel per path-step for ST-markov and ET (``fast.run_chunk`` on one block), and
   the transmissions per path-step of each, so that the rest (the scalar per-lane loops of
   ``_simulate_group``: due transmissions, envelope, booking of the norm) is what is left.
@@ -70,7 +72,7 @@ def lane_loops(scn, rounds):
                            inp.setpoint, inp.weights, wk.XBAR, wk.XB, wk.OUT, wk.NORM, wk.EI, wk.ES, wk.EM, 0, W),
         }
         if tr.name == "ET":
-            calls = {"lanes_fires": (wk.X, wk.XH, wk.XB, inp, 0, wk.alive, wk.fire, 0, W)}
+            calls = {"lanes_fires": (wk.X, wk.XH, wk.XB, wk.links, cfg, inp, 0, 0.5, wk.alive, wk.fire, 0, W)}
         for name, args in calls.items():
             lane = binding.bind(getattr(fast, name), binding.SCALAR, roles, tag="profile", **jits)
             call = _caller(lane, len(args))
@@ -85,6 +87,33 @@ def lane_loops(scn, rounds):
                 best = min(best, time.process_time() - t0)
             out[name] = best / reps / W * 1e9
     return out
+
+
+def schedule_time(scn, trig, rounds):
+    """ns of one call of the trigger's schedule (its (TI) and G for ST) as the kernel binds it, at the
+    paper's initial channel state: a transmission of ST costs this on top of a periodic one's."""
+    roles = fast.kernel_roles(scn, trig)
+    jits = {k: v for k, v in fast.jits(False).items() if k != "top"}
+    inp = fast.kernel_inputs(semantics.inputs(scn, trig), trig)
+    sched = binding.bind(roles["trigger_schedule"], binding.SCALAR, roles, tag="profile", **jits)
+    L0, a0 = 15.0, 0.1  # near the paper's x(0) (L = 15 m, α small)
+
+    @njit
+    def loop(reps, tp, cp, law):
+        s = 0.0
+        for r in range(reps):
+            tn, o = sched(0.1 * r, L0 + 1e-6 * r, a0, tp, cp, law)
+            s += tn
+        return s
+
+    law = np.zeros(scn.channel.packets + 1)
+    loop(10, inp.tp, inp.cp, law)
+    reps, best = 100000, np.inf
+    for _ in range(rounds):
+        t0 = time.process_time()
+        loop(reps, inp.tp, inp.cp, law)
+        best = min(best, time.process_time() - t0)
+    return best / reps * 1e9
 
 
 def kernel_time(scn, trig, paths, rounds):
@@ -114,7 +143,8 @@ def main(argv=None):
     for name in ("ST-markov", "ET"):
         total, tx = kernel_time(scn, trig[name], a.paths, a.rounds)
         parts = {"lanes_noise": loops["lanes_noise"], "lanes_rk4": loops["lanes_rk4"],
-                 "lanes_grid": loops["lanes_grid"], "transmissions": per_tx * tx}
+                 "lanes_grid": loops["lanes_grid"], "transmissions": per_tx * tx,
+                 "schedule ((TI), G)": schedule_time(scn, trig[name], a.rounds) * tx}
         if name == "ET":
             parts["lanes_fires"] = loops["lanes_fires"]
         parts["rest (scalar per-lane loops, calls)"] = total - sum(parts.values())

@@ -139,12 +139,33 @@ def update_readme(table: str, readme: Path) -> None:
     readme.write_text(f"{head}{BEGIN}\n{table}\n{END}{tail}")
 
 
+def render_profile(prof: dict) -> str:
+    """``profile.json`` (``profile_kernel.py``): where a path-step of the fast engine goes."""
+    lines = ["", f"Where a path-step goes (`benchmarks/profile_kernel.py`, one core, groups of {prof['lanes']} lanes, "
+             f"{prof['paths']} paths, load {prof['load_average'][0]:.1f}; each lane loop timed alone as the kernel "
+             "compiles it; one transmission (periodic trigger) = partial RK4 step + transmission sequence + booking + log; the schedule column adds what ST's (TI) and G cost at each of its transmissions; "
+             f"{prof['ns_per_transmission']:.0f} ns):", ""]
+    names = []
+    for r in prof["schemes"].values():
+        names += [k for k in r["parts_ns_per_path_step"] if k not in names]
+    lines.append("| scheme | total ns/path-step | transmissions/path-step | " + " | ".join(names) + " |")
+    lines.append("|---|---|---|" + "---|" * len(names))
+    for scheme, r in prof["schemes"].items():
+        parts = r["parts_ns_per_path_step"]
+        lines.append(f"| {scheme} | {r['total_ns_per_path_step']:.1f} | {r['transmissions_per_path_step']:.4f} | "
+                     + " | ".join(_f(parts[k], ".1f") if k in parts else "" for k in names) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     readme = "--readme" in argv
     argv = [a for a in argv if a != "--readme"]
     path = Path(argv[0]) if argv else Path(__file__).with_name("results.json")
     table = render(json.loads(path.read_text()))
+    prof = path.with_name("profile.json")
+    if prof.exists():
+        table += "\n" + render_profile(json.loads(prof.read_text()))
     if readme:
         update_readme(table, Path(__file__).resolve().parents[1] / "README.md")
     else:

@@ -74,7 +74,7 @@ from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream,
 from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, disturbance, grid_check, link_fires,
                                     link_transmission, rk4_step, start_link_l, track)
 from vnsim.kernel import lanes
-from vnsim.kernel.lanes import lane_loop, select, stack_empty
+from vnsim.kernel.lanes import lane_loop, runtime_free, select, stack_empty
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, book_norm_at, stability_setup, weighted_norm
 from vnsim.codec.quantizer import grow
 from vnsim.scenario import Scenario
@@ -285,6 +285,7 @@ def lanes_noise(Wn, knoise, step, M, lo, hi):
 
 
 # --- one group of lanes over the horizon ---------------------------------------------------------
+@runtime_free
 def _transmit(cfg, inp, X, XH, links, keys, tmin, nlog, x1, xh1, y, u, Xp, law, ln, l, t, acc, j, srow, txlog):
     """The transmission of link ``l`` of lane ``ln`` at ``t`` (docs/semantics.md#one-path), on the lane's state; logged.
 
@@ -348,6 +349,7 @@ def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, tx
         _snapshot(cfg, traj, srows[j], 0, 0.0, wk, ln)
 
 
+@runtime_free
 def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, ntx, fail_code, fail_time,
                     fail_detail, final, alpha_end, wk):
     """Paths ``paths[j0 : j0 + nl]`` (rows ``j0..``) in the lanes of ``wk`` over the horizon (docs/semantics.md#one-path).
@@ -568,12 +570,15 @@ def kernel(scn: Scenario, trigger):
 
 def jits(cache: bool) -> dict:
     """The numba decorators :func:`kernel` binds with (:func:`vnsim.kernel.binding.bind`'s ``jit``, ``top``,
-    ``lane_jit`` and ``inline_jit``): lane loops without numba's runtime and with ``noalias`` arrays
-    (:mod:`vnsim.kernel.lanes`), everything they call inlined, the top loop without the GIL."""
+    ``lane_jit``, ``inline_jit`` and ``runtime_free_jit``): lane loops without numba's runtime and with
+    ``noalias`` arrays (:mod:`vnsim.kernel.lanes`), everything they call inlined, the per-step loop
+    and the transmission without the runtime (no reference counting), the top loop without the GIL."""
     opts = dict(cache=cache, error_model="numpy")
     inner = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts)
-    return dict(jit=njit(**inner), top=njit(nogil=True, **opts), lane_jit=njit(_nrt=False, _noalias=True, **inner),
-                inline_jit=njit(inline="always", **inner))
+    # _nrt explicit everywhere: numba lets a callee inherit the caller's runtime setting otherwise
+    return dict(jit=njit(_nrt=True, **inner), top=njit(nogil=True, **opts),
+                lane_jit=njit(_nrt=False, _noalias=True, **inner), inline_jit=njit(inline="always", **inner),
+                runtime_free_jit=njit(_nrt=False, **inner))
 
 
 #: called with one line before a kernel is compiled (not when numba loads it from its cache); the CLI

@@ -285,7 +285,7 @@ _SHARED: dict = {}
 
 
 def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=None, _memo=None, lane_jit=None,
-         inline_jit=None, _inline=False):
+         inline_jit=None, _inline=False, runtime_free_jit=None):
     """A copy of ``fn`` whose globals see ``np_module`` as ``np`` and ``roles`` by name.
 
     Plain functions that ``fn`` calls (through its globals or ``roles``) are bound the
@@ -300,6 +300,8 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
     ``lane_jit`` when it is given, and every function they call, directly or not, with
     ``inline_jit`` (numba inlines it into the loop, so LLVM sees one straight-line body it
     can vectorise); a function called both from a lane loop and elsewhere gets one copy of each.
+    Functions marked by :func:`vnsim.kernel.lanes.runtime_free` are compiled with
+    ``runtime_free_jit`` when it is given (numba's runtime off: no reference counting).
 
     Raises
     ------
@@ -335,13 +337,16 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
         if id(v) in subs:
             g[name] = subs[id(v)]
         elif _is_block_function(v):
-            g[name] = bind(v, np_module, roles, jit, tag, None, share, memo, lane_jit, inline_jit, child_inline)
+            g[name] = bind(v, np_module, roles, jit, tag, None, share, memo, lane_jit, inline_jit, child_inline,
+                           runtime_free_jit)
     if top is not None:
         compile_ = top
     elif lane:
         compile_ = lane_jit
     elif _inline or (inline_jit is not None and getattr(fn, "_kernel_inline", False)):
         compile_ = inline_jit
+    elif runtime_free_jit is not None and getattr(fn, "_runtime_free", False):
+        compile_ = runtime_free_jit
     else:
         compile_ = jit
     result = out if compile_ is None else compile_(out)

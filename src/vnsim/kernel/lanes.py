@@ -47,6 +47,16 @@ def inline_in_kernel(fn):
     return fn
 
 
+def runtime_free(fn):
+    """Mark ``fn`` to be compiled without numba's runtime in the compiled engine (it allocates nothing).
+
+    For the per-step loop over a group's lanes and the transmission: compiled with the runtime,
+    numba counts references to every array it passes to a call (two atomic operations each, a
+    few dozen per grid step), which cost about a quarter of a path-step."""
+    fn._runtime_free = True
+    return fn
+
+
 def stack_empty(n):
     """An uninitialised float64 array of ``n`` elements (on the stack in compiled code)."""
     return np.empty(n)
