@@ -14,7 +14,8 @@ from test_lanes import assert_bitwise
 from vnsim.channel import GilbertElliott
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL
-from vnsim.engine import _bind, fast, reference, semantics
+from vnsim.engine import fast, reference, semantics
+from vnsim.kernel import binding
 from vnsim.scenario import Scenario
 from vnsim.triggers.policy import (Policy, PolicyFileError, load_policy, policy_params, policy_score, save_policy,
                                    tanh)
@@ -52,7 +53,7 @@ def test_feature_names_are_the_documented_vector():
 
 def test_tanh_is_accurate_odd_and_saturates():
     z = np.linspace(-30, 30, 20001)
-    F = _bind.bind(tanh, _bind.LIBM, {})
+    F = binding.bind(tanh, binding.LIBM, {})
     got = F(z)
     assert np.max(np.abs(got - np.tanh(z))) <= 4 * np.finfo(float).eps
     assert np.array_equal(got, -F(-z))
@@ -65,11 +66,11 @@ def test_the_score_is_the_documented_formula():
     ob = np.random.default_rng(5).normal(size=NF)
     z = (ob - p["shift"]) * p["scale"]
     expected = p["b2"] + p["w2"] @ np.tanh(p["W1"] @ z + p["b1"])
-    got = _bind.bind(policy_score, _bind.LIBM, {})(ob, tp)
+    got = binding.bind(policy_score, binding.LIBM, {})(ob, tp)
     assert got == pytest.approx(expected, rel=1e-12)
     q = linear()
     tq = policy_params("linear", q["shift"], q["scale"], w=q["w"], b=q["b"])
-    assert _bind.bind(policy_score, _bind.LIBM, {})(ob, tq) == pytest.approx((ob[0] - 0.05) * 20.0, rel=1e-12)
+    assert binding.bind(policy_score, binding.LIBM, {})(ob, tq) == pytest.approx((ob[0] - 0.05) * 20.0, rel=1e-12)
 
 
 def test_file_round_trip_and_clear_errors(tmp_path):

@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 
 #: NumPy functions whose bits differ between NumPy and numba (or between C libraries): block math uses
-#: vnsim's own (``_bind.ELEMENTARY``) or exact operations instead
+#: vnsim's own (``vnsim.kernel.binding.ELEMENTARY``) or exact operations instead
 TRANSCENDENTAL = frozenset({
     "tan", "arcsin", "arccos", "arctan", "sinh", "cosh", "tanh", "arcsinh", "arccosh", "arctanh", "exp2",
     "log2", "log10", "cbrt", "hypot", "logaddexp", "logaddexp2", "sinc", "deg2rad", "rad2deg", "degrees",

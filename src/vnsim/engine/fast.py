@@ -87,8 +87,6 @@ binding.install_numba_overloads()
 # numba's cache of the kernels is stamped with the hash of every file they compile code from
 # (vnsim.kernel.cache); installed when vnsim.kernel.binding is imported
 cache.install()
-# (kept for vnsim.live.compiled until it imports them from vnsim.kernel.cache)
-source_stamp, install_stamped_locators = cache.source_stamp, cache.install_stamped_locators
 
 
 class AccArrays(NamedTuple):

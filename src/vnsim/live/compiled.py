@@ -6,14 +6,14 @@ the reference engine's NumPy loop alone takes about 0.15 ms per step for one pat
 nodes run the compiled functions the fast engine runs instead. :func:`compiled` binds a
 plain function (of :mod:`vnsim.engine.semantics`, :mod:`vnsim.engine.fast`,
 :mod:`vnsim.live.protocol`) to the scenario's blocks with
-:data:`~vnsim.engine._bind.SCALAR` and compiles it with :func:`numba.njit`: the same
+:data:`~vnsim.kernel.binding.SCALAR` and compiles it with :func:`numba.njit`: the same
 functions the fast engine compiles, so the same bits as the reference engine.
 
 Every copy gets the tag ``live_<variant>_<block classes>`` in its qualified name: two
 bindings with different roles (the vehicle binds the channel step to the network) never
 share a cache entry, and none is shared with the fast engine's. numba checks a cached
 function against its own file only; the locators installed here
-(:func:`vnsim.engine.fast.install_stamped_locators`) stamp every ``live`` copy with
+(:func:`vnsim.kernel.cache.install_stamped_locators`) stamp every ``live`` copy with
 the hash of the sources it may compile code from (the blocks, the engine, the metrics
 and this package), so editing any of them recompiles.
 """
@@ -21,8 +21,9 @@ and this package), so editing any of them recompiles.
 from __future__ import annotations
 
 #: the sources compiled code may come from (the live modules that hold functions written for numba)
-_SOURCES = ("kernel", "engine", "dynamics", "channel", "codec", "triggers", "metrics.py", "live/compiled.py",
-            "live/protocol.py", "live/vehicle.py")
+from vnsim.kernel.cache import KERNEL_SOURCES  # noqa: E402
+
+_SOURCES = KERNEL_SOURCES + ("live/compiled.py", "live/protocol.py", "live/vehicle.py")
 #: first part of the tag of every copy compiled here (the locator recognises them by it)
 TAG = "live"
 
@@ -35,10 +36,11 @@ def _install_locators():
     global _LOCATORS
     if _LOCATORS:
         return
-    from vnsim.engine import fast  # installs its locators in front; ours go in front of those
+    from vnsim.kernel import cache
 
-    fast.install_stamped_locators(fast.source_stamp(_SOURCES), "VnsimLive",
-                                  accept=lambda py_func: f"__{TAG}_" in py_func.__qualname__)
+    cache.install()  # the package's locators first; ours go in front of those
+    cache.install_stamped_locators(cache.source_stamp(_SOURCES), "VnsimLive",
+                                   accept=lambda py_func: f"__{TAG}_" in py_func.__qualname__)
     _LOCATORS = True
 
 
@@ -55,18 +57,19 @@ def compiled(fn, scn, trigger, variant: str, extra=None, top=None):
     """
     from numba import njit
 
-    from vnsim.engine import _bind, semantics
+    from vnsim.engine import semantics
+    from vnsim.kernel import binding
 
     classes = (type(scn.model), type(scn.channel), type(trigger))
     key = (variant, classes)
     if key not in _BOUND:
         _install_locators()
-        _bind.install_numba_overloads()
+        binding.install_numba_overloads()
         _BOUND[key] = ({}, all(c.__module__.startswith("vnsim.") for c in classes))
     memo, cache = _BOUND[key]
     if id(fn) in memo:
         return memo[id(fn)]
     roles = {**semantics.roles(scn.model, scn.channel, trigger), **(extra or {})}
     tag = "_".join((TAG, variant, *(c.__name__ for c in classes)))
-    return _bind.bind(fn, _bind.SCALAR, roles, jit=njit(cache=cache, error_model="numpy"), tag=tag,
+    return binding.bind(fn, binding.SCALAR, roles, jit=njit(cache=cache, error_model="numpy"), tag=tag,
                       top=None if top is None else njit(cache=cache, error_model="numpy", **top), _memo=memo)

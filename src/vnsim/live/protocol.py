@@ -35,7 +35,8 @@ import numpy as np
 
 from vnsim.channel.base import C_COUNT, C_DIRECTIONAL, deliver, fading, in_antenna_range
 from vnsim.codec.quantizer import box_update, cell_index, packet_bits
-from vnsim.engine import _bind, semantics
+from vnsim.engine import semantics
+from vnsim.kernel import binding
 from vnsim.engine.rng import uniform_keyed
 from vnsim.engine.semantics import box_half_width, rk4_step
 
@@ -64,9 +65,9 @@ def check_supported(scn) -> None:
 
 def bound(scn, trigger) -> SimpleNamespace:
     """The functions a node calls once per run in Python, bound to the scenario's blocks with
-    :data:`~vnsim.engine._bind.LIBM` (the reference engine's NumPy: its bits)."""
+    :data:`~vnsim.kernel.binding.LIBM` (the reference engine's NumPy: its bits)."""
     roles = semantics.roles(scn.model, scn.channel, trigger)
-    return SimpleNamespace(roles=roles, channel_init=_bind.bind(roles["channel_init"], _bind.LIBM, roles))
+    return SimpleNamespace(roles=roles, channel_init=binding.bind(roles["channel_init"], binding.LIBM, roles))
 
 
 def encode(y, xh, U_k, packets):

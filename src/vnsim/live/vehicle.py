@@ -50,6 +50,7 @@ from vnsim.live import protocol
 from vnsim.live.heartbeat import FIRST_S
 from vnsim.live.node import Node, no_gc
 from vnsim.live.protocol import cell_bits
+from vnsim.kernel.roles import model_channel_state, model_link_state, model_measured
 
 #: seconds before a transmission is sent again; and before the vehicle gives up
 RESEND_S = 0.25
@@ -63,8 +64,8 @@ class LoopStopped(RuntimeError):
 # --- what the compiled loop runs in place of the engine's steps ------------------------------------
 def networked_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, law):
     """:func:`~vnsim.engine.semantics.link_transmission` with the channel's step over the network."""
-    L, a = model_link_state(x, inp.mp, l)  # noqa: F821 (roles, see vnsim.engine._bind)
-    model_measured(x, inp.mp, y)  # noqa: F821
+    L, a = model_link_state(x, inp.mp, l)
+    model_measured(x, inp.mp, y)
     lo, hi = inp.link_off[l], inp.link_off[l + 1]
     U_k = box_half_width(links[l, LK_U], t - links[l, LK_TLAST], cfg)
     bits = np.empty((cfg.packets, hi - lo), np.uint8)
@@ -92,7 +93,7 @@ def networked_transmission(cfg, inp, l, t, x, xh, links, keys, acc, j, y, u, X, 
 
 def clocked_grid_check(x, xh, mp, lost, dt, lost_link_s):
     """The wall clock at a grid point (:meth:`Vehicle.clock`), then the failure rules."""
-    L, a = model_channel_state(x, mp)  # noqa: F821
+    L, a = model_channel_state(x, mp)
     with numba.objmode(go="int64"):
         go = Hooks.clock(L, a, x, xh)
     if go == 0:
@@ -103,7 +104,7 @@ def clocked_grid_check(x, xh, mp, lost, dt, lost_link_s):
 class Hooks:
     """Where the compiled loop calls into Python: the :class:`Vehicle` that runs (one per process).
 
-    A class, not a function, so that binding the loop (:func:`vnsim.engine._bind.bind`)
+    A class, not a function, so that binding the loop (:func:`vnsim.kernel.binding.bind`)
     leaves it alone, and the cached code finds it by name.
     """
 
@@ -138,6 +139,7 @@ def kernel(scn, trigger):
     from vnsim.engine import fast
 
     # the kernel's own roles (trigger kinds dispatched at run time, the lane sizes), then the two steps above
+    # the three hooks the kernel layer declares (vnsim.kernel.roles.HOOKS; bind refuses any other name)
     extra = {**fast.kernel_roles(scn, trigger), "link_transmission": networked_transmission,
              "grid_check": clocked_grid_check, "deliver": protocol.reported}
     variant = "vehicle_" + "_".join(str(v) for v in fast.lane_roles(scn, trigger).values())

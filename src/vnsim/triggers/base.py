@@ -51,7 +51,7 @@ def decide_of(cls):
 
     A class without ``decide`` gets a generated adapter that calls its ``fires`` (one per class,
     attributed to this file so that numba's cache finds a source for it, as
-    :func:`vnsim.engine._bind.dispatch` does).
+    :func:`vnsim.kernel.binding.dispatch` does).
     """
     m = cls.math
     if m.decide is not None:
