@@ -1,7 +1,15 @@
-"""Shared test helpers: every registered block, and a small scenario builder.
+"""The test suite's one harness: every registered block, one bitwise comparator, one scenario factory.
 
-Tests parametrize over the lists below (STYLE, Tests), so a new block added here
-is tested for free.
+- **Blocks.** :data:`MODELS`, :data:`CHANNELS` and :data:`TRIGGER_KINDS` are read from
+  :mod:`vnsim.registry`, so a newly registered kind is in every test that parametrizes over
+  them, with no test edit (STYLE, Tests). :func:`model` and :func:`make_trigger` build one
+  of each with the parameters the tests use; a block registered without an entry in
+  :data:`BLOCK_ARGS` is built with its own defaults (and a test says so if it has none).
+- **Bits.** :func:`differences` / :func:`same` / :func:`assert_same` compare any value found in
+  :class:`~vnsim.metrics.SchemeStats` (and its records) byte for byte: ``-0.0 != 0.0``, NaN
+  payloads count, a float is not an int. Every test that says "to the bit" uses them.
+- **Scenarios.** :func:`make_scenario` is the one builder of a small :class:`~vnsim.scenario.Scenario`.
+- **Files.** :func:`write` and :func:`edit` for the tests that write scenario files.
 """
 
 from __future__ import annotations
@@ -10,9 +18,12 @@ import dataclasses
 
 import numpy as np
 
-from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
+import vnsim.config  # noqa: F401  (registers the shipped kinds)
+from vnsim import registry
+from vnsim.channel import SDEBB, GilbertElliott, Ideal
 from vnsim.codec import BoxQuantizer
-from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
+from vnsim.dynamics import AlphaL
+from vnsim.dynamics.platoon import Platoon
 from vnsim.engine.reference import run_chunk, run_scheme
 from vnsim.records import SamplePaths, Transmissions
 from vnsim.scenario import Scenario
@@ -20,30 +31,55 @@ from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
 DT = 0.001
 
-#: every channel, by name (factories so each test can pass its own parameters)
-CHANNELS = {
-    "gilbert-elliott": GilbertElliott,
-    "iid-outage": IIDOutage,
-    "ideal": Ideal,
-}
+# --- every registered block ------------------------------------------------------------------------
+
+#: every registered vehicle model, by tag (the block class: ``MODELS[tag](**kw)``, or :func:`model`)
+MODELS = {k.tag: k.block for k in registry.kinds("model")}
+#: every registered channel, by tag (classes, so each test passes its own parameters)
+CHANNELS = {k.tag: k.block for k in registry.kinds("channel")}
 #: channels that honour the leader's directional antenna (Ideal ignores it, documented)
-ANTENNA_CHANNELS = ("gilbert-elliott", "iid-outage")
+ANTENNA_CHANNELS = tuple(t for t, c in CHANNELS.items() if c is not Ideal)
 RULES = ("prefix", "count")
 
-#: every model, by name
-MODELS = {
-    "alpha-L": AlphaL,
-    "two-unicycles": TwoUnicycles,
-    "linear": Linear,
+#: Keyword arguments a block is built with in tests where its defaults would not do, by block class
+#: (not by tag, so a renamed tag keeps them). The platoon: 4 vehicles (its defaults, 8, cost 2x the
+#: steps of a test for no more coverage) and a moving, lossy-link-sized leader so its links carry
+#: something; the very platoon of ``test_platoon.test_fast_equals_reference_on_a_platoon``, so both
+#: share one compiled kernel variant (the variant key holds the model's sizes).
+BLOCK_ARGS = {
+    Platoon: dict(vehicles=4, profile="sinusoid", amplitude=1.5, frequency=0.3, u_max=3.0, fallback=0.8),
 }
+
+
+def model(tag: str, disturbance: float = 0.0, **kw):
+    """The registered model ``tag`` with the tests' parameters (:data:`BLOCK_ARGS`), ``kw`` on top.
+
+    ``disturbance`` sets the bound ``M`` of the disturbance where the model has one (the platoon
+    has none: its inputs are the leader's profile).
+    """
+    cls = MODELS[tag]
+    args = {**BLOCK_ARGS.get(cls, {}), **kw}
+    if disturbance and "M" in {f.name for f in dataclasses.fields(cls)}:
+        args["M"] = disturbance
+    return cls(**args)
 
 
 def self_triggered(G="markov", L_e=3.0, rho=1.0, c=3.33, T_floor=DT, name=None, sdebb=None):
     return SelfTriggered(name or f"ST-{G}", G, L_e, rho, c, T_floor, sdebb or SDEBB())
 
 
+#: the shipped trigger classes and the names :func:`make_trigger` knows them by (self-triggered once per G)
+_SHIPPED_TRIGGERS = {SelfTriggered: ("self-markov", "self-sdebb"), EventTriggered: ("event",), Periodic: ("periodic",)}
+#: every registered trigger kind: the shipped ones by the names above, any other by its registry tag
+TRIGGER_KINDS = tuple(n for k in registry.kinds("trigger") for n in _SHIPPED_TRIGGERS.get(k.block, (k.tag,)))
+
+
 def make_trigger(kind: str, **kw):
-    """One trigger of each kind with the parameters of /tmp/t1.py unless overridden."""
+    """One trigger of each kind (:data:`TRIGGER_KINDS`) with the paper's parameters unless overridden.
+
+    A registered trigger that is not one of the shipped classes is built as ``block(name=tag, **kw)``
+    with its own defaults; one that has no defaults fails here with what to add.
+    """
     if kind == "self-markov":
         return self_triggered("markov", **kw)
     if kind == "self-sdebb":
@@ -54,27 +90,42 @@ def make_trigger(kind: str, **kw):
     if kind == "periodic":
         kw.setdefault("period", 0.04)
         return Periodic(kw.pop("name", "P"), **kw)
-    raise ValueError(kind)
+    cls = registry.get("trigger", kind).block
+    try:
+        return cls(**{"name": kind, **kw})
+    except TypeError as exc:
+        raise TypeError(f"registered trigger {kind!r} ({cls.__name__}) has no defaults to build a test instance "
+                        f"from ({exc}): give it a case in tests/helpers.py make_trigger") from None
 
 
-#: every trigger kind (self-triggered with each G)
-TRIGGER_KINDS = ("self-markov", "self-sdebb", "event", "periodic")
+def all_triggers() -> tuple:
+    """One trigger of every kind, in :data:`TRIGGER_KINDS` order."""
+    return tuple(make_trigger(k) for k in TRIGGER_KINDS)
 
+
+# --- the one scenario factory ------------------------------------------------------------------------
 
 def make_scenario(model=None, channel=None, trigger=None, quantizer=None, *, runs=2, horizon=1.0,
-                  dt=DT, seed=0, sample_paths=None, lost_link_s=1.0, name="test"):
-    """A small scenario (few paths, short horizon) with the paper's blocks as defaults."""
+                  dt=DT, seed=0, sample_paths=None, lost_link_s=1.0, packets=None, name="test"):
+    """A small scenario (few paths, short horizon) with the paper's blocks as defaults.
+
+    ``trigger`` is one trigger or a sequence of them (default: ST-markov). The quantizer defaults
+    to the box of the model's ``default_U0`` with the channel's (or ``packets``) packets;
+    ``sample_paths`` defaults to every path.
+    """
     model = AlphaL() if model is None else model
     channel = GilbertElliott() if channel is None else channel
     trigger = make_trigger("self-markov") if trigger is None else trigger
-    quantizer = BoxQuantizer(packets=channel.packets) if quantizer is None else quantizer
-    return Scenario(name, model, channel, quantizer, (trigger,), horizon=horizon, dt=dt, runs=runs,
+    triggers = tuple(trigger) if isinstance(trigger, (list, tuple)) else (trigger,)
+    if quantizer is None:
+        quantizer = BoxQuantizer(packets=packets or channel.packets, U0=model.default_U0())
+    return Scenario(name, model, channel, quantizer, triggers, horizon=horizon, dt=dt, runs=runs,
                     seed=seed, lost_link_s=lost_link_s,
                     sample_paths=runs if sample_paths is None else sample_paths)
 
 
 def run(scn: Scenario, chunk: int = 100):
-    """Run the scenario's (only) trigger through the reference engine."""
+    """Run the scenario's first trigger through the reference engine."""
     return run_scheme(scn, scn.triggers[0], chunk=chunk)
 
 
@@ -107,29 +158,104 @@ def trajectory(stats, path=0) -> Trajectory:
     return Trajectory(rec, rec.row(path))
 
 
-def same(a, b) -> bool:
-    """Bitwise equality of two values of any type found in SchemeStats (and its records)."""
-    if dataclasses.is_dataclass(a) and type(a) is type(b):
-        return all(same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+# --- the one bitwise comparator ------------------------------------------------------------------------
+
+def bits(v) -> bytes:
+    """The bytes of a number or an array of numbers: so that ``-0.0 != 0.0`` and NaN payloads count."""
+    return np.ascontiguousarray(np.asarray(v)).tobytes()
+
+
+def _show(x) -> str:
+    """A float with its bit pattern (``-0.0`` and NaN payloads are visible), anything else by repr."""
+    if isinstance(x, (float, np.floating)):
+        return f"{float(x)!r} (0x{np.float64(x).view(np.uint64):016x})"
+    return repr(x)
+
+
+def _number_kind(x):
+    """``"bool"``, ``"int"``, ``"float"`` for a Python or NumPy scalar of that kind, else None."""
+    if isinstance(x, (bool, np.bool_)):
+        return "bool"
+    if isinstance(x, (int, np.integer)):
+        return "int"
+    if isinstance(x, (float, np.floating)):
+        return "float"
+    return None
+
+
+def differences(a, b, skip=(), where="") -> list[str]:
+    """Where ``a`` and ``b`` are not bitwise identical, one line each (empty: identical).
+
+    Recurses through dataclasses (``skip``: top-level field names left out), dicts, lists and
+    tuples. Arrays are equal when dtype, shape and bytes are; numbers when their kind (bool,
+    int, float) and their value are, floats by their 64 bits (exact integers of any size, such
+    as the ``*_fx`` sums, by value). Anything else by ``==``.
+    """
+    here = where or "value"
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        if type(a) is not type(b):
+            return [f"{here}: {type(a).__name__} vs {type(b).__name__}"]
+        out = []
+        for f in dataclasses.fields(a):
+            if f.name not in skip:
+                out += differences(getattr(a, f.name), getattr(b, f.name), where=f"{where}.{f.name}" if where else f.name)
+        return out
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)  # records hold column views
-        if a.dtype.kind == "f" or b.dtype.kind == "f":
-            return a.shape == b.shape and np.array_equal(a.view(np.uint8) if a.dtype == b.dtype else a,
-                                                         b.view(np.uint8) if a.dtype == b.dtype else b)
-        return a.shape == b.shape and bool(np.all(a == b))
-    if isinstance(a, float) and isinstance(b, float):
-        return np.float64(a).tobytes() == np.float64(b).tobytes()
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return type(a) is type(b) and len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+        if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)):
+            return [f"{here}: {type(a).__name__} vs {type(b).__name__}"]
+        if a.dtype != b.dtype or a.shape != b.shape:
+            return [f"{here}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}"]
+        if a.dtype.kind == "O":
+            return [d for i in np.ndindex(a.shape) for d in differences(a[i], b[i], where=f"{here}[{i}]")]
+        if bits(a) == bits(b):
+            return []
+        width = a.dtype.itemsize
+        ua, ub = (np.ascontiguousarray(x).view(f"V{width}").reshape(x.shape) for x in (a, b))
+        first = tuple(int(i) for i in np.argwhere(ua != ub)[0])
+        n = int(np.count_nonzero(ua != ub))
+        return [f"{here}{list(first)}: {_show(a[first])} vs {_show(b[first])} ({n} element(s) differ)"]
+    ka, kb = _number_kind(a), _number_kind(b)
+    if ka or kb:
+        if ka != kb:
+            return [f"{here}: {ka or type(a).__name__} {a!r} vs {kb or type(b).__name__} {b!r}"]
+        equal = bits(np.float64(a)) == bits(np.float64(b)) if ka == "float" else int(a) == int(b)
+        return [] if equal else [f"{here}: {_show(a)} vs {_show(b)}"]
     if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    return a == b
+        if a.keys() != b.keys():
+            return [f"{here}: keys {sorted(a, key=str)} vs {sorted(b, key=str)}"]
+        return [d for k in a for d in differences(a[k], b[k], where=f"{here}[{k!r}]")]
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        if type(a) is not type(b) or len(a) != len(b):
+            return [f"{here}: {type(a).__name__} of {len(a)} vs {type(b).__name__} of {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in differences(x, y, where=f"{here}[{i}]")]
+    return [] if a == b else [f"{here}: {a!r} vs {b!r}"]
 
 
-def stats_differences(a, b, skip=()):
-    """Names of the SchemeStats fields that are not bitwise identical."""
-    return [f.name for f in dataclasses.fields(a) if f.name not in skip
-            and not same(getattr(a, f.name), getattr(b, f.name))]
+def same(a, b) -> bool:
+    """Whether ``a`` and ``b`` are bitwise identical (:func:`differences`)."""
+    return not differences(a, b)
+
+
+def assert_same(a, b, skip=()):
+    """``a`` and ``b`` (stats, records, arrays, ...) are bitwise identical; the message lists where not."""
+    diff = differences(a, b, skip=skip)
+    assert not diff, "not bitwise identical:\n  " + "\n  ".join(diff[:20]) + (
+        f"\n  ... and {len(diff) - 20} more" if len(diff) > 20 else "")
+
+
+# --- scenario files ------------------------------------------------------------------------------
+
+def write(tmp_path, text, name="s.toml"):
+    """Write ``text`` to ``tmp_path / name`` (UTF-8) and return the path."""
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def edit(text, old, new):
+    """``text`` with the first ``old`` replaced by ``new`` (``old`` must occur: an edit that misses fails)."""
+    assert old in text, old
+    return text.replace(old, new, 1)
 
 
 def small_scenario_toml(name="small", horizon=0.5, runs=3, sample_paths=2) -> str:

@@ -13,58 +13,29 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import CHANNELS, MODELS, RULES, all_triggers, assert_same, make_scenario, model
 from numba import njit
 
-from vnsim.channel import SDEBB, GilbertElliott, Ideal, IIDOutage
+from vnsim.channel import GilbertElliott
 from vnsim.codec import BoxQuantizer
-from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
+from vnsim.dynamics import AlphaL
 from vnsim.engine import fast, reference, rng
 from vnsim.records import Transmissions
-from vnsim.scenario import Scenario
-from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+from vnsim.triggers import SelfTriggered
 
-TRIGGERS = (
-    SelfTriggered("ST-sdebb", "sdebb", 3.0, 1.0, 7.77, 0.001, SDEBB()),
-    SelfTriggered("ST-markov", "markov", 3.0, 1.0, 3.33, 0.001, SDEBB()),
-    EventTriggered("ET", 0.1591),
-    Periodic("P", 0.04),
-)
-CHANNELS = {
-    "ge-prefix": GilbertElliott(),
-    "ge-count": GilbertElliott(received="count"),
-    "ge-frozen": GilbertElliott(slot=None),
-    "iid-prefix": IIDOutage(),
-    "iid-count": IIDOutage(received="count"),
-    "ideal": Ideal(),
-}
-
-
-def scenario(channel=None, model=None, horizon=1.0, runs=8, seed=3, sample_paths=3, triggers=TRIGGERS,
-             quantizer=None):
-    return Scenario("fast-test", model or AlphaL(), channel or GilbertElliott(), quantizer or BoxQuantizer(),
-                    tuple(triggers), horizon=horizon, runs=runs, seed=seed, sample_paths=sample_paths)
-
-
-def assert_same(a, b):
-    """Stats ``a`` and ``b`` are equal field by field, samples included (NaN equal to NaN)."""
-    for f in dataclasses.fields(a):
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        if f.name == "samples":
-            assert [s["path"] for s in x] == [s["path"] for s in y]
-            for sx, sy in zip(x, y):
-                assert sx["failed"] == sy["failed"] and sx["fail_reason"] == sy["fail_reason"]
-                assert np.array_equal(sx["fail_time"], sy["fail_time"], equal_nan=True)
-                assert np.array_equal(sx["tx"], sy["tx"]), f"path {sx['path']}: transmissions differ"
-                assert np.array_equal(sx["state"], sy["state"], equal_nan=True), f"path {sx['path']}: states"
-        elif isinstance(x, np.ndarray):
-            assert np.array_equal(x, y, equal_nan=True), f.name
-        elif isinstance(x, float) and np.isnan(x):
-            assert np.isnan(y), f.name
-        else:
-            assert x == y, f.name
+#: one trigger of every registered kind (:data:`helpers.TRIGGER_KINDS`)
+TRIGGERS = all_triggers()
+ST_MARKOV = next(t for t in TRIGGERS if t.name == "ST-markov")
+ET = next(t for t in TRIGGERS if t.name == "ET")
+#: every registered channel with each reception rule, and the Gilbert–Elliott chain without a slot
+CHANNEL_CASES = {f"{tag}-{rule}": (tag, dict(received=rule)) for tag in CHANNELS for rule in RULES}
+CHANNEL_CASES["gilbert-elliott-frozen"] = ("gilbert-elliott", dict(slot=None))
+#: the engines' test scenario: 8 paths, 3 of them sampled
+PATHS = dict(runs=8, seed=3, sample_paths=3)
 
 
 def compare(scn, trigger, paths=None):
+    """Both engines on the same paths: every field of the stats, sample paths included, byte for byte."""
     paths = np.arange(scn.runs) if paths is None else np.asarray(paths)
     a = reference.run_chunk(scn, trigger, paths)
     b = fast.run_chunk(scn, trigger, paths)
@@ -74,21 +45,27 @@ def compare(scn, trigger, paths=None):
 
 # --- whole paths: directly built scenarios (always run) -------------------------------------------
 # the default tier keeps the Gilbert–Elliott variants (compiled once for the CLI tests too); every other
-# channel class is one more compiled variant per trigger class (~15 s each, cold), so those run in CI only
-_CHANNEL_PARAMS = [c if c.startswith("ge-") else pytest.param(c, marks=pytest.mark.slow) for c in CHANNELS]
+# channel class is one more compiled variant (~50 s cold), so those run in CI only
+_CHANNEL_PARAMS = [c if CHANNEL_CASES[c][0] == "gilbert-elliott" else pytest.param(c, marks=pytest.mark.slow)
+                   for c in CHANNEL_CASES]
+
+
+def _channel(case):
+    tag, kw = CHANNEL_CASES[case]
+    return CHANNELS[tag](**kw)
 
 
 @pytest.mark.parametrize("channel", _CHANNEL_PARAMS, ids=str)
 @pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
 def test_fast_matches_reference(channel, trigger):
-    compare(scenario(CHANNELS[channel]), trigger)
+    compare(make_scenario(AlphaL(), _channel(channel), TRIGGERS, **PATHS), trigger)
 
 
 @pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
 def test_deep_fade_and_disturbance(trigger):
     """4 s with a deep fade from 1.5 s and a disturbance M > 0 (draws on the noise stream)."""
-    model = AlphaL(M=0.05, L_min=1.0)
-    scn = scenario(GilbertElliott(fades=((1.5, 0.6),)), model=model, horizon=4.0, runs=6, seed=11)
+    scn = make_scenario(AlphaL(M=0.05, L_min=1.0), GilbertElliott(fades=((1.5, 0.6),)), TRIGGERS,
+                        **{**PATHS, "horizon": 4.0, "runs": 6, "seed": 11})
     a, b = compare(scn, trigger)
     # the fade is visible: no packet arrives during it
     tx = Transmissions.from_stats(b)
@@ -99,8 +76,8 @@ def test_deep_fade_and_disturbance(trigger):
 @pytest.mark.slow
 def test_failures_match():
     """Paths that fail (lost link with a bad initial bearing, L <= 0) stop at the same time, same reason."""
-    model = AlphaL(alpha0=np.deg2rad(85.0), alphad=np.deg2rad(80.0), L0=3.0, Ld=0.5, K_L=2.0)
-    scn = scenario(GilbertElliott(), model=model, horizon=3.0, runs=8, seed=5)
+    m = AlphaL(alpha0=np.deg2rad(85.0), alphad=np.deg2rad(80.0), L0=3.0, Ld=0.5, K_L=2.0)
+    scn = make_scenario(m, GilbertElliott(), TRIGGERS, **{**PATHS, "horizon": 3.0, "seed": 5})
     failed = sum(compare(scn, trigger)[0].failed_runs for trigger in TRIGGERS)
     assert failed > 0, "the case is meant to fail paths"
 
@@ -108,20 +85,20 @@ def test_failures_match():
 def test_many_transmissions_per_step():
     """Outside Ω_x (ρ G >= 1) every interval is T_floor = 0.2 ms: five transmissions per RK4 step,
     more than the kernel's first guess of log rows, so the sample paths are re-run with room."""
-    trigger = SelfTriggered("ST-floor", "markov", 3.0, 4.0, 3.33, 0.0002, SDEBB())
-    scn = scenario(horizon=0.3, runs=3, sample_paths=2, triggers=(trigger,))
+    trigger = SelfTriggered("ST-floor", "markov", 3.0, 4.0, 3.33, 0.0002, ST_MARKOV.sdebb)
+    scn = make_scenario(AlphaL(), GilbertElliott(), trigger, horizon=0.3, runs=3, seed=3, sample_paths=2)
     a, b = compare(scn, trigger)
     assert b.samples[0]["tx"].shape[0] > 2 * (scn.n_steps + 1) + 16
 
 
 def test_paths_not_starting_at_zero():
-    scn = scenario(runs=20, sample_paths=12)
-    compare(scn, TRIGGERS[1], paths=np.arange(9, 17))
+    scn = make_scenario(AlphaL(), GilbertElliott(), TRIGGERS, **{**PATHS, "runs": 20, "sample_paths": 12})
+    compare(scn, ST_MARKOV, paths=np.arange(9, 17))
 
 
 def test_splitting_over_threads_is_bitwise_neutral():
     """How a chunk is split into blocks (threads) does not change a single bit."""
-    scn = scenario(runs=12, horizon=1.0)
+    scn = make_scenario(AlphaL(), GilbertElliott(), TRIGGERS, **{**PATHS, "runs": 12})
     for trigger in TRIGGERS:
         assert_same(fast.run_chunk(scn, trigger, np.arange(12), n_blocks=1),
                     fast.run_chunk(scn, trigger, np.arange(12), n_blocks=5))
@@ -129,7 +106,7 @@ def test_splitting_over_threads_is_bitwise_neutral():
 
 def test_chunking_does_not_change_results():
     """Chunks merge to the one-chunk result, bit for bit (exact sums), in both engines."""
-    scn = scenario(runs=10, horizon=1.0)
+    scn = make_scenario(AlphaL(), GilbertElliott(), TRIGGERS, **{**PATHS, "runs": 10})
     for trigger in TRIGGERS:
         whole = fast.run_scheme(scn, trigger, chunk=10)
         parts = fast.run_scheme(scn, trigger, chunk=3)
@@ -139,10 +116,11 @@ def test_chunking_does_not_change_results():
 
 
 def test_supports():
-    """Every shipped block runs compiled; a block without ``math`` is refused, never run another way."""
-    scn = scenario()
+    """Every registered block runs compiled; a block without ``math`` is refused, never run another way."""
+    scn = make_scenario(AlphaL(), GilbertElliott(), TRIGGERS, **PATHS)
     assert all(fast.supports(scn, t) for t in TRIGGERS)
-    assert all(fast.supports(dataclasses.replace(scn, model=m), TRIGGERS[0]) for m in (Linear(), TwoUnicycles()))
+    assert all(fast.supports(dataclasses.replace(scn, model=model(tag)), TRIGGERS[0]) for tag in MODELS)
+    assert all(fast.supports(dataclasses.replace(scn, channel=_channel(c)), TRIGGERS[0]) for c in CHANNEL_CASES)
 
     @dataclasses.dataclass(frozen=True)
     class NoMath:
@@ -155,10 +133,8 @@ def test_supports():
 
 
 def test_deterministic():
-    scn = scenario(runs=4)
-    a = fast.run_chunk(scn, TRIGGERS[1], np.arange(4))
-    b = fast.run_chunk(scn, TRIGGERS[1], np.arange(4))
-    assert a.interval_sum == b.interval_sum and np.array_equal(a.env_min, b.env_min)
+    scn = make_scenario(AlphaL(), GilbertElliott(), TRIGGERS, **{**PATHS, "runs": 4})
+    assert_same(fast.run_chunk(scn, ST_MARKOV, np.arange(4)), fast.run_chunk(scn, ST_MARKOV, np.arange(4)))
 
 
 # --- every bundled scenario and every trigger in it ------------------------------------------------
@@ -179,7 +155,7 @@ def _load(path):
 BUNDLED = _bundled()
 CASES = [(f, i) for f in BUNDLED for i in range(4)]  # every file lists at most 4 triggers (checked below)
 # the default tier keeps the paper's scenarios (their kernels are compiled for the CLI tests anyway); each
-# other model (platoon) is one more compiled variant per trigger kind (~30–50 s cold), so those run in CI only
+# other model (platoon) is one more compiled variant (~50 s cold), so those run in CI only
 SHORT_CASES = [c if c[0].parent.name == "paper" else pytest.param(*c, marks=pytest.mark.slow) for c in CASES]
 
 
@@ -208,8 +184,6 @@ def test_bundled_scenario_full_horizon(path, index):
     compare(dataclasses.replace(scn, runs=2, sample_paths=1), scn.triggers[index])
 
 
-
-
 def test_uniform_keyed_compiled_is_uniform():
     """The compiled draws are the reference's: the same SplitMix64 hash of (seed, path, stream, counter)."""
     from vnsim.engine import _bind
@@ -223,15 +197,13 @@ def test_uniform_keyed_compiled_is_uniform():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model", [AlphaL(M=0.05), TwoUnicycles(M=0.05),
-                                   Linear(A=((0.0, 1.0), (-1.0, -1.0)), x0=(1.0, -0.5), M=0.02)],
-                         ids=["alpha-L", "unicycles", "linear"])
+@pytest.mark.parametrize("tag", MODELS)
 @pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
-def test_every_model_full_horizon(model, trigger):
-    """Every model, every trigger kind, 10 s (the paper's horizon), disturbance on: bitwise equal."""
-    U0 = model.default_U0()
-    scn = scenario(GilbertElliott(fades=((3.0, 0.6),)), model=model, horizon=10.0, runs=3, sample_paths=2,
-                   seed=21, quantizer=BoxQuantizer(U0=U0))
+def test_every_model_full_horizon(tag, trigger):
+    """Every registered model (:data:`helpers.MODELS`: a new one is in here with no edit), every trigger
+    kind, 10 s (the paper's horizon), disturbance on where the model has one: bitwise equal."""
+    scn = make_scenario(model(tag, disturbance=0.05), GilbertElliott(fades=((3.0, 0.6),)), TRIGGERS,
+                        horizon=10.0, runs=3, sample_paths=2, seed=21)
     compare(scn, trigger)
 
 
@@ -240,7 +212,7 @@ def test_every_model_full_horizon(model, trigger):
 def test_quantizer_policies_match(bound, on_saturation):
     """The antenna bound and the zoom-out policy are block math: both engines give the same bits."""
     q = BoxQuantizer(bound=bound, on_saturation=on_saturation, U0=0.2)  # U0 too small: saturates at t = 0
-    scn = scenario(quantizer=q, horizon=1.0, runs=6)
-    a, b = compare(scn, TRIGGERS[2])
+    scn = make_scenario(AlphaL(), GilbertElliott(), TRIGGERS, q, **{**PATHS, "runs": 6})
+    a, b = compare(scn, ET)
     if on_saturation == "count":
         assert a.saturations > 0
