@@ -198,7 +198,8 @@ def differences(a, b, skip=(), where="") -> list[str]:
         out = []
         for f in dataclasses.fields(a):
             if f.name not in skip:
-                out += differences(getattr(a, f.name), getattr(b, f.name), where=f"{where}.{f.name}" if where else f.name)
+                name = f"{where}.{f.name}" if where else f.name
+                out += differences(getattr(a, f.name), getattr(b, f.name), where=name)
         return out
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)):

@@ -8,7 +8,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from helpers import small_scenario_toml
+from helpers import edit, small_scenario_toml, write
 from typer.testing import CliRunner
 
 from vnsim.cli import app
@@ -19,17 +19,6 @@ STATES = ROOT / "scenarios" / "paper" / "states.toml"
 runner = CliRunner()
 
 SMALL = small_scenario_toml(name="small", horizon=0.5, runs=3, sample_paths=2)
-
-
-def _write(tmp_path, text, name="s.toml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
-def _edit(text, old, new):
-    assert old in text
-    return text.replace(old, new, 1)
 
 
 BAD = {
@@ -65,7 +54,7 @@ BAD = {
 @pytest.mark.parametrize("case", sorted(BAD))
 def test_bad_input_exit_2_names_key_writes_nothing(tmp_path, case):
     (old, new), key, words = BAD[case]
-    p = _write(tmp_path, _edit(SMALL, old, new))
+    p = write(tmp_path, edit(SMALL, old, new))
     out = tmp_path / "out"
     res = runner.invoke(app, ["run", str(p), "--out", str(out)])
     assert res.exit_code == 2, res.output
@@ -79,7 +68,7 @@ def test_unreadable_and_invalid_files(tmp_path):
     out = tmp_path / "out"
     for args, words in (
         ([str(tmp_path / "missing.toml")], "cannot read"),
-        ([str(_write(tmp_path, "[scenario\nname=1", "broken.toml"))], "not valid TOML"),
+        ([str(write(tmp_path, "[scenario\nname=1", "broken.toml"))], "not valid TOML"),
         ([str(tmp_path)], "cannot read"),  # a directory
     ):
         res = runner.invoke(app, ["run", *args, "--out", str(out)])
@@ -89,7 +78,7 @@ def test_unreadable_and_invalid_files(tmp_path):
 
 
 def test_bad_options_exit_2(tmp_path):
-    p = _write(tmp_path, SMALL)
+    p = write(tmp_path, SMALL)
     for extra in (["--runs", "0"], ["--engine", "turbo"]):
         res = runner.invoke(app, ["run", str(p), "--out", str(tmp_path / "o"), *extra])
         assert res.exit_code == 2, res.output
@@ -99,7 +88,7 @@ def test_bad_options_exit_2(tmp_path):
 
 
 def test_run_writes_spec9_summary(tmp_path):
-    p = _write(tmp_path, SMALL)
+    p = write(tmp_path, SMALL)
     out = tmp_path / "out"
     res = runner.invoke(app, ["run", str(p), "--out", str(out), "--engine", "reference"])
     assert res.exit_code == 0, res.output
@@ -135,7 +124,7 @@ def test_run_writes_spec9_summary(tmp_path):
 
 
 def test_runs_override_and_determinism(tmp_path):
-    p = _write(tmp_path, SMALL)
+    p = write(tmp_path, SMALL)
     docs = []
     for name in ("a", "b"):
         res = runner.invoke(app, ["run", str(p), "--out", str(tmp_path / name), "--runs", "2", "--engine", "reference"])

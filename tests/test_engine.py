@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 from helpers import (
-    DT, MODELS, TRIGGER_KINDS, chunk, make_scenario, make_trigger, run, same, stats_differences, trajectory,
-    tx_log,
+    DT, MODELS, TRIGGER_KINDS, assert_same, chunk, differences, make_scenario, make_trigger, model, run, same,
+    trajectory, tx_log,
 )
 
 from vnsim.channel import GilbertElliott, Ideal, IIDOutage
@@ -18,41 +18,26 @@ from vnsim.records import SamplePaths
 DEG = math.pi / 180
 
 
-def model_for(name, M=0.1):
-    return MODELS[name](M=M)
-
-
-def quantizer_for(name):
-    return BoxQuantizer(U0=2.0) if name == "linear" else BoxQuantizer()
-
-
-def assert_same_samples(a, b):
-    assert [s["path"] for s in a.samples] == [s["path"] for s in b.samples]
-    for sa, sb in zip(a.samples, b.samples):
-        assert same(sa["state"], sb["state"]) and same(sa["tx"], sb["tx"]) and sa["failed"] == sb["failed"]
-
-
 # --- determinism ------------------------------------------------------------------
 
 @pytest.mark.parametrize("kind", TRIGGER_KINDS)
 def test_same_seed_identical_summary(kind):
     scn = make_scenario(AlphaL(M=0.1), GilbertElliott(), make_trigger(kind), runs=3, horizon=0.6, seed=11)
     a, b = run(scn), run(scn)
-    assert stats_differences(a, b, skip=("samples",)) == []
-    assert_same_samples(a, b)
+    assert_same(a, b)  # every field, sample paths included
     # and the comparison can fail: another seed gives other draws
     c = run(dataclasses.replace(scn, seed=12))
-    assert stats_differences(a, c, skip=("samples",)) != []
+    assert differences(a, c, skip=("samples",)) != []
 
 
 # --- a path does not depend on its batch ------------------------------------------------
 
 @pytest.mark.parametrize("kind", TRIGGER_KINDS)
-@pytest.mark.parametrize("model, channel",
-                         [(m, GilbertElliott) for m in sorted(MODELS)] + [("alpha-L", IIDOutage)])
-def test_path_alone_equals_path_in_batch(model, kind, channel):
-    scn = make_scenario(model_for(model), channel(), make_trigger(kind), quantizer_for(model), runs=8,
-                        horizon=0.6, seed=5, sample_paths=4)
+@pytest.mark.parametrize("tag, channel",
+                         [(t, GilbertElliott) for t in MODELS] + [("alpha-L", IIDOutage)])
+def test_path_alone_equals_path_in_batch(tag, kind, channel):
+    scn = make_scenario(model(tag, disturbance=0.1), channel(), make_trigger(kind), runs=8, horizon=0.6, seed=5,
+                        sample_paths=4)
     alone, batch = chunk(scn, [3]), chunk(scn, np.arange(8))
     ta, tb = trajectory(alone, 3), trajectory(batch, 3)
     assert same(tx_log(alone, 3), tx_log(batch, 3)), "transmission log of path 3 depends on the batch"
@@ -68,8 +53,7 @@ def test_chunk_size_does_not_change_stats(kind):
     ref = run(scn, chunk=5)
     for c in (2, 3):
         other = run(scn, chunk=c)
-        assert stats_differences(ref, other, skip=("samples",)) == []
-        assert_same_samples(ref, other)
+        assert_same(ref, other)  # every field, sample paths included
         for name in ("interval_mean", "interval_min", "time_outside_omega", "received_mean"):
             assert same(float(getattr(ref, name)), float(getattr(other, name))), name
         for x, y in zip(ref.tracking_error(), other.tracking_error()):
@@ -79,22 +63,24 @@ def test_chunk_size_does_not_change_stats(kind):
 # --- transmission times ------------------------------------------------------------------
 
 @pytest.mark.parametrize("kind", TRIGGER_KINDS)
-@pytest.mark.parametrize("model", sorted(MODELS))
-def test_first_at_zero_all_before_horizon(model, kind):
-    scn = make_scenario(model_for(model), GilbertElliott(), make_trigger(kind), quantizer_for(model), runs=2,
-                        horizon=1.0, seed=1)
+@pytest.mark.parametrize("tag", MODELS)
+def test_first_at_zero_all_before_horizon(tag, kind):
+    scn = make_scenario(model(tag, disturbance=0.1), GilbertElliott(), make_trigger(kind), runs=2, horizon=1.0,
+                        seed=1)
     s = run(scn)
     assert s.failed_runs == 0 and s.saturations == 0
-    n_tx = 0
+    n_tx, links = 0, scn.model.n_links
     for p in range(2):
-        t = tx_log(s, p).t
-        assert t[0] == 0.0
-        assert np.all(t < scn.horizon)
-        assert np.all(np.diff(t) > 0)
-        n_tx += len(t)
+        tx = tx_log(s, p)
+        for link in range(1, links + 1):  # each link its own sequence (a platoon has one per follower)
+            t = tx.t[tx.link == link]
+            assert t[0] == 0.0
+            assert np.all(t < scn.horizon)
+            assert np.all(np.diff(t) > 0)
+        n_tx += len(tx.t)
     # the counters agree with the logs
     assert s.transmissions == n_tx
-    assert s.n_intervals == n_tx - 2
+    assert s.n_intervals == n_tx - 2 * links
     assert s.interval_hist.sum() == s.n_intervals
     assert s.rate_counts.sum() == s.transmissions
     assert s.R_counts.sum() == s.transmissions

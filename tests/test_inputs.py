@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import small_scenario_toml
+from helpers import edit, small_scenario_toml, write
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -57,20 +57,9 @@ kind = "event"
 """
 
 
-def _edit(text, old, new):
-    assert old in text
-    return text.replace(old, new, 1)
-
-
-def _file(tmp_path, text, name="s.toml"):
-    p = tmp_path / name
-    p.write_text(text, encoding="utf-8")
-    return p
-
-
 def _refused(tmp_path, text, key, *words, command="run"):
     """``vnsim run FILE --out OUT`` exits 2 with one line naming ``key`` and FILE; OUT is not created."""
-    p = _file(tmp_path, text)
+    p = write(tmp_path, text)
     out = tmp_path / "out"
     args = [command, str(p)] + (["--out", str(out), "--engine", "reference"] if command == "run" else [])
     res = runner.invoke(app, args)
@@ -102,17 +91,17 @@ def test_U0_below_U_min_is_refused(tmp_path):
     ("B = [[0.0], [1.0]]", "B = [[], []]", "vehicle.B"),
 ])
 def test_linear_shapes_name_the_matrix_and_file(tmp_path, old, new, key):
-    msg = _refused(tmp_path, _edit(LINEAR, old, new), key)
+    msg = _refused(tmp_path, edit(LINEAR, old, new), key)
     assert "inhomogeneous" not in msg
 
 
 def test_zero_certified_L_e_names_key_and_file(tmp_path):
-    text = _edit(ALPHA_L, 'model = "alpha-L"', 'model = "alpha-L"\nleader_speed_gain = 0.0\nleader_turn_gain = 0.0')
+    text = edit(ALPHA_L, 'model = "alpha-L"', 'model = "alpha-L"\nleader_speed_gain = 0.0\nleader_turn_gain = 0.0')
     _refused(tmp_path, text, "trigger[0].L_e", "L_e > 0")
 
 
 def test_non_finite_certified_bound_is_refused(tmp_path):
-    text = _edit(ALPHA_L, 'model = "alpha-L"', 'model = "alpha-L"\nleader_speed_gain = 1e308\nleader_turn_gain = 1e308')
+    text = edit(ALPHA_L, 'model = "alpha-L"', 'model = "alpha-L"\nleader_speed_gain = 1e308\nleader_turn_gain = 1e308')
     _refused(tmp_path, text, "vehicle", "not finite")
 
 
@@ -152,9 +141,9 @@ def test_non_finite_accumulators_fail_the_path():
 
 @pytest.mark.parametrize("new", ["x0 = [1e160, -1.0]", "x0 = [2.0, -1.0]\ndisturbance = 1e300"])
 def test_overflowing_run_is_written_with_failed_paths(tmp_path, new):
-    text = _edit(LINEAR, "x0 = [2.0, -1.0]", new)
+    text = edit(LINEAR, "x0 = [2.0, -1.0]", new)
     out = tmp_path / "out"
-    res = runner.invoke(app, ["run", str(_file(tmp_path, text)), "--out", str(out), "--engine", "reference"])
+    res = runner.invoke(app, ["run", str(write(tmp_path, text)), "--out", str(out), "--engine", "reference"])
     assert res.exit_code in (0, 3), res.output  # finished (3: it saturated on the way)
     s = json.loads((out / "summary.json").read_text())["schemes"]["ET"]
     assert s["failed_runs"] == s["runs"] == 2
@@ -194,13 +183,13 @@ def test_likely_mistakes_are_warnings(tmp_path, extra, key):
     cfg = parse_config(tomllib.loads(text), "w.toml")
     assert [m.split(":")[0] for m in cfg.likely_mistakes()] == [key]
     # the command line shows it on stderr and goes on (design: no simulation needed)
-    res = runner.invoke(app, ["design", str(_file(tmp_path, text))])
+    res = runner.invoke(app, ["design", str(write(tmp_path, text))])
     assert res.exit_code == 0, res.output
     assert f"warning: {key}" in res.stderr
 
 
 def test_T_floor_beyond_horizon_is_a_warning():
-    cfg = parse_config(tomllib.loads(_edit(ALPHA_L, "c = 3.33717", "c = 3.33717\nT_floor = 0.5")), "w.toml")
+    cfg = parse_config(tomllib.loads(edit(ALPHA_L, "c = 3.33717", "c = 3.33717\nT_floor = 0.5")), "w.toml")
     assert [m.split(":")[0] for m in cfg.likely_mistakes()] == ["trigger[0].T_floor"]
     assert parse_config(tomllib.loads(ALPHA_L), "ok.toml").likely_mistakes() == []
 
@@ -212,11 +201,11 @@ def test_T_floor_beyond_horizon_is_a_warning():
     ("runs = 2", "runs = 2_000_000_000", "scenario.runs"),
 ])
 def test_mistakes_that_are_errors(tmp_path, old, new, key):
-    _refused(tmp_path, _edit(ALPHA_L, old, new), key)
+    _refused(tmp_path, edit(ALPHA_L, old, new), key)
 
 
 def test_runs_option_has_an_upper_bound(tmp_path):
-    p = _file(tmp_path, ALPHA_L)
+    p = write(tmp_path, ALPHA_L)
     for cmd in (["run", str(p), "--out", str(tmp_path / "o")], ["reproduce", "--out", str(tmp_path / "o")]):
         res = runner.invoke(app, [*cmd, "--runs", str(10**30)])
         assert res.exit_code == 2 and "--runs" in res.output, res.output
@@ -235,7 +224,7 @@ def test_ci_half_width_undefined_with_one_run():
 
 def test_one_run_writes_null_ci(tmp_path):
     out = tmp_path / "out"
-    res = runner.invoke(app, ["run", str(_file(tmp_path, ALPHA_L)), "--out", str(out), "--runs", "1",
+    res = runner.invoke(app, ["run", str(write(tmp_path, ALPHA_L)), "--out", str(out), "--runs", "1",
                               "--engine", "reference"])
     assert res.exit_code == 0, res.output
     for s in json.loads((out / "summary.json").read_text())["schemes"].values():
@@ -254,7 +243,7 @@ def test_saturation_warns_and_exits_3(tmp_path, monkeypatch):
 
     monkeypatch.setattr(cli, "simulate", saturating)
     out = tmp_path / "out"
-    res = runner.invoke(app, ["run", str(_file(tmp_path, ALPHA_L)), "--out", str(out), "--engine", "reference"])
+    res = runner.invoke(app, ["run", str(write(tmp_path, ALPHA_L)), "--out", str(out), "--engine", "reference"])
     assert res.exit_code == 3, res.output
     assert "warning: scheme 'ET': the quantizer saturated 7 times" in res.stderr
     assert "'ST'" not in res.stderr
@@ -270,7 +259,7 @@ def test_utf8_bom_is_accepted(tmp_path):
 
 # --- case 10: no warning leak, no traceback on Ctrl-C --------------------------------------------
 def test_calibrate_c_huge_target_has_no_runtime_warning(tmp_path):
-    p = _file(tmp_path, ALPHA_L)
+    p = write(tmp_path, ALPHA_L)
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
         res = runner.invoke(app, ["design", str(p), "--calibrate-c", "1e9"])
@@ -310,7 +299,7 @@ def test_each_model_supplies_its_default_U0():
     assert lin.model.initial_error() == 2.0
     al = parse_config(tomllib.loads(ALPHA_L), "a.toml").build()
     assert al.quantizer.U0 == pytest.approx(math.pi / 2)  # the antenna half-range
-    at_zero = parse_config(tomllib.loads(_edit(LINEAR, "x0 = [2.0, -1.0]", "x0 = [0.0, 0.0]")), "z.toml").build()
+    at_zero = parse_config(tomllib.loads(edit(LINEAR, "x0 = [2.0, -1.0]", "x0 = [0.0, 0.0]")), "z.toml").build()
     assert at_zero.quantizer.U0 == 1.0  # a start at the estimate still gets a box
     given = parse_config(tomllib.loads(LINEAR + "[quantizer]\nU0 = 2.5\n"), "g.toml").build()
     assert given.quantizer.U0 == 2.5
@@ -327,7 +316,7 @@ def test_initial_state_outside_the_box_is_refused(tmp_path):
 def test_linear_default_box_does_not_saturate(tmp_path):
     # the audit's case: x0 = [2, -1] with U0 = π/2 saturated on every transmission
     out = tmp_path / "out"
-    res = runner.invoke(app, ["run", str(_file(tmp_path, _edit(LINEAR, "horizon = 0.2", "horizon = 1.0"))),
+    res = runner.invoke(app, ["run", str(write(tmp_path, edit(LINEAR, "horizon = 0.2", "horizon = 1.0"))),
                               "--out", str(out), "--engine", "reference"])
     assert res.exit_code == 0, res.output
     s = json.loads((out / "summary.json").read_text())["schemes"]["ET"]

@@ -17,42 +17,19 @@ import platform
 
 import numpy as np
 import pytest
+from helpers import assert_same, bits, make_scenario, make_trigger
 
-from vnsim.channel import SDEBB, GilbertElliott
-from vnsim.codec import BoxQuantizer
+from vnsim.channel import GilbertElliott
 from vnsim.dynamics import AlphaL
 from vnsim.engine import _bind, fast, reference
-from vnsim.scenario import Scenario
-from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
 
-ST = SelfTriggered("ST-markov", "markov", 3.0, 1.0, 3.33, 0.001, SDEBB())
-ET = EventTriggered("ET", 0.1591)
-PER = Periodic("P", 0.04)
+ST, ET, PER = make_trigger("self-markov"), make_trigger("event"), make_trigger("periodic")
 
 
 def scenario(horizon=0.5, runs=11, seed=5, model=None):
-    return Scenario("lanes", model or AlphaL(), GilbertElliott(), BoxQuantizer(), (ST, ET, PER), horizon=horizon,
-                    runs=runs, seed=seed, sample_paths=2)
-
-
-def bits(v) -> bytes:
-    """The bytes of a value: so that ``-0.0 != 0.0`` and NaN payloads count (``==`` would hide both)."""
-    return np.ascontiguousarray(np.asarray(v)).tobytes()
-
-
-def assert_bitwise(a, b):
-    """Two :class:`~vnsim.metrics.SchemeStats` equal byte for byte, field by field (samples included)."""
-    for f in dataclasses.fields(a):
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        if f.name == "samples":
-            assert len(x) == len(y)
-            for sx, sy in zip(x, y):
-                for key in ("path", "state", "tx", "tx_link", "failed", "fail_time", "fail_reason"):
-                    assert bits(sx[key]) == bits(sy[key]) if key != "fail_reason" else sx[key] == sy[key], key
-        elif isinstance(x, (np.ndarray, float, int)):
-            assert bits(x) == bits(y), f.name
-        else:
-            assert x == y, f.name
+    """The lanes' test case: 11 paths (a partial group of 16 lanes), ST, ET and P, two paths sampled."""
+    return make_scenario(model or AlphaL(), GilbertElliott(), (ST, ET, PER), horizon=horizon, runs=runs, seed=seed,
+                         sample_paths=2, name="lanes")
 
 
 @pytest.mark.parametrize("trigger", [ST, ET, PER], ids=lambda t: t.name)
@@ -62,7 +39,7 @@ def test_lane_count_grouping_and_threads_change_no_bit(trigger):
     paths = np.arange(scn.runs)
     ref = reference.run_chunk(scn, trigger, paths)
     for lanes, blocks in ((1, 1), (3, 1), (16, 1), (64, 1), (3, 4)):
-        assert_bitwise(ref, fast.run_chunk(scn, trigger, paths, n_blocks=blocks, lanes=lanes))
+        assert_same(ref, fast.run_chunk(scn, trigger, paths, n_blocks=blocks, lanes=lanes))
 
 
 def test_a_lane_that_fails_leaves_its_neighbours_alone():
@@ -71,7 +48,7 @@ def test_a_lane_that_fails_leaves_its_neighbours_alone():
     model = AlphaL(alpha0=np.deg2rad(-80.0))  # starts near the antenna's edge: some paths lose the link
     scn = dataclasses.replace(scenario(horizon=1.5, runs=8, model=model), sample_paths=8)
     group = fast.run_chunk(scn, ST, np.arange(8), lanes=8)
-    assert_bitwise(reference.run_chunk(scn, ST, np.arange(8)), group)
+    assert_same(reference.run_chunk(scn, ST, np.arange(8)), group)
     assert 0 < group.failed_runs < 8
     for p in range(8):
         alone = fast.run_chunk(scn, ST, [p], lanes=1).samples[0]

@@ -7,7 +7,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from helpers import chunk, make_scenario, stats_differences
+from helpers import chunk, make_scenario, differences
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -58,18 +58,18 @@ def test_merge_is_associative(per_path):
     _, s = per_path
     a, b, c = s[0].merge(s[1]), s[2].merge(s[3]), s[4].merge(s[5])
     left, right = a.merge(b).merge(c), a.merge(b.merge(c))
-    assert stats_differences(left, right) == []
+    assert differences(left, right) == []
     # and equal to one chunk of all six paths, bit for bit
     scn, _ = per_path
     whole = chunk(scn, range(6))
-    assert stats_differences(left, whole) == []
+    assert differences(left, whole) == []
 
 
 def test_merge_commutes_on_counts_and_exact_sums(per_path):
     _, s = per_path
     a, b = s[0].merge(s[1]).merge(s[2]), s[3].merge(s[4]).merge(s[5])
     ab, ba = a.merge(b), b.merge(a)
-    assert stats_differences(ab, ba, skip=ORDERED) == []
+    assert differences(ab, ba, skip=ORDERED) == []
     assert sorted(ab.failure_times) == sorted(ba.failure_times)
     # the exact sums are integers: commutative and associative by construction, and they add
     assert ab.interval_sum_fx == a.interval_sum_fx + b.interval_sum_fx

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import small_scenario_toml, stats_differences
+from helpers import differences, small_scenario_toml, write
 from typer.testing import CliRunner
 
 import vnsim
@@ -20,12 +20,6 @@ from vnsim.config import ConfigError, did_you_mean
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 SMALL = small_scenario_toml(name="small", horizon=0.5, runs=3, sample_paths=2)
-
-
-def _write(tmp_path, text, name="s.toml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
 
 
 # --- help text, --version ------------------------------------------------------------------------
@@ -70,7 +64,7 @@ def test_parse_sets_reads_toml_values():
 
 
 def test_run_set_and_seed(tmp_path):
-    f = _write(tmp_path, SMALL)
+    f = write(tmp_path, SMALL)
     out = tmp_path / "o"
     res = runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--seed", "11",
                               "--set", "scenario.horizon=0.25", "--set", "trigger.ET.sigma=0.3"])
@@ -88,7 +82,7 @@ def test_run_set_and_seed(tmp_path):
     ("novalue", ["--set 'novalue': expected KEY=VALUE"]),
 ])
 def test_set_bad_key_is_one_line_with_the_fix(tmp_path, item, words):
-    f = _write(tmp_path, SMALL)
+    f = write(tmp_path, SMALL)
     for cmd in (["run", str(f), "--out", str(tmp_path / "o")], ["design", str(f)]):
         res = runner.invoke(app, [*cmd, "--set", item])
         assert res.exit_code == 2 and "Traceback" not in res.output
@@ -98,7 +92,7 @@ def test_set_bad_key_is_one_line_with_the_fix(tmp_path, item, words):
 
 
 def test_design_set_changes_the_table(tmp_path):
-    f = _write(tmp_path, SMALL)
+    f = write(tmp_path, SMALL)
     a = runner.invoke(app, ["design", str(f)], terminal_width=250).output
     b = runner.invoke(app, ["design", str(f), "--set", "trigger.ST.c=0.5"], terminal_width=250).output
     assert "3.337" in a and "0.5 " in b and "3.337" not in b
@@ -137,30 +131,30 @@ def test_unknown_scenario_name_suggests_the_bundled_one(tmp_path):
 def test_unknown_key_names_the_fix_and_the_line(tmp_path):
     text = SMALL.replace("horizon = 0.5", "horizn = 0.5")
     line = text.splitlines().index("horizn = 0.5") + 1
-    f = _write(tmp_path, text)
+    f = write(tmp_path, text)
     with pytest.raises(ConfigError, match=rf"scenario\.horizn: unknown key; did you mean 'horizon'\? \(line {line}\)"):
         vnsim.load_scenario(f)
 
 
 def test_unknown_kind_and_trigger_key_suggest(tmp_path):
-    f = _write(tmp_path, SMALL.replace('model = "alpha-L"', 'model = "alpha-l"'))
+    f = write(tmp_path, SMALL.replace('model = "alpha-L"', 'model = "alpha-l"'))
     with pytest.raises(ConfigError, match="did you mean 'alpha-L'"):
         vnsim.load_scenario(f)
-    f = _write(tmp_path, SMALL.replace('kind = "event"', 'kind = "event"\nsigmaa = 0.2'))
+    f = write(tmp_path, SMALL.replace('kind = "event"', 'kind = "event"\nsigmaa = 0.2'))
     with pytest.raises(ConfigError, match=r"trigger\[1\]\.sigmaa: unknown key; did you mean 'sigma'\?"):
         vnsim.load_scenario(f)
 
 
 def test_toml_syntax_error_has_line_and_column(tmp_path):
-    f = _write(tmp_path, SMALL.replace("runs = 3", "runs = = 3"))
+    f = write(tmp_path, SMALL.replace("runs = 3", "runs = = 3"))
     res = runner.invoke(app, ["run", str(f), "--out", str(tmp_path / "o")])
     line = SMALL.splitlines().index("runs = 3") + 1
     assert res.exit_code == 2 and f"line {line}, column" in res.output and "not valid TOML" in res.output
 
 
 def test_sweep_bad_axis_key_is_the_axis_fault(tmp_path):
-    base = _write(tmp_path, SMALL, "base.toml")
-    sweep = _write(tmp_path, f'[sweep]\nbase = "{base}"\n[[axis]]\nkey = "vehicle.alphad_degg"\nvalues = [0.0, 10.0]\n',
+    base = write(tmp_path, SMALL, "base.toml")
+    sweep = write(tmp_path, f'[sweep]\nbase = "{base}"\n[[axis]]\nkey = "vehicle.alphad_degg"\nvalues = [0.0, 10.0]\n',
                    "sw.toml")
     res = runner.invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "sw")])
     assert res.exit_code == 2, res.output
@@ -180,7 +174,7 @@ def test_sweep_line_when_everything_was_reused():
 
 
 def test_api_errors_speak_python(tmp_path):
-    scn = vnsim.load_scenario(_write(tmp_path, SMALL), runs=1)
+    scn = vnsim.load_scenario(write(tmp_path, SMALL), runs=1)
     res = vnsim.simulate(scn, engine="reference")
     res.save(tmp_path / "o")
     with pytest.raises(Exception, match=r"force=True") as e:
@@ -232,7 +226,7 @@ def test_simulate_progress_off_a_terminal_prints_lines(tmp_path, capsys, monkeyp
     from vnsim import progress
 
     monkeypatch.setattr(progress, "EVERY_S", 0.0)
-    scn = vnsim.load_scenario(_write(tmp_path, SMALL), runs=2)
+    scn = vnsim.load_scenario(write(tmp_path, SMALL), runs=2)
     vnsim.simulate(scn, engine="reference", progress=True)
     err = capsys.readouterr().err
     assert re.search(r"^runs: 4/4 \(100%\), .* \(scheme ET\)$", err, flags=re.M), err
@@ -242,7 +236,7 @@ def test_simulate_progress_off_a_terminal_prints_lines(tmp_path, capsys, monkeyp
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("saved")
-    f = _write(tmp, SMALL)
+    f = write(tmp, SMALL)
     out = tmp / "out"
     res = runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--plot"])
     assert res.exit_code == 0, res.output
@@ -252,16 +246,16 @@ def saved(tmp_path_factory):
 def test_load_result_is_bit_identical(saved, tmp_path):
     res = vnsim.load_result(saved)
     assert res.summary() == {k: v for k, v in json.loads((saved / "summary.json").read_text()).items() if k != "run_id"}
-    scn = vnsim.load_scenario(_write(tmp_path, SMALL))
+    scn = vnsim.load_scenario(write(tmp_path, SMALL))
     again = vnsim.simulate(scn, engine="reference")
     for name in again:
-        assert stats_differences(again[name].stats, res[name].stats) == []
+        assert differences(again[name].stats, res[name].stats) == []
     assert res.engine == "reference" and not res.partial
     # saved again from the loaded result: the same statistics file content
     res.save(tmp_path / "again")
     back = vnsim.load_result(tmp_path / "again")
     for name in res:
-        assert stats_differences(res[name].stats, back[name].stats) == []
+        assert differences(res[name].stats, back[name].stats) == []
 
 
 def test_load_result_refuses_a_damaged_set(saved, tmp_path):
@@ -407,7 +401,7 @@ def test_reproduce_cached_simulation_reports_progress(tmp_path, capsys, monkeypa
     from vnsim.experiments.reproduce.pipeline import _simulate
 
     monkeypatch.setattr(progress, "EVERY_S", 0.0)
-    scn = vnsim.load_scenario(_write(tmp_path, SMALL), runs=2)
+    scn = vnsim.load_scenario(write(tmp_path, SMALL), runs=2)
     stats, used = _simulate(scn, "reference", tmp_path / "cache")
     assert set(stats) == {"ST", "ET"} and used == "reference"
     err = capsys.readouterr().err
@@ -417,8 +411,8 @@ def test_reproduce_cached_simulation_reports_progress(tmp_path, capsys, monkeypa
 def test_sweep_set_applies_to_the_base_and_refuses_an_axis(tmp_path):
     from vnsim.experiments import sweep as sw
 
-    base = _write(tmp_path, SMALL, "base.toml")
-    f = _write(tmp_path, f'[sweep]\nbase = "{base}"\n[[axis]]\nkey = "vehicle.alphad_deg"\nvalues = [0.0, 10.0]\n',
+    base = write(tmp_path, SMALL, "base.toml")
+    f = write(tmp_path, f'[sweep]\nbase = "{base}"\n[[axis]]\nkey = "vehicle.alphad_deg"\nvalues = [0.0, 10.0]\n',
                "sw.toml")
     spec = sw.read_sweep(f, engine="reference", overrides={"scenario.horizon": 0.25, "scenario.seed": 5})
     assert [p.config.scenario.horizon for p in spec.points] == [0.25, 0.25]
@@ -432,7 +426,7 @@ def test_sweep_set_applies_to_the_base_and_refuses_an_axis(tmp_path):
 
 
 def test_a_new_set_removes_the_old_figure(tmp_path):
-    f = _write(tmp_path, SMALL)
+    f = write(tmp_path, SMALL)
     out = tmp_path / "o"
     assert runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--plot"]).exit_code == 0
     assert (out / "summary.png").is_file()

@@ -4,24 +4,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import stats_differences
+from helpers import BLOCK_ARGS, assert_same, make_scenario
 from scipy.integrate import solve_ivp
 
 from vnsim.channel import GilbertElliott, Ideal
-from vnsim.codec import BoxQuantizer
 from vnsim.config import ConfigError, load_scenario
 from vnsim.dynamics.platoon import Platoon, platoon_summary
 from vnsim.engine import fast, reference
-from vnsim.scenario import Scenario
 from vnsim.triggers import Periodic
 
 BUNDLED = Path(__file__).resolve().parent.parent / "scenarios" / "platoon"
-
-
-def scenario(model, channel, triggers, horizon, dt, runs=1, packets=None, sample_paths=1, seed=1):
-    packets = packets or channel.packets
-    return Scenario("platoon-test", model, channel, BoxQuantizer(packets=packets, U0=model.default_U0()),
-                    tuple(triggers), horizon=horizon, dt=dt, runs=runs, seed=seed, sample_paths=sample_paths)
 
 
 def continuous_cacc(m: Platoon, t_eval):
@@ -58,7 +50,8 @@ def test_ideal_every_dt_matches_continuous_cacc_within_resolution():
     m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.0, frequency=0.2)
     dev = {}
     for dt in (0.01, 0.005):
-        scn = scenario(m, Ideal(packets=8), [Periodic("every-dt", dt)], horizon=4.0, dt=dt)
+        scn = make_scenario(m, Ideal(packets=8), [Periodic("every-dt", dt)], horizon=4.0, dt=dt, runs=1,
+                            sample_paths=1, seed=1)
         s = reference.run_chunk(scn, scn.triggers[0], np.arange(1))
         st = s.samples[0]["state"]
         t = np.arange(st.shape[0]) * dt
@@ -84,7 +77,8 @@ def test_ideal_channel_string_stable(period):
     then is not monotone (measured: 0.0096, 0.0094, 0.0081, 0.0075, 0.0086, … m at 10 ms).
     """
     m = Platoon(vehicles=6, profile="sinusoid", amplitude=1.0, frequency=0.2)
-    scn = scenario(m, Ideal(packets=8), [Periodic("P", period)], horizon=10.0, dt=0.01)
+    scn = make_scenario(m, Ideal(packets=8), [Periodic("P", period)], horizon=10.0, dt=0.01, runs=1, sample_paths=1,
+                        seed=1)
     s = reference.run_chunk(scn, scn.triggers[0], np.arange(1))
     emax = s.error_max()[0][:m.n_links]
     assert emax[0] > 1e-4  # the holds do move the spacing errors
@@ -96,7 +90,8 @@ def test_ideal_channel_string_stable(period):
 
 def test_links_due_together_transmit_in_link_order_with_own_counters():
     m = Platoon(vehicles=4, profile="brake", at=0.2, decel=3.0, to=20.0)
-    scn = scenario(m, GilbertElliott(power=16.0), [Periodic("P", 0.05)], horizon=0.5, dt=0.01, runs=2)
+    scn = make_scenario(m, GilbertElliott(power=16.0), [Periodic("P", 0.05)], horizon=0.5, dt=0.01, runs=2,
+                        sample_paths=1, seed=1)
     s = reference.run_chunk(scn, scn.triggers[0], np.arange(2))
     tx, links = s.samples[0]["tx"], s.samples[0]["tx_link"]
     assert len(tx) == 10 * 3
@@ -114,7 +109,7 @@ def test_collision_fails_with_vehicle_and_time():
     """A hard brake while the links are silent for 2 s: a follower hits its predecessor."""
     m = Platoon(vehicles=3, profile="brake", at=0.1, decel=8.0, to=0.0, v0=30.0, kp=0.05, kd=0.05, h=0.5,
                 standstill=0.5)
-    scn = scenario(m, Ideal(), [Periodic("silent", 2.0)], horizon=4.0, dt=0.01)
+    scn = make_scenario(m, Ideal(), [Periodic("silent", 2.0)], horizon=4.0, dt=0.01, runs=1, sample_paths=1, seed=1)
     s = reference.run_chunk(scn, scn.triggers[0], np.arange(1))
     assert s.failed_runs == 1
     (reason,) = s.failure_reasons
@@ -133,7 +128,7 @@ def test_fallback_drops_feed_forward_while_the_box_is_large_and_is_counted():
     on, off = Platoon(**kw, fallback=0.5), Platoon(**kw)
     res = {}
     for m in (on, off):
-        scn = scenario(m, ch, [Periodic("P", 0.05)], horizon=5.0, dt=0.01, runs=2)
+        scn = make_scenario(m, ch, [Periodic("P", 0.05)], horizon=5.0, dt=0.01, runs=2, sample_paths=1, seed=1)
         res[m.fallback] = reference.run_chunk(scn, scn.triggers[0], np.arange(2))
     s = res[0.5]
     fb = platoon_summary(on, s)["fallback_time"]
@@ -164,16 +159,11 @@ def test_bundled_scenarios_never_saturate(name):
 def test_fast_equals_reference_on_a_platoon():
     """Both engines bitwise equal on a held-out platoon (GE links; ST, ET, periodic), samples included."""
     scn = load_scenario(BUNDLED / "brake.toml", runs=3)
-    m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.5, frequency=0.3, u_max=3.0, fallback=0.8)
-    scn = Scenario("held-out", m, scn.channel, BoxQuantizer(packets=4, U0=m.default_U0()), scn.triggers[:3],
-                   horizon=2.0, dt=0.005, runs=3, seed=7, sample_paths=2)
+    m = Platoon(**BLOCK_ARGS[Platoon])  # 4 vehicles, sinusoid 1.5 m/s at 0.3 Hz, u_max 3, fallback 0.8 (helpers)
+    scn = make_scenario(m, scn.channel, scn.triggers[:3], horizon=2.0, dt=0.005, runs=3, seed=7, sample_paths=2,
+                        packets=4, name="held-out")
     for trig in scn.triggers:
-        a = reference.run_chunk(scn, trig, np.arange(3))
-        b = fast.run_chunk(scn, trig, np.arange(3))
-        assert stats_differences(a, b, skip=("samples",)) == [], trig.name
-        for sa, sb in zip(a.samples, b.samples):
-            assert np.array_equal(sa["state"], sb["state"], equal_nan=True)
-            assert np.array_equal(sa["tx"], sb["tx"]) and np.array_equal(sa["tx_link"], sb["tx_link"])
+        assert_same(reference.run_chunk(scn, trig, np.arange(3)), fast.run_chunk(scn, trig, np.arange(3)))
 
 
 def test_config_errors_name_the_key(tmp_path):
@@ -269,8 +259,8 @@ def test_per_run_max_spacing_is_what_the_engine_books():
     from vnsim.dynamics.platoon import per_run_max_spacing
 
     m = Platoon(vehicles=4, profile="sinusoid", amplitude=1.0, frequency=0.3)
-    scn = scenario(m, GilbertElliott(packets=4), [Periodic(name="p", period=0.05)], horizon=2.0, dt=0.01, runs=3,
-                   sample_paths=3)
+    scn = make_scenario(m, GilbertElliott(packets=4), [Periodic(name="p", period=0.05)], horizon=2.0, dt=0.01, runs=3,
+                        sample_paths=3, seed=1)
     s = reference.run_chunk(scn, scn.triggers[0], np.arange(3))
     e = per_run_max_spacing(m, s.samples)
     assert e.shape == (3, 3)

@@ -155,7 +155,7 @@ def test_U_min_floor_direct():
     assert min(seen) >= 1e-9
 
 
-@pytest.mark.parametrize("model", ["alpha-L", "two-unicycles"])
+@pytest.mark.parametrize("model", ["alpha-L", "unicycles"])
 def test_U_min_floor_in_engine(model):
     """100 full receptions (ideal channel, period 0.01 s): U never below U_min and no saturation."""
     scn = make_scenario(MODELS[model](), Ideal(), make_trigger("periodic", period=0.01),
@@ -207,7 +207,7 @@ def test_saturation_detected_and_counted():
     alpha0_deg=st.floats(-60.0, 60.0),
     M=st.sampled_from([0.0, 0.05, 0.3]),
     kind=st.sampled_from(TRIGGER_KINDS),
-    model=st.sampled_from(["alpha-L", "two-unicycles"]),
+    model=st.sampled_from(["alpha-L", "unicycles"]),
     channel=st.sampled_from(sorted(CHANNELS)),
 )
 def test_box_contains_state(seed, L0, alpha0_deg, M, kind, model, channel):

@@ -6,7 +6,7 @@ import tomllib
 from typing import Literal
 
 import pytest
-from helpers import CHANNELS, MODELS
+from helpers import CHANNELS, MODELS, all_triggers
 from typer.testing import CliRunner
 
 from vnsim import registry
@@ -27,10 +27,10 @@ def test_the_shipped_kinds_are_registered():
         assert registry.get(k.family, k.tag) is k
         assert k.description and "\n" not in k.description
         assert k.schema.model_fields[registry.FAMILIES[k.family][1]].annotation == Literal[k.tag]
-    # the tests' lists of blocks (parametrized over) hold every registered block
-    # (but the platoon: N vehicles and N − 1 links take other keys; tests/test_platoon.py covers it)
-    assert {k.block for k in registry.kinds("model")} - {Platoon} == set(MODELS.values())
-    assert {k.block for k in registry.kinds("channel")} == set(CHANNELS.values())
+    # the tests' lists of blocks (parametrized over) are the registry's: every registered block, the platoon too
+    assert MODELS == {k.tag: k.block for k in registry.kinds("model")} and Platoon in MODELS.values()
+    assert CHANNELS == {k.tag: k.block for k in registry.kinds("channel")}
+    assert {type(t) for t in all_triggers()} == {k.block for k in registry.kinds("trigger")}
     assert {k.block for k in registry.kinds("trigger")} == {SelfTriggered, EventTriggered, Periodic}
     assert registry.get("model", "unicycles").keys[-1] == "d"  # keys besides the tag
     with pytest.raises(KeyError, match="allowed: 'alpha-L', 'unicycles', 'linear'"):

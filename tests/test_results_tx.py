@@ -411,7 +411,7 @@ def _scn(runs=7):
 
 
 def test_wall_time_chunks_give_the_same_bits_as_fixed_chunks():
-    from helpers import stats_differences
+    from helpers import differences
 
     scn = _scn(40)
     for trig in scn.triggers:
@@ -420,18 +420,18 @@ def test_wall_time_chunks_give_the_same_bits_as_fixed_chunks():
         timed = run_in_chunks(run_chunk, scn, trig, on_chunk=lambda so_far, part: sizes.append(part.runs),
                               target_s=0.02)  # a tiny target: chunks of 16 paths, then of a few
         assert len(sizes) > 3 and sizes[:2] == [16, 16] and sum(sizes) == 40
-        assert stats_differences(fixed, timed) == []  # every field, sample paths included
+        assert differences(fixed, timed) == []  # every field, sample paths included
 
 
 def test_paths_block_matches_the_same_paths_in_a_run():
-    from helpers import stats_differences
+    from helpers import differences
 
     scn = _scn(6)
     trig = scn.triggers[0]
     whole = run_in_chunks(run_chunk, scn, trig, chunk=6)
     a = run_in_chunks(run_chunk, scn, trig, paths=range(0, 4), chunk=3)
     b = run_in_chunks(run_chunk, scn, trig, paths=range(4, 6))
-    assert stats_differences(whole, a.merge(b), skip=("samples",)) == []
+    assert differences(whole, a.merge(b), skip=("samples",)) == []
 
 
 def test_chunk_sizer_reaches_the_target_with_a_per_chunk_cost():

@@ -16,7 +16,7 @@ import math
 import numba
 import numpy as np
 import pytest
-from helpers import make_scenario, make_trigger, run, stats_differences
+from helpers import make_scenario, make_trigger, run, differences
 from scipy.stats import binom, binomtest
 
 from vnsim.channel import GilbertElliott, IIDOutage, Ideal
@@ -226,8 +226,8 @@ def test_merge_is_associative_and_chunk_independent():
     a, b, c = (reference.run_chunk(scn, trig, np.array(p)) for p in ([0, 1], [2, 3, 4], [5]))
     left, right = a.merge(b).merge(c), a.merge(b.merge(c))
     whole = reference.run_chunk(scn, trig, np.arange(6))
-    assert stats_differences(left, right) == []
-    assert stats_differences(left, whole, skip=("samples",)) == []
+    assert differences(left, right) == []
+    assert differences(left, whole, skip=("samples",)) == []
     assert all(getattr(left, f) is not None for f in STAB_FIELDS)
     assert left.p1_counts.sum() > 0 and left.runs == 6
 
@@ -330,12 +330,12 @@ def test_ci_target_two_stages_interval_from_the_second_alone_and_equals_fixed_ru
     assert rep["met"][metric] == (rep["half_width"][metric] <= target)
     # the statistics are over every path, bit for bit a fixed-runs run of that many
     same_runs = run_in_chunks(reference.run_chunk, scn, trig, runs=block + n2, chunk=5)
-    assert stats_differences(got, same_runs, skip=("ci_target",)) == []
+    assert differences(got, same_runs, skip=("ci_target",)) == []
     # unreachable target: the second stage fills max_runs, target not met
     capped = run_to_target(reference.run_chunk, scn, trig, {metric: 1e-9, "stability.P1": 1e-9}, max_runs=7)
     assert capped.runs == 7 and capped.ci_target["interval_runs"] == 4 and capped.ci_target["all_met"] is False
     assert capped.ci_target["estimate"]["stability.P1"] is None  # a table has no single estimate
-    assert stats_differences(capped, run_in_chunks(reference.run_chunk, scn, trig, runs=7),
+    assert differences(capped, run_in_chunks(reference.run_chunk, scn, trig, runs=7),
                              skip=("ci_target",)) == []
     # max_runs <= block: a fixed-runs run and its own interval
     fixed = run_to_target(reference.run_chunk, scn, trig, {metric: 1e-9}, max_runs=3)

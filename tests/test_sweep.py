@@ -22,7 +22,7 @@ from typer.testing import CliRunner
 
 import sweep_faults
 import vnsim
-from helpers import small_scenario_toml, stats_differences
+from helpers import small_scenario_toml, differences
 from vnsim import cli
 from vnsim.experiments import sweep as sw
 from vnsim.resultdir import DirLock
@@ -153,7 +153,7 @@ def test_point_bit_identical_to_vnsim_run_of_that_point(reference_sweep):
         direct = vnsim.simulate(pt.scenario(), engine="reference")
         assert list(merged) == list(direct)
         for name in merged:
-            assert stats_differences(merged[name], direct.stats[name]) == [], (pt.index, name)
+            assert differences(merged[name], direct.stats[name]) == [], (pt.index, name)
 
 
 def _row_vs_summary(spec, out, pt, doc):
@@ -502,4 +502,4 @@ def test_simulate_cached_resumes_and_equals_simulate(tmp_path, monkeypatch):
     again, used = sw.simulate_cached(scn, "reference", tmp_path / "cache", block=3)
     assert used == "reference" and len(list((tmp_path / "cache" / "fragments").glob("*.npz"))) == 6
     for name in direct:
-        assert stats_differences(again[name], direct.stats[name]) == [], name
+        assert differences(again[name], direct.stats[name]) == [], name

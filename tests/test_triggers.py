@@ -225,11 +225,11 @@ def test_weighted_event_trigger_config_and_rate(tmp_path):
 
 @pytest.mark.slow
 def test_weighted_event_trigger_fast_equals_reference():
-    from helpers import stats_differences
+    from helpers import differences
 
     from vnsim.engine import fast, reference
 
     trig = EventTriggered("ETw", 0.1591, weights=(0.0, 1.0))
     scn = make_scenario(AlphaL(), GilbertElliott(), trig, horizon=1.0, runs=2)
     a, b = reference.run_chunk(scn, trig, np.arange(2)), fast.run_chunk(scn, trig, np.arange(2))
-    assert a.transmissions > 2 and stats_differences(a, b, skip=("samples",)) == []
+    assert a.transmissions > 2 and differences(a, b, skip=("samples",)) == []
