@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 import vnsim.config  # noqa: F401  (registers the shipped kinds)
 from vnsim import registry
@@ -49,6 +50,19 @@ RULES = ("prefix", "count")
 BLOCK_ARGS = {
     Platoon: dict(vehicles=4, profile="sinusoid", amplitude=1.5, frequency=0.3, u_max=3.0, fallback=0.8),
 }
+
+
+#: Models whose every test case costs several times a one-link model's in the reference engine (the
+#: platoon: a Python loop over its links per step; ~20-50 s a case on a busy 2-core machine): tests
+#: parametrized over :func:`model_params` run them in the slow tier (tests/test_platoon.py covers the
+#: platoon in the quick one).
+SLOW_MODELS = (Platoon,)
+
+
+def model_params(*values) -> list:
+    """``pytest.param(tag, *values)`` for every tag of :data:`MODELS`, those of :data:`SLOW_MODELS` marked slow."""
+    return [pytest.param(t, *values, marks=[pytest.mark.slow] if MODELS[t] in SLOW_MODELS else [], id="-".join(
+        [t] + [getattr(v, "__name__", str(v)) for v in values])) for t in MODELS]
 
 
 def model(tag: str, disturbance: float = 0.0, **kw):
@@ -101,6 +115,30 @@ def make_trigger(kind: str, **kw):
 def all_triggers() -> tuple:
     """One trigger of every kind, in :data:`TRIGGER_KINDS` order."""
     return tuple(make_trigger(k) for k in TRIGGER_KINDS)
+
+
+# --- compiled kernel variants and pytest-xdist groups ------------------------------------------------
+
+def kernel_group(scn: Scenario) -> list:
+    """``[pytest.mark.xdist_group(kernel_group_name(scn))]``, or ``[]`` where that name is None."""
+    name = kernel_group_name(scn)
+    return [] if name is None else [pytest.mark.xdist_group(name)]
+
+
+def kernel_group_name(scn: Scenario) -> str | None:
+    """The ``xdist_group`` of the fast engine's kernel variant of ``scn`` (model × channel × sizes,
+    :func:`vnsim.engine.fast.lane_roles`); None for the paper's α–L × Gilbert–Elliott variant,
+    which nearly every engine test needs (every worker builds or loads it once anyway).
+
+    Under ``pytest -n auto --dist loadgroup`` the tests of one group run on one worker, so a variant
+    that few tests need is compiled once (~50 s cold) and then loaded, instead of by two workers at once.
+    """
+    from vnsim.engine import fast
+
+    if type(scn.model) is AlphaL and type(scn.channel) is GilbertElliott:
+        return None
+    sizes = "-".join(str(v) for v in fast.lane_roles(scn, scn.triggers[0]).values())
+    return f"kernel-{type(scn.model).__name__}-{type(scn.channel).__name__}-{sizes}"
 
 
 # --- the one scenario factory ------------------------------------------------------------------------

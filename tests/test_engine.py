@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from helpers import (
-    DT, MODELS, TRIGGER_KINDS, assert_same, chunk, differences, make_scenario, make_trigger, model, run, same,
+    DT, TRIGGER_KINDS, assert_same, chunk, differences, make_scenario, make_trigger, model, model_params, run, same,
     trajectory, tx_log,
 )
 
@@ -34,7 +34,7 @@ def test_same_seed_identical_summary(kind):
 
 @pytest.mark.parametrize("kind", TRIGGER_KINDS)
 @pytest.mark.parametrize("tag, channel",
-                         [(t, GilbertElliott) for t in MODELS] + [("alpha-L", IIDOutage)])
+                         model_params(GilbertElliott) + [("alpha-L", IIDOutage)])
 def test_path_alone_equals_path_in_batch(tag, kind, channel):
     scn = make_scenario(model(tag, disturbance=0.1), channel(), make_trigger(kind), runs=8, horizon=0.6, seed=5,
                         sample_paths=4)
@@ -63,7 +63,7 @@ def test_chunk_size_does_not_change_stats(kind):
 # --- transmission times ------------------------------------------------------------------
 
 @pytest.mark.parametrize("kind", TRIGGER_KINDS)
-@pytest.mark.parametrize("tag", MODELS)
+@pytest.mark.parametrize("tag", model_params())
 def test_first_at_zero_all_before_horizon(tag, kind):
     scn = make_scenario(model(tag, disturbance=0.1), GilbertElliott(), make_trigger(kind), runs=2, horizon=1.0,
                         seed=1)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import CHANNELS, MODELS, RULES, all_triggers, assert_same, make_scenario, model
+from helpers import CHANNELS, MODELS, RULES, all_triggers, assert_same, kernel_group, make_scenario, model
 from numba import njit
 
 from vnsim.channel import GilbertElliott
@@ -44,15 +44,15 @@ def compare(scn, trigger, paths=None):
 
 
 # --- whole paths: directly built scenarios (always run) -------------------------------------------
-# the default tier keeps the Gilbert–Elliott variants (compiled once for the CLI tests too); every other
-# channel class is one more compiled variant (~50 s cold), so those run in CI only
-_CHANNEL_PARAMS = [c if CHANNEL_CASES[c][0] == "gilbert-elliott" else pytest.param(c, marks=pytest.mark.slow)
-                   for c in CHANNEL_CASES]
-
-
 def _channel(case):
     tag, kw = CHANNEL_CASES[case]
     return CHANNELS[tag](**kw)
+
+
+# the default tier keeps the Gilbert–Elliott variants (compiled once for the CLI tests too); every other
+# channel class is one more compiled variant (~50 s cold), so those run in CI only, one worker per variant
+_CHANNEL_PARAMS = [c if CHANNEL_CASES[c][0] == "gilbert-elliott" else pytest.param(
+    c, marks=[pytest.mark.slow] + kernel_group(make_scenario(AlphaL(), _channel(c)))) for c in CHANNEL_CASES]
 
 
 @pytest.mark.parametrize("channel", _CHANNEL_PARAMS, ids=str)
@@ -154,9 +154,12 @@ def _load(path):
 
 BUNDLED = _bundled()
 CASES = [(f, i) for f in BUNDLED for i in range(4)]  # every file lists at most 4 triggers (checked below)
+_GROUPS = {f: kernel_group(_load(f)) for f in BUNDLED}  # one worker per kernel variant other than the paper's
 # the default tier keeps the paper's scenarios (their kernels are compiled for the CLI tests anyway); each
 # other model (platoon) is one more compiled variant (~50 s cold), so those run in CI only
-SHORT_CASES = [c if c[0].parent.name == "paper" else pytest.param(*c, marks=pytest.mark.slow) for c in CASES]
+SHORT_CASES = [c if c[0].parent.name == "paper" else pytest.param(*c, marks=[pytest.mark.slow] + _GROUPS[c[0]])
+               for c in CASES]
+FULL_CASES = [pytest.param(*c, marks=_GROUPS[c[0]]) for c in CASES]
 
 
 @pytest.mark.parametrize("path,index", SHORT_CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
@@ -175,7 +178,7 @@ def test_bundled_scenario(path, index):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path,index", CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
+@pytest.mark.parametrize("path,index", FULL_CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
 def test_bundled_scenario_full_horizon(path, index):
     """Every bundled scenario and trigger over its whole horizon (the paper's 10 s), 2 paths: bitwise equal."""
     scn = _load(path)
@@ -197,7 +200,7 @@ def test_uniform_keyed_compiled_is_uniform():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("tag", MODELS)
+@pytest.mark.parametrize("tag", [pytest.param(t, marks=kernel_group(make_scenario(model(t)))) for t in MODELS])
 @pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
 def test_every_model_full_horizon(tag, trigger):
     """Every registered model (:data:`helpers.MODELS`: a new one is in here with no edit), every trigger

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import BLOCK_ARGS, assert_same, make_scenario
+from helpers import BLOCK_ARGS, assert_same, kernel_group_name, make_scenario
 from scipy.integrate import solve_ivp
 
 from vnsim.channel import GilbertElliott, Ideal
@@ -156,6 +156,7 @@ def test_bundled_scenarios_never_saturate(name):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group(kernel_group_name(make_scenario(Platoon(**BLOCK_ARGS[Platoon]), GilbertElliott())))
 def test_fast_equals_reference_on_a_platoon():
     """Both engines bitwise equal on a held-out platoon (GE links; ST, ET, periodic), samples included."""
     scn = load_scenario(BUNDLED / "brake.toml", runs=3)

@@ -225,11 +225,12 @@ def test_weighted_event_trigger_config_and_rate(tmp_path):
 
 @pytest.mark.slow
 def test_weighted_event_trigger_fast_equals_reference():
-    from helpers import differences
+    from helpers import assert_same
 
     from vnsim.engine import fast, reference
 
     trig = EventTriggered("ETw", 0.1591, weights=(0.0, 1.0))
     scn = make_scenario(AlphaL(), GilbertElliott(), trig, horizon=1.0, runs=2)
     a, b = reference.run_chunk(scn, trig, np.arange(2)), fast.run_chunk(scn, trig, np.arange(2))
-    assert a.transmissions > 2 and differences(a, b, skip=("samples",)) == []
+    assert a.transmissions > 2
+    assert_same(a, b)  # every field, sample paths included
