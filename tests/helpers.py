@@ -52,6 +52,11 @@ BLOCK_ARGS = {
 }
 
 
+#: The time step tests run a model at where the default :data:`DT` would not do, by block class: the
+#: platoon at its bundled scenarios' 5 ms (its lags are 0.5 s; at 1 ms a 10 s reference run costs ~50 s
+#: of CPU, five times the steps for nothing a test checks).
+STEPS = {Platoon: 0.005}
+
 #: Models whose every test case costs several times a one-link model's in the reference engine (the
 #: platoon: a Python loop over its links per step; ~20-50 s a case on a busy 2-core machine): tests
 #: parametrized over :func:`model_params` run them in the slow tier (tests/test_platoon.py covers the

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import CHANNELS, MODELS, RULES, all_triggers, assert_same, kernel_group, make_scenario, model
+from helpers import (
+    CHANNELS, DT, MODELS, RULES, STEPS, all_triggers, assert_same, kernel_group, make_scenario, model,
+)
 from numba import njit
 
 from vnsim.channel import GilbertElliott
@@ -204,9 +206,10 @@ def test_uniform_keyed_compiled_is_uniform():
 @pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
 def test_every_model_full_horizon(tag, trigger):
     """Every registered model (:data:`helpers.MODELS`: a new one is in here with no edit), every trigger
-    kind, 10 s (the paper's horizon), disturbance on where the model has one: bitwise equal."""
+    kind, 10 s (the paper's horizon) at the model's step (:data:`helpers.STEPS`), disturbance on where
+    the model has one: bitwise equal."""
     scn = make_scenario(model(tag, disturbance=0.05), GilbertElliott(fades=((3.0, 0.6),)), TRIGGERS,
-                        horizon=10.0, runs=3, sample_paths=2, seed=21)
+                        horizon=10.0, dt=STEPS.get(MODELS[tag], DT), runs=3, sample_paths=2, seed=21)
     compare(scn, trigger)
 
 
