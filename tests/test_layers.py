@@ -29,7 +29,7 @@ ENGINES = ("vnsim.engine",)
 KERNEL = ("vnsim.kernel",)
 EXPERIMENTS = ("vnsim.experiments", "vnsim.robots", "vnsim.reproduce")
 
-#: (importer, imported module prefix): today's violations, which the lead removes this round (issue 17).
+#: (importer, imported module prefix): today's violations, which the lead removes this round (this round).
 KNOWN = {
     # the channel's compiled loops install the cache stamp by importing the fast engine, and bind via _bind
     ("vnsim.channel.base", "vnsim.engine.fast"): "blocks never import engines",
@@ -40,7 +40,7 @@ KNOWN = {
     ("vnsim.experiments.robots.sim", "vnsim.engine._bind"): "experiments never import engines",
     ("vnsim.experiments.robots.sim", "vnsim.engine.rng"): "experiments never import engines",
     ("vnsim.experiments.robots.sim", "vnsim.engine.semantics"): "experiments never import engines",
-    # the sweep drives chunks and sizes memory itself (it moves out of experiments: issue 17, item 4)
+    # the sweep drives chunks and sizes memory itself (it moves out of experiments this round)
     ("vnsim.experiments.sweep", "vnsim.engine"): "experiments never import engines",
     ("vnsim.experiments.sweep", "vnsim.engine.memory"): "experiments never import engines",
 }
