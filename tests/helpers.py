@@ -43,10 +43,11 @@ ANTENNA_CHANNELS = tuple(t for t, c in CHANNELS.items() if c is not Ideal)
 RULES = ("prefix", "count")
 
 #: Keyword arguments a block is built with in tests where its defaults would not do, by block class
-#: (not by tag, so a renamed tag keeps them). The platoon: 4 vehicles (its defaults, 8, cost 2x the
-#: steps of a test for no more coverage) and a moving, lossy-link-sized leader so its links carry
-#: something; the very platoon of ``test_platoon.test_fast_equals_reference_on_a_platoon``, so both
-#: share one compiled kernel variant (the variant key holds the model's sizes).
+#: (not by tag, so a renamed tag keeps them). The platoon: 4 vehicles (its default 8 doubles the links
+#: and states of every step for no more coverage), a sinusoidal leader so its links carry something, and
+#: the ACC fallback on (its states too are compared); the very platoon of
+#: ``test_platoon.test_fast_equals_reference_on_a_platoon``, so both share one compiled kernel variant
+#: (the variant key holds the model's sizes).
 BLOCK_ARGS = {
     Platoon: dict(vehicles=4, profile="sinusoid", amplitude=1.5, frequency=0.3, u_max=3.0, fallback=0.8),
 }
@@ -117,9 +118,23 @@ def make_trigger(kind: str, **kw):
                         f"from ({exc}): give it a case in tests/helpers.py make_trigger") from None
 
 
+def _buildable(kind):
+    try:
+        return make_trigger(kind), None
+    except TypeError as exc:
+        return None, str(exc)
+
+
 def all_triggers() -> tuple:
-    """One trigger of every kind, in :data:`TRIGGER_KINDS` order."""
-    return tuple(make_trigger(k) for k in TRIGGER_KINDS)
+    """One trigger of every kind of :data:`TRIGGER_KINDS` that :func:`make_trigger` can build, in that
+    order (one that it cannot is left out here, so a module's collection does not break, and named by
+    :func:`unbuildable_triggers`, which a test asserts empty)."""
+    return tuple(t for t, _ in map(_buildable, TRIGGER_KINDS) if t is not None)
+
+
+def unbuildable_triggers() -> list[str]:
+    """What :func:`make_trigger` says for each registered trigger kind it cannot build (empty: none)."""
+    return [why for _, why in map(_buildable, TRIGGER_KINDS) if why is not None]
 
 
 # --- compiled kernel variants and pytest-xdist groups ------------------------------------------------

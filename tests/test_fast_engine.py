@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from helpers import (
     CHANNELS, DT, MODELS, RULES, STEPS, all_triggers, assert_same, kernel_group, make_scenario, model,
+    unbuildable_triggers,
 )
 from numba import njit
 
@@ -115,6 +116,11 @@ def test_chunking_does_not_change_results():
         ref_parts = reference.run_scheme(scn, trigger, chunk=4)
         assert_same(whole, parts)
         assert_same(ref_parts, parts)
+
+
+def test_every_registered_trigger_is_in_triggers():
+    """A registered trigger that the tests cannot build would be missing from every case above."""
+    assert unbuildable_triggers() == []
 
 
 def test_supports():
