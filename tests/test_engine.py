@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from helpers import (
-    DT, TRIGGER_KINDS, assert_same, chunk, differences, make_scenario, make_trigger, model, model_params, run, same,
+    DT, TRIGGER_KINDS, assert_same, chunk, differences, make_scenario, kernel_group_name, make_trigger, model, model_params, run, same,
     trajectory, tx_log,
 )
 
@@ -154,6 +154,8 @@ def test_failure_lost_link_at_horizon():
     assert run(exact_feedback_scenario(AlphaL(alpha0=30 * DEG, K_alpha=-0.5), 3.8, runs=1)).failed_runs == 0
 
 
+@pytest.mark.slow  # the fast engine's α–L × ideal variant: compiled (~50 s cold) for this test alone in the quick tier
+@pytest.mark.xdist_group(kernel_group_name(exact_feedback_scenario(AlphaL(), 1.0)))
 def test_failure_where_the_model_stops_meaning_anything_both_engines():
     """Issue 19: K_α = −1, α = α_d + 10° e^t passes 180° at t = ln 16 ≈ 2.773 s, before the lost-link
     grace ends (ln 7 + 1 ≈ 2.946 s): the path stops at the first grid point past ±180°, reason

@@ -163,10 +163,13 @@ def _load(path):
 BUNDLED = _bundled()
 CASES = [(f, i) for f in BUNDLED for i in range(4)]  # every file lists at most 4 triggers (checked below)
 _GROUPS = {f: kernel_group(_load(f)) for f in BUNDLED}  # one worker per kernel variant other than the paper's
-# the default tier keeps the paper's scenarios (their kernels are compiled for the CLI tests anyway); each
-# other model (platoon) is one more compiled variant (~50 s cold), so those run in CI only
-SHORT_CASES = [c if c[0].parent.name == "paper" else pytest.param(*c, marks=[pytest.mark.slow] + _GROUPS[c[0]])
-               for c in CASES]
+# the default tier keeps the paper's scenarios that differ in more than α_d (states, deep-fade, and α_d = 0°
+# and 50°, the ends of the α_d axis; their kernel is compiled for the CLI tests anyway); α_d = 10°..40° (the
+# same blocks between those ends, ~2 s of reference CPU a case) and each other model (the platoon: one more
+# compiled variant, ~50 s cold) run in CI only
+QUICK_FILES = ("paper/states", "paper/deep-fade", "paper/alphad-00", "paper/alphad-50")
+SHORT_CASES = [c if f"{c[0].parent.name}/{c[0].stem}" in QUICK_FILES
+               else pytest.param(*c, marks=[pytest.mark.slow] + _GROUPS[c[0]]) for c in CASES]
 FULL_CASES = [pytest.param(*c, marks=_GROUPS[c[0]]) for c in CASES]
 
 
