@@ -757,3 +757,16 @@ def test_every_generated_sweep_file_plans_or_is_refused_in_one_line(text, fuzz_d
             spans = [(spec.tasks[k].start, spec.tasks[k].stop) for k in keys]
             assert spans[0][0] == 0 and spans[-1][1] == pt.config.scenario.runs
             assert all(a[1] == b[0] for a, b in zip(spans, spans[1:]))
+
+
+def test_a_nul_character_in_a_sweep_base_is_one_line(tmp_path):
+    """Found by the generated sweep files: ``base = "\\u0000"`` made ``os.stat`` raise ValueError."""
+    from vnsim import sweep as sw
+    from vnsim.config import ConfigError
+
+    f = tmp_path / "s.toml"
+    f.write_text('[sweep]\nbase = "\\u0000"\n[[axis]]\nkey = "scenario.runs"\nvalues = [1]\n')
+    with pytest.raises(ConfigError) as exc:
+        sw.read_sweep(f, engine="reference")
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(f"{f}: sweep.base") and "NUL" in msg

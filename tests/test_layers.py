@@ -29,20 +29,13 @@ ENGINES = ("vnsim.engine",)
 KERNEL = ("vnsim.kernel",)
 EXPERIMENTS = ("vnsim.experiments", "vnsim.robots", "vnsim.reproduce")
 
-#: (importer, imported module prefix): today's violations, which the lead removes this round (this round).
+#: (importer, imported module prefix): the named exceptions, each with why it is there
 KNOWN = {
-    # the channel's compiled loops install the cache stamp by importing the fast engine, and bind via _bind
-    ("vnsim.channel.base", "vnsim.engine.fast"): "blocks never import engines",
-    ("vnsim.channel.base", "vnsim.engine._bind"): "blocks never import engines",
-    # SelfTriggered.G_value binds G_at with the reference engine's namespace (_bind.LIBM)
-    ("vnsim.triggers.self_triggered", "vnsim.engine._bind"): "blocks never import engines",
-    # the robots rebuild the engine's semantics and bound functions by hand (robots/sim.py)
-    ("vnsim.experiments.robots.sim", "vnsim.engine._bind"): "experiments never import engines",
+    # the robot experiment is an engine of its own (a MuJoCo loop): it runs the semantics' transmission
+    # sequence and the keyed draws rather than a copy of them (docs/architecture.md#import-rules)
+    ("vnsim.experiments.robots.link", "vnsim.engine.semantics"): "experiments never import engines",
     ("vnsim.experiments.robots.sim", "vnsim.engine.rng"): "experiments never import engines",
     ("vnsim.experiments.robots.sim", "vnsim.engine.semantics"): "experiments never import engines",
-    # the sweep drives chunks and sizes memory itself (it moves out of experiments this round)
-    ("vnsim.experiments.sweep", "vnsim.engine"): "experiments never import engines",
-    ("vnsim.experiments.sweep", "vnsim.engine.memory"): "experiments never import engines",
 }
 
 

@@ -37,6 +37,8 @@ def parse_toml_text(path, read) -> dict:
     ``read`` is called only when the file at ``path`` is at most :data:`MAX_FILE_BYTES`; every
     problem is one :class:`ConfigError` line (``RecursionError`` of a deep file included).
     """
+    if "\0" in str(path):  # no file system takes it (os.stat would raise ValueError)
+        raise ConfigError(f"{str(path)!r}: a file name may not contain a NUL character")
     try:
         size = os.stat(path).st_size
     except OSError:
