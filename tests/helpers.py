@@ -113,16 +113,41 @@ def make_trigger(kind: str, **kw):
     if kind == "periodic":
         kw.setdefault("period", 0.04)
         return Periodic(kw.pop("name", "P"), **kw)
-    if kind == "policy":  # the shipped learned rule (its features are α–L's)
-        from vnsim.triggers.policy import Policy
-
-        return Policy.from_file(kw.pop("name", "learned"), REPO / "scenarios" / "learned" / "policy.npz", **kw)
+    if kind == "policy":
+        return policy_trigger(kw.pop("model", None), kw.pop("name", "learned"))
     cls = registry.get("trigger", kind).block
     try:
         return cls(**{"name": kind, **kw})
     except TypeError as exc:
         raise TypeError(f"registered trigger {kind!r} ({cls.__name__}) has no defaults to build a test instance "
                         f"from ({exc}): give it a case in tests/helpers.py make_trigger") from None
+
+
+def policy_trigger(model=None, name="learned"):
+    """A ``policy`` trigger for ``model`` (default α–L): the shipped learned rule where its features are
+    the model's (α–L), else a linear rule on the same features that transmits once ``τ`` exceeds 50 ms
+    (a policy's features are its model's: :func:`vnsim.triggers.observation.observation_names`)."""
+    from vnsim.triggers.observation import observation_names
+    from vnsim.triggers.policy import Policy
+
+    model = AlphaL() if model is None else model
+    shipped = Policy.from_file(name, REPO / "scenarios" / "learned" / "policy.npz")
+    names = observation_names(model)
+    if list(shipped.features) == names:
+        return shipped
+    w = np.zeros(len(names))
+    w[names.index("tau")] = 1.0
+    return Policy.from_weights(name, "linear", names, np.zeros(len(names)), np.ones(len(names)), w=w, b=[-0.05])
+
+
+def fit_trigger(trigger, model):
+    """``trigger``, or for a ``policy`` trigger whose features are another model's, :func:`policy_trigger` of ``model``."""
+    from vnsim.triggers.observation import observation_names
+    from vnsim.triggers.policy import Policy
+
+    if isinstance(trigger, Policy) and list(trigger.features) != observation_names(model):
+        return policy_trigger(model, trigger.name)
+    return trigger
 
 
 def _buildable(kind):
@@ -174,14 +199,15 @@ def make_scenario(model=None, channel=None, trigger=None, quantizer=None, *, run
                   dt=DT, seed=0, sample_paths=None, lost_link_s=1.0, packets=None, name="test"):
     """A small scenario (few paths, short horizon) with the paper's blocks as defaults.
 
-    ``trigger`` is one trigger or a sequence of them (default: ST-markov). The quantizer defaults
+    ``trigger`` is one trigger or a sequence of them (default: ST-markov; a ``policy`` trigger of
+    another model's features becomes :func:`policy_trigger` of ``model``). The quantizer defaults
     to the box of the model's ``default_U0`` with the channel's (or ``packets``) packets;
     ``sample_paths`` defaults to every path.
     """
     model = AlphaL() if model is None else model
     channel = GilbertElliott() if channel is None else channel
     trigger = make_trigger("self-markov") if trigger is None else trigger
-    triggers = tuple(trigger) if isinstance(trigger, (list, tuple)) else (trigger,)
+    triggers = tuple(fit_trigger(t, model) for t in (trigger if isinstance(trigger, (list, tuple)) else (trigger,)))
     if quantizer is None:
         quantizer = BoxQuantizer(packets=packets or channel.packets, U0=model.default_U0())
     return Scenario(name, model, channel, quantizer, triggers, horizon=horizon, dt=dt, runs=runs,

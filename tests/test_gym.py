@@ -13,7 +13,7 @@ gym = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import vnsim.gym as vg  # noqa: E402
-from test_lanes import assert_bitwise  # noqa: E402
+from helpers import assert_same as assert_bitwise  # noqa: E402
 from test_policy import mlp  # noqa: E402
 from vnsim.channel import GilbertElliott  # noqa: E402
 from vnsim.codec import BoxQuantizer  # noqa: E402

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_fast_engine import assert_same
-from test_lanes import assert_bitwise
+from helpers import assert_same
+from helpers import assert_same as assert_bitwise
 from vnsim.channel import GilbertElliott
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL
