@@ -284,6 +284,8 @@ def _host_has_avx2():
 def test_lane_loop_vectorises(name, compiled):
     """With the kernel inlined into the loop, LLVM emits packed AVX2 double ops."""
     _, loop = compiled[name, "always" if name in NEEDS_INLINE else "never"]
+    if not loop.signatures:  # compiled on first call (another test may have made that call on another worker)
+        loop(*ARGS[name], np.empty(ARGS[name][0].size))
     asm = loop.inspect_asm(loop.signatures[0])
     packed = sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd"))
     assert packed >= 8 and asm.count("%ymm") >= 50, (packed, asm.count("%ymm"))
