@@ -171,7 +171,15 @@ _GROUPS = {f: kernel_group(_load(f)) for f in BUNDLED}  # one worker per kernel 
 QUICK_FILES = ("paper/states", "paper/deep-fade", "paper/alphad-00", "paper/alphad-50")
 SHORT_CASES = [c if f"{c[0].parent.name}/{c[0].stem}" in QUICK_FILES
                else pytest.param(*c, marks=[pytest.mark.slow] + _GROUPS[c[0]]) for c in CASES]
-FULL_CASES = [pytest.param(*c, marks=_GROUPS[c[0]]) for c in CASES]
+# over the whole horizon: one file of each kind of study (the paper's states and deep fade, its α_d ends,
+# a platoon, the learned rule); the other bundled files hold the same block classes with other
+# constants, and run (every trigger) as the 1.5 s cases above. Every model's full horizon with every
+# trigger kind is test_every_model_full_horizon. (The full-horizon reference runs were most of the
+# suite's time: ~10 s of reference CPU per α–L case.)
+FULL_FILES = ("paper/states", "paper/deep-fade", "paper/alphad-00", "paper/alphad-50", "platoon/brake",
+              "learned/states")
+FULL_CASES = [pytest.param(*c, marks=_GROUPS[c[0]]) for c in CASES
+              if f"{c[0].parent.name}/{c[0].stem}" in FULL_FILES]
 
 
 @pytest.mark.parametrize("path,index", SHORT_CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
@@ -190,9 +198,11 @@ def test_bundled_scenario(path, index):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path,index", FULL_CASES, ids=[f"{f.parent.name}/{f.stem}-{i}" for f, i in CASES])
+@pytest.mark.parametrize("path,index", FULL_CASES, ids=[f"{p.values[0].parent.name}/{p.values[0].stem}-{p.values[1]}"
+                                                         for p in FULL_CASES])
 def test_bundled_scenario_full_horizon(path, index):
-    """Every bundled scenario and trigger over its whole horizon (the paper's 10 s), 2 paths: bitwise equal."""
+    """The bundled files of :data:`FULL_FILES`, every trigger, over the whole horizon (the paper's 10 s),
+    2 paths: bitwise equal."""
     scn = _load(path)
     if index >= len(scn.triggers):
         pytest.skip("scenario has fewer triggers")
