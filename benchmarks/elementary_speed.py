@@ -60,7 +60,7 @@ def _packed(loop):
 
 def main(rounds: int = 15):
     binding.install_numba_overloads()
-    bits.install_numba_overloads()
+    bits.install_bit_overloads()
     rng = np.random.default_rng(0)
     cases = {
         "exp": ((rng.uniform(-700.0, 700.0, N),), lambda v: math.exp(v), np.exp),

@@ -46,7 +46,7 @@ def test_bits_round_trip_and_scalars():
 def test_bits_compiled():
     from numba import njit
 
-    bits.install_numba_overloads()
+    bits.install_bit_overloads()
 
     @njit
     def both(x, a):
@@ -213,7 +213,7 @@ class _Compiled:
             from numba import njit
 
             binding.install_numba_overloads()
-            bits.install_numba_overloads()
+            bits.install_bit_overloads()
             name, inline = key
             jit = njit(error_model="numpy", inline=inline)
             c = binding.bind(getattr(explog, name), binding.SCALAR, {}, jit=jit)

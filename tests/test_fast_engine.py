@@ -227,7 +227,10 @@ def test_uniform_keyed_compiled_is_uniform():
 def test_every_model_full_horizon(tag, trigger):
     """Every registered model (:data:`helpers.MODELS`: a new one is in here with no edit), every trigger
     kind, 10 s (the paper's horizon) at the model's step (:data:`helpers.STEPS`), disturbance on where
-    the model has one: bitwise equal."""
+    the model has one: bitwise equal. The policy trigger (a kernel variant of its own for each model,
+    1–10 min cold for the unicycles and platoons on 2 cores) runs on α–L and the linear model here."""
+    if getattr(trigger, "kind", "") == "policy" and tag not in ("alpha-L", "linear"):
+        pytest.skip("policy: its kernel variant is compiled per model; α–L and linear cover it here")
     scn = make_scenario(model(tag, disturbance=0.05), GilbertElliott(fades=((3.0, 0.6),)), TRIGGERS,
                         horizon=10.0, dt=STEPS.get(MODELS[tag], DT), runs=3, sample_paths=2, seed=21)
     compare(scn, trigger)

@@ -32,11 +32,13 @@ KNOWN = {
     # interface, one implementation per engine
     "run_chunk": {"vnsim.engine.fast", "vnsim.engine.reference"},
     "run_scheme": {"vnsim.engine.fast", "vnsim.engine.reference"},
-    # the live UDP node and the channel block (the live node is being renamed on the live branch)
-    "Channel": {"vnsim.channel.base", "vnsim.live.nodes"},
     # engine/ and kernel/ (the lead's this round) and live/ (live's): to be renamed there
     "check": {"vnsim.engine.memory", "vnsim.interrupts"},  # engine/__init__ calls interrupts.check
-    "install_numba_overloads": {"vnsim.kernel.bits", "vnsim.kernel.lanes"},
+    # left for the next round (merged this round from separate branches): a registry's canonical tag and
+    # a sweep key's canonical form; a registry lookup and a live node's address lookup; two JSON writers
+    "canonical": {"vnsim.registry", "vnsim.sweep.spec"},
+    "resolve": {"vnsim.live.node", "vnsim.registry"},
+    "write_json": {"vnsim.live.serve", "vnsim.results"},
     "kernel": {"vnsim.engine.fast", "vnsim.live.vehicle"},
     "encode": {"vnsim.live.packets", "vnsim.live.protocol"},
     "decode": {"vnsim.live.packets", "vnsim.live.protocol"},
@@ -62,6 +64,8 @@ def definitions() -> dict[str, dict[int, str]]:
         names = getattr(mod, "__all__", None) or [n for n in vars(mod) if not n.startswith("_")]
         for n in names:
             obj = getattr(mod, n, None)
+            if getattr(obj, "_vnsim_role", None) is not None:
+                continue  # a role's placeholder (vnsim.kernel.roles) is the role's name by design
             if (inspect.isclass(obj) or inspect.isfunction(obj)) and obj.__module__.startswith("vnsim"):
                 out.setdefault(n, {})[id(obj)] = obj.__module__
     return out

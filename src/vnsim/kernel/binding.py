@@ -132,7 +132,7 @@ def install_numba_overloads():
 
     scalar = (nbt.Boolean, nbt.Number)
 
-    lanes.install_numba_overloads()
+    lanes.install_lane_overloads()
 
     @overload(_where_scalar)
     def _where_impl(condition, x, y):
@@ -154,7 +154,7 @@ def install_numba_overloads():
             return impl
         return None
 
-    bits.install_numba_overloads()
+    bits.install_bit_overloads()
     # vnsim's elementary functions, compiled on scalars (inlined where they are called, so LLVM
     # vectorises them in the lane loops and shares the reduction of sin(x) and cos(x))
     from numba import njit

@@ -2,7 +2,7 @@
 
 The elementary functions of :mod:`vnsim.kernel.explog` take exponents apart and build
 powers of two from bits. :func:`float_bits` and :func:`bits_float` do that on NumPy
-arrays and scalars (a view, no copy, no conversion); :func:`install_numba_overloads`
+arrays and scalars (a view, no copy, no conversion); :func:`install_bit_overloads`
 teaches numba the same two names on scalars as an LLVM ``bitcast`` (a register move,
 which vectorises) and on arrays as a view.
 
@@ -41,7 +41,7 @@ bits_float = _BitCast("bits_float", np.int64, np.float64,
 _NUMBA_READY = False
 
 
-def install_numba_overloads():
+def install_bit_overloads():
     """Register numba implementations of :data:`float_bits` and :data:`bits_float` (idempotent).
 
     On scalars each is one LLVM ``bitcast`` between ``double`` and ``i64`` (an

@@ -14,14 +14,14 @@ value of the body must live in registers and every choice must be a ``select``:
 * :func:`select` is ``a if c else b`` as one LLVM ``select`` instruction (numba lowers a
   conditional expression to branches, which the vectoriser does not always flatten).
 * The arrays a lane loop takes are distinct (the fields of the engine's lane work), and the
-  loops are compiled with the option ``_noalias=True`` (:func:`install_numba_overloads` teaches
+  loops are compiled with the option ``_noalias=True`` (:func:`install_lane_overloads` teaches
   it to numba: its ``noalias`` flag, which numba has but does not expose), which marks their
   array arguments ``noalias`` for LLVM. Without it the vectoriser must test at run time that no
   two of the arrays overlap: a loop that touches many arrays (the grid point's touches 16) then
   stays scalar ("too many memory checks"), and the others pay the tests at every call.
 
 Both are plain Python functions too (NumPy semantics), so the same source runs in
-Python. :func:`install_numba_overloads` registers the compiled form of :func:`select`;
+Python. :func:`install_lane_overloads` registers the compiled form of :func:`select`;
 :func:`compiled_stack_empty` is the one of :func:`stack_empty`, which the engine binds in its place.
 """
 
@@ -81,11 +81,11 @@ def compiled_stack_empty():
     and a function compiled without the runtime (the lane loops) may not return an array it
     made; the intrinsic's ``alloca`` lands in the calling loop itself.
     """
-    install_numba_overloads()
+    install_lane_overloads()
     return _STACK_EMPTY
 
 
-def install_numba_overloads():
+def install_lane_overloads():
     """Register the compiled forms of :func:`stack_empty` and :func:`select` (idempotent)."""
     global _READY
     if _READY:
