@@ -147,11 +147,16 @@ def test_fallback_drops_feed_forward_while_the_box_is_large_and_is_counted():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sinusoid", "brake"])
+@pytest.mark.xdist_group(kernel_group_name(load_scenario(BUNDLED / "brake.toml")))
 def test_bundled_scenarios_never_saturate(name):
-    """The box contains u_{i−1} at every reception of every link (issue 12): 0 saturations."""
+    """The box contains u_{i−1} at every reception of every link (issue 12): 0 saturations.
+
+    A property of the scenarios over their whole horizon, so on the fast engine (equal to the
+    reference to the bit on these files: test_fast_engine.test_bundled_scenario); the reference took
+    ~70 s a file here."""
     scn = load_scenario(BUNDLED / f"{name}.toml", runs=2)
     for trig in scn.triggers:
-        s = reference.run_chunk(scn, trig, np.arange(2))
+        s = fast.run_chunk(scn, trig, np.arange(2))
         assert s.saturations == 0 and int(s.link_saturations.sum()) == 0, trig.name
         assert s.failed_runs == 0, (trig.name, s.failure_reasons)
 

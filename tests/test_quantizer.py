@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from helpers import CHANNELS, MODELS, TRIGGER_KINDS, make_scenario, make_trigger, run, trajectory, tx_log
 
@@ -210,20 +210,25 @@ def test_saturation_detected_and_counted():
     model=st.sampled_from(["alpha-L", "unicycles"]),
     channel=st.sampled_from(sorted(CHANNELS)),
 )
+# found by the suite: the learned trigger lets this follower go; its bearing passes ±180° and the path stops
+@example(seed=2147483646, L0=3.0, alpha0_deg=41.0, M=0.0, kind="policy", model="alpha-L", channel="gilbert-elliott")
 def test_box_contains_state(seed, L0, alpha0_deg, M, kind, model, channel):
     m = MODELS[model](L0=L0, alpha0=np.deg2rad(alpha0_deg), M=M)
     scn = make_scenario(m, CHANNELS[channel](), make_trigger(kind), runs=2, horizon=1.0, seed=seed)
     s = run(scn)
     # a far, badly received follower may lose the link (i.i.d. outage at L0 ≈ 13 m receives ~12% of
-    # packets); that is a failure, not a saturation — saturations are counted over all paths
-    assert set(s.failure_reasons) <= {"lost link", "lost link at horizon"}
+    # packets); that is a failure, not a saturation — saturations are counted over all paths. A lost
+    # α–L follower's bearing may run away within the lost-link grace and stop the path at ±180° (seen
+    # with the learned trigger, which has no Theorem 1 guarantee: seed 2147483646, L0 = 3, α0 = 41°).
+    assert set(s.failure_reasons) <= {"lost link", "lost link at horizon", "bearing beyond ±180°"}
     assert s.saturations == 0
     for p in range(2):
         traj = trajectory(s, p)
         alpha = m.measured(traj.stack(m.state_names))[:, 0]
+        live = np.isfinite(alpha)  # a failed path's trajectory is NaN after the state that failed
         # on the whole grid, not only at transmissions: |α − α̂| <= U(t)
-        assert np.all(np.abs(alpha - traj["alpha_hat"]) <= traj["U"] * (1 + 1e-9) + 1e-12)
-        assert traj["U"].min() >= scn.quantizer.U_min * (1 - 1e-12)
+        assert np.all((np.abs(alpha - traj["alpha_hat"]) <= traj["U"] * (1 + 1e-9) + 1e-12)[live])
+        assert traj["U"][live].min() >= scn.quantizer.U_min * (1 - 1e-12)
 
 
 @settings(max_examples=8)

@@ -1,7 +1,9 @@
 """``vnsim reproduce --quick`` end to end: every figure (PNG + PDF), report.md, report.html, claims.json.
 
-Runs the reference engine with 2 runs per scenario (about 2 minutes on one core): those tests are
-marked slow. The computed arguments and the report rendering are tested fast, without a simulation.
+Runs the fast engine with 2 runs per scenario (~15 s once its kernels are compiled; the reference
+engine took 5 min here, and the engines are equal to the bit: tests/test_fast_engine.py): those tests
+are marked slow, since a cold cache compiles the paper's kernels first. The computed arguments and the
+report rendering are tested fast, without a simulation.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ def repro(tmp_path_factory):
     (out / "robots").mkdir()
     (out / "robots" / "robots_summary.json").write_text(json.dumps(
         {"claims": {"C8": {"verdict": "partly", "measured": "ET 12/s vs ST 4/s", "why": "synthetic"}}}))
-    res = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--quick", "--runs", "2", "--engine", "reference"])
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--quick", "--runs", "2", "--engine", "fast"])
     return out, res
 
 

@@ -101,7 +101,8 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     y, u, Xp, law = np.zeros(m), np.zeros(R1), np.zeros(cfg.packets, bool), np.zeros(R1)
     sample_rows = [j for j, p in enumerate(paths) if p < scn.sample_paths]
     log = {j: [] for j in sample_rows}
-    traj = {j: np.full((N + 1, n + m + K), np.nan) for j in sample_rows}
+    rows = np.asarray(sample_rows, dtype=np.int64)
+    traj = np.full((len(rows), N + 1, n + m + K), np.nan)  # traj[s]: the trajectory of row sample_rows[s]
 
     def transmit(rows, t, link):
         """Transmit on link ``link[j]`` (an array over rows, or one link) of each path ``j`` in ``rows``."""
@@ -113,12 +114,14 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
                 if j in log:
                     log[j].append((float(links[j, l, LK_TLAST]), int(R), float(U_k), bool(sat), l))
 
-    def snapshot(i, t, failing=()):
-        for j in sample_rows:
-            if alive[j] or j in failing:  # a path that fails keeps the state that failed, NaN after it
-                U_t = [F.grow(links[j, l, LK_U], t - links[j, l, LK_TLAST], cfg.L_e, cfg.L_w, cfg.M)
-                       for l in range(K)]
-                traj[j][i] = np.concatenate([X[:, j], XH[:, j], U_t])
+    def snapshot(i, t, failing=None):
+        """Row ``i`` of the sample paths' trajectories: ``x``, ``x̂`` and each link's ``U(t)`` (all sample paths at once)."""
+        keep = alive[rows] if failing is None else alive[rows] | failing[rows]
+        s = np.flatnonzero(keep)  # a path that fails keeps the state that failed, NaN after it
+        if s.size:
+            r = rows[s]
+            U_t = [F.grow(links[r, l, LK_U], t - links[r, l, LK_TLAST], cfg.L_e, cfg.L_w, cfg.M) for l in range(K)]
+            traj[s, i] = np.concatenate([X[:, r], XH[:, r], np.stack(U_t)]).T
 
     out = _outputs(F, X, inp.mp, n_out)
     xbar = np.abs(out - sp)  # |x̄| at the last grid point; the tracking error's sums, component-major
@@ -177,14 +180,14 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
                 fire = live[np.asarray(F.link_fires(cfg, inp, l, t1, X[:, live], ym, XH[:, live], xb, lk, e, xs, ob),
                                        bool)]
                 transmit(fire, t1, l)
-        snapshot(i + 1, t1, set(np.flatnonzero(new)))
+        snapshot(i + 1, t1, new)
 
     acc.abs_error_integral[:], acc.sq_error_integral[:], acc.abs_error_max[:] = EI.T, ES.T, EM.T
     Xf = np.where(np.isfinite(X), X, 0.0)
     final = _outputs(F, Xf, inp.mp, n_out).T
     _, alpha_end = F.channel_state(Xf, inp.mp)
     return finish(scn, trigger, paths, acc, fail_code, fail_time, fail_detail, final, np.broadcast_to(alpha_end, (P,)),
-                  sample_rows, [traj[j] for j in sample_rows], [np.array(log[j], dtype=float).reshape(-1, 5)
+                  sample_rows, list(traj), [np.array(log[j], dtype=float).reshape(-1, 5)
                                                                for j in sample_rows])
 
 

@@ -47,20 +47,23 @@ def _install_locators():
 _BOUND: dict = {}
 
 
-def compiled(fn, scn, trigger, variant: str, extra=None, top=None):
+def compiled(fn, scn, trigger, variant: str, extra=None, top=None, classes=None):
     """``fn`` bound to the blocks of ``scn`` and ``trigger`` (roles of
     :func:`vnsim.engine.semantics.roles`, then ``extra``) and compiled.
 
     ``variant`` names the role set (one name per ``extra``: it goes into the cache tag).
-    Only the package's own blocks are cached on disk (the stamp knows their sources).
-    ``top`` (``njit`` options) compiles ``fn`` itself with other options than its callees.
+    ``classes`` are the block classes the copy depends on (default: the model's, the channel's
+    and the trigger's; the vehicle's kernel dispatches on the trigger's kind, so it names every
+    class it dispatches over and serves them all). Only the package's own blocks are cached on
+    disk (the stamp knows their sources). ``top`` (``njit`` options) compiles ``fn`` itself with
+    other options than its callees.
     """
     from numba import njit
 
     from vnsim.engine import semantics
     from vnsim.kernel import binding
 
-    classes = (type(scn.model), type(scn.channel), type(trigger))
+    classes = (type(scn.model), type(scn.channel), type(trigger)) if classes is None else tuple(classes)
     key = (variant, classes)
     if key not in _BOUND:
         _install_locators()

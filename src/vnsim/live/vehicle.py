@@ -143,7 +143,9 @@ def kernel(scn, trigger):
     extra = {**fast.kernel_roles(scn, trigger), "link_transmission": networked_transmission,
              "grid_check": clocked_grid_check, "deliver": protocol.reported}
     variant = "vehicle_" + "_".join(str(v) for v in fast.lane_roles(scn, trigger).values())
-    return compiled(engine_loop(scn, trigger), scn, trigger, variant, extra, top={})
+    # one kernel for every trigger kind it dispatches over (as the fast engine's)
+    classes = (type(scn.model), type(scn.channel)) + fast.trigger_classes(trigger)
+    return compiled(engine_loop(scn, trigger), scn, trigger, variant, extra, top={}, classes=classes)
 
 
 # --- the node --------------------------------------------------------------------------------------
