@@ -24,6 +24,66 @@ settings.register_profile(
 settings.register_profile("ci", parent=settings.get_profile("default"), derandomize=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
+# --- the quick tier of the heavy families --------------------------------------------------------
+#: Parametrized families whose cases each run the reference engine for a second or more. The quick
+#: tier (``-m "not slow"``) keeps a covering subset of each: every value of every parameter in at
+#: least one case (greedy, in collection order), or, where a function is given, the cases it accepts;
+#: the other cases are marked ``slow`` (CI runs them all). So a newly registered block still gets a
+#: quick case of each family, and the quick tier stays near a minute on 2 cores (docs/testing.md).
+_TWO_KINDS = ("self-markov", "event", "ST-markov", "ET")
+QUICK_SUBSETS = {
+    "test_engine.py::test_path_alone_equals_path_in_batch": None,
+    "test_engine.py::test_first_at_zero_all_before_horizon": None,
+    "test_engine.py::test_chunk_size_does_not_change_stats": lambda p: p["kind"] in _TWO_KINDS,
+    "test_engine.py::test_same_seed_identical_summary": lambda p: p["kind"] in _TWO_KINDS,
+    "test_channel.py::test_engine_fade_has_no_reception": None,
+    "test_fast_engine.py::test_fast_matches_reference": None,
+    "test_fast_engine.py::test_deep_fade_and_disturbance": lambda p: p["trigger"].name in _TWO_KINDS,
+    "test_fast_engine.py::test_bundled_scenario": None,
+    "test_models.py::test_linear_converges_over_real_channel": lambda p: p["kind"] in _TWO_KINDS,
+}
+
+
+#: A test measured at or over this many seconds on this machine class (2 cores, warm numba cache;
+#: ``tests/durations.json``, refreshed by ``tests/tiers.py`` from a profile) is in the slow tier: the
+#: reference engine takes ~0.5 ms a step, so a test that runs it over a few thousand steps costs
+#: seconds, and the quick tier is meant to answer within about a minute.
+QUICK_BUDGET_S = 0.8
+_DURATIONS_FILE = os.path.join(os.path.dirname(__file__), "durations.json")
+#: ``VNSIM_TIERS_MEASURE=1``: ignore the file (the run that measures every quick candidate, tests/tiers.py)
+DURATIONS = {} if os.environ.get("VNSIM_TIERS_MEASURE") or not os.path.exists(_DURATIONS_FILE) else \
+    json.load(open(_DURATIONS_FILE, encoding="utf-8"))
+
+
+def _value_key(v):
+    return getattr(v, "name", None) or getattr(v, "__name__", None) or repr(v)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Mark ``slow`` the cases of :data:`QUICK_SUBSETS`'s families outside their quick subset, and the
+    tests measured at or over :data:`QUICK_BUDGET_S` (:data:`DURATIONS`)."""
+    seen: dict = {}
+    for item in items:
+        over = DURATIONS.get(item.nodeid, 0.0) >= QUICK_BUDGET_S
+        family = f"{item.path.name}::{getattr(item, 'originalname', item.name)}"
+        if item.get_closest_marker("slow"):
+            continue
+        quick = True
+        if family in QUICK_SUBSETS and hasattr(item, "callspec"):
+            params, rule = item.callspec.params, QUICK_SUBSETS[family]
+            if rule is not None:
+                quick = rule(params)
+            else:  # a case that brings a value no chosen case of the family has yet (chosen: quick, or over budget)
+                covered = seen.setdefault(family, set())
+                values = {(k, _value_key(v)) for k, v in params.items()}
+                quick = not values <= covered
+                if quick:
+                    covered |= values
+        if over or not quick:
+            item.add_marker(pytest.mark.slow)
+
+
 _PROFILE = os.environ.get("VNSIM_TEST_PROFILE")
 _NOW: dict = {}
 

@@ -127,24 +127,27 @@ def _short_file(tmp_path) -> Path:
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
-    """paper/states over 1 s, 2 runs, 2 sample paths, reference engine: the file and the API's result."""
+    """paper/states over 1 s, 2 runs, 2 sample paths: the file and the API's result.
+
+    On the fast engine (equal to the reference to the bit, tests/test_fast_engine.py): these tests are
+    about the result's API, and the reference's 4 schemes cost ~5 s."""
     path = _short_file(tmp_path_factory.mktemp("api"))
     scn = vnsim.load_scenario(path, runs=RUNS)
-    return path, scn, vnsim.simulate(scn, engine="reference")
+    return path, scn, vnsim.simulate(scn, engine="fast")
 
 
-@pytest.mark.slow  # a second reference run of 4 schemes × 2 paths × 1 s, through the CLI (~5-8 s here)
+@pytest.mark.slow  # a second run of 4 schemes × 2 paths × 1 s, through the CLI
 def test_summary_equals_what_vnsim_run_writes(short, tmp_path):
     from vnsim.cli import app
 
     path, scn, res = short
     out = tmp_path / "cli"
-    r = CliRunner().invoke(app, ["run", str(path), "--out", str(out), "--runs", str(RUNS), "--engine", "reference"])
+    r = CliRunner().invoke(app, ["run", str(path), "--out", str(out), "--runs", str(RUNS), "--engine", "fast"])
     assert r.exit_code == 0, r.output
     written = json.loads((out / "summary.json").read_text())
     written.pop("run_id")  # the id of the written set, not of the simulation
     assert json.loads(json.dumps(res.summary())) == written
-    assert res.engine == written["engine"] == "reference" and res.partial is False
+    assert res.engine == written["engine"] == "fast" and res.partial is False
     for name in res:
         assert res[name].summary() == written["schemes"][name]
     # save() writes the same set of files with the same tables
@@ -175,11 +178,11 @@ def test_results_writer_round_trip(short, tmp_path):
 def test_result_mapping_and_summary(short):
     _, scn, res = short
     assert list(res) == [t.name for t in scn.triggers] and len(res) == 4
-    assert res.engine == "reference" and res.partial is False
+    assert res.engine == "fast" and res.partial is False
     s = res["ST-markov"]
     assert s.stats.runs == RUNS and s.summary()["runs"] == RUNS
     doc = res.summary()
-    assert doc["schemes"]["ST-markov"] == s.summary() and doc["engine"] == "reference"
+    assert doc["schemes"]["ST-markov"] == s.summary() and doc["engine"] == "fast"
     with pytest.raises(KeyError):
         res["nope"]
 

@@ -58,8 +58,23 @@ _CHANNEL_PARAMS = [c if CHANNEL_CASES[c][0] == "gilbert-elliott" else pytest.par
     c, marks=[pytest.mark.slow] + kernel_group(make_scenario(AlphaL(), _channel(c)))) for c in CHANNEL_CASES]
 
 
-@pytest.mark.parametrize("channel", _CHANNEL_PARAMS, ids=str)
-@pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
+def _trigger_channel_pairs() -> list:
+    """Every trigger with every channel case, except that a trigger outside the kernel's shipped kinds
+    (the learned one, a plugin's) pairs with the Gilbert–Elliott cases only: it compiles a variant of
+    its own per channel class (~50 s cold each), and its math meets the channel only through the
+    ACKs, which every shipped trigger checks with every channel here."""
+    shipped = fast.trigger_classes(ST_MARKOV)
+    out = []
+    for trig in TRIGGERS:
+        for c in _CHANNEL_PARAMS:
+            case, marks = (c, ()) if isinstance(c, str) else (c.values[0], c.marks)
+            if fast.trigger_classes(trig) != shipped and CHANNEL_CASES[case][0] != "gilbert-elliott":
+                continue
+            out.append(pytest.param(trig, case, marks=marks, id=f"{trig.name}-{case}"))
+    return out
+
+
+@pytest.mark.parametrize("trigger, channel", _trigger_channel_pairs())
 def test_fast_matches_reference(channel, trigger):
     compare(make_scenario(AlphaL(), _channel(channel), TRIGGERS, **PATHS), trigger)
 
@@ -108,14 +123,17 @@ def test_splitting_over_threads_is_bitwise_neutral():
 
 
 def test_chunking_does_not_change_results():
-    """Chunks merge to the one-chunk result, bit for bit (exact sums), in both engines."""
+    """Chunks merge to the one-chunk result, bit for bit (exact sums), in both engines.
+
+    The reference's chunks for a self- and an event-triggered scheme (every kind's chunking in the
+    reference: test_engine.test_chunk_size_does_not_change_stats; 13 s of reference CPU for all)."""
     scn = make_scenario(AlphaL(), GilbertElliott(), TRIGGERS, **{**PATHS, "runs": 10})
     for trigger in TRIGGERS:
         whole = fast.run_scheme(scn, trigger, chunk=10)
         parts = fast.run_scheme(scn, trigger, chunk=3)
-        ref_parts = reference.run_scheme(scn, trigger, chunk=4)
         assert_same(whole, parts)
-        assert_same(ref_parts, parts)
+        if trigger in (ST_MARKOV, ET):
+            assert_same(reference.run_scheme(scn, trigger, chunk=4), parts)
 
 
 def test_every_registered_trigger_is_in_triggers():

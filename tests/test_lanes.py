@@ -65,7 +65,7 @@ def _lane_loop(fn, scn, trigger):
 
 
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="checks x86 vector instructions")
-@pytest.mark.parametrize("name", ["lanes_rk4", "lanes_grid"])
+@pytest.mark.parametrize("name", [pytest.param("lanes_rk4", marks=pytest.mark.slow), "lanes_grid"])  # rk4: a 9 s compile
 def test_the_lane_loops_are_vectorised(name):
     """LLVM turns the RK4 lane loop of α–L (8 sincos, 4 right-hand sides) and the grid point's lane
     loop (16 arrays) into packed double-precision code.
