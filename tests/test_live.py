@@ -178,14 +178,14 @@ def test_decode_equals_box_update_with_the_true_value():
     from vnsim.live.compiled import compiled
 
     scn = _load("paper/states", 1.0)
-    decode = compiled(protocol.decode, scn, scn.triggers[0], "node")  # what the controller runs
+    decode = compiled(protocol.decode_measurement, scn, scn.triggers[0], "node")  # what the controller runs
     qp, bounds = quantizer_params(BoxQuantizer()), np.array([[-np.inf, np.inf]])
     rng = np.random.default_rng(3)
     for _ in range(2000):
         xh0, U = rng.normal(), 10.0 ** rng.uniform(-9, 1)
         y = xh0 + U * rng.uniform(-1.2, 1.2)  # some outside the box (saturation)
         R = int(rng.integers(0, 5))
-        bits = protocol.encode([y], [xh0], U, 4)
+        bits = protocol.encode_measurement([y], [xh0], U, 4)
         a, b = np.array([xh0]), np.array([xh0])
         Ua, _ = box_update(np.array([y]), a, U, R, qp, bounds)
         Ub = decode(b, U, R, bits, qp, bounds, np.zeros(1))
@@ -209,7 +209,7 @@ def test_compiled_cell_bits_equal_the_quantizers():
         if n % 50 == 0:
             y[n % 3] = (np.nan, np.inf, -np.inf)[n // 50 % 3]
         saturated = cell_bits(y, xh, U, 4, out)
-        np.testing.assert_array_equal(out, protocol.encode(y, xh, U, 4))
+        np.testing.assert_array_equal(out, protocol.encode_measurement(y, xh, U, 4))
         assert saturated == cell_index(y[None, :], xh[None, :], np.array([U]), 4)[1][0]
 
 

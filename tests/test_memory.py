@@ -52,9 +52,9 @@ def test_check_uses_the_available_memory():
     scn = vnsim.load_scenario("paper/states")
     est = memory.estimate(scn)
     need = est.fixed + est.per_chunk + est.per_path
-    memory.check(scn, available=need * 1.01)
+    memory.check_memory(scn, available=need * 1.01)
     with pytest.raises(memory.MemoryBudgetError, match="scenario.sample_paths"):
-        memory.check(scn, available=need * 0.99)
+        memory.check_memory(scn, available=need * 0.99)
 
 
 def test_max_chunk_keeps_a_chunk_within_a_quarter():

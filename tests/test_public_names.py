@@ -24,24 +24,15 @@ pytestmark = pytest.mark.slow
 
 CLI_MODULES = {"vnsim.cli", "vnsim.live.cli", "vnsim.experiments.robots.cli"}
 
-#: Names defined by more than one module, each with the exact set of modules that define it. The engine
-#: interface is one name per engine by design; the others are in files of other owners this round and are
-#: listed so that any *new* clash still fails (the issue-17 report names them).
+#: Names defined by more than one module, each with the exact set of modules that define it: only the
+#: engine interface, one name per engine by design (the last clashes of issue 17 were renamed:
+#: memory.check_memory, sweep.spec.canonical_json, live.node.resolve_address, live.serve.write_stats_json,
+#: live.vehicle.vehicle_kernel, live.protocol.encode_measurement/decode_measurement).
 KNOWN = {
     # an engine module is used as ``mod.run_chunk`` / ``mod.run_scheme`` (vnsim.api.choose_engine): same
     # interface, one implementation per engine
     "run_chunk": {"vnsim.engine.fast", "vnsim.engine.reference"},
     "run_scheme": {"vnsim.engine.fast", "vnsim.engine.reference"},
-    # engine/ and kernel/ (the lead's this round) and live/ (live's): to be renamed there
-    "check": {"vnsim.engine.memory", "vnsim.interrupts"},  # engine/__init__ calls interrupts.check
-    # left for the next round (merged this round from separate branches): a registry's canonical tag and
-    # a sweep key's canonical form; a registry lookup and a live node's address lookup; two JSON writers
-    "canonical": {"vnsim.registry", "vnsim.sweep.spec"},
-    "resolve": {"vnsim.live.node", "vnsim.registry"},
-    "write_json": {"vnsim.live.serve", "vnsim.results"},
-    "kernel": {"vnsim.engine.fast", "vnsim.live.vehicle"},
-    "encode": {"vnsim.live.packets", "vnsim.live.protocol"},
-    "decode": {"vnsim.live.packets", "vnsim.live.protocol"},
 }
 
 

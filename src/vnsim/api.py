@@ -263,7 +263,7 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     from vnsim.engine import memory
 
     mod, used = choose_engine(scn, engine)
-    memory.check(scn, used)  # refuse, before running, what cannot fit in memory (MemoryBudgetError)
+    memory.check_memory(scn, used)  # refuse, before running, what cannot fit in memory (MemoryBudgetError)
     cap = memory.max_chunk(scn, used)
     targets = check_targets(scn, ci_target) if ci_target is not None else None
     if targets is None and (max_runs is not None or block is not None):

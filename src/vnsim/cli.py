@@ -183,7 +183,7 @@ def run(
     from vnsim.engine import memory
 
     try:  # a run that cannot fit in memory is refused before anything is written
-        memory.check(scn, used)
+        memory.check_memory(scn, used)
     except memory.MemoryBudgetError as exc:
         fail(f"{scenario}: {exc}")
     targets = None

@@ -85,7 +85,7 @@ def _gb(b: float) -> str:
     return f"{b / 2**30:.3g} GiB"
 
 
-def check(scn, engine: str = "fast", available: float | None = None) -> MemoryEstimate:
+def check_memory(scn, engine: str = "fast", available: float | None = None) -> MemoryEstimate:
     """Refuse a run whose fixed part and one path exceed the available memory (module docstring)."""
     est = estimate(scn, engine)
     avail = available_bytes() if available is None else available

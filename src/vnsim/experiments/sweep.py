@@ -9,7 +9,7 @@ driver calls (a test's ``monkeypatch``), patch :mod:`vnsim.sweep.driver`, not th
 from vnsim.sweep import (  # noqa: F401 - re-exported for old imports
     ALL_EXECUTORS, EXECUTORS, FRAGMENT_FORMAT, MAX_POINTS, MAX_TASKS, RETRIES, SWEEP_FILES, WAIT_S, Axis,
     DaskExecutor, LocalExecutor, Point, SerialExecutor, Sweep, SweepFile, SweepOutcome, SweepSection, Task,
-    TaskResult, WorkerDied, canonical, fragment_key, fragment_path, load_fragment, load_sweep, merged_stats,
+    TaskResult, WorkerDied, canonical_json, fragment_key, fragment_path, load_fragment, load_sweep, merged_stats,
     package_version, point_rows, read_fragment, read_sweep, run_sweep, run_task, scenario_key, simulate_cached,
     sweep_doc, write_fragment, write_outputs,
 )

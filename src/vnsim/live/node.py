@@ -56,7 +56,7 @@ def origin(msg: pk.Message) -> str:
     return "vehicle" if msg.type is pk.Type.GEOMETRY else "controller"
 
 
-def resolve(addr):
+def resolve_address(addr):
     """``(host, port)`` as ``recvfrom`` gives the sender: the IPv4 address and the port."""
     host, port = addr
     return socket.gethostbyname(host), int(port)
@@ -76,7 +76,7 @@ class Node:
     def __init__(self, scn, trigger, path: int, peers=None):
         self.scn, self.trigger, self.path = scn, trigger, int(path)
         # the peers' addresses (role → (ip, port)): a message is taken only from the node it comes from
-        self.peers = {role: resolve(addr) for role, addr in (peers or {}).items()}
+        self.peers = {role: resolve_address(addr) for role, addr in (peers or {}).items()}
         self.link = self.path & 0xFFFF
         self.n_tx = int(scn.model.n_tx)
         self.packets = int(scn.quantizer.packets)

@@ -15,7 +15,7 @@ place. Over a network its steps live on different hosts:
   channel block through :func:`~vnsim.channel.base.deliver` with the simulator's draws
   (:func:`channel_step`);
 * the **controller** (decoder) predicts ``x̂(t_k^-)`` with :func:`predict` (RK4 of the
-  predictor on the simulator's step sequence) and jumps with :func:`decode`, which turns
+  predictor on the simulator's step sequence) and jumps with :func:`decode_measurement`, which turns
   the received prefix of bits into a value of the received cell
   (:func:`received_centre`, :func:`~vnsim.codec.quantizer.decode_bits` for one path) and calls
   :func:`~vnsim.codec.quantizer.box_update` with it: the same refinement, to the bit.
@@ -70,7 +70,7 @@ def bound(scn, trigger) -> SimpleNamespace:
     return SimpleNamespace(roles=roles, channel_init=binding.bind(roles["channel_init"], binding.LIBM, roles))
 
 
-def encode(y, xh, U_k, packets):
+def encode_measurement(y, xh, U_k, packets):
     """Bits of the R̄ packets for ``y`` in the box ``x̂ ± U_k``: ``bits[j, c]`` is packet ``j+1``'s
     bit of component ``c``, most significant first (docs/semantics.md#quantizer); the quantizer's functions, in NumPy."""
     idx, _ = cell_index(np.asarray(y, float)[None, :], np.asarray(xh, float)[None, :], np.array([U_k]), packets)
@@ -78,7 +78,7 @@ def encode(y, xh, U_k, packets):
 
 
 def cell_bits(y, xh, U, packets, bits):
-    """:func:`encode` for compiled code, into ``bits`` (uint8, ``(R̄, n)``): the cell index of
+    """:func:`encode_measurement` for compiled code, into ``bits`` (uint8, ``(R̄, n)``): the cell index of
     :func:`~vnsim.codec.quantizer.cell_index` (the same operations; clamped to the nearest cell
     when ``y`` is outside the box, 0 when not finite), its bits MSB first as
     :func:`~vnsim.codec.quantizer.packet_bits` cuts them. Returns ``cell_index``'s saturation
@@ -119,7 +119,7 @@ def received_centre(bits, R, xh, U, y):
             y[c] = xh[c] - U + 2.0 * U * (frac + 0.5 * 2.0 ** -R)
 
 
-def decode(xh, U_k, R, bits, qp, bounds, y):
+def decode_measurement(xh, U_k, R, bits, qp, bounds, y):
     """The decoder's jump from the first ``R`` packets' bits (``bits[j, c]``), in place on ``xh``.
 
     The received cell at resolution ``2^R`` is all the decoder knows of ``y``; its centre
@@ -135,11 +135,11 @@ def decode(xh, U_k, R, bits, qp, bounds, y):
 def decoder_step(xh, x, w, ws, t_from, i_from, t_to, i_to, dt, mp, cfg, U_plus, R, bits, qp, bounds, y):
     """The controller when the slots of transmission ``k`` at ``t_to`` are over: :func:`predict`
     ``x̂(t_k^-)`` from the last transmission at ``t_from``, the box ``U(t_k)``
-    (:func:`~vnsim.engine.semantics.box_half_width`), :func:`decode`. Returns ``U(t_k^+)``.
+    (:func:`~vnsim.engine.semantics.box_half_width`), :func:`decode_measurement`. Returns ``U(t_k^+)``.
     Written for compiled code (one call per transmission)."""
     predict(xh, x, w, t_from, i_from, t_to, i_to, dt, mp, ws)
     U_k = box_half_width(U_plus, t_to - t_from, cfg)
-    return decode(xh, U_k, R, bits, qp, bounds, y)
+    return decode_measurement(xh, U_k, R, bits, qp, bounds, y)
 
 
 def packet_fates(step, key, k, t, L, a, L_prev, a_prev, gap, g, u, cp, fades, X):

@@ -8,7 +8,7 @@ says it is done, or until a peer is lost (:class:`~vnsim.live.heartbeat.PeerLost
 raised to the caller: the command prints it as its one line, exit status 3).
 
 What a node writes is typed, so the launcher reads it without running code from it: the
-channel and the controller their counters as JSON (:func:`write_json`), the vehicle its
+channel and the controller their counters as JSON (:func:`write_stats_json`), the vehicle its
 statistics as a sweep fragment (:func:`vnsim.experiments.sweep.write_fragment`: ``.npz``,
 ``allow_pickle=False``, SHA-256) and its live record as JSON (:func:`write_vehicle`,
 :func:`read_vehicle` checks both).
@@ -26,7 +26,7 @@ from pathlib import Path
 from vnsim.live.channel_node import ChannelNode
 from vnsim.live.controller import Controller
 from vnsim.live.heartbeat import FIRST_S, Beacon, PeerLost
-from vnsim.live.node import RCVBUF, Node, no_gc, resolve
+from vnsim.live.node import RCVBUF, Node, no_gc, resolve_address
 
 def open_socket(bind=None, fd=None) -> socket.socket:
     if fd is not None:
@@ -46,7 +46,7 @@ class _Stop(BaseException):
     """SIGTERM or SIGINT reached a node (a BaseException: no handler counts it as bad traffic)."""
 
 
-def write_json(path, doc) -> None:
+def write_stats_json(path, doc) -> None:
     """``doc`` as JSON at ``path``, whole or not at all (a temporary name, then a rename), with SIGTERM
     and SIGINT ignored meanwhile: the launcher's SIGTERM after the node ended its loop by itself
     must not cut the file."""
@@ -93,7 +93,7 @@ def serve(node: Node, sock: socket.socket, stats_path=None, ready_path=None, fir
         node.beacon.stop()
     sock.close()
     if stats_path:
-        write_json(stats_path, node.stats())
+        write_stats_json(stats_path, node.stats())
     if lost is not None:
         raise lost
 
@@ -123,7 +123,7 @@ def write_vehicle(out_path, trigger_name: str, path: int, stats, live: dict, sec
     (out_path.parent / "fragments").mkdir(exist_ok=True)
     sweep.write_fragment(out_path.parent, task,
                          sweep.TaskResult(task.key, stats, float(seconds), f"{socket.gethostname()}:{os.getpid()}"))
-    write_json(out_path, {"format": VEHICLE_FORMAT, "trigger": trigger_name, "path": int(path), "live": live})
+    write_stats_json(out_path, {"format": VEHICLE_FORMAT, "trigger": trigger_name, "path": int(path), "live": live})
 
 
 def check_counters(doc, where: str) -> dict:
@@ -198,7 +198,7 @@ def main_node(role, scn, trigger, path, bind, fd, peers, out_path=None, ready_pa
     if rt_priority:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(rt_priority)))
     beacon = Beacon(sock, role, int(path), int(scn.quantizer.packets),
-                    {r: resolve(a) for r, a in peers.items() if r != role}).start()  # alive while compiling
+                    {r: resolve_address(a) for r, a in peers.items() if r != role}).start()  # alive while compiling
     if role == "vehicle":
         from vnsim.live.vehicle import run_vehicle
 

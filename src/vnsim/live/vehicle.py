@@ -1,7 +1,7 @@
 """The vehicle: the fast engine's loop for one path, with the network and the wall clock in it.
 
 :func:`run_vehicle` runs path ``--path`` with :func:`vnsim.engine.fast.run_chunk` on a
-kernel of its own (:func:`kernel`): the fast engine's one-path loop of docs/semantics.md#one-path (RK4 to the
+kernel of its own (:func:`vehicle_kernel`): the fast engine's one-path loop of docs/semantics.md#one-path (RK4 to the
 grid point or to the transmission due inside the step, the transmission, the failure
 rules, the accumulators, the grid test), compiled with two roles swapped:
 
@@ -131,7 +131,7 @@ def engine_loop(scn, trigger):
     return fast.KERNEL_LOOP
 
 
-def kernel(scn, trigger):
+def vehicle_kernel(scn, trigger):
     """The fast engine's kernel with the two steps above (compiled once, cached on disk by
     :mod:`vnsim.live.compiled`); :func:`run_vehicle` gives it to ``fast.run_chunk`` in place of its own."""
     from vnsim.live.compiled import compiled
@@ -279,7 +279,7 @@ def run_vehicle(scn, trigger, path, sock, channel, lockstep=True, speed=1.0, con
 
     node = Vehicle(scn, trigger, path, sock, channel, lockstep, speed, controller, first_s)
     node.beacon = beacon
-    compiled_kernel = kernel(scn, trigger)
+    compiled_kernel = vehicle_kernel(scn, trigger)
     runs = []
 
     def once(*args):  # fast.run_chunk runs a kernel again if the sample log overflowed: not over a network

@@ -65,12 +65,12 @@ from vnsim.sweep.executors import (ALL_EXECUTORS, EXECUTORS, RETRIES, DaskExecut
                                    WorkerDied, run_task)
 from vnsim.sweep.outputs import load_sweep, merged_stats, point_rows, sweep_doc, write_outputs
 from vnsim.sweep.spec import (FRAGMENT_FORMAT, MAX_POINTS, MAX_TASKS, Axis, Point, Sweep, SweepFile, SweepSection,
-                              Task, TaskResult, canonical, fragment_key, package_version, read_sweep)
+                              Task, TaskResult, canonical_json, fragment_key, package_version, read_sweep)
 from vnsim.sweep.store import fragment_path, load_fragment, read_fragment, write_fragment
 
 __all__ = ["ALL_EXECUTORS", "EXECUTORS", "FRAGMENT_FORMAT", "MAX_POINTS", "MAX_TASKS", "RETRIES", "SWEEP_FILES",
            "WAIT_S", "Axis", "DaskExecutor", "LocalExecutor", "Point", "SerialExecutor", "Sweep", "SweepFile",
-           "SweepOutcome", "SweepSection", "Task", "TaskResult", "WorkerDied", "canonical", "fragment_key",
+           "SweepOutcome", "SweepSection", "Task", "TaskResult", "WorkerDied", "canonical_json", "fragment_key",
            "fragment_path", "load_fragment", "load_sweep", "merged_stats", "package_version", "point_rows",
            "read_fragment", "read_sweep", "run_sweep", "run_task", "scenario_key", "simulate_cached", "sweep_doc",
            "write_fragment", "write_outputs"]

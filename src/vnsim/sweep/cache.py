@@ -6,7 +6,7 @@ import hashlib
 import time
 from pathlib import Path
 
-from vnsim.sweep.spec import FRAGMENT_FORMAT, Task, TaskResult, canonical, package_version
+from vnsim.sweep.spec import FRAGMENT_FORMAT, Task, TaskResult, canonical_json, package_version
 from vnsim.sweep.store import read_fragment, write_fragment
 
 
@@ -18,7 +18,7 @@ def scenario_key(scn, trigger, start: int, stop: int, engine: str) -> str:
     core = replace(scn, name="", runs=0, triggers=(trigger,))
     content = {"format": FRAGMENT_FORMAT, "vnsim": package_version("vnsim"), "engine": engine, "scenario": repr(core),
                "paths": [start, stop]}
-    return hashlib.sha256(canonical(content).encode()).hexdigest()
+    return hashlib.sha256(canonical_json(content).encode()).hexdigest()
 
 
 def simulate_cached(scn, engine: str, cache, block: int = 50):

@@ -20,7 +20,7 @@ from pathlib import Path
 from vnsim.sweep.executors import (ALL_EXECUTORS, RETRIES, DaskExecutor, LocalExecutor, SerialExecutor,
                                    WorkerDied, run_task)
 from vnsim.sweep.outputs import sweep_doc, write_outputs
-from vnsim.sweep.spec import Sweep, Task, canonical
+from vnsim.sweep.spec import Sweep, Task, canonical_json
 from vnsim.sweep.store import read_fragment, write_fragment
 
 #: Files a sweep directory holds besides ``fragments/``.
@@ -113,7 +113,7 @@ def run_sweep(sweep: Sweep, out, executor: str = "local", workers: int | None = 
             if held:
                 raise OutDirError(f"{label} holds the results of a vnsim run ({', '.join(held)}); "
                                   "pass --force to use it anyway, or choose another directory")
-        if old is not None and old.get("definition") != json.loads(canonical(sweep.definition)) and not force:
+        if old is not None and old.get("definition") != json.loads(canonical_json(sweep.definition)) and not force:
             raise OutDirError(f"{label} holds a different sweep (from {old.get('sweep_file')!r}: its sweep file "
                               "or base scenario differ); pass --force to replace it, or choose another directory")
         (p / "fragments").mkdir(parents=True, exist_ok=True)

@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from vnsim.sweep.spec import FRAGMENT_FORMAT, Sweep, canonical, package_version
+from vnsim.sweep.spec import FRAGMENT_FORMAT, Sweep, canonical_json, package_version
 from vnsim.sweep.store import read_fragment
 
 
@@ -27,7 +27,7 @@ def sweep_doc(sweep: Sweep, status: str, state: dict, info: dict) -> dict:
             "sweep_file": str(sweep.path), "base": str(sweep.base_path), "mode": f.sweep.mode,
             "runs": f.sweep.runs, "block": f.sweep.block,
             "axes": [{"key": a.key, "values": a.values} for a in f.axis],
-            "definition": json.loads(canonical(sweep.definition)),
+            "definition": json.loads(canonical_json(sweep.definition)),
             **info, "points": points,
             "versions": {k: package_version(k) for k in ("vnsim", "numpy", "numba", "pyarrow", "dask", "distributed")}
             | {"python": sys.version.split()[0]}}
@@ -94,7 +94,7 @@ def write_outputs(sweep: Sweep, p: Path, state: dict, info: dict, status: str) -
 
     table = pa.Table.from_pandas(df, preserve_index=False)
     table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                           b"vnsim_sweep": canonical({"axes": sweep.axes, "status": status}).encode()})
+                                           b"vnsim_sweep": canonical_json({"axes": sweep.axes, "status": status}).encode()})
     atomic_write(p / "results.parquet", lambda q: pq.write_table(table, q))
     h = hashlib.sha256((p / "results.parquet").read_bytes()).hexdigest()
     doc = sweep_doc(sweep, status, state, info | {"incomplete_points": incomplete,

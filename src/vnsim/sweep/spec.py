@@ -147,7 +147,7 @@ def _resolve_base(base: str, sweep_path: Path) -> Path:
     return rel if rel.is_file() else resolve_scenario(base)
 
 
-def canonical(doc) -> str:
+def canonical_json(doc) -> str:
     """The JSON text hashed and compared for ``doc``: sorted keys, no spaces."""
     return json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
 
@@ -166,7 +166,7 @@ def _keys_of(config, trigger_name: str, engine: str):
     head = {"format": FRAGMENT_FORMAT, "vnsim": package_version("vnsim"), "engine": engine, "config": dump}
 
     def key(start: int, stop: int) -> str:
-        return hashlib.sha256(canonical({**head, "paths": [start, stop]}).encode()).hexdigest()
+        return hashlib.sha256(canonical_json({**head, "paths": [start, stop]}).encode()).hexdigest()
 
     return key
 
@@ -227,7 +227,7 @@ def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
             cfg = parse_config(data, str(base_path))
             scn = cfg.build()
             _, used = choose_engine(scn, engine)
-            memory.check(scn, used)  # the refusal of vnsim run, for every point
+            memory.check_memory(scn, used)  # the refusal of vnsim run, for every point
         except (ConfigError, EngineError, memory.MemoryBudgetError) as exc:
             for j, a in enumerate(sf.axis):  # a key the base does not accept is the axis's fault
                 if f"{a.key}: unknown key" in str(exc) or f"override {a.key!r}" in str(exc):
