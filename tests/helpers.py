@@ -171,26 +171,30 @@ def unbuildable_triggers() -> list[str]:
 
 # --- compiled kernel variants and pytest-xdist groups ------------------------------------------------
 
-def kernel_group(scn: Scenario) -> list:
-    """``[pytest.mark.xdist_group(kernel_group_name(scn))]``, or ``[]`` where that name is None."""
-    name = kernel_group_name(scn)
+def kernel_group(scn: Scenario, trigger=None) -> list:
+    """``[pytest.mark.xdist_group(kernel_group_name(scn, trigger))]``, or ``[]`` where that name is None."""
+    name = kernel_group_name(scn, trigger)
     return [] if name is None else [pytest.mark.xdist_group(name)]
 
 
-def kernel_group_name(scn: Scenario) -> str | None:
-    """The ``xdist_group`` of the fast engine's kernel variant of ``scn`` (model × channel × sizes,
-    :func:`vnsim.engine.fast.lane_roles`); None for the paper's α–L × Gilbert–Elliott variant,
-    which nearly every engine test needs (every worker builds or loads it once anyway).
+def kernel_group_name(scn: Scenario, trigger=None) -> str | None:
+    """The ``xdist_group`` of the fast engine's kernel variant of ``scn`` and ``trigger`` (default: its
+    first; model × channel × sizes, :func:`vnsim.engine.fast.lane_roles`, and a trigger class outside
+    the shipped ones, :func:`vnsim.engine.fast.trigger_classes`); None for the paper's α–L ×
+    Gilbert–Elliott variant of the shipped triggers, which nearly every engine test needs (every
+    worker builds or loads it once anyway).
 
     Under ``pytest -n auto --dist loadgroup`` the tests of one group run on one worker, so a variant
     that few tests need is compiled once (~50 s cold) and then loaded, instead of by two workers at once.
     """
     from vnsim.engine import fast
 
-    if type(scn.model) is AlphaL and type(scn.channel) is GilbertElliott:
+    trigger = scn.triggers[0] if trigger is None else trigger
+    extra = "".join(f"-{c.__name__}" for c in fast.trigger_classes(trigger)[3:])
+    if type(scn.model) is AlphaL and type(scn.channel) is GilbertElliott and not extra:
         return None
-    sizes = "-".join(str(v) for v in fast.lane_roles(scn, scn.triggers[0]).values())
-    return f"kernel-{type(scn.model).__name__}-{type(scn.channel).__name__}-{sizes}"
+    sizes = "-".join(str(v) for v in fast.lane_roles(scn, trigger).values())
+    return f"kernel-{type(scn.model).__name__}-{type(scn.channel).__name__}-{sizes}{extra}"
 
 
 # --- the one scenario factory ------------------------------------------------------------------------

@@ -70,6 +70,8 @@ def _trigger_channel_pairs() -> list:
             case, marks = (c, ()) if isinstance(c, str) else (c.values[0], c.marks)
             if fast.trigger_classes(trig) != shipped and CHANNEL_CASES[case][0] != "gilbert-elliott":
                 continue
+            if fast.trigger_classes(trig) != shipped:  # its own variant: one worker compiles it
+                marks = tuple(marks) + tuple(kernel_group(make_scenario(AlphaL(), _channel(case), trig), trig))
             out.append(pytest.param(trig, case, marks=marks, id=f"{trig.name}-{case}"))
     return out
 
@@ -181,22 +183,23 @@ def _load(path):
 
 BUNDLED = _bundled()
 CASES = [(f, i) for f in BUNDLED for i in range(4)]  # every file lists at most 4 triggers (checked below)
-_GROUPS = {f: kernel_group(_load(f)) for f in BUNDLED}  # one worker per kernel variant other than the paper's
+# one worker per kernel variant other than the paper's (the variant of the case's trigger: the learned one has its own)
+_SCNS = {f: _load(f) for f in BUNDLED}
+_GROUPS = {(f, i): kernel_group(_SCNS[f], _SCNS[f].triggers[min(i, len(_SCNS[f].triggers) - 1)]) for f, i in CASES}
 # the default tier keeps the paper's scenarios that differ in more than α_d (states, deep-fade, and α_d = 0°
 # and 50°, the ends of the α_d axis; their kernel is compiled for the CLI tests anyway); α_d = 10°..40° (the
 # same blocks between those ends, ~2 s of reference CPU a case) and each other model (the platoon: one more
 # compiled variant, ~50 s cold) run in CI only
 QUICK_FILES = ("paper/states", "paper/deep-fade", "paper/alphad-00", "paper/alphad-50")
 SHORT_CASES = [c if f"{c[0].parent.name}/{c[0].stem}" in QUICK_FILES
-               else pytest.param(*c, marks=[pytest.mark.slow] + _GROUPS[c[0]]) for c in CASES]
-# over the whole horizon: one file of each kind of study (the paper's states and deep fade, its α_d ends,
-# a platoon, the learned rule); the other bundled files hold the same block classes with other
-# constants, and run (every trigger) as the 1.5 s cases above. Every model's full horizon with every
+               else pytest.param(*c, marks=[pytest.mark.slow] + _GROUPS[c]) for c in CASES]
+# over the whole horizon: one file of each kind of study (the paper's states and deep fade, a platoon,
+# the learned rule); the other bundled files (the α_d sweep's among them) hold the same block classes with
+# other constants, and run (every trigger) as the 1.5 s cases above. Every model's full horizon with every
 # trigger kind is test_every_model_full_horizon. (The full-horizon reference runs were most of the
 # suite's time: ~10 s of reference CPU per α–L case.)
-FULL_FILES = ("paper/states", "paper/deep-fade", "paper/alphad-00", "paper/alphad-50", "platoon/brake",
-              "learned/states")
-FULL_CASES = [pytest.param(*c, marks=_GROUPS[c[0]]) for c in CASES
+FULL_FILES = ("paper/states", "paper/deep-fade", "platoon/brake", "learned/states")
+FULL_CASES = [pytest.param(*c, marks=_GROUPS[c]) for c in CASES
               if f"{c[0].parent.name}/{c[0].stem}" in FULL_FILES]
 
 
@@ -240,8 +243,9 @@ def test_uniform_keyed_compiled_is_uniform():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("tag", [pytest.param(t, marks=kernel_group(make_scenario(model(t)))) for t in MODELS])
-@pytest.mark.parametrize("trigger", TRIGGERS, ids=lambda t: t.name)
+@pytest.mark.parametrize("tag, trigger", [
+    pytest.param(t, trig, marks=kernel_group(make_scenario(model(t)), trig), id=f"{trig.name}-{t}")
+    for trig in TRIGGERS for t in MODELS])
 def test_every_model_full_horizon(tag, trigger):
     """Every registered model (:data:`helpers.MODELS`: a new one is in here with no edit), every trigger
     kind, 10 s (the paper's horizon) at the model's step (:data:`helpers.STEPS`), disturbance on where

@@ -368,6 +368,7 @@ def _live(tmp_path, path_id):
 
 
 @pytest.mark.slow  # three node processes (imports, compiled steps)
+@pytest.mark.xdist_group("live")  # with tests/test_live.py: the live kernels compile once
 def test_case3_live_nodes_die_with_a_killed_launcher(tmp_path):
     import signal
     import tempfile
@@ -386,6 +387,7 @@ def test_case3_live_nodes_die_with_a_killed_launcher(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("live")  # with tests/test_live.py: the live kernels compile once
 def test_case11_dead_channel_noticed_within_2_s(tmp_path):
     """Case 11: kill -9 of the channel: the launcher stops the run and names the node within 2 s."""
     import signal

@@ -14,6 +14,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import vnsim.gym as vg  # noqa: E402
 from helpers import assert_same as assert_bitwise  # noqa: E402
+from helpers import kernel_group, make_scenario, policy_trigger  # noqa: E402
 from test_policy import mlp  # noqa: E402
 from vnsim.channel import GilbertElliott  # noqa: E402
 from vnsim.codec import BoxQuantizer  # noqa: E402
@@ -21,6 +22,9 @@ from vnsim.dynamics import AlphaL  # noqa: E402
 from vnsim.engine import fast  # noqa: E402
 from vnsim.scenario import Scenario  # noqa: E402
 from vnsim.triggers.policy import Policy  # noqa: E402
+
+# the learned trigger's kernel variant (its own, ~45 s cold): one worker compiles it for every test here
+pytestmark = kernel_group(make_scenario(trigger=policy_trigger()), policy_trigger())
 
 
 def scenario(horizon=0.3, sample_paths=10**7):

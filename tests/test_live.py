@@ -16,6 +16,9 @@ import pytest
 
 from vnsim.live import packets as pk
 
+# one worker runs every live test: their node processes compile the live kernels (a cold cache), once
+pytestmark = pytest.mark.xdist_group("live")
+
 # --- the packet format --------------------------------------------------------------------------
 
 

@@ -18,6 +18,9 @@ import pytest
 from vnsim.live import heartbeat as hb
 from vnsim.live import packets as pk
 
+# one worker runs every live test: their node processes compile the live kernels (a cold cache), once
+pytestmark = pytest.mark.xdist_group("live")
+
 HERE = Path(__file__).resolve().parent
 CHANNEL = ("127.0.0.1", 9)
 VEHICLE = ("127.0.0.1", 11)
@@ -271,14 +274,14 @@ def test_flipped_bit_in_the_vehicle_fragment_is_detected(tmp_path):
 
 
 def test_counters_schema_is_checked(tmp_path):
-    from vnsim.live.serve import read_counters, write_json
+    from vnsim.live.serve import read_counters, write_stats_json
 
     good = {"role": "channel", "counts": {"received": 3}, "latency_ns": {"data": [1]}, "fate_mismatch": 0,
             "transmissions": 2}
-    write_json(tmp_path / "c.out", good)
+    write_stats_json(tmp_path / "c.out", good)
     assert read_counters(tmp_path / "c.out") == good
     for bad in ({**good, "counts": {"x": 1.5}}, {**good, "code": "os.system"}, [good], {"role": "channel"}):
-        write_json(tmp_path / "c.out", bad)
+        write_stats_json(tmp_path / "c.out", bad)
         with pytest.raises(ValueError, match="not a node's counters"):
             read_counters(tmp_path / "c.out")
 

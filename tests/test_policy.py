@@ -11,6 +11,7 @@ import pytest
 
 from helpers import assert_same
 from helpers import assert_same as assert_bitwise
+from helpers import kernel_group, make_scenario, policy_trigger
 from vnsim.channel import GilbertElliott
 from vnsim.codec import BoxQuantizer
 from vnsim.dynamics import AlphaL
@@ -19,6 +20,9 @@ from vnsim.kernel import binding
 from vnsim.scenario import Scenario
 from vnsim.triggers.policy import (Policy, PolicyFileError, load_policy, policy_params, policy_score, save_policy,
                                    tanh)
+
+# the learned trigger's kernel variant (its own, ~45 s cold): one worker compiles it for every test here
+pytestmark = kernel_group(make_scenario(trigger=policy_trigger()), policy_trigger())
 
 FEATURES = semantics.observation_names(AlphaL())
 NF = len(FEATURES)
