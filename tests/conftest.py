@@ -51,11 +51,17 @@ QUICK_SUBSETS = {
 QUICK_BUDGET_S = 0.8
 _DURATIONS_FILE = os.path.join(os.path.dirname(__file__), "durations.json")
 #: ``VNSIM_TIERS_MEASURE=1``: ignore the file (the run that measures every quick candidate, tests/tiers.py)
-DURATIONS = {} if os.environ.get("VNSIM_TIERS_MEASURE") or not os.path.exists(_DURATIONS_FILE) else \
-    json.load(open(_DURATIONS_FILE, encoding="utf-8"))
+DURATIONS = {}
+if not os.environ.get("VNSIM_TIERS_MEASURE") and os.path.exists(_DURATIONS_FILE):
+    with open(_DURATIONS_FILE, encoding="utf-8") as _f:
+        DURATIONS = json.load(_f)
 
 
 def _value_key(v):
+    """A parameter value as the covering subset tells values apart: a path whole (two bundled files may
+    share a file name), a block or trigger by its name, anything else by its repr."""
+    if isinstance(v, os.PathLike):
+        return os.fspath(v)
     return getattr(v, "name", None) or getattr(v, "__name__", None) or repr(v)
 
 
@@ -65,10 +71,10 @@ def pytest_collection_modifyitems(config, items):
     tests measured at or over :data:`QUICK_BUDGET_S` (:data:`DURATIONS`)."""
     seen: dict = {}
     for item in items:
-        over = DURATIONS.get(item.nodeid, 0.0) >= QUICK_BUDGET_S
-        family = f"{item.path.name}::{getattr(item, 'originalname', item.name)}"
         if item.get_closest_marker("slow"):
             continue
+        over = DURATIONS.get(item.nodeid, 0.0) >= QUICK_BUDGET_S
+        family = f"{item.path.name}::{getattr(item, 'originalname', item.name)}"
         quick = True
         if family in QUICK_SUBSETS and hasattr(item, "callspec"):
             params, rule = item.callspec.params, QUICK_SUBSETS[family]

@@ -66,11 +66,12 @@ def _trigger_channel_pairs() -> list:
     shipped = fast.trigger_classes(ST_MARKOV)
     out = []
     for trig in TRIGGERS:
+        own_variant = fast.trigger_classes(trig) != shipped
         for c in _CHANNEL_PARAMS:
             case, marks = (c, ()) if isinstance(c, str) else (c.values[0], c.marks)
-            if fast.trigger_classes(trig) != shipped and CHANNEL_CASES[case][0] != "gilbert-elliott":
+            if own_variant and CHANNEL_CASES[case][0] != "gilbert-elliott":
                 continue
-            if fast.trigger_classes(trig) != shipped:  # its own variant: one worker compiles it
+            if own_variant:  # one worker compiles it
                 marks = tuple(marks) + tuple(kernel_group(make_scenario(AlphaL(), _channel(case), trig), trig))
             out.append(pytest.param(trig, case, marks=marks, id=f"{trig.name}-{case}"))
     return out
