@@ -4,9 +4,11 @@ One call of :func:`run_chunk` simulates a block of paths of one scheme. The ODE 
 grid-point rules run vectorised over paths with NumPy (component-major arrays: ``X[c]``
 is component ``c`` of every path); each transmission runs for its path alone. Every
 step is a function of :mod:`vnsim.engine.semantics` or of a block, bound to the
-scenario's blocks by :mod:`vnsim.kernel.binding` with :data:`~vnsim.kernel.binding.LIBM`
-(NumPy with the C library's ``exp``, ``log``, … so that the compiled engine, which runs
-the same functions, gives the same bits). Per path:
+scenario's blocks by :mod:`vnsim.kernel.binding` with :data:`~vnsim.kernel.binding.LIBM_UNGUARDED`
+(NumPy with vnsim's own ``exp``, ``log``, … so that the compiled engine, which runs the
+same functions, gives the same bits). A chunk runs under ``np.errstate(all="ignore")``:
+floating-point trouble is the semantics' business (a non-finite state fails the path and is
+counted, as in the compiled engine), and the counter-based draws wrap mod 2**64 by design. Per path:
 
 * fixed-step RK4 on the ``dt`` grid; a scheduled transmission time inside a
   step is reached exactly by a partial step (self-triggered, periodic);
@@ -52,7 +54,7 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
         memo: dict = {}
 
         def b(fn):
-            return binding.bind(fn, binding.LIBM, roles, _memo=memo)
+            return binding.bind(fn, binding.LIBM_UNGUARDED, roles, _memo=memo)
 
         _BOUND[classes] = SimpleNamespace(
             rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),
@@ -74,6 +76,11 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
 
     This is the unit of distribution: it depends only on ``(scn, trigger, paths)``.
     """
+    with np.errstate(all="ignore"):  # see the module's docstring
+        return _run_chunk(scn, trigger, paths)
+
+
+def _run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     paths = np.asarray(paths, dtype=np.int64)
     cfg, inp = semantics.config(scn, trigger), semantics.inputs(scn, trigger)
     F = bound_functions(scn, trigger)
@@ -85,10 +92,9 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
     X = np.repeat(inp.x0[:, None], P, axis=1)  # component-major: X[c] is component c of every path
     XH = np.repeat(inp.xh0[:, None], P, axis=1)
     links = np.zeros((P, K, LK_N))  # links[j, l]: link l of path j (semantics.LK_*)
-    with np.errstate(over="ignore"):  # uint64 arithmetic wraps by design
-        # link l draws from its own stream (rng.link_stream) and its own initial counter (l)
-        keys = [[int(k) for k in rng.key(cfg.seed, paths, rng.link_stream(l))] for l in range(K)]
-        key_noise = rng.key(cfg.seed, paths, rng.STREAM_NOISE)  # the disturbance's stream
+    # link l draws from its own stream (rng.link_stream) and its own initial counter (l)
+    keys = [[int(k) for k in rng.key(cfg.seed, paths, rng.link_stream(l))] for l in range(K)]
+    key_noise = rng.key(cfg.seed, paths, rng.STREAM_NOISE)  # the disturbance's stream
     key_ch = [[keys[l][j] for l in range(K)] for j in range(P)]
     u_init = np.stack([rng.uniform(cfg.seed, paths, rng.STREAM_INIT, l) for l in range(K)], axis=1)
     for j in range(P):
@@ -106,13 +112,12 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
 
     def transmit(rows, t, link):
         """Transmit on link ``link[j]`` (an array over rows, or one link) of each path ``j`` in ``rows``."""
-        with np.errstate(over="ignore"):  # the counter-based draws wrap mod 2**64 by design
-            for j in rows:
-                l = int(link[j] if np.ndim(link) else link)
-                R, U_k, sat = F.transmission(cfg, inp, l, float(t[j] if np.ndim(t) else t), X[:, j], XH[:, j],
-                                             links[j], key_ch[j], acc, j, y, u, Xp, law)
-                if j in log:
-                    log[j].append((float(links[j, l, LK_TLAST]), int(R), float(U_k), bool(sat), l))
+        for j in rows:
+            l = int(link[j] if np.ndim(link) else link)
+            R, U_k, sat = F.transmission(cfg, inp, l, float(t[j] if np.ndim(t) else t), X[:, j], XH[:, j],
+                                         links[j], key_ch[j], acc, j, y, u, Xp, law)
+            if j in log:
+                log[j].append((float(links[j, l, LK_TLAST]), int(R), float(U_k), bool(sat), l))
 
     def snapshot(i, t, failing=None):
         """Row ``i`` of the sample paths' trajectories: ``x``, ``x̂`` and each link's ``U(t)`` (all sample paths at once)."""
@@ -135,8 +140,7 @@ def run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
         t0, t1 = i * dt, (i + 1) * dt
         W = np.zeros((cfg.n_dist, P))
         if cfg.M != 0.0 and cfg.n_dist:
-            with np.errstate(over="ignore"):  # the counter-based draws wrap mod 2**64 by design
-                W = np.stack([F.disturbance(key_noise, i, c, cfg.M, cfg.n_dist) for c in range(cfg.n_dist)])
+            W = np.stack([F.disturbance(key_noise, i, c, cfg.M, cfg.n_dist) for c in range(cfg.n_dist)])
         tau = np.full(P, t0)
         # integrate to the grid point, stopping exactly at scheduled transmissions
         while True:

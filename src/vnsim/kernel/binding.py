@@ -21,8 +21,9 @@ An engine takes those functions *as written* and binds them:
   for a power with a non-integer or large exponent (the operator ``**`` is not bound);
   ``2.0 ** -k`` (an exact power of two) is fine. ``hypot`` must not be used in block math:
   ``sqrt(x*x + y*y)`` is the same everywhere.
-* :data:`LIBM` is the reference engine's namespace (NumPy, a ``where`` that keeps scalars
-  scalar, :data:`ELEMENTARY`); :data:`SCALAR` the compiled engine's (a ``where`` that is one
+* :data:`LIBM` is the reference namespace (NumPy, a ``where`` that keeps scalars
+  scalar, :data:`ELEMENTARY`), :data:`LIBM_UNGUARDED` the same for callers that ignore
+  floating-point flags themselves (the reference engine); :data:`SCALAR` the compiled engine's (a ``where`` that is one
   ``select`` instruction on scalars, :data:`ELEMENTARY` compiled by numba, set by
   :func:`install_numba_overloads`).
 """
@@ -58,11 +59,27 @@ def _namespace(name: str, **replace) -> types.ModuleType:
     return m
 
 
+_ARRAY = np.ndarray
+
+
 def _where_python(condition, x, y):
     """``np.where`` that keeps scalars scalar (one path in Python: no 0-d arrays to carry around)."""
-    if np.ndim(condition) == 0 and np.ndim(x) == 0 and np.ndim(y) == 0:
-        return x if condition else y
-    return np.where(condition, x, y)
+    # the type tests instead of np.ndim (3 calls of ~1 µs at each of the reference engine's ~20 a step)
+    if ((type(condition) is _ARRAY and condition.ndim) or (type(x) is _ARRAY and x.ndim)
+            or (type(y) is _ARRAY and y.ndim)):
+        return np.where(condition, x, y)
+    return x if condition else y
+
+
+_REAL_SCALARS = (float, int, np.float64)
+
+
+def _clip_python(a, a_min, a_max):
+    """``np.clip`` with a fast path for one path's scalars (NumPy's on a float takes ~9 µs): the rule of
+    the compiled engine's overload (:func:`install_numba_overloads`), NaN kept, a ``float64`` back."""
+    if type(a) in _REAL_SCALARS and type(a_min) in _REAL_SCALARS and type(a_max) in _REAL_SCALARS:
+        return np.float64(a_min if a < a_min else a_max if a > a_max else a)
+    return np.clip(a, a_min, a_max)
 
 
 class _Vectorized:
@@ -75,9 +92,9 @@ class _Vectorized:
     are the function's business, not warnings.
     """
 
-    def __init__(self, name: str, fn):
+    def __init__(self, name: str, fn, namespace: str, guarded: bool = True):
         self.__name__ = name
-        self._fn, self._ufunc = fn, None
+        self._fn, self._ufunc, self._namespace, self._guarded = fn, None, namespace, guarded
 
     def _compile(self):
         from numba import njit, vectorize
@@ -86,24 +103,43 @@ class _Vectorized:
         base = _namespace("numpy_scalar_base", where=_where_scalar)
         copy = bind(self._fn, base, {}, jit=njit(error_model="numpy"), top=lambda f: f)
         sig = "float64(" + ", ".join(["float64"] * self._fn.__code__.co_argcount) + ")"
-        self._ufunc = vectorize([sig], cache=True)(copy)
+        dufunc = vectorize([sig], cache=True)(copy)
+        # numba's DUFunc wraps the NumPy ufunc in a Python __call__ (~3 µs); the ufunc itself is the same loop
+        self._ufunc = getattr(dufunc, "ufunc", dufunc)
+        if not self._guarded:  # from now on the namespace holds the ufunc itself: no Python call in between
+            setattr(_NAMESPACES[self._namespace], self.__name__, self._ufunc)
         return self._ufunc
 
     def __call__(self, *args):
         uf = self._ufunc or self._compile()
+        if not self._guarded:
+            return uf(*args)
         with np.errstate(all="ignore"):
             return uf(*args)
 
 
-def _sincos_vectorized(x):
-    """:func:`vnsim.kernel.trig.sincos` in the reference engine: its two halves, each vectorized
-    (``sin``/``cos`` are ``sincos`` with one output kept: the same bits)."""
-    return LIBM.sin(x), LIBM.cos(x)
+def _libm(name: str, guarded: bool) -> types.ModuleType:
+    """A reference namespace: NumPy, :func:`_where_python`, :func:`_clip_python` and :data:`ELEMENTARY` vectorized."""
+    ns = _namespace(name, where=_where_python, clip=_clip_python,
+                    **{k: _Vectorized(k, f, name, guarded) for k, f in ELEMENTARY.items()})
+    _NAMESPACES[name] = ns
+
+    def sincos(x):
+        """:func:`vnsim.kernel.trig.sincos` in the reference engine: its two halves, each vectorized
+        (``sin``/``cos`` are ``sincos`` with one output kept: the same bits)."""
+        return ns.sin(x), ns.cos(x)
+
+    #: kernel functions block math calls by bare name, and what the reference engine calls instead
+    ns._substitutes = {id(trig.sincos): sincos}
+    return ns
 
 
-LIBM = _namespace("numpy_libm", where=_where_python, **{k: _Vectorized(k, f) for k, f in ELEMENTARY.items()})
-#: kernel functions block math calls by bare name, and what the reference engine calls instead
-LIBM._substitutes = {id(trig.sincos): _sincos_vectorized}
+_NAMESPACES: dict = {}
+LIBM = _libm("numpy_libm", guarded=True)
+#: :data:`LIBM` for callers that hold ``np.errstate(all="ignore")`` themselves (the reference engine):
+#: its elementary functions are the compiled NumPy ufuncs, called with no Python in between (the
+#: floating-point flags they raise on discarded lanes would otherwise be warnings)
+LIBM_UNGUARDED = _libm("numpy_libm_unguarded", guarded=False)
 
 
 def _where_scalar(condition, x, y):
