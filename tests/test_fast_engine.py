@@ -194,12 +194,18 @@ _GROUPS = {(f, i): kernel_group(_SCNS[f], _SCNS[f].triggers[min(i, len(_SCNS[f].
 QUICK_FILES = ("paper/states", "paper/deep-fade", "paper/alphad-00", "paper/alphad-50")
 SHORT_CASES = [c if f"{c[0].parent.name}/{c[0].stem}" in QUICK_FILES
                else pytest.param(*c, marks=[pytest.mark.slow] + _GROUPS[c]) for c in CASES]
-# over the whole horizon: one file of each kind of study (the paper's states and deep fade, a platoon,
-# the learned rule); the other bundled files (the α_d sweep's among them) hold the same block classes with
-# other constants, and run (every trigger) as the 1.5 s cases above. Every model's full horizon with every
-# trigger kind is test_every_model_full_horizon. (The full-horizon reference runs were most of the
-# suite's time: ~10 s of reference CPU per α–L case.)
-FULL_FILES = ("paper/states", "paper/deep-fade", "platoon/brake", "learned/states")
+# over the whole horizon: one file of each kind of study (the paper's states, a platoon, the learned rule);
+# the other bundled files (the α_d sweep's among them) hold the same block classes with other constants,
+# and run (every trigger) as the 1.5 s cases above. paper/deep-fade is paper/states with every packet lost
+# in [3.0, 3.6) s: test_every_model_full_horizon runs α–L with that fade (and a disturbance) over the same
+# 10 s with every trigger kind. (The full-horizon reference runs were most of the suite's time: ~7 s of
+# reference CPU per α–L case.)
+FULL_FILES = ("paper/states", "platoon/brake", "learned/states")
+#: the step of test_every_model_full_horizon (or the model's own, where coarser)
+FULL_HORIZON_DT = 0.002
+#: platoon/brake over 10 s of its 20: the braking manoeuvre (5.0 to 7.96 s) and 2 s of settling after it
+#: (the rest is the platoon at constant speed, half the reference CPU of the file's cases)
+FULL_HORIZON_S = {"platoon/brake": 10.0}
 FULL_CASES = [pytest.param(*c, marks=_GROUPS[c]) for c in CASES
               if f"{c[0].parent.name}/{c[0].stem}" in FULL_FILES]
 
@@ -223,12 +229,13 @@ def test_bundled_scenario(path, index):
 @pytest.mark.parametrize("path,index", FULL_CASES, ids=[f"{p.values[0].parent.name}/{p.values[0].stem}-{p.values[1]}"
                                                          for p in FULL_CASES])
 def test_bundled_scenario_full_horizon(path, index):
-    """The bundled files of :data:`FULL_FILES`, every trigger, over the whole horizon (the paper's 10 s),
-    2 paths: bitwise equal."""
+    """The bundled files of :data:`FULL_FILES`, every trigger, over the whole horizon (the paper's 10 s;
+    :data:`FULL_HORIZON_S` where shorter), 2 paths: bitwise equal."""
     scn = _load(path)
     if index >= len(scn.triggers):
         pytest.skip("scenario has fewer triggers")
-    compare(dataclasses.replace(scn, runs=2, sample_paths=1), scn.triggers[index])
+    horizon = FULL_HORIZON_S.get(f"{path.parent.name}/{path.stem}", scn.horizon)
+    compare(dataclasses.replace(scn, runs=2, sample_paths=1, horizon=horizon), scn.triggers[index])
 
 
 def test_uniform_keyed_compiled_is_uniform():
@@ -249,13 +256,17 @@ def test_uniform_keyed_compiled_is_uniform():
     for trig in TRIGGERS for t in MODELS])
 def test_every_model_full_horizon(tag, trigger):
     """Every registered model (:data:`helpers.MODELS`: a new one is in here with no edit), every trigger
-    kind, 10 s (the paper's horizon) at the model's step (:data:`helpers.STEPS`), disturbance on where
-    the model has one: bitwise equal. The policy trigger (a kernel variant of its own for each model,
-    1–10 min cold for the unicycles and platoons on 2 cores) runs on α–L and the linear model here."""
+    kind, 10 s (the paper's horizon) at a 2 ms step or the model's coarser one (:data:`helpers.STEPS`: the
+    platoon's 5 ms), disturbance on where the model has one: bitwise equal. (2 ms: half the reference
+    engine's steps; the models' paths stay healthy there, with no failure and transmission counts like
+    those at 1 ms; the paper's 1 ms is test_bundled_scenario_full_horizon's paper/states, for α–L.) The
+    policy trigger (a kernel variant of its own for each model, 1–10 min cold for the unicycles and
+    platoons on 2 cores) runs on α–L and the linear model here."""
     if getattr(trigger, "kind", "") == "policy" and tag not in ("alpha-L", "linear"):
         pytest.skip("policy: its kernel variant is compiled per model; α–L and linear cover it here")
     scn = make_scenario(model(tag, disturbance=0.05), GilbertElliott(fades=((3.0, 0.6),)), TRIGGERS,
-                        horizon=10.0, dt=STEPS.get(MODELS[tag], DT), runs=3, sample_paths=2, seed=21)
+                        horizon=10.0, dt=max(STEPS.get(MODELS[tag], DT), FULL_HORIZON_DT), runs=3, sample_paths=2,
+                        seed=21)
     compare(scn, trigger)
 
 
