@@ -21,6 +21,7 @@ import numpy as np
 from vnsim.dynamics.alpha_l import (P_ALPHAD, P_D, P_KALPHA, P_KL, P_KV, P_KW, P_LD, AlphaLFormation,
                                      alpha_l_predictor)
 from vnsim.dynamics.base import ModelMath
+from vnsim.kernel.trig import sincos
 
 
 def wrap_angle(a):
@@ -48,16 +49,28 @@ def follower_control(L, phi, alpha_hat, v1, w1_hat, Ld, alphad, K_L, K_alpha, d)
     -------
     (v2, ω2) : follower speed (m/s) and turn rate (rad/s).
     """
-    q1 = K_L * (Ld - L) - np.cos(alpha_hat) * v1
-    q2 = K_alpha * (alphad - alpha_hat) + np.sin(alpha_hat) / L * v1 - w1_hat
-    v2 = -np.cos(phi) * q1 - L * np.sin(phi) * q2
-    w2 = -np.sin(phi) / d * q1 + L / d * np.cos(phi) * q2
+    return follower_law(L, np.sin(phi), np.cos(phi), alpha_hat, np.sin(alpha_hat), np.cos(alpha_hat), v1, w1_hat,
+                        Ld, alphad, K_L, K_alpha, d)
+
+
+def follower_law(L, s_phi, c_phi, alpha_hat, s_ah, c_ah, v1, w1_hat, Ld, alphad, K_L, K_alpha, d):
+    """:func:`follower_control` from the sines and cosines of ``φ`` and ``α̂``.
+
+    The model's right-hand side takes them from one :func:`~vnsim.kernel.trig.sincos` per angle
+    (the same bits as ``sin`` and ``cos``; the compiled engine inlines each call, and inlining
+    a sine and a cosine of each angle at each use made the kernel take twice as long to compile).
+    """
+    q1 = K_L * (Ld - L) - c_ah * v1
+    q2 = K_alpha * (alphad - alpha_hat) + s_ah / L * v1 - w1_hat
+    v2 = -c_phi * q1 - L * s_phi * q2
+    w2 = -s_phi / d * q1 + L / d * c_phi * q2
     return v2, w2
 
 
 def unicycle(v, w, th):
     """Unicycle kinematics eq:km: ``(ṗx, ṗy, θ̇)``."""
-    return v * np.cos(th), v * np.sin(th), w
+    s, c = sincos(th)
+    return v * c, v * s, w
 
 
 def _pose(x, p):
@@ -70,7 +83,10 @@ def unicycles_rhs(x, xh, w, p, out):
     ah = xh[0]
     v1 = p[P_KV] * L + w[0]
     w1 = p[P_KW] * alpha + w[1]
-    v2, w2 = follower_control(L, phi, ah, v1, p[P_KW] * ah, p[P_LD], p[P_ALPHAD], p[P_KL], p[P_KALPHA], p[P_D])
+    s_phi, c_phi = sincos(phi)
+    s_ah, c_ah = sincos(ah)
+    v2, w2 = follower_law(L, s_phi, c_phi, ah, s_ah, c_ah, v1, p[P_KW] * ah, p[P_LD], p[P_ALPHAD], p[P_KL],
+                          p[P_KALPHA], p[P_D])
     out[0], out[1], out[2] = unicycle(v1, w1, x[2])
     out[3], out[4], out[5] = unicycle(v2, w2, x[5])
 
