@@ -46,9 +46,10 @@ QUICK_SUBSETS = {
 
 #: A test measured at or over this many seconds on this machine class (2 cores, warm numba cache;
 #: ``tests/durations.json``, refreshed by ``tests/tiers.py`` from a profile) is in the slow tier: the
-#: reference engine takes ~0.5 ms a step, so a test that runs it over a few thousand steps costs
-#: seconds, and the quick tier is meant to answer within about a minute.
-QUICK_BUDGET_S = 0.8
+#: reference engine takes ~0.4 ms a step, so a test that runs it over a few thousand steps costs
+#: seconds, and the quick tier is meant to answer within about a minute (0.6 s: ~45 s on 2 cores, a
+#: margin under the minute for this machine class's noise; at 0.8 s it was 56 s).
+QUICK_BUDGET_S = 0.6
 _DURATIONS_FILE = os.path.join(os.path.dirname(__file__), "durations.json")
 #: ``VNSIM_TIERS_MEASURE=1``: ignore the file (the run that measures every quick candidate, tests/tiers.py)
 DURATIONS = {}
