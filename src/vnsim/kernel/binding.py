@@ -92,9 +92,10 @@ class _Vectorized:
     are the function's business, not warnings.
     """
 
-    def __init__(self, name: str, fn, namespace: str, guarded: bool = True):
+    def __init__(self, name: str, fn, guarded: bool = True):
         self.__name__ = name
-        self._fn, self._ufunc, self._namespace, self._guarded = fn, None, namespace, guarded
+        self._fn, self._ufunc, self._guarded = fn, None, guarded
+        self.home = None  # the namespace that holds it (set by _libm)
 
     def _compile(self):
         from numba import njit, vectorize
@@ -107,7 +108,7 @@ class _Vectorized:
         # numba's DUFunc wraps the NumPy ufunc in a Python __call__ (~3 µs); the ufunc itself is the same loop
         self._ufunc = getattr(dufunc, "ufunc", dufunc)
         if not self._guarded:  # from now on the namespace holds the ufunc itself: no Python call in between
-            setattr(_NAMESPACES[self._namespace], self.__name__, self._ufunc)
+            setattr(self.home, self.__name__, self._ufunc)
         return self._ufunc
 
     def __call__(self, *args):
@@ -120,9 +121,10 @@ class _Vectorized:
 
 def _libm(name: str, guarded: bool) -> types.ModuleType:
     """A reference namespace: NumPy, :func:`_where_python`, :func:`_clip_python` and :data:`ELEMENTARY` vectorized."""
-    ns = _namespace(name, where=_where_python, clip=_clip_python,
-                    **{k: _Vectorized(k, f, name, guarded) for k, f in ELEMENTARY.items()})
-    _NAMESPACES[name] = ns
+    vectorized = {k: _Vectorized(k, f, guarded) for k, f in ELEMENTARY.items()}
+    ns = _namespace(name, where=_where_python, clip=_clip_python, **vectorized)
+    for v in vectorized.values():
+        v.home = ns
 
     def sincos(x):
         """:func:`vnsim.kernel.trig.sincos` in the reference engine: its two halves, each vectorized
@@ -134,7 +136,6 @@ def _libm(name: str, guarded: bool) -> types.ModuleType:
     return ns
 
 
-_NAMESPACES: dict = {}
 LIBM = _libm("numpy_libm", guarded=True)
 #: :data:`LIBM` for callers that hold ``np.errstate(all="ignore")`` themselves (the reference engine):
 #: its elementary functions are the compiled NumPy ufuncs, called with no Python in between (the
