@@ -190,7 +190,8 @@ def kernel_group_name(scn: Scenario, trigger=None) -> str | None:
     from vnsim.engine import fast
 
     trigger = scn.triggers[0] if trigger is None else trigger
-    extra = "".join(f"-{c.__name__}" for c in fast.trigger_classes(trigger)[3:])
+    shipped = fast.trigger_classes(Periodic("P", 0.05))  # the kernel's own trigger kinds
+    extra = "".join(f"-{c.__name__}" for c in fast.trigger_classes(trigger) if c not in shipped)
     if type(scn.model) is AlphaL and type(scn.channel) is GilbertElliott and not extra:
         return None
     sizes = "-".join(str(v) for v in fast.lane_roles(scn, trigger).values())
