@@ -39,6 +39,9 @@ import numpy as np
 from vnsim.kernel.roles import channel_init, channel_packets, channel_law
 
 HALF_PI = float(np.pi / 2)
+#: the most packets ``R̄`` a transmission carries: compiled channel math may keep work arrays of this
+#: length on the stack (:func:`vnsim.channel.gilbert_elliott.count_law`), so a channel refuses more
+MAX_PACKETS = 30
 
 
 def in_antenna_range(alpha):
@@ -102,12 +105,17 @@ def deliver(t, L, alpha, L_prev, alpha_prev, gap, g, u, cp, fades, X):
 
 def prefix_law(p_first, p_next, packets, out):
     """Law of the prefix length when packet 1 arrives w.p. ``p_first`` and each next one,
-    given its predecessor arrived, w.p. ``p_next``: ``P(R ≥ j) = p_first p_next^{j−1}``."""
+    given its predecessor arrived, w.p. ``p_next``: ``P(R ≥ j) = p_first p_next^{j−1}``.
+
+    ``p_next^{j−1}`` is a running product (``j − 1 <= R̄ − 1`` roundings, each ``<= 2^{-53}`` relative), not
+    a ``power`` per packet: the law is computed at every self-triggered transmission (its ``G``)."""
     prev = 1.0
+    pw = 1.0
     for j in range(1, packets + 1):
-        ge = p_first * np.power(p_next, float(j - 1))
+        ge = p_first * pw
         out[j - 1] = prev - ge
         prev = ge
+        pw = pw * p_next
     out[packets] = prev
 
 
@@ -156,6 +164,10 @@ class Channel(abc.ABC):
     directional: ClassVar[bool] = True
 
     math: ClassVar[ChannelMath]
+
+    def __post_init__(self):
+        if not 1 <= int(self.packets) <= MAX_PACKETS:
+            raise ValueError(f"packets must be between 1 and {MAX_PACKETS}, got {self.packets}")
 
     def _extra_params(self) -> tuple:
         """The subclass's constants, stored from ``C_EXTRA`` on."""

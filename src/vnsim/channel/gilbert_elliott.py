@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vnsim.channel.base import (C_COUNT, C_POWER, C_SLOT, Channel, ChannelMath, in_antenna_range, nothing_law,
+from vnsim.kernel.lanes import stack_empty
+from vnsim.channel.base import (MAX_PACKETS, C_COUNT, C_POWER, C_SLOT, Channel, ChannelMath, in_antenna_range, nothing_law,
                                 prefix_law)
 
 
@@ -62,29 +63,33 @@ def n_step_good(good, p12, p21, n):
     return np.where(good, pi + (1.0 - pi) * lam_n, pi * (1.0 - lam_n))
 
 
+#: counts 0..R̄ of :func:`count_law`'s work array, at most (a compile-time length)
+_COUNTS = MAX_PACKETS + 1
+
+
 def count_law(pi_g, p12, p21, packets, out):
     """Law of ``Σ X_j`` over ``R̄`` chain steps from the stationary law (forward recursion).
 
     ``good[c]`` (``bad[c]``) is the probability of being good (bad) having received
-    ``c`` packets so far; the first step from stationarity stays stationary.
+    ``c`` packets so far; the first step from stationarity stays stationary. ``good`` lives in
+    ``out``; each step updates both in place from the top count down (count ``c`` reads only
+    ``c`` and ``c − 1``), so no array is allocated (``bad`` is a stack array in compiled code).
     """
-    good = np.zeros(packets + 1)
-    bad = np.zeros(packets + 1)
-    good[1] = pi_g * (1.0 - p12) + (1.0 - pi_g) * p21
-    bad[0] = pi_g * p12 + (1.0 - pi_g) * (1.0 - p21)
-    g_new = np.zeros(packets + 1)
-    b_new = np.zeros(packets + 1)
-    for _ in range(packets - 1):
-        g_new[0] = 0.0
-        for c in range(1, packets + 1):
-            g_new[c] = good[c - 1] * (1.0 - p12) + bad[c - 1] * p21
-        for c in range(packets + 1):
-            b_new[c] = good[c] * p12 + bad[c] * (1.0 - p21)
-        for c in range(packets + 1):
-            good[c] = g_new[c]
-            bad[c] = b_new[c]
+    bad = stack_empty(_COUNTS)
     for c in range(packets + 1):
-        out[c] = good[c] + bad[c]
+        out[c] = 0.0
+        bad[c] = 0.0
+    out[1] = pi_g * (1.0 - p12) + (1.0 - pi_g) * p21
+    bad[0] = pi_g * p12 + (1.0 - pi_g) * (1.0 - p21)
+    for _ in range(packets - 1):
+        for c in range(packets, 0, -1):
+            b = out[c] * p12 + bad[c] * (1.0 - p21)
+            out[c] = out[c - 1] * (1.0 - p12) + bad[c - 1] * p21
+            bad[c] = b
+        bad[0] = out[0] * p12 + bad[0] * (1.0 - p21)
+        out[0] = 0.0
+    for c in range(packets + 1):
+        out[c] = out[c] + bad[c]
 
 
 def ge_init(L, alpha, u, cp):

@@ -14,6 +14,7 @@ from pydantic import BaseModel, Field, model_validator
 
 from vnsim import registry
 from vnsim.channel import GilbertElliott, Ideal, IIDOutage
+from vnsim.channel.base import MAX_PACKETS
 from vnsim.config.errors import ConfigError
 from vnsim.config.primitives import Finite, NonNeg, Pos, Strict
 from vnsim.dynamics import AlphaL, Linear, TwoUnicycles
@@ -145,7 +146,7 @@ class ChannelKeys(Strict):
     the package's or a plugin's, subclasses it and passes :meth:`channel_kwargs` to its block."""
 
     power: Pos = 8.0
-    packets: Annotated[int, Field(ge=1, le=30)] = 4
+    packets: Annotated[int, Field(ge=1, le=MAX_PACKETS)] = 4
     received: Literal["prefix", "count"] = "prefix"
     slot: Union[Pos, Literal["none"]] = 0.001
     deep_fade: list[DeepFade] = []

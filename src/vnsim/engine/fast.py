@@ -74,7 +74,7 @@ from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream,
 from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, disturbance, grid_check, link_fires,
                                     link_transmission, rk4_step, start_link_l, track)
 from vnsim.kernel import lanes
-from vnsim.kernel.lanes import lane_loop, runtime_free, select, stack_empty
+from vnsim.kernel.lanes import lane_loop, needs_runtime, runtime_free, select, stack_empty
 from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, book_norm_at, stability_setup, weighted_norm
 from vnsim.codec.quantizer import grow
 from vnsim.scenario import Scenario
@@ -444,6 +444,7 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
             ntx[srows[j]] = wk.nlog[ln]
 
 
+@needs_runtime
 def _lane_work(cfg, W):
     """A :class:`LaneWork` for ``W`` lanes (allocated once per block of paths)."""
     n, m, o, K, R1 = cfg.n_state, cfg.n_tx, cfg.n_out, cfg.n_links, cfg.packets + 1
@@ -642,8 +643,25 @@ def supports(scn: Scenario, trigger) -> bool:
 
 #: paths per group of lanes (run in lockstep); results do not depend on it
 LANES = 16
-#: doubles per SIMD register the lane loops are vectorised for (AVX2: 4); a partial step runs this many lanes
-VECTOR = 4
+
+
+def simd_doubles() -> int:
+    """Doubles per SIMD register that LLVM vectorises the lane loops for on this CPU: 8 with AVX-512
+    (LLVM uses zmm registers for the Zen 4/5 and the server Intel targets here), else 4 (AVX2; on
+    narrower SIMD a window of 4 is two passes). A partial step runs a window of this many lanes:
+    a narrower window than the vector loop's runs numba's scalar remainder loop instead, several
+    times slower (a transmission on an AVX-512 machine cost 1.2 µs with a window of 4, 0.75 µs with
+    8). Results never depend on it; the compiled kernel holds the value (numba's cache is per CPU)."""
+    if numba.config.CPU_NAME:  # an explicit target (e.g. NUMBA_CPU_NAME=generic): no wider than AVX2
+        return 4
+    from llvmlite import binding as llvm
+
+    return 8 if llvm.get_host_cpu_features().get("avx512f") else 4
+
+
+#: doubles per SIMD register the lane loops are vectorised for (:func:`simd_doubles`); a partial step
+#: runs this many lanes
+VECTOR = simd_doubles()
 
 
 def _run(scn, trigger, cfg, inp, paths, cap, n_blocks, lanes=None):

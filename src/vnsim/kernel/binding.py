@@ -382,7 +382,7 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
         compile_ = lane_jit
     elif _inline or (inline_jit is not None and getattr(fn, "_kernel_inline", False)):
         compile_ = inline_jit
-    elif runtime_free_jit is not None and getattr(fn, "_runtime_free", False):
+    elif runtime_free_jit is not None and _runtime_free(fn):
         compile_ = runtime_free_jit
     else:
         compile_ = jit
@@ -391,6 +391,15 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
     if shared:
         _SHARED[skey] = (fn, result)
     return result
+
+
+def _runtime_free(fn) -> bool:
+    """Whether :func:`bind` compiles ``fn`` without numba's runtime (given a ``runtime_free_jit``): functions
+    marked :func:`~vnsim.kernel.lanes.runtime_free`, and every function of the package not marked
+    :func:`~vnsim.kernel.lanes.needs_runtime` (a block from outside the package may allocate: it keeps the runtime)."""
+    if getattr(fn, "_runtime_free", False):
+        return True
+    return fn.__module__.startswith("vnsim.") and not getattr(fn, "_needs_runtime", False)
 
 
 def dispatch(name: str, functions, params: tuple, selector: str = "tp"):

@@ -57,6 +57,17 @@ def runtime_free(fn):
     return fn
 
 
+def needs_runtime(fn):
+    """Mark ``fn`` to be compiled *with* numba's runtime in the compiled engine: it allocates arrays.
+
+    Every other function of the package that a kernel calls is compiled without the runtime
+    (:func:`vnsim.kernel.binding.bind`): a function compiled with it counts references to each array
+    it is passed (atomic operations at every call), which at every grid step and transmission cost
+    more than the arithmetic. Block math from outside the package keeps the runtime (it may allocate)."""
+    fn._needs_runtime = True
+    return fn
+
+
 def stack_empty(n):
     """An uninitialised float64 array of ``n`` elements (on the stack in compiled code)."""
     return np.empty(n)
