@@ -227,18 +227,45 @@ def write_json(path: Path, doc: dict):
     atomic_write(path, lambda p: p.write_text(json.dumps(_clean(doc), indent=2) + "\n"))
 
 
+def arrow_array(values):
+    """``values`` (array-like) as the :class:`pyarrow.Array` that ``pyarrow.array(np.asarray(values))`` gives.
+
+    ``pyarrow.array`` imports pandas on its first call, to ask whether its argument is a pandas
+    object: 0.15–0.2 s, a sixth of a cached ``vnsim run``, for columns that are plain numpy arrays.
+    So the columns ``vnsim run`` writes (numbers, booleans, text) are wrapped from their buffers
+    here (the same array: same type, same values, no nulls; NaN stays NaN as in ``pyarrow.array``);
+    any other kind of array (dates, objects, 2-D, a foreign byte order) goes to ``pyarrow.array``.
+    """
+    import pyarrow as pa
+
+    a = np.asarray(values)
+    if a.ndim == 1 and a.dtype.isnative:
+        if a.dtype.kind in "iuf":
+            return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), len(a),
+                                         [None, pa.py_buffer(np.ascontiguousarray(a))])
+        if a.dtype.kind == "b":
+            bits = np.packbits(a, bitorder="little")  # arrow's booleans are bits, least significant first
+            return pa.Array.from_buffers(pa.bool_(), len(a), [None, pa.py_buffer(bits)])
+        if a.dtype.kind == "U":
+            data = [s.encode() for s in a.tolist()]
+            offsets = np.zeros(len(data) + 1, np.int64)
+            np.cumsum([len(b) for b in data], out=offsets[1:])
+            if offsets[-1] < 2**31:  # pyarrow.array's type: string (32-bit offsets) while they fit
+                return pa.Array.from_buffers(pa.string(), len(a), [None, pa.py_buffer(offsets.astype(np.int32)),
+                                                                   pa.py_buffer(b"".join(data))])
+    return pa.array(a)
+
+
 def _write_parquet(path: Path, columns: dict, metadata: dict | None = None, units: dict | None = None):
     """A parquet file of ``columns``; ``metadata`` (str → str) goes into the schema (the run id),
     ``units`` (column → unit) into each field's metadata as ``unit`` (``""``: no unit)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.table({k: np.asarray(v) for k, v in columns.items()})
-    if units is not None:
-        table = table.cast(pa.schema([f.with_metadata({"unit": units.get(f.name, "")}) for f in table.schema],
-                                     metadata=table.schema.metadata))
-    if metadata:
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
+    arrays = [arrow_array(v) for v in columns.values()]
+    schema = pa.schema([pa.field(k, a.type, metadata=None if units is None else {"unit": units.get(k, "")})
+                        for k, a in zip(columns, arrays)], metadata=metadata or None)
+    table = pa.Table.from_arrays(arrays, schema=schema)
     atomic_write(path, lambda p: pq.write_table(table, p))
 
 
