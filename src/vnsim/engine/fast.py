@@ -10,7 +10,7 @@ What this module decides is only how paths are looped.
 
 Lanes
 -----
-A block of paths runs in groups of ``W`` paths (:data:`LANES`) in lockstep, structure of
+A block of paths runs in groups of ``W`` paths (:func:`group_lanes`, at most :data:`LANES`) in lockstep, structure of
 arrays (:class:`LaneWork`: component ``c`` of lane ``ℓ`` is ``X[c, ℓ]``). Per grid step, in
 the order of docs/semantics.md#one-path:
 
@@ -344,7 +344,7 @@ def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, tx
         book_norm(acc.stab_at, acc.stab_sup, j, 0, weighted_norm(wk.XB[:, ln], inp.weights), cfg.stab_m)
         for l in range(K):  # every link transmits at t = 0, in link order
             _transmit(cfg, inp, wk.X, wk.XH, wk.links, wk.keys, wk.tmin, wk.nlog, wk.x1, wk.xh1, wk.y, wk.u, wk.Xp, wk.law, ln, l, 0.0, acc, j, srows[j], txlog)
-        _snapshot(cfg, traj, srows[j], 0, 0.0, wk, ln)
+        _snapshot(cfg, traj, srows[j], ln - ln, 0.0, wk, ln)  # a run-time 0: one compiled _snapshot (see lane0)
 
 
 @runtime_free
@@ -359,6 +359,9 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
     every lane; the envelope, booking and failures lane by lane; the grid test.
     """
     N, dt, T_end, K, W = cfg.n_steps, cfg.dt, cfg.horizon, cfg.n_links, wk.H.shape[0]
+    # the first lane as a run-time value: numba specialises a call on a literal argument, and a literal 0
+    # here beside the partial step's window compiled the RK4 lane loop twice (3 s of a 20 s cold compile)
+    lane0 = nl - nl
     _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, txlog, wk)
     noisy = cfg.M != 0.0 and cfg.n_dist > 0
     n_sample = 0  # rows j0.. below this may be sample paths
@@ -394,7 +397,7 @@ def _simulate_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj,
         for ln in range(W):
             wk.H[ln] = t1 - wk.tau[ln]
             wk.mask[ln] = wk.alive[ln] and t1 > wk.tau[ln]
-        lanes_rk4(wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.mask, 0, W)
+        lanes_rk4(wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.mask, lane0, W)
         # grid point i + 1
         lanes_grid(wk.X, wk.XH, inp.mp, wk.lost, wk.code, wk.detail, wk.alive, dt, cfg.lost_link_s, inp.setpoint,
                    inp.weights, wk.XBAR, wk.XB, wk.OUT, wk.NORM, wk.EI, wk.ES, wk.EM, 0, W)
@@ -641,8 +644,10 @@ def supports(scn: Scenario, trigger) -> bool:
     return all(hasattr(type(b), "math") for b in (scn.model, scn.channel, trigger))
 
 
-#: paths per group of lanes (run in lockstep); results do not depend on it
-LANES = 16
+#: paths per group of lanes (run in lockstep), at most (:func:`group_lanes`); results do not depend on it.
+#: LLVM vectorises the small lane loops (the grid point's) with an unrolled body of several vectors and
+#: runs fewer lanes in the scalar remainder loop: at 16 lanes the grid point cost 20 ns a lane, at 64 7 ns
+LANES = 64
 
 
 def simd_doubles() -> int:
@@ -664,9 +669,16 @@ def simd_doubles() -> int:
 VECTOR = simd_doubles()
 
 
+def group_lanes(P: int, threads: int) -> int:
+    """Lanes per group for ``P`` paths on ``threads`` threads: :data:`LANES`, or fewer (a multiple of
+    :data:`VECTOR`) where that would leave a thread without a group of paths."""
+    per_thread = -(-P // max(int(threads), 1))
+    return max(VECTOR, min(LANES, -(-per_thread // VECTOR) * VECTOR))
+
+
 def _run(scn, trigger, cfg, inp, paths, cap, n_blocks, lanes=None):
     P, N = len(paths), cfg.n_steps
-    W = LANES if lanes is None else int(lanes)
+    W = group_lanes(P, numba.get_num_threads()) if lanes is None else int(lanes)
     stab = stability_setup(scn)
     acc = PathAccumulators(P, cfg.n_out, cfg.packets, N + 1, cfg.n_rate, n_stab=stab.n_pts, n_links=cfg.n_links)
     arrays = AccArrays(*(getattr(acc, name) for name in AccArrays._fields))
@@ -701,7 +713,7 @@ def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None, lanes:
 
     Same signature, semantics and return value as :func:`vnsim.engine.reference.run_chunk`
     (the unit of distribution: it depends only on ``(scn, trigger, paths)``). ``n_blocks``
-    (default: 4 per numba thread) and ``lanes`` (paths in lockstep, default :data:`LANES`) only
+    (default: 4 per numba thread) and ``lanes`` (paths in lockstep, default :func:`group_lanes`) only
     decide how the chunk is split over threads and SIMD lanes.
     """
     if not supports(scn, trigger):
