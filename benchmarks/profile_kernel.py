@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
 import vnsim  # noqa: E402
-from vnsim.engine import fast, semantics  # noqa: E402
+from vnsim.engine import fast, loops, semantics  # noqa: E402
 from vnsim.kernel import binding  # noqa: E402
 from vnsim.triggers import Periodic  # noqa: E402
 
@@ -59,7 +59,7 @@ def lane_loops(scn, rounds):
         roles = fast.kernel_roles(scn, tr)
         jits = {k: v for k, v in fast.jits(False).items() if k != "top"}
         cfg, inp = semantics.config(scn, tr), fast.kernel_inputs(semantics.inputs(scn, tr), tr)
-        wk = fast._lane_work(cfg, W)
+        wk = loops._lane_work(cfg, W)
         wk.X[:] = inp.x0[:, None]
         wk.alive[:] = True
         wk.mask[:] = True
@@ -74,7 +74,7 @@ def lane_loops(scn, rounds):
         if tr.name == "ET":
             calls = {"lanes_fires": (wk.X, wk.XH, wk.XB, wk.links, cfg, inp, 0, 0.5, wk.alive, wk.fire, 0, W)}
         for name, args in calls.items():
-            lane = binding.bind(getattr(fast, name), binding.SCALAR, roles, tag="profile", **jits)
+            lane = binding.bind(getattr(loops, name), binding.SCALAR, roles, tag="profile", **jits)
             call = _caller(lane, len(args))
             x0 = wk.X.copy()
             call(1, *args)

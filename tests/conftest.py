@@ -104,13 +104,13 @@ _DEPTH = [0, 0.0]
 
 def _install_profile():
     """Count, per test, what costs time: new kernel variants and simulated path-steps (wraps the engines)."""
-    from vnsim.engine import fast, reference
+    from vnsim.engine import fast, reference, variants
 
     kernel = fast.kernel
 
     def counted_kernel(scn, trigger):
-        key = fast._variant_key(scn, trigger)
-        new = key not in fast._VARIANTS
+        key = variants._variant_key(scn, trigger)
+        new = key not in variants._VARIANTS
         k = kernel(scn, trigger)
         if new:
             _NOW["variants"].append({"variant": fast.variant_name(scn, trigger), "key": repr(key),

@@ -21,7 +21,7 @@ from helpers import assert_same, bits, make_scenario, make_trigger
 
 from vnsim.channel import GilbertElliott
 from vnsim.dynamics import AlphaL
-from vnsim.engine import fast, reference
+from vnsim.engine import fast, loops, reference
 from vnsim.kernel import binding
 
 ST, ET, PER = make_trigger("self-markov"), make_trigger("event"), make_trigger("periodic")
@@ -75,7 +75,7 @@ def test_the_lane_loops_are_vectorised(name):
     up on a loop that needs too many overlap tests): this test says which.
     """
     scn = scenario()
-    lane = _lane_loop(getattr(fast, name), scn, ST)
+    lane = _lane_loop(getattr(loops, name), scn, ST)
     W = 16
     X = np.vstack([np.full(W, 15.0), np.linspace(-0.5, 0.5, W)])
     z = lambda *s: np.zeros(s)  # noqa: E731

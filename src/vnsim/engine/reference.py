@@ -58,7 +58,7 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
 
         _BOUND[classes] = SimpleNamespace(
             rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),
-            grid_check=b(semantics.grid_check), start_link=b(semantics.start_link_l),
+            grid_check=b(semantics.grid_check), first_due=b(semantics.first_due), start_link=b(semantics.start_link_l),
             link_fires=b(semantics.link_fires), track=b(semantics.track), disturbance=b(semantics.disturbance),
             grow=b(grow), outputs=b(roles["model_outputs"]), measured=b(roles["model_measured"]),
             channel_state=b(roles["model_channel_state"]), fires=b(roles["trigger_fires"]))
@@ -144,9 +144,8 @@ def _run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
         tau = np.full(P, t0)
         # integrate to the grid point, stopping exactly at scheduled transmissions
         while True:
-            first = np.argmin(links[:, :, LK_TNEXT], axis=1)  # the earliest due link, the first among equals
-            t_next = links[np.arange(P), first, LK_TNEXT]
-            due = alive & (t_next < t1 + TIME_EPS) & (t_next < T_end - TIME_EPS)
+            first, t_next, due = F.first_due(links[:, :, LK_TNEXT].T, t1, T_end)  # over links, component-major
+            due = alive & due
             target = np.where(due, t_next, t1)
             run = np.flatnonzero(alive & (target > tau))
             if run.size:

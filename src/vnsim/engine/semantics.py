@@ -283,6 +283,25 @@ def _sequence(cfg, inp, l, t, L, a, L_tr, a_tr, y, xh, bounds, link, key_ch, acc
     return R, U_k, saturated
 
 
+def first_due(tnext, t1, horizon):
+    """The link that transmits next inside the grid step ending at ``t1`` (docs/semantics.md#one-path).
+
+    ``tnext[l]`` is link ``l``'s scheduled time, component-major over links (a float per link for one
+    path, an array over paths in NumPy). Returns ``(first, t_next, due)``: the earliest link (the first
+    among equals; a NaN time is never earlier), its time, and whether it is due inside the step (by
+    ``t1``, to :data:`TIME_EPS`) and before the horizon (no transmission at the final instant). Both
+    engines call this in their loop over due transmissions.
+    """
+    first = np.where(tnext[0] < np.inf, 0, 0)
+    t_next = tnext[0]
+    for l in range(1, len(tnext)):
+        earlier = tnext[l] < t_next
+        first = np.where(earlier, l, first)
+        t_next = np.where(earlier, tnext[l], t_next)
+    due = (t_next < t1 + TIME_EPS) & (t_next < horizon - TIME_EPS)
+    return first, t_next, due
+
+
 def grid_check(x, xh, mp, lost, dt, lost_link_s):
     """Failure rules at a grid point (docs/semantics.md#failure), component-major.
 
@@ -439,6 +458,6 @@ def roles(model, channel, trigger) -> dict:
 
 
 __all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "LK_N", "LK_R", "N_OBS_BASE", "R_HIST", "SimConfig", "TIME_EPS",
-           "box_half_width", "config", "disturbance", "failure_reasons", "finish", "grid_check", "inputs", "link_fires",
+           "box_half_width", "config", "disturbance", "failure_reasons", "finish", "first_due", "grid_check", "inputs", "link_fires",
            "link_transmission", "lost_at_horizon", "observation_names", "observe", "rk4_step", "roles",
            "single_link_state", "start_link", "start_link_l", "track", "transmission"]

@@ -24,7 +24,7 @@ from pathlib import Path
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 #: the package's files (folders: every ``.py`` below them) whose code the kernels compile (the engine's
 #: compiled modules only: editing the reference engine or the memory estimate recompiles nothing)
-KERNEL_SOURCES = ("kernel", "engine/__init__.py", "engine/fast.py", "engine/rng.py", "engine/semantics.py",
+KERNEL_SOURCES = ("kernel", "engine/__init__.py", "engine/loops.py", "engine/variants.py", "engine/rng.py", "engine/semantics.py",
                   "dynamics", "channel", "codec", "triggers", "metrics/booking.py")
 
 

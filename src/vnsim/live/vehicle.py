@@ -125,10 +125,10 @@ class Hooks:
 
 def engine_loop(scn, trigger):
     """The function :func:`vnsim.engine.fast.kernel` compiles (the engine's loop over paths),
-    which the vehicle compiles with its own two roles (:data:`vnsim.engine.fast.KERNEL_LOOP`)."""
-    from vnsim.engine import fast
+    which the vehicle compiles with its own two roles (:data:`vnsim.engine.loops.KERNEL_LOOP`)."""
+    from vnsim.engine import loops
 
-    return fast.KERNEL_LOOP
+    return loops.KERNEL_LOOP
 
 
 def vehicle_kernel(scn, trigger):

@@ -1,0 +1,123 @@
+"""The compiled engine's variants: which kernel a scenario runs, its roles, and its compilation.
+
+One kernel serves every trigger kind of the package (:func:`trigger_classes`: the trigger's
+``schedule`` and ``fires`` are dispatched on its kind, the first constant of its ``tp``),
+so a scenario compiles one kernel per model × channel × model sizes (cached on disk by numba
+for the package's own blocks). Blocks of paths run on ``numba.get_num_threads()`` Python
+threads (the compiled loop releases the GIL). Memory grows with the paths of one chunk, grid
+length × blocks (envelopes) and sample paths, never with paths × steps.
+
+A variant is :data:`vnsim.engine.loops.KERNEL_LOOP` bound (:func:`vnsim.kernel.binding.bind`) to the
+roles of :func:`kernel_roles` and compiled with the decorators of :func:`jits`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from vnsim.engine import loops, semantics
+from vnsim.kernel import binding, cache, lanes
+from vnsim.scenario import Scenario
+from vnsim.triggers.base import decide_of
+
+binding.install_numba_overloads()
+
+# numba's cache of the kernels is stamped with the hash of every file they compile code from
+# (vnsim.kernel.cache); installed when vnsim.kernel.binding is imported
+cache.install()
+
+_VARIANTS: dict = {}
+
+
+def lane_roles(scn: Scenario, trigger) -> dict:
+    """The compile-time sizes the lane loops read (component counts of the scenario's model)."""
+    m = scn.model
+    n_xbar = int(np.shape(m.link_xbar())[1])
+    return dict(N_STATE=int(m.n_state), N_TX=int(m.n_tx), N_DIST=int(m.n_dist), N_OUT=len(m.output_names),
+                N_XBAR=n_xbar, N_OBS=semantics.N_OBS_BASE + int(m.n_tx) + n_xbar)
+
+
+def trigger_classes(trigger) -> tuple:
+    """The trigger classes one kernel runs: the package's, and ``trigger``'s own if it is not one of them."""
+    from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+
+    shipped = (SelfTriggered, EventTriggered, Periodic)
+    return shipped if type(trigger) in shipped else shipped + (type(trigger),)
+
+
+def kernel_inputs(inp, trigger):
+    """``inp`` with the trigger's kind (its index in :func:`trigger_classes`) in front of its constants ``tp``."""
+    k = trigger_classes(trigger).index(type(trigger))
+    return inp._replace(tp=np.concatenate([[float(k)], inp.tp]))
+
+
+_DISPATCH: dict = {}
+
+
+def _trigger_roles(classes) -> dict:
+    if classes not in _DISPATCH:
+        _DISPATCH[classes] = dict(
+            trigger_schedule=binding.dispatch("trigger_schedule", [c.math.schedule for c in classes],
+                                            ("t", "L", "alpha", "tp", "cp", "law")),
+            trigger_fires=binding.dispatch("trigger_fires", [c.math.fires for c in classes], ("e", "xbar", "tp")),
+            trigger_decide=binding.dispatch("trigger_decide", [decide_of(c) for c in classes],
+                                          ("e", "xbar", "tp", "cfg", "t", "x", "mp", "l", "lk", "ob")))
+    return _DISPATCH[classes]
+
+
+def kernel_roles(scn: Scenario, trigger) -> dict:
+    """Every role the kernel binds: the blocks' (:func:`~vnsim.engine.semantics.roles`), the triggers of
+    :func:`trigger_classes` dispatched on their kind at run time, and the lane sizes."""
+    return {**semantics.roles(scn.model, scn.channel, trigger), **_trigger_roles(trigger_classes(trigger)),
+            **lane_roles(scn, trigger), "stack_empty": lanes.compiled_stack_empty()}
+
+
+def _variant_key(scn, trigger):
+    sizes = tuple(lane_roles(scn, trigger).values())
+    return (type(scn.model), type(scn.channel)) + trigger_classes(trigger) + sizes
+
+
+def kernel(scn: Scenario, trigger):
+    """The compiled kernel for the block classes of ``scn``, the trigger classes of ``trigger`` and the
+    model's sizes (built on first use; one kernel serves every shipped trigger kind)."""
+    key = _variant_key(scn, trigger)
+    if key not in _VARIANTS:
+        n_cls = 2 + len(trigger_classes(trigger))
+        classes = key[:n_cls]
+        # a block from outside the package is cached too: the hash of its sources goes into the names
+        src = cache.source_tag(classes)
+        tag = "_".join([c.__name__ for c in classes[:2]] + [str(s) for s in key[n_cls:]]
+                       + ([c.__name__ for c in classes[5:]] if n_cls > 5 else []) + ([src] if src else []))
+        on_disk = src is not None
+        _VARIANTS[key] = binding.bind(loops.KERNEL_LOOP, binding.SCALAR, kernel_roles(scn, trigger), tag=tag,
+                                      share=("fast", on_disk), **jits(on_disk))
+    return _VARIANTS[key]
+
+
+def jits(cache: bool) -> dict:
+    """The numba decorators :func:`kernel` binds with (:func:`vnsim.kernel.binding.bind`'s ``jit``, ``top``,
+    ``lane_jit``, ``inline_jit`` and ``runtime_free_jit``): lane loops without numba's runtime and with
+    ``noalias`` arrays (:mod:`vnsim.kernel.lanes`), everything they call inlined, the per-step loop
+    and the transmission without the runtime (no reference counting), the top loop without the GIL."""
+    opts = dict(cache=cache, error_model="numpy")
+    inner = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts)
+    # _nrt explicit everywhere: numba lets a callee inherit the caller's runtime setting otherwise
+    return dict(jit=njit(_nrt=True, **inner), top=njit(nogil=True, **opts),
+                lane_jit=njit(_nrt=False, _noalias=True, **inner), inline_jit=njit(inline="always", **inner),
+                runtime_free_jit=njit(_nrt=False, **inner))
+
+
+cached_on_disk = cache.cached_on_disk
+
+
+def variant_name(scn: Scenario, trigger) -> str:
+    """The kernel variant of ``scn`` and ``trigger`` in words, e.g. ``alpha-L × gilbert-elliott × (self, event, periodic)``."""
+    import vnsim.config  # noqa: F401 (registers the shipped kinds)
+    from vnsim import registry
+
+    def tag(family, cls):
+        return next((k.tag for k in registry.kinds(family) if k.block is cls), cls.__name__)
+
+    kinds = ", ".join(getattr(c, "kind", None) or tag("trigger", c) for c in trigger_classes(trigger))
+    return f"{tag('model', type(scn.model))} × {tag('channel', type(scn.channel))} × ({kinds})"
