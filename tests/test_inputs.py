@@ -152,13 +152,15 @@ def test_overflowing_run_is_written_with_failed_paths(tmp_path, new):
 
 # --- case 5: rich markup must not swallow brackets -----------------------------------------------
 def test_robots_without_mujoco_shows_the_extra(tmp_path, monkeypatch):
-    robots = pytest.importorskip("vnsim.experiments.robots.cli")
+    pytest.importorskip("vnsim.experiments.robots.cli")
+    from vnsim.experiments.robots import experiment
     from vnsim.experiments.robots.model import MissingMuJoCo
 
     def missing(*a, **k):
         raise MissingMuJoCo()
 
-    monkeypatch.setattr(robots, "run_robots", missing)
+    # the command imports the experiment when it runs (vnsim --help does not): patched where it lives
+    monkeypatch.setattr(experiment, "run_robots", missing)
     res = runner.invoke(app, ["robots", "--out", str(tmp_path / "r")])
     assert res.exit_code == 2
     assert "pip install 'vnsim[robots]'" in res.output, res.output

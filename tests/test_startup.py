@@ -19,10 +19,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: never imported by ``import vnsim`` nor by the command line's module (``vnsim --help``): the
-#: simulation, the result files, the plots, the sweeps' cluster, the robots and the gym each import
-#: theirs where they are used
-NOT_FOR_HELP = ("pandas", "scipy", "pyarrow", "xarray", "matplotlib", "dask", "distributed", "numba", "mujoco",
-                "gymnasium")
+#: library's API and configuration schemas, the simulation, the result files, the plots, the
+#: sweeps' cluster, the robots and the gym each import theirs where they are used (pydantic is not
+#: here: typer imports it to parse a command's options)
+NOT_FOR_HELP = ("vnsim.api", "vnsim.config", "numpy", "pandas", "scipy", "pyarrow", "xarray", "matplotlib", "dask",
+                "distributed", "numba", "mujoco", "gymnasium")
 #: never imported by ``vnsim run`` (simulating, writing the result set): pandas is for
 #: ``to_pandas()`` and reading, matplotlib for ``--plot``; of SciPy only ``scipy.special`` is used
 #: (the Clopper–Pearson bounds of summary.json), and numba imports scipy and ``scipy.linalg`` itself
@@ -58,19 +59,22 @@ def imported(modules: set[str], names) -> list[str]:
 def test_the_check_sees_an_import(tmp_path):
     """The child reports what its code imports (so the checks below cannot pass on an empty list)."""
     mods = modules_after(tmp_path, "import vnsim, pyarrow")
-    assert "vnsim" in mods and imported(mods, NOT_FOR_HELP) == ["pyarrow"]
+    assert "vnsim" in mods and imported(mods, NOT_FOR_HELP) == ["numpy", "pyarrow"]  # pyarrow imports numpy
 
 
 def test_import_vnsim_imports_nothing_heavy(tmp_path):
     """``import vnsim`` is instant: every public name is imported on first use (vnsim/__init__.py)."""
     mods = modules_after(tmp_path, "import vnsim")
-    assert imported(mods, ("numpy", "typer", "pydantic", "rich", *NOT_FOR_HELP)) == []
+    assert imported(mods, ("typer", "rich", "pydantic", *NOT_FOR_HELP)) == []
 
 
-def test_help_imports_nothing_heavy(tmp_path):
-    """``vnsim --help`` (which imports the whole command line) loads no simulation, result or plot stack."""
-    mods = modules_after(tmp_path, RUN_COMMAND, "--help")
-    assert "vnsim.cli" in mods and "typer" in mods
+@pytest.mark.parametrize("argv", [[], ["--help"], ["run", "--help"], ["--version"]],
+                         ids=["no-arguments", "help", "run-help", "version"])
+def test_help_imports_nothing_heavy(tmp_path, argv):
+    """``vnsim --help`` (which imports the whole command line, every command registered), a command's help
+    and ``--version`` load neither the library nor its numerical stack (a command does: vnsim.__main__)."""
+    mods = modules_after(tmp_path, RUN_COMMAND, *argv, rc=2 if not argv else 0)
+    assert "vnsim.cli" in mods and "vnsim.experiments.robots.cli" in mods and "vnsim.live.cli" in mods
     assert imported(mods, NOT_FOR_HELP) == []
 
 

@@ -1,13 +1,25 @@
 """Entry point of the ``vnsim`` command and of ``python -m vnsim``.
 
 :func:`main` imports the command line inside its ``try``: start-up (numpy,
-numba, pydantic, the CLI itself) takes about a second, and a Ctrl-C in that
+pydantic, the CLI itself) takes a good part of a second, and a Ctrl-C in that
 time must end the program with one line, not a KeyboardInterrupt traceback.
 This module imports nothing heavy itself, so the ``vnsim`` package must not
-either (its ``__init__`` runs before this module).
+either (its ``__init__`` runs before this module). The command line imports the
+library only in the commands that use it (``vnsim --help`` answers without it),
+so :func:`main` imports it here too, inside the same ``try``, unless the
+arguments only ask for help or the version: a command would otherwise import it
+under typer, which ends a Ctrl-C there with exit status 130 and no message.
 """
 
 import sys
+
+#: arguments that are answered without the library (``vnsim --help``, ``vnsim run --help``, ``--version``)
+_NO_LIBRARY = frozenset({"--help", "--version"})
+
+
+def _needs_library(args) -> bool:
+    """Whether the command line ``args`` runs a command (which imports the library), not only help or the version."""
+    return bool(args) and not _NO_LIBRARY.intersection(args)
 
 
 def main() -> int:
@@ -17,6 +29,9 @@ def main() -> int:
         import typer
 
         from vnsim.cli import app
+
+        if _needs_library(sys.argv[1:]):
+            import vnsim.api  # noqa: F401 - the library's start-up inside this try (module docstring)
 
         # typer's own copy of click's exceptions (typer >= 0.20 vendors click; older ones use it)
         usage_error = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")

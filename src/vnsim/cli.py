@@ -1,22 +1,26 @@
 """Command line: ``vnsim run | sweep | scenarios | design | reproduce | robots | learn``
-(docs/semantics.md#user-contract)."""
+(docs/semantics.md#user-contract).
+
+The library (numpy, the configuration's pydantic schemas, the engines) is imported by the
+commands that use it, not here: ``vnsim --help``, ``--version`` and a mistyped option answer
+without it (tests/test_startup.py).
+"""
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 from rich.markup import escape
 from rich.table import Table
 
-from vnsim import api
+from vnsim.limits import MAX_RUNS
 from vnsim.terminal import console, err_console, fail, warn  # noqa: F401 (err_console: used by commands)
-from vnsim.config import MAX_RUNS, ConfigError, bundled_dir, bundled_scenarios, read_config
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Self-triggered vehicular networked systems over state-dependent bursty fading channels.")
@@ -63,6 +67,8 @@ def parse_sets(items: Optional[list[str]], seed: Optional[int] = None) -> dict:
 
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
+    from vnsim import api
+    from vnsim.config import ConfigError
     from vnsim.engine import fast
 
     # one line on stderr before a kernel compiles, on a terminal or not (logs, CI, a cluster job)
@@ -79,6 +85,14 @@ def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] =
     return scn
 
 
+def _check_engine(engine: str):
+    """Exit 2 with the one line for an ``--engine`` that is not one of :data:`vnsim.api.ENGINES`."""
+    from vnsim import api
+
+    if engine not in api.ENGINES:
+        fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
+
+
 def _check_out(out: Path):
     if out.exists() and not out.is_dir():
         fail(f"--out {str(out)!r} exists and is not a directory")
@@ -89,16 +103,21 @@ def _check_out(out: Path):
         fail(f"--out {str(out)!r}: cannot write in {str(parent)!r}")
 
 
-#: The library's simulate (a module attribute, so a test can wrap it with an ``on_chunk`` hook).
-simulate = api.simulate
+def simulate(*args, **kwargs):
+    """:func:`vnsim.api.simulate`, called as this module's attribute (a test wraps it with an ``on_chunk`` hook)."""
+    from vnsim import api
+
+    return api.simulate(*args, **kwargs)
 
 
 def _fmt(v, spec=".4g"):
-    return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
 def _spacing_cell(emax) -> str:
     """``e_1 / e_last / worst (i)`` of the mean max |e_i| per follower (all of them: summary.json)."""
+    import numpy as np
+
     v = [np.nan if x is None else float(x) for x in emax]
     if not v or all(np.isnan(v)):
         return "—"
@@ -108,6 +127,8 @@ def _spacing_cell(emax) -> str:
 
 def _platoon_table(doc: dict) -> Table:
     """The console table of a platoon: its own columns (``summary.json``'s ``"platoon"`` block)."""
+    import numpy as np
+
     t = Table(title=f"{doc['scenario']}  ({doc['engine']} engine{', PARTIAL' if doc['partial'] else ''})")
     for col in ("scheme", "runs", "failed", "sat.", "tx/s per link", "T_min (s)", "<10 ms",
                 "max|e_i| (m): e_1 / last / worst (i)", "SS ratio ∞", "SS ratio L2", "min gap (m)", "collisions"):
@@ -168,13 +189,12 @@ def run(
     scheme and the count); 130 interrupted by Ctrl-C, 143 by SIGTERM (what finished is
     written, marked partial); 1 writing failed (OUT is left as it was).
     """
-    from vnsim import interrupts
+    from vnsim import api, interrupts
     from vnsim.resultdir import OutDirError, ResultDir, ResultWriteError
     from vnsim.results import RESULT_FILES
     from vnsim.results import preload as preload_writer
 
-    if engine not in api.ENGINES:
-        fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
+    _check_engine(engine)
     scn = _load(scenario, runs, parse_sets(set_, seed))
     try:
         _, used = api.choose_engine(scn, engine)
@@ -288,9 +308,9 @@ def scenarios(
                                             "--show paper/states > my.toml)."),
 ):
     """List the bundled scenarios (and, with --kinds, every kind a scenario file can name)."""
-    if show is not None:
-        from vnsim.config import bundled_names, did_you_mean
+    from vnsim.config import ConfigError, bundled_dir, bundled_names, bundled_scenarios, did_you_mean, read_config
 
+    if show is not None:
         name = show.removesuffix(".toml")
         if name not in bundled_names():
             fail(f"--show {show!r}: no bundled scenario of that name (bundled: {', '.join(bundled_names())})"
@@ -331,6 +351,8 @@ def design(
     seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
 ):
     """Design quantities of each self-triggered trigger: G, T, Ω_x and the SD-EBB check at x(0) and the set-point."""
+    import numpy as np
+
     from vnsim.theory import calibrate_c as calib
     from vnsim.theory import check_sdebb, exact_G
     from vnsim.triggers import SelfTriggered
@@ -389,8 +411,7 @@ def reproduce(
         from vnsim.experiments.reproduce import reproduce as do_reproduce
     except ImportError as exc:  # pragma: no cover - during development only
         fail(f"reproduction is not available: {exc}")
-    if engine not in api.ENGINES:
-        fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
+    _check_engine(engine)
     _check_out(out)
     do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
 
@@ -429,14 +450,14 @@ def sweep(
     """
     from vnsim import interrupts
     from vnsim import sweep as sw
+    from vnsim.config import ConfigError
     from vnsim.resultdir import OutDirError
 
     if executor not in sw.EXECUTORS:
         fail(f"--executor: unknown value {executor!r}; allowed: {', '.join(map(repr, sw.EXECUTORS))}")
     if scheduler and executor != "dask":
         fail("--scheduler: only with --executor dask")
-    if engine not in api.ENGINES:
-        fail(f"--engine: unknown value {engine!r}; allowed: {', '.join(map(repr, api.ENGINES))}")
+    _check_engine(engine)
     try:
         spec = sw.read_sweep(sweep_file, engine=engine, overrides=parse_sets(set_, seed))
     except ConfigError as exc:
@@ -491,6 +512,7 @@ def warmup(
 
     A container image or a cluster node runs it once; later runs load the kernels in about a second.
     """
+    from vnsim.config import bundled_scenarios
     from vnsim.engine import fast
 
     names = scenarios_ or [str(p) for p in bundled_scenarios()]

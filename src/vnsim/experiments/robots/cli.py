@@ -1,7 +1,9 @@
 """``vnsim robots``: the robot experiment from the command line.
 
 :func:`robots_command` is a plain typer-compatible function; the main CLI
-registers it (``app.command("robots")(robots_command)``).
+registers it (``app.command("robots")(robots_command)``). The experiment (numpy, the road, the
+robots' model) is imported when the command runs, not when the main CLI registers it (``vnsim
+--help`` imports this module).
 """
 
 from __future__ import annotations
@@ -11,9 +13,6 @@ from pathlib import Path
 import typer
 from rich.console import Console
 from rich.table import Table
-
-from vnsim.experiments.robots.experiment import TRIGGERS, run_robots
-from vnsim.experiments.robots.model import MissingMuJoCo
 
 
 def _fmt(x, spec=".2f"):
@@ -27,6 +26,9 @@ def robots_command(
     seed: int = typer.Option(0, "--seed", help="root of every random draw"),
 ) -> None:
     """Leader-follower Pioneer 3-DX robots in MuJoCo (paper's MobileSim experiment, claim C8)."""
+    from vnsim.experiments.robots.experiment import TRIGGERS, run_robots
+    from vnsim.experiments.robots.model import MissingMuJoCo
+
     err = Console(stderr=True, markup=False, highlight=False)  # plain text: "[robots]" is not a style tag
     if trigger not in TRIGGERS:
         err.print(f"error: --trigger must be one of self|event|both, got {trigger!r}")
