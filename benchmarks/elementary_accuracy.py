@@ -191,14 +191,16 @@ def _measure_chunk(job):
 ALL_FUNCTIONS = {**FUNCTIONS, **_load_trig()}
 
 
-def measure(n: int, processes: int, seed: int = 20261217, chunk: int = 50_000) -> dict:
-    """Max and mean ulp error of every function on ``n`` sampled arguments, in ``processes`` workers."""
+def measure(n: int, processes: int, seed: int = 20261217, chunk: int = 50_000, names=None) -> dict:
+    """Max and mean ulp error of every function (or of ``names``) on ``n`` sampled arguments, in ``processes``
+    workers."""
+    names = list(ALL_FUNCTIONS) if names is None else list(names)
     jobs = [(name, [seed, j, sum(map(ord, name))], min(chunk, n - start))
-            for name in ALL_FUNCTIONS for j, start in enumerate(range(0, n, chunk))]
+            for name in names for j, start in enumerate(range(0, n, chunk))]
     with Pool(processes) as pool:
         parts = pool.map(_measure_chunk, jobs)
     out = {}
-    for name in ALL_FUNCTIONS:
+    for name in names:
         mine = [p for p in parts if p[0] == name]
         worst = max(mine, key=lambda p: p[1])
         out[name] = {"n": sum(p[3] for p in mine), "max_ulp": worst[1],
@@ -219,10 +221,12 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=1_000_000, help="arguments per function")
     p.add_argument("--processes", type=int, default=2)
+    p.add_argument("--functions", default=",".join(ALL_FUNCTIONS),
+                   help="comma-separated names (default all; the trigonometric ones also have their own script)")
     p.add_argument("--out", default=os.path.join(HERE, "elementary_accuracy.json"))
     a = p.parse_args(argv)
     t0 = time.time()
-    results = measure(a.n, a.processes)
+    results = measure(a.n, a.processes, names=a.functions.split(","))
     import mpmath
     doc = {"reference": f"mpmath {mpmath.__version__} at {PREC} bits", "numpy": np.__version__,
            "seconds": round(time.time() - t0, 1), "functions": results}

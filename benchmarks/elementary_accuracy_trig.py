@@ -1,9 +1,10 @@
 """Accuracy of vnsim's own sin, cos and arctan2 (:mod:`vnsim.kernel.trig`) against mpmath.
 
-Run ``python benchmarks/elementary_accuracy_trig.py`` (10^6 arguments per function, two
-processes, a few minutes; ``--n`` for another count). Prints a markdown table of the max and
-mean error in ulps and writes ``benchmarks/elementary_accuracy_trig.json``; with ``--speed``
-it also times each function (ns per element, see :func:`speed`), ``--speed-only`` only that.
+Run ``python benchmarks/elementary_accuracy_trig.py`` (10^6 arguments per function, and
+3·10^5 hard cases near multiples of pi/2 for sin and cos, two processes, a few minutes; ``--n``
+and ``--n-hard`` for other counts). Prints a markdown table of the max and mean error in ulps
+and writes ``benchmarks/elementary_accuracy_trig.json``; with ``--speed`` it also times each
+function (ns per element, see :func:`speed`), ``--speed-only`` only that.
 
 The error of a result ``got`` for the exact value ``e`` (mpmath at :data:`MP_PREC` bits) is
 ``|got - e| / ulp(e)``, ``ulp(e) = 2**(floor(log2|e|) - 52)``, and at least the smallest
@@ -20,6 +21,7 @@ import json
 import multiprocessing
 import os
 import platform
+import re
 import sys
 import time
 from pathlib import Path
@@ -32,7 +34,8 @@ from vnsim.kernel import trig
 MP_PREC = 160
 
 #: the doubles closest to k*pi/2 for |k| <= 2**22 with the most cancellation in x - k*pi/2
-#: (73 to 75 bits; from an exhaustive search over k with 250-bit integer arithmetic)
+#: (73 to 75 bits; from an exhaustive search over k with 250-bit integer arithmetic; the domain
+#: is larger now, 2**48: :func:`sample_hard_pio2` draws hard cases from all of it)
 HARD_REDUCTION = (3397346.5699258847, 1698673.2849629424, 4269136.960500726, 5922902.749276929,
                   5140927.351075566, 2570463.675537783, 1285231.8377688916, 642615.9188844458,
                   321307.9594422229, 6012717.741650407, 5051112.358702088, 3442254.066112624,
@@ -53,6 +56,49 @@ def _split(n, weights):
     return counts + [n - sum(counts)]
 
 
+#: pi/2 * 2**_PIO2_SHIFT, rounded down: kπ/2 to about 2**-240 for every k of the domain (integer arithmetic)
+_PIO2_SHIFT = 300
+_PIO2_FIXED = None
+
+
+def _pio2_fixed() -> int:
+    global _PIO2_FIXED
+    if _PIO2_FIXED is None:
+        import mpmath
+
+        with mpmath.workprec(_PIO2_SHIFT + 64):
+            _PIO2_FIXED = int(mpmath.floor(mpmath.pi / 2 * mpmath.mpf(2) ** _PIO2_SHIFT))
+    return _PIO2_FIXED
+
+
+def nearest_to_k_pio2(k) -> tuple:
+    """``(x, bits)``: the double nearest ``k*pi/2`` for each integer ``k >= 1`` and how many bits cancel in
+    ``x - k*pi/2`` (``log2(x / |x - k pi/2|)``), by integer arithmetic on ``pi/2`` to 300 bits."""
+    P = _pio2_fixed()
+    xs, bits = np.empty(len(k)), np.empty(len(k))
+    for i, kk in enumerate(int(v) for v in k):
+        v = kk * P
+        e = v.bit_length() - 53
+        mant = (v + (1 << (e - 1))) >> e                     # round to 53 bits (a tie has probability 0)
+        xs[i] = np.ldexp(float(mant), e - _PIO2_SHIFT)
+        diff = abs((mant << e) - v)
+        bits[i] = v.bit_length() - diff.bit_length() if diff else 300.0
+    return xs, bits
+
+
+def sample_hard_pio2(rng, n, pick: int = 16):
+    """``n`` hard arguments of sin and cos: the doubles nearest ``k*pi/2``, ``k`` log-uniform over the whole
+    domain (up to ``2**48 * 2/pi``), the ``1/pick`` with the most cancellation out of ``pick * n`` candidates
+    (about 57 bits and more, where ``x - k*pi/2`` is smallest), both signs, and each one's neighbours."""
+    kmax = trig.SIN_COS_EXACT_DOMAIN / 1.5707963267948966
+    k = np.unique(np.floor(_loguniform(rng, 1.0, kmax, pick * n)))
+    x, bits = nearest_to_k_pio2(k)
+    x = x[np.argsort(-bits, kind="stable")[:max(1, n // 3)]]
+    x = np.concatenate([x, np.nextafter(x, 0.0), np.nextafter(x, np.inf)])
+    x = np.resize(x[rng.permutation(x.size)], n)
+    return (np.clip(_signs(rng, n) * x, -trig.SIN_COS_EXACT_DOMAIN, trig.SIN_COS_EXACT_DOMAIN),)
+
+
 def sample_sincos(rng, n):
     """Arguments of sin and cos: medium, small, tiny, large, near multiples of pi/2 (within the domain)."""
     dom = trig.SIN_COS_EXACT_DOMAIN
@@ -63,12 +109,16 @@ def sample_sincos(rng, n):
     c_log = c_large - c_large // 2
     large = np.concatenate([rng.uniform(-dom, dom, c_large // 2),
                             _signs(rng, c_log) * _loguniform(rng, 10.0, dom, c_log)])
-    # k*pi/2 in double is within an ulp of the nearest double: a few ulps either side cover it
-    k = np.floor(_loguniform(rng, 1.0, 2.0**22, c_near))
+    # k*pi/2 in double is within an ulp of the nearest double (k < 2**48: within 0.2 ulp): a few
+    # ulps either side cover it; half the k up to 2**22, half over the whole domain
+    k = np.floor(np.concatenate([_loguniform(rng, 1.0, 2.0**22, c_near // 2),
+                                 _loguniform(rng, 1.0, dom / 1.5707963267948966, c_near - c_near // 2)]))
     x0 = k * 1.5707963267948966
     near = _signs(rng, c_near) * (x0 + rng.integers(-3, 4, c_near) * np.spacing(x0))
-    hard = np.resize(np.array(HARD_REDUCTION), c_hard)
-    hard = _signs(rng, c_hard) * (hard + rng.integers(-1, 2, c_hard) * np.spacing(hard))
+    c_old = c_hard // 2
+    hard = np.resize(np.array(HARD_REDUCTION), c_old)
+    hard = _signs(rng, c_old) * (hard + rng.integers(-1, 2, c_old) * np.spacing(hard))
+    hard = np.concatenate([hard, sample_hard_pio2(rng, c_hard - c_old)[0]])
     x = np.concatenate([med, small, tiny, large, near, hard])
     return (np.clip(x, -dom, dom),)
 
@@ -117,6 +167,11 @@ TRIG_FUNCTIONS = {
     "cos": (trig.cos, _mp_cos, sample_sincos),
     "arctan2": (trig.arctan2, _mp_atan2, sample_arctan2),
 }
+#: the same for the hard cases near multiples of pi/2 alone (measured with ``--n-hard`` arguments each)
+HARD_FUNCTIONS = {
+    "sin, hard k·π/2": (trig.sin, _mp_sin, sample_hard_pio2),
+    "cos, hard k·π/2": (trig.cos, _mp_cos, sample_hard_pio2),
+}
 
 
 def ulp_errors(got, args, mp_fn, prec: int = MP_PREC) -> np.ndarray:
@@ -138,17 +193,20 @@ def ulp_errors(got, args, mp_fn, prec: int = MP_PREC) -> np.ndarray:
 
 def _measure_chunk(job):
     name, seed, n = job
-    fn, mp_fn, sampler = TRIG_FUNCTIONS[name]
+    fn, mp_fn, sampler = {**TRIG_FUNCTIONS, **HARD_FUNCTIONS}[name]
     args = sampler(np.random.default_rng(seed), n)
     err = ulp_errors(fn(*args), args, mp_fn)
     i = int(np.argmax(err))
     return name, n, float(err.max()), float(err.sum()), [float(a[i]) for a in args]
 
 
-def measure(n: int = 10**6, processes: int = 2, chunk: int = 50_000, seed: int = 20261217) -> dict:
-    """Max and mean ulp error of each function on ``n`` sampled arguments (``processes`` workers)."""
-    jobs = [(name, seed + 1000 * j + i, min(chunk, n - i * chunk))
-            for j, name in enumerate(TRIG_FUNCTIONS) for i in range((n + chunk - 1) // chunk)]
+def measure(n: int = 10**6, processes: int = 2, chunk: int = 50_000, seed: int = 20261217,
+            n_hard: int = 300_000) -> dict:
+    """Max and mean ulp error of each function on ``n`` sampled arguments, and of sin and cos on ``n_hard``
+    hard cases near multiples of pi/2 (:data:`HARD_FUNCTIONS`), in ``processes`` workers."""
+    counts = {**{name: n for name in TRIG_FUNCTIONS}, **{name: n_hard for name in HARD_FUNCTIONS}}
+    jobs = [(name, seed + 1000 * j + i, min(chunk, m - i * chunk))
+            for j, (name, m) in enumerate(counts.items()) for i in range((m + chunk - 1) // chunk)]
     t0 = time.time()
     with multiprocessing.get_context("spawn").Pool(processes) as pool:
         parts = pool.map(_measure_chunk, jobs)
@@ -161,8 +219,8 @@ def measure(n: int = 10**6, processes: int = 2, chunk: int = 50_000, seed: int =
             r["max_ulp"], r["worst_args"] = mx, worst
     for r in rows.values():
         r["mean_ulp"] = r.pop("sum") / r["n"]
-    dom = f"abs(x) <= 2^21 pi = {trig.SIN_COS_EXACT_DOMAIN:.6g}"
-    domains = {"sin": dom, "cos": dom, "arctan2": "all finite (y, x)"}
+    dom = f"abs(x) <= 2^48 = {trig.SIN_COS_EXACT_DOMAIN:.6g}"
+    domains = {"sin": dom, "cos": dom, "arctan2": "all finite (y, x)", **{k: dom for k in HARD_FUNCTIONS}}
     for name, r in rows.items():
         r["domain"] = domains[name]
     return {"functions": rows, "mp_prec_bits": MP_PREC, "seed": seed, "seconds": time.time() - t0,
@@ -170,8 +228,8 @@ def measure(n: int = 10**6, processes: int = 2, chunk: int = 50_000, seed: int =
 
 
 #: |x| ranges beyond the domain whose sin/cos error :func:`beyond_domain` measures
-BEYOND_RANGES = ((trig.SIN_COS_EXACT_DOMAIN, 2.0**25), (2.0**25, 2.0**30), (2.0**30, 2.0**40),
-                 (2.0**40, 2.0**50), (2.0**50, 2.0**60), (2.0**60, 1.7e308))
+BEYOND_RANGES = ((trig.SIN_COS_EXACT_DOMAIN, 2.0**50), (2.0**50, 2.0**52), (2.0**52, 2.0**60),
+                 (2.0**60, 1.7e308))
 
 
 def beyond_domain(n: int = 2000, seed: int = 3) -> list:
@@ -204,6 +262,10 @@ def _best_ns(f, args, n, repeat=30):
     return best / n * 1e9
 
 
+#: packed double arithmetic in x86 assembly: vaddpd, vmulpd, ... and the fmas (vfmadd231pd, vfnmadd213pd, ...)
+PACKED_OP = re.compile(r"\bv(?:add|sub|mul|div|fn?m(?:add|sub)\d{3})pd\b")
+
+
 def speed(n: int = 100_003, seed: int = 1) -> dict:
     """ns per element (best of 30) of each function in the forms the engines use.
 
@@ -213,8 +275,9 @@ def speed(n: int = 100_003, seed: int = 1) -> dict:
     element); ``numba_vnsim_scalar``: a numba loop calling ours bound as the engines bind it
     (``njit(error_model="numpy")``: LLVM does not inline the function, so scalar code);
     ``numba_vnsim_lanes``: the same loop with ours bound with ``inline="always"`` (numba
-    inlines it, LLVM vectorises the loop: packed AVX2 on this machine). Also the count of
-    ``vmulpd`` and ``%ymm`` in the lanes loop's assembly.
+    inlines it, LLVM vectorises the loop: packed AVX2 or AVX-512). Also, in the lanes loop's
+    assembly, the count of packed double arithmetic instructions (:data:`PACKED_OP`, the fused
+    multiply-adds included), of the packed fmas alone and of uses of 256- and 512-bit registers.
     """
     from numba import njit
 
@@ -254,7 +317,9 @@ def speed(n: int = 100_003, seed: int = 1) -> dict:
                                             args + (out,), n),
              "numba_vnsim_lanes": _best_ns(lanes, args + (out,), n)}
         asm = lanes.inspect_asm(lanes.signatures[0])
-        r["lanes_vmulpd"], r["lanes_ymm"] = asm.count("vmulpd"), asm.count("%ymm")
+        ops = PACKED_OP.findall(asm)
+        r["lanes_packed"], r["lanes_fma"] = len(ops), sum(op.startswith("vf") for op in ops)
+        r["lanes_wide_registers"] = asm.count("%ymm") + asm.count("%zmm")
         rows[name] = r
     return {"n": n, "ns_per_element": rows}
 
@@ -269,11 +334,11 @@ def table(result: dict) -> str:
                          f"| {r['mean_ulp']:.3f} |")
     if "speed" in result:
         cols = ["numpy", "numba_libm", "numpy_vnsim", "numba_vnsim_scalar", "numba_vnsim_lanes"]
-        lines += ["", "| ns / element | " + " | ".join(cols) + " | lanes vmulpd / %ymm |",
+        lines += ["", "| ns / element | " + " | ".join(cols) + " | lanes: packed ops / fmas / ymm+zmm |",
                   "|---" * (len(cols) + 2) + "|"]
         for name, r in result["speed"]["ns_per_element"].items():
             lines.append(f"| {name} | " + " | ".join(f"{r[c]:.1f}" for c in cols)
-                         + f" | {r['lanes_vmulpd']} / {r['lanes_ymm']} |")
+                         + f" | {r['lanes_packed']} / {r['lanes_fma']} / {r['lanes_wide_registers']} |")
     if "beyond_domain" in result:
         lines += ["", "| sin, cos beyond the domain: abs(x) in | max abs error sin / cos "
                   "| max ulp sin / cos | max abs value |", "|---|---|---|---|"]
@@ -287,6 +352,8 @@ def table(result: dict) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10**6, help="arguments per function (default 10^6)")
+    ap.add_argument("--n-hard", type=int, default=300_000,
+                    help="hard cases near k pi/2 for sin and cos each (default 3*10^5)")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--speed", action="store_true", help="also time each function (ns per element)")
     ap.add_argument("--speed-only", action="store_true", help="only time; keep the accuracy in --out")
@@ -295,7 +362,7 @@ def main(argv=None):
     if a.speed_only:
         result = json.loads(a.out.read_text()) if a.out.exists() else {}
     else:
-        result = measure(a.n, a.processes)
+        result = measure(a.n, a.processes, n_hard=a.n_hard)
         result["beyond_domain"] = beyond_domain()
     if a.speed or a.speed_only:
         result["speed"] = speed()

@@ -7,7 +7,8 @@ times, on 10^4 float64 arguments, the best of 15 rounds in which the variants al
 * ``for i in range(n): out[i] = f(x[i])`` compiled with ``njit(error_model="numpy")``, ``f``
   the kernel bound as the compiled engine binds it (``binding.SCALAR``), once with
   ``inline="never"`` (numba's default: LLVM decides) and once with ``inline="always"``;
-  with the number of packed AVX2 instructions in the loop's assembly;
+  with the number of packed AVX2/AVX-512 double instructions in the loop's assembly (the
+  fused multiply-adds included: ``vfmadd231pd``, ...);
 * the same loop calling the C library (``math.exp`` etc.; ``a ** b`` for power);
 * the NumPy ufunc on the array, and vnsim's function run by NumPy on the array.
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import sys
 import time
 
@@ -53,9 +55,12 @@ def _time(f, *args, reps):
     return (time.perf_counter() - t) / reps / N * 1e9
 
 
+#: packed double arithmetic and blends in x86 assembly, fmas included (vfmadd231pd, vfnmadd213pd, ...)
+_PACKED = re.compile(r"\bv(?:add|sub|mul|div|blendv|fn?m(?:add|sub)\d{3})pd\b")
+
+
 def _packed(loop):
-    asm = loop.inspect_asm(loop.signatures[0])
-    return sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd", "vblendvpd"))
+    return len(_PACKED.findall(loop.inspect_asm(loop.signatures[0])))
 
 
 def main(rounds: int = 15):

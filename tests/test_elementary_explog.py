@@ -3,6 +3,7 @@
 import importlib.util
 import math
 import os
+import re
 import warnings
 
 import numpy as np
@@ -278,17 +279,25 @@ def _host_has_avx2():
         return False
 
 
+def _compiled_has_fma():
+    from vnsim.kernel.fma import compiled_has_fma
+    return compiled_has_fma()
+
+
 @pytest.mark.skipif(not _host_has_avx2(), reason="packed-op check written for AVX2")
 @pytest.mark.parametrize("name", [n if n not in NEEDS_INLINE else pytest.param(n, marks=pytest.mark.slow)
                                   for n in NAMES])
 def test_lane_loop_vectorises(name, compiled):
-    """With the kernel inlined into the loop, LLVM emits packed AVX2 double ops."""
+    """With the kernel inlined into the loop, LLVM emits packed AVX2 (or AVX-512) double ops, fmas included."""
     _, loop = compiled[name, "always" if name in NEEDS_INLINE else "never"]
     if not loop.signatures:  # compiled on first call (another test may have made that call on another worker)
         loop(*ARGS[name], np.empty(ARGS[name][0].size))
     asm = loop.inspect_asm(loop.signatures[0])
-    packed = sum(asm.count(op) for op in ("vmulpd", "vaddpd", "vsubpd", "vdivpd"))
-    assert packed >= 8 and asm.count("%ymm") >= 50, (packed, asm.count("%ymm"))
+    ops = re.findall(r"\bv(?:add|sub|mul|div|fn?m(?:add|sub)\d{3})pd\b", asm)    # fmas included: vfmadd231pd, ...
+    fmas = sum(op.startswith(("vfmadd", "vfnmadd", "vfmsub", "vfnmsub")) for op in ops)
+    wide = asm.count("%ymm") + asm.count("%zmm")                            # AVX2 or AVX-512 registers
+    assert len(ops) >= 8 and wide >= 50, (len(ops), fmas, wide)
+    assert fmas >= 4 or not _compiled_has_fma(), (len(ops), fmas, wide)   # the kernel's fmas, packed
 
 
 # --- (5) properties --------------------------------------------------------------------------------
@@ -341,12 +350,16 @@ def _golden_arguments(name):
     return (x,)
 
 
+#: regenerated deliberately for the fma rewrite: exact product errors by fma instead of 21/32-bit heads, fma
+#: Horner steps and Cody–Waite steps round differently, so 3 (exp), 4 (expm1), 2 (log1p) and 5 (power) of the
+#: 4096 results moved by one ulp (on 10^6 arguments 55-59 % of such moves go towards the exact value, see
+#: docs/elementary.md); log's 4096 did not change
 GOLDEN = {
-    "exp": "8d8e0f674c2f30cd0ff147a21b9634d1",
-    "expm1": "cfa731cb7fd1ddfbf629803575de86af",
+    "exp": "47e9cade28b95f96492ae39ce6a680a4",
+    "expm1": "c2cecdd6055dd3594a2a45b26cb92eae",
     "log": "5b299ae5ccb847c1fd9be5fd066d4725",
-    "log1p": "a0f01b54c5c2755db9ae4f5857cf93ee",
-    "power": "1e19223915b3f97bd31747ea92fd5b57",
+    "log1p": "cd90ae77801b9c86359053f4f2669bc0",
+    "power": "cdb0d9b01d3fb421f5183065a2633af3",
 }
 
 

@@ -9,6 +9,7 @@ exponent range, the ends of atan's sub-intervals and the axes).
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import numpy as np
@@ -126,7 +127,7 @@ def test_accuracy_vs_mpmath(name):
         assert np.all(np.abs(args[0]) <= DOM)
     err = acc.ulp_errors(fn(*args), args, mp_fn)
     assert err.max() <= 1.0, (name, err.max(), [a[np.argmax(err)] for a in args])
-    assert err.max() < 0.85 and err.mean() < 0.3  # measured ~0.7 / ~0.2: a regression shows here first
+    assert err.max() < 0.8 and err.mean() < 0.3  # measured 0.74 / 0.2 on 10^6: a regression shows here first
 
 
 def test_hardest_reductions_vs_mpmath():
@@ -137,6 +138,20 @@ def test_hardest_reductions_vs_mpmath():
     s, c = trig.sincos(x)
     for got, mp_fn in ((s, acc._mp_sin), (c, acc._mp_cos)):
         assert acc.ulp_errors(got, (x,), mp_fn).max() <= 1.0
+
+
+def test_hard_cases_near_k_pio2_up_to_2_48_vs_mpmath():
+    """Doubles nearest k pi/2 for k over the whole domain (up to 2**48), those with the most cancellation: the
+    reduction's product error e2 and tail k*_PIO2_3 still leave a fraction of an ulp (measured 0.503 on 3e5)."""
+    pytest.importorskip("mpmath")
+    (x,) = acc.sample_hard_pio2(np.random.default_rng(13), 6000)
+    assert np.abs(x).max() > 2.0**40  # the large end of the domain is in the sample
+    _, bits = acc.nearest_to_k_pio2(np.array([2 ** 46 + 12345]))
+    assert 50 < bits[0] < 90
+    s, c = trig.sincos(x)
+    for got, mp_fn in ((s, acc._mp_sin), (c, acc._mp_cos)):
+        err = acc.ulp_errors(got, (x,), mp_fn)
+        assert err.max() < 0.75, (err.max(), x[np.argmax(err)])
 
 
 # ---------------------------------------------------------------- (2) 10^6 arguments against long double
@@ -224,8 +239,12 @@ def test_arctan2_nan():
     assert np.all(np.isnan(a[has_nan])) and not np.any(np.isnan(a[~has_nan]))
 
 
-GOLDEN = {  # bit patterns of a few results (here all the correctly rounded values): the same on every machine
+#: bit patterns of a few results (here all the correctly rounded values): the same on every machine. Checked
+#: again after the fma rewrite: unchanged, since both versions round these correctly; 1e14 (correctly rounded
+#: too) added for the larger domain (2**48; the old reduction was inexact there)
+GOLDEN = {
     ("sin", 1.0): 0x3FEAED548F090CEE, ("cos", 1.0): 0x3FE14A280FB5068C,
+    ("sin", 1e14): 0xBFCACDE4341A9EE7, ("cos", 1e14): 0xBFEF4A5E8CBDB66A,
     ("sin", 1e6): 0xBFD6664B2568D867, ("sin", 6.5e6): 0x3FE7572390DF4F31,
     ("sin", 3397346.5699258847): 0xBC9D0AFA32C646CA, ("cos", 3397346.5699258847): 0xBFF0000000000000,
     ("cos", 0.7853981633974483): 0x3FE6A09E667F3BCD, ("arctan2", (1.0, 3.0)): 0x3FD4978FA3269EE1,
@@ -271,22 +290,44 @@ def test_bitwise_equal_numpy_scalars_numba_lanes(name, compiled):
             np.testing.assert_array_equal(bits(got), bits(want[:m]))
 
 
-def _has_avx2() -> bool:
+def _features() -> list:
+    """The CPU features numba compiles for (``NUMBA_CPU_FEATURES``, or the host's)."""
     from llvmlite import binding as llvm
+    from numba.core import config
 
-    return "+avx2" in llvm.get_host_cpu_features().flatten()
+    f = config.CPU_FEATURES if config.CPU_FEATURES is not None else llvm.get_host_cpu_features().flatten()
+    return f.split(",")
+
+
+def _has_avx2() -> bool:
+    return "+avx2" in _features()
+
+
+#: packed double arithmetic in x86 assembly (the fused multiply-adds included: vfmadd231pd, vfnmadd213pd, ...)
+PACKED_OP = re.compile(r"\bv(?:add|sub|mul|div|fn?m(?:add|sub)\d{3})pd\b")
+
+
+def packed_ops(asm: str) -> tuple:
+    """``(packed double ops, packed fmas, uses of a 256- or 512-bit register)`` in ``asm``."""
+    ops = PACKED_OP.findall(asm)
+    return len(ops), sum(op.startswith(("vfmadd", "vfnmadd", "vfmsub", "vfnmsub")) for op in ops), \
+        asm.count("%ymm") + asm.count("%zmm")
 
 
 @pytest.mark.parametrize("name", ["sin", "arctan2"])
 def test_lane_loop_vectorises(name, compiled):
-    """Branch-free code: LLVM turns the lane loop into packed AVX2 arithmetic (4 doubles a ymm register)."""
+    """Branch-free code: LLVM turns the lane loop into packed AVX2 (or AVX-512) arithmetic, its fmas into
+    packed vfmadd instructions (4 or 8 doubles a ymm or zmm register)."""
     if not _has_avx2():
         pytest.skip("no AVX2 on this CPU")
     loop = compiled[2][name]
     args = _args(name, 100, seed=1)
     _run_lanes(name, loop, args)
     asm = loop.inspect_asm(loop.signatures[0])
-    assert asm.count("vmulpd") >= 10 and asm.count("%ymm") >= 100, (asm.count("vmulpd"), asm.count("%ymm"))
+    ops, fmas, wide = packed_ops(asm)
+    assert ops >= 30 and wide >= 100, (ops, fmas, wide)
+    if "+fma" in _features():
+        assert fmas >= 10, (ops, fmas, wide)
 
 
 # ---------------------------------------------------------------- (5) properties
@@ -303,6 +344,29 @@ def test_pythagoras_and_symmetry(x):
     assert bits(s[1]) == bits(-s[0])  # odd, to the bit
     assert bits(c[1]) == bits(c[0])  # even, to the bit
     assert bits(trig.sin(np.array([x]))[0]) == bits(s[0]) and bits(trig.cos(np.array([x]))[0]) == bits(c[0])
+
+
+@given(any_float)
+def test_sin_odd_cos_even_for_every_x(x):
+    """sin(-x) = -sin(x) and cos(-x) = cos(x) to the bit for every double, beyond the domain too (both are
+    computed on |x|), NaN for inf and NaN."""
+    with no_fp_warnings():
+        s, c = trig.sincos(np.array([x, -x]))
+    if not np.isfinite(x):
+        assert np.isnan(s).all() and np.isnan(c).all()
+        return
+    assert bits(s[1]) == bits(-s[0]) and bits(c[1]) == bits(c[0])
+    assert abs(s[0]) <= 1.0 and abs(c[0]) <= 1.0
+
+
+def test_sin_odd_beyond_the_domain():
+    """The same for 10^4 huge arguments (|x| up to 1.8e308), where the old reduction was not symmetric."""
+    rng = np.random.default_rng(4)
+    x = acc._loguniform(rng, DOM, 1.79e308, 10_000)
+    with no_fp_warnings():
+        s, c = trig.sincos(np.concatenate([x, -x]))
+    np.testing.assert_array_equal(bits(s[10_000:]), bits(-s[:10_000]))
+    np.testing.assert_array_equal(bits(c[10_000:]), bits(c[:10_000]))
 
 
 @given(any_float, any_float)

@@ -119,9 +119,13 @@ def golden_bits(scn, trigger):
                 err_sum_fx=[int(v) for v in s.err_sum_fx], digest=h.hexdigest()[:32])
 
 
+#: regenerated with :func:`golden_bits` after the fma rewrite of the elementary functions: ET
+#: and P kept their bits (the sines, cosines and exponentials that moved by an ulp did not reach a stored bit of
+#: this run); ST-markov's changed with 232206e (prefix_law by a running product), not with the fma rewrite
+#: (the same bits with and without it)
 GOLDEN = {
-    "ST-markov": {"transmissions": 130, "failed": 0, "err_sum_fx": [109972764631283208192, 8739614680348942720],
-                  "digest": "934efc614934c7c9eb9e1f5543022636"},
+    "ST-markov": {"transmissions": 130, "failed": 0, "err_sum_fx": [109972764631283208192, 8739614680348942848],
+                  "digest": "4c78e5b863a32c46d8c8319918b659d2"},
     "ET": {"transmissions": 17, "failed": 0, "err_sum_fx": [108321045376421236736, 10104149107390083072],
            "digest": "70072a83b01f60a2ca5dcf5314f06424"},
     "P": {"transmissions": 143, "failed": 0, "err_sum_fx": [109960779108840439808, 8744279241276124672],

@@ -3,15 +3,18 @@
  *
  * Same operations in the same order, same constants, every np.where a `c ? a : b` (both sides
  * are pure, so evaluating only the chosen one gives the same value), float <-> int64 bit casts
- * by memcpy. With IEEE double arithmetic in round-to-nearest and no contraction into fused
+ * by memcpy, and vnsim.kernel.fma.fma as C99's fma() (one rounding of a*b + c: a vfmadd
+ * instruction where the target has one, e.g. -march=native, else the C library's correctly
+ * rounded fma). With IEEE double arithmetic in round-to-nearest and no *other* fused
  * multiply-adds, every result equals the Python functions' to the bit (tests/test_c_elementary.py
  * checks it on ~1e5 arguments per function). So build with
  *
  *     cc -O2 -ffp-contract=off ...        (never -ffast-math; GCC contracts a*b+c into an FMA by
- *                                          default where the target has one, e.g. -march=native)
+ *                                          default where the target has one, e.g. -march=native:
+ *                                          only the explicit fma() calls may fuse)
  *
- * Only exact operations come from <math.h>: fabs, floor, copysign (IEEE: one correctly rounded
- * or exact result everywhere), none of the C library's approximations.
+ * Only exact operations come from <math.h>: fabs, floor, copysign, fma (IEEE: one correctly
+ * rounded or exact result everywhere), none of the C library's approximations.
  *
  * Functions (each as documented in the Python module it ports):
  *   vn_sincos(x, &s, &c), vn_sin(x), vn_cos(x), vn_arctan2(y, x)        (trig.py)
@@ -44,13 +47,12 @@ static inline int64_t vn_shr(int64_t a, int s) {
 static inline int64_t vn_shl(int64_t a, int s) { return (int64_t)((uint64_t)a << s); }
 
 /* ================================ trig.py ================================================== */
-#define VN_PIO2_1 1.5707963267341256
-#define VN_PIO2_2 6.077100509014471e-11
-#define VN_PIO2_3 -2.5082788063426444e-20
-#define VN_PIO2_4 8.4784276603689e-32
+#define VN_PIO2_1 1.5707963267948966
+#define VN_PIO2_2 6.123233995736766e-17
+#define VN_PIO2_3 -1.4973849048591698e-33
 #define VN_TWO_OVER_PI 0.6366197723675814
 #define VN_RINT 6755399441055744.0
-#define VN_R_CLAMP 0.79
+#define VN_R_CLAMP 0.81
 
 #define VN_S1 -1.66666666666666324348e-01
 #define VN_S2 8.33333333332248946124e-03
@@ -86,8 +88,6 @@ static inline int64_t vn_shl(int64_t a, int s) { return (int64_t)((uint64_t)a <<
 #define VN_PI_HI 3.141592653589793
 #define VN_PI_LO 1.2246467991473532e-16
 
-#define VN_SPLIT 134217729.0
-
 static inline void vn_two_sum(double a, double b, double *s, double *e) {
     double ss = a + b;
     double bb = ss - a;
@@ -95,66 +95,57 @@ static inline void vn_two_sum(double a, double b, double *s, double *e) {
     *e = (a - (ss - bb)) + (b - bb);
 }
 
-static inline void vn_two_prod(double a, double b, double *p, double *e) {
-    double pp = a * b;
-    double ta = VN_SPLIT * a;
-    double ah = ta - (ta - a);
-    double al = a - ah;
-    double tb = VN_SPLIT * b;
-    double bh = tb - (tb - b);
-    double bl = b - bh;
-    *p = pp;
-    *e = ((ah * bh - pp) + ah * bl + al * bh) + al * bl;
-}
-
-static inline void vn_reduce_pio2(double x, double *hi_, double *lo_, double *k_) {
-    double k = (x * VN_TWO_OVER_PI + VN_RINT) - VN_RINT;
-    double r1 = x - k * VN_PIO2_1;
-    double s1, e1, s2, e2;
-    vn_two_sum(r1, -(k * VN_PIO2_2), &s1, &e1);
-    vn_two_sum(s1, -(k * VN_PIO2_3), &s2, &e2);
-    double lo = (e1 + e2) - k * VN_PIO2_4;
-    double hi = s2 + lo;
-    lo = lo - (hi - s2);
+/* _reduce_pio2: ax = k pi/2 + hi + lo for finite ax >= 0; *q_ holds k mod 4 in its two low bits */
+static inline void vn_reduce_pio2(double ax, double *hi_, double *lo_, int64_t *q_) {
+    double m = fma(ax, VN_TWO_OVER_PI, VN_RINT);
+    double k = m - VN_RINT;
+    double r1 = fma(-k, VN_PIO2_1, ax);
+    double p2 = k * VN_PIO2_2;
+    double e2 = fma(k, VN_PIO2_2, -p2);
+    double s, t;
+    vn_two_sum(r1, -p2, &s, &t);
+    double lo = fma(-k, VN_PIO2_3, t - e2);
+    double hi = s + lo;
+    lo = lo - (hi - s);
     int big = fabs(hi) > VN_R_CLAMP;
     hi = big ? (hi > 0.0 ? VN_R_CLAMP : -VN_R_CLAMP) : hi;
     lo = big ? 0.0 : lo;
     *hi_ = hi;
     *lo_ = lo;
-    *k_ = k;
+    *q_ = vn_float_bits(m);
 }
 
-static inline double vn_kernel_sin(double x, double y) {
-    double z = x * x;
-    double w = z * z;
-    double r = VN_S2 + z * (VN_S3 + z * VN_S4) + z * w * (VN_S5 + z * VN_S6);
+static inline double vn_kernel_sin(double x, double y, double z, double ze) {
     double v = z * x;
-    return x - ((z * (0.5 * y - v * r) - y) - v * VN_S1);
+    double ve = fma(ze, x, fma(z, x, -v));
+    double r = fma(z, fma(z, fma(z, fma(z, VN_S6, VN_S5), VN_S4), VN_S3), VN_S2);
+    return x - fma(-v, VN_S1, fma(z, fma(-v, r, 0.5 * y), fma(-ve, VN_S1, -y)));
 }
 
-static inline double vn_kernel_cos(double x, double y) {
-    double z = x * x;
-    double w = z * z;
-    double r = z * (VN_C1 + z * (VN_C2 + z * VN_C3)) + w * w * (VN_C4 + z * (VN_C5 + z * VN_C6));
+static inline double vn_kernel_cos(double x, double y, double z, double ze) {
+    double p = fma(z, fma(z, fma(z, fma(z, fma(z, VN_C6, VN_C5), VN_C4), VN_C3), VN_C2), VN_C1);
     double hz = 0.5 * z;
-    w = 1.0 - hz;
-    return w + (((1.0 - w) - hz) + (z * r - x * y));
+    double w = 1.0 - hz;
+    return w + (((1.0 - w) - hz) + fma(z * z, p, -fma(x, y, 0.5 * ze)));
 }
 
 static inline void vn_sincos(double x, double *s_out, double *c_out) {
-    int finite = fabs(x) < INFINITY;
-    double xs = finite ? x : 0.0;
-    double hi, lo, k;
-    vn_reduce_pio2(xs, &hi, &lo, &k);
-    double s = vn_kernel_sin(hi, lo);
-    double c = vn_kernel_cos(hi, lo);
-    double q = k - 4.0 * floor(k * 0.25);
-    int odd = (q - 2.0 * floor(q * 0.5)) == 1.0;
+    double ax = fabs(x);
+    int finite = ax < INFINITY;
+    double xs = finite ? ax : 0.0;
+    double hi, lo;
+    int64_t q;
+    vn_reduce_pio2(xs, &hi, &lo, &q);
+    double z = hi * hi;
+    double ze = fma(hi, hi, -z);
+    double s = vn_kernel_sin(hi, lo, z, ze);
+    double c = vn_kernel_cos(hi, lo, z, ze);
+    int odd = (q & 1) == 1;
     double sv = odd ? c : s;
-    sv = q >= 2.0 ? -sv : sv;
+    sv = (q & 2) == 2 ? -sv : sv;
     double cv = odd ? s : c;
-    cv = fabs(q - 1.5) < 1.0 ? -cv : cv;
-    sv = x == 0.0 ? x : sv;
+    cv = ((q + 1) & 2) == 2 ? -cv : cv;
+    sv = vn_float_bits(x) < 0 ? -sv : sv;
     *s_out = finite ? sv : NAN;
     *c_out = finite ? cv : NAN;
 }
@@ -191,18 +182,16 @@ static inline double vn_arctan2(double y, double x) {
     double den, den_lo;
     vn_two_sum(ds, c * ns, &den, &den_lo);
     double u = num / den;
-    double p, pe;
-    vn_two_prod(u, den, &p, &pe);
-    double u_lo = (((num - p) - pe) - u * den_lo) / den;
+    double u_lo = fma(-u, den_lo, fma(-u, den, num)) / den;
     int tiny = q0 < 0x1p-27;
     u = tiny ? q0 : u;
     u_lo = tiny ? 0.0 : u_lo;
 
     double z = u * u;
     double w = z * z;
-    double s1 = z * (VN_T0 + w * (VN_T2 + w * (VN_T4 + w * (VN_T6 + w * (VN_T8 + w * VN_T10)))));
-    double s2 = w * (VN_T1 + w * (VN_T3 + w * (VN_T5 + w * (VN_T7 + w * VN_T9))));
-    double tail = u_lo * (1.0 - z * (1.0 - z)) - u * (s1 + s2);
+    double s1 = z * fma(w, fma(w, fma(w, fma(w, fma(w, VN_T10, VN_T8), VN_T6), VN_T4), VN_T2), VN_T0);
+    double s2 = w * fma(w, fma(w, fma(w, fma(w, VN_T9, VN_T7), VN_T5), VN_T3), VN_T1);
+    double tail = fma(-u, s1 + s2, u_lo * fma(-z, 1.0 - z, 1.0));
 
     int xneg = copysign(1.0, x) < 0.0;
     double sigma = (swap == xneg) ? 1.0 : -1.0;
@@ -253,8 +242,7 @@ static inline double vn_arctan2(double y, double x) {
 #define VN_L5 2.30660745775561754067e-01
 #define VN_L6 2.06975017800338417784e-01
 #define VN_LG2F 6.93147180559945286227e-01
-#define VN_LG2F_H 6.93147182464599609375e-01
-#define VN_LG2F_L -1.90465429995776804525e-09
+#define VN_LG2F_T 2.3190468138462996e-17
 #define VN_CP 9.61796693925975554329e-01
 #define VN_CP_H 9.61796700954437255859e-01
 #define VN_CP_L -7.02846165095275826516e-09
@@ -297,15 +285,12 @@ static inline double vn_ldexp_dd(double s, double t, int64_t k) {
 static inline double vn_expm1_kernel(double r, double c, double *small) {
     double hfx = 0.5 * r;
     double hxs = r * hfx;
-    double r1 = 1.0 + hxs * (VN_Q1 + hxs * (VN_Q2 + hxs * (VN_Q3 + hxs * (VN_Q4 + hxs * VN_Q5))));
-    double t = 3.0 - r1 * hfx;
-    double e = hxs * ((r1 - t) / (6.0 - r * t));
-    double rh = vn_high(r);
-    double rl = r - rh;
-    double hh = 0.5 * rh * rh;
-    double hl = 0.5 * rl * (r + rh);
-    double p = r + hh;
-    *small = ((r - p) + hh) + ((hl - r * e) + c * (1.0 + p));
+    double hl = fma(r, hfx, -hxs);
+    double r1 = fma(hxs, fma(hxs, fma(hxs, fma(hxs, fma(hxs, VN_Q5, VN_Q4), VN_Q3), VN_Q2), VN_Q1), 1.0);
+    double t = fma(-r1, hfx, 3.0);
+    double e = hxs * ((r1 - t) / fma(-r, t, 6.0));
+    double p = r + hxs;
+    *small = ((r - p) + hxs) + fma(c, 1.0 + p, fma(-r, e, hl));
     return p;
 }
 
@@ -314,11 +299,10 @@ static inline double vn_exp(double x) {
     xs = xs == xs ? xs : 0.0;
     int64_t k;
     double kf = vn_rint(xs * VN_INVLN2, &k);
-    double hi = xs - kf * VN_LN2HI;
-    double lo = kf * VN_LN2LO;
-    double r = hi - lo;
+    double hi = fma(-kf, VN_LN2HI, xs);
+    double r = fma(-kf, VN_LN2LO, hi);
     double small;
-    double p = vn_expm1_kernel(r, (hi - r) - lo, &small);
+    double p = vn_expm1_kernel(r, fma(-kf, VN_LN2LO, hi - r), &small);
     double s = 1.0 + p;
     double res = vn_ldexp_dd(s, ((1.0 - s) + p) + small, k);
     return x == x ? res : x;
@@ -329,10 +313,9 @@ static inline double vn_expm1(double x) {
     xs = xs == xs ? xs : 0.0;
     int64_t k;
     double kf = vn_rint(xs * VN_INVLN2, &k);
-    double hi = xs - kf * VN_LN2HI;
-    double lo = kf * VN_LN2LO;
-    double r = hi - lo;
-    double c = (hi - r) - lo;
+    double hi = fma(-kf, VN_LN2HI, xs);
+    double r = fma(-kf, VN_LN2LO, hi);
+    double c = fma(-kf, VN_LN2LO, hi - r);
     double small;
     double p = vn_expm1_kernel(r, c, &small);
     double two_k = vn_bits_float(vn_shl((k > 56 ? 0 : k) + 1023, 52));
@@ -354,18 +337,18 @@ static inline double vn_log_kernel(double f, int64_t k, double c) {
     double dk = vn_to_float(k);
     double s = f / (2.0 + f);
     double z = s * s;
-    double R = z * (VN_LG1 + z * (VN_LG2 + z * (VN_LG3 + z * (VN_LG4 + z * (VN_LG5 + z * (VN_LG6 + z * VN_LG7))))));
-    double fh = vn_high(f);
-    double fl = f - fh;
-    double hh = 0.5 * fh * fh;
-    double hl = 0.5 * fl * (f + fh);
+    double R = z * fma(z, fma(z, fma(z, fma(z, fma(z, fma(z, VN_LG7, VN_LG6), VN_LG5), VN_LG4), VN_LG3), VN_LG2),
+                       VN_LG1);
+    double hf = 0.5 * f;
+    double hh = hf * f;
+    double hl = fma(hf, f, -hh);
     double p = f - hh;
     double pe = (f - p) - hh;
-    double corr = s * ((hh + hl) + R) - hl;
+    double corr = fma(s, (hh + hl) + R, -hl);
     double a = dk * VN_LN2HI;
     double sm = a + p;
     double se = (a - sm) + p;
-    return sm + (se + ((pe + corr) + (dk * VN_LN2LO + c)));
+    return sm + (se + ((pe + corr) + fma(dk, VN_LN2LO, c)));
 }
 
 static inline int64_t vn_split_sqrt2(int64_t b, int64_t *mb) {
@@ -427,7 +410,7 @@ static inline void vn_log2_dd(double ax, double *t1_, double *t2_) {
     double t_l = ax - (t_h - bp);
     double s_l = v * ((u - s_h * t_h) - s_h * t_l);
     double s2 = ss * ss;
-    double r = s2 * s2 * (VN_L1 + s2 * (VN_L2 + s2 * (VN_L3 + s2 * (VN_L4 + s2 * (VN_L5 + s2 * VN_L6)))));
+    double r = s2 * s2 * fma(s2, fma(s2, fma(s2, fma(s2, fma(s2, VN_L6, VN_L5), VN_L4), VN_L3), VN_L2), VN_L1);
     r = r + s_l * (s_h + ss);
     s2 = s_h * s_h;
     t_h = vn_high(3.0 + s2 + r);
@@ -448,12 +431,10 @@ static inline void vn_log2_dd(double ax, double *t1_, double *t2_) {
 static inline double vn_exp2_dd(double p_h, double p_l) {
     int64_t n;
     double nf = vn_rint(p_h + p_l, &n);
-    p_h = p_h - nf;
-    double t = vn_high(p_l + p_h);
-    double u = t * VN_LG2F_H;
-    double v = (p_l - (t - p_h)) * VN_LG2F + t * VN_LG2F_L;
-    double z = u + v;
-    double w = v - (z - u);
+    double t, te;
+    vn_two_sum(p_h - nf, p_l, &t, &te);
+    double z = t * VN_LG2F;
+    double w = fma(t, VN_LG2F, -z) + fma(t, VN_LG2F_T, te * VN_LG2F);
     double small;
     double q = vn_expm1_kernel(z, w, &small);
     double s = 1.0 + q;
@@ -470,9 +451,8 @@ static inline double vn_power(double x, double y) {
     double ys = ay < VN_Y_HUGE ? y : (y > 0.0 ? VN_Y_HUGE : -VN_Y_HUGE);
     double t1, t2;
     vn_log2_dd(finite_x ? ax0 : 1.0, &t1, &t2);
-    double y1 = vn_high(ys);
-    double p_l = (ys - y1) * t1 + ys * t2;
-    double p_h = y1 * t1;
+    double p_h = ys * t1;
+    double p_l = fma(ys, t2, fma(ys, t1, -p_h));
     double z = p_l + p_h;
     int huge = z > 1100.0;
     int tiny = z < -1100.0;

@@ -13,14 +13,15 @@ An engine takes those functions *as written* and binds them:
 * In both namespaces the transcendental functions are vnsim's own
   (:data:`ELEMENTARY`: ``sin``, ``cos``, ``exp``, ``expm1``, ``log``, ``log1p``,
   ``arctan2``, ``power``; :mod:`vnsim.kernel.trig`, :mod:`vnsim.kernel.explog`), written
-  in plain ``+ − × ÷``, comparisons and selects: NumPy evaluates them over arrays in the
-  reference engine, numba compiles them into the fast engine's SIMD lane loops, and both
-  do the same IEEE operations in the same order. So the engines agree to the bit, and a
-  result does not depend on the machine's C library (``sqrt``, ``floor``, ``abs``,
-  ``fmod`` are exact IEEE operations everywhere). Block math writes ``np.power(x, y)``
-  for a power with a non-integer or large exponent (the operator ``**`` is not bound);
-  ``2.0 ** -k`` (an exact power of two) is fine. ``hypot`` must not be used in block math:
-  ``sqrt(x*x + y*y)`` is the same everywhere.
+  in plain ``+ − × ÷``, one correctly rounded fused multiply-add (:mod:`vnsim.kernel.fma`),
+  comparisons and selects: the reference engine calls them compiled as ufuncs, numba
+  compiles them into the fast engine's SIMD lane loops, NumPy can evaluate them over arrays,
+  and all do the same IEEE operations in the same order. So the engines agree to the bit, and a
+  result does not depend on the machine's C library nor on its having an FMA unit (``sqrt``,
+  ``floor``, ``abs``, ``fmod`` and ``fma`` are exact or correctly rounded IEEE operations
+  everywhere). Block math writes ``np.power(x, y)`` for a power with a non-integer or large
+  exponent (the operator ``**`` is not bound); ``2.0 ** -k`` (an exact power of two) is fine.
+  ``hypot`` must not be used in block math: ``sqrt(x*x + y*y)`` is the same everywhere.
 * :data:`LIBM` is the reference namespace (NumPy, a ``where`` that keeps scalars
   scalar, :data:`ELEMENTARY`), :data:`LIBM_UNGUARDED` the same for callers that ignore
   floating-point flags themselves (the reference engine); :data:`SCALAR` the compiled engine's (a ``where`` that is one
@@ -36,7 +37,7 @@ import types
 
 import numpy as np
 
-from vnsim.kernel import bits, cache, explog, lanes, trig
+from vnsim.kernel import bits, cache, explog, fma, lanes, trig
 from vnsim.kernel.roles import HOOKS, ROLES, RoleError, role_of
 
 cache.install()  # the ufuncs and copies compiled here are cached under the stamp of the kernel sources
@@ -159,7 +160,9 @@ def install_numba_overloads():
 
     ``np.where`` of :data:`SCALAR` gives the scalar for scalar arguments (numba's
     allocates a 0-d array, ~100 ns); ``np.clip`` takes scalars with NumPy's semantics
-    (numba's takes arrays only; NaN stays NaN).
+    (numba's takes arrays only; NaN stays NaN); the bit casts of :mod:`vnsim.kernel.bits` and
+    the fma of :mod:`vnsim.kernel.fma` (which warns once a process where the compiled code has
+    no FMA instruction: :class:`~vnsim.kernel.fma.FMAWarning`) are registered.
     """
     global _NUMBA_READY
     if _NUMBA_READY:
@@ -192,6 +195,7 @@ def install_numba_overloads():
         return None
 
     bits.install_bit_overloads()
+    fma.install_fma_overloads()  # warns once where the compiled code has no FMA instruction
     # vnsim's elementary functions, compiled on scalars (inlined where they are called, so LLVM
     # vectorises them in the lane loops and shares the reduction of sin(x) and cos(x))
     from numba import njit

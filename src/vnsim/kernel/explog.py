@@ -1,4 +1,4 @@
-"""Exponential, logarithm and power in float64: branch-free, table-free, the same bits everywhere.
+"""Exponential, logarithm and power in float64: branch-free, table-free, on one fma, the same bits everywhere.
 
 ``exp``, ``expm1``, ``log``, ``log1p`` and ``power`` follow the methods of the Sun
 fdlibm library (Cody–Waite reduction by ``ln 2``, a rational or polynomial kernel in
@@ -14,13 +14,15 @@ minimax coefficients, rewritten so that every lane runs the same instructions:
   because AVX2 has no packed conversion between double and int64;
 * ``2**k`` is built from exponent bits, in two factors ``2**(k>>1) · 2**(k-(k>>1))``,
   so that a subnormal result is rounded once and an overflow gives ``inf``;
-* the last steps are carried in double-double (exact heads of squares, Fast2Sum and
-  TwoSum), so that only the final addition rounds noticeably: the worst error is below
-  0.65 ulp, where fdlibm's own arrangement reaches 0.8-0.9 ulp;
-* only ``+ - * /``, comparisons, ``np.where``, ``np.abs``, ``np.floor`` and the bit
-  helpers: no libm, no fused multiply-add, no fastmath. IEEE arithmetic then fixes
-  every bit, so NumPy over arrays, Python scalars and numba-compiled code (scalar or
-  vectorised) give bitwise equal results, on every machine.
+* the last steps are carried in double-double (exact errors of products by one fused
+  multiply-add, ``fma(a, b, -a*b)``, Fast2Sum and TwoSum), so that only the final addition
+  rounds noticeably: the worst error is below 0.65 ulp, where fdlibm's own arrangement
+  reaches 0.8-0.9 ulp; the polynomials are Horner steps of fma (one rounding a step);
+* only ``+ - * /``, the correctly rounded :data:`~vnsim.kernel.fma.fma`, comparisons,
+  ``np.where``, ``np.abs``, ``np.floor`` and the bit helpers: no approximation from the C
+  library, no fastmath. IEEE arithmetic then fixes every bit (``fma`` too: one rounding,
+  an instruction or the C library's ``fma``), so NumPy over arrays, Python scalars and
+  numba-compiled code (scalar or vectorised) give bitwise equal results, on every machine.
 
 Unused cases are computed on harmless substitutes (e.g. ``1.0`` for a NaN or an
 infinity) and discarded, so NumPy never raises a floating-point warning. Accuracy
@@ -34,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from vnsim.kernel.bits import bits_float, float_bits
+from vnsim.kernel.fma import fma
 
 # --- shared constants ---------------------------------------------------------------------------
 _MAGIC = 6755399441055744.0                 # 1.5 * 2**52: x + _MAGIC holds rint(x) in its low bits
@@ -73,14 +76,20 @@ _L4 = 2.72728123808534006489e-01            # 0x3FD17460 A91D4101
 _L5 = 2.30660745775561754067e-01            # 0x3FCD864A 93C9DB65
 _L6 = 2.06975017800338417784e-01            # 0x3FCA7E28 4A454EEF
 _LG2F = 6.93147180559945286227e-01          # 0x3FE62E42 FEFA39EF = ln 2
-_LG2F_H = 6.93147182464599609375e-01        # 0x3FE62E43 00000000
-_LG2F_L = -1.90465429995776804525e-09       # 0xBE205C61 0CA86C39
+_LG2F_T = 2.3190468138462996e-17            # 0x3C7ABC9E 3B39803F = ln 2 - _LG2F (mpmath)
 _CP = 9.61796693925975554329e-01            # 0x3FEEC709 DC3A03FD = 2/(3 ln 2)
 _CP_H = 9.61796700954437255859e-01          # 0x3FEEC709 E0000000
 _CP_L = -7.02846165095275826516e-09         # 0xBE3E2FE0 145B01F5
 _DP_H = 5.84962487220764160156e-01          # 0x3FE2B803 40000000 = log2(1.5), high part
 _DP_L = 1.35003920212974897128e-08          # 0x3E4CFDEB 43CFD006, its tail
 _Y_HUGE = 1.8446744073709552e19             # 2**64: |y| beyond it over/underflows for every x != 1
+
+
+def _two_sum(a, b):
+    """``(s, e)`` with ``s = fl(a + b)`` and ``s + e = a + b`` exactly (Knuth; any magnitudes)."""
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
 
 
 # --- integer helpers ----------------------------------------------------------------------------
@@ -135,14 +144,14 @@ def _ldexp_dd(s, t, k):
 
 def _reduce_ln2(x, lowest):
     """Cody–Waite ``x = k ln2 + r + c`` for ``x`` clamped to ``[lowest, 709.8]`` (NaN: 0): ``k`` (int64),
-    ``r`` with ``|r| <= ln2/2`` and ``c`` the rounding error of ``r`` (``ln2`` in two parts, ``k _LN2HI`` exact)."""
+    ``r`` with ``|r| <= ln2/2`` and ``c`` the rounding error of ``r`` (``ln2`` in two parts, ``k _LN2HI`` exact,
+    each step one fma)."""
     xs = np.where(x > 709.8, 709.8, np.where(x < lowest, lowest, x))
     xs = np.where(xs == xs, xs, 0.0)
     kf, k = _rint(xs * _INVLN2)
-    hi = xs - kf * _LN2HI
-    lo = kf * _LN2LO
-    r = hi - lo
-    return k, r, (hi - r) - lo
+    hi = fma(-kf, _LN2HI, xs)                                   # exact (the product is; Sterbenz)
+    r = fma(-kf, _LN2LO, hi)
+    return k, r, fma(-kf, _LN2LO, hi - r)                       # hi - r is exact
 
 
 # --- exp --------------------------------------------------------------------------------------
@@ -164,21 +173,18 @@ def _expm1_kernel(r, c):
     """``e**(r + c) - 1 = p + small`` as a double-double, for ``|r| <= 0.35`` and a tiny ``c``.
 
     fdlibm's rational kernel for ``expm1`` (minimax in ``r**2/2``) gives
-    ``e**r - 1 = r + r**2/2 - r e``; ``r + r**2/2`` is summed with an exact head of
-    ``r**2/2`` (a 21-bit head of ``r``, squared) and its error kept (Fast2Sum), the rest goes
-    into ``small``, with ``c (1 + p)`` for the tail ``c`` of the argument.
+    ``e**r - 1 = r + r**2/2 - r e``; ``r**2/2 = hxs + hl`` exactly (``hl`` the product error,
+    one fma), ``r + hxs`` is summed with its error kept (Fast2Sum), the rest goes into
+    ``small``, with ``c (1 + p)`` for the tail ``c`` of the argument.
     """
     hfx = 0.5 * r
     hxs = r * hfx
-    r1 = 1.0 + hxs * (_Q1 + hxs * (_Q2 + hxs * (_Q3 + hxs * (_Q4 + hxs * _Q5))))
-    t = 3.0 - r1 * hfx
-    e = hxs * ((r1 - t) / (6.0 - r * t))
-    rh = _high(r)
-    rl = r - rh
-    hh = 0.5 * rh * rh                                          # exact
-    hl = 0.5 * rl * (r + rh)                                    # r**2/2 = hh + hl
-    p = r + hh
-    return p, ((r - p) + hh) + ((hl - r * e) + c * (1.0 + p))
+    hl = fma(r, hfx, -hxs)                                      # r**2/2 = hxs + hl exactly
+    r1 = fma(hxs, fma(hxs, fma(hxs, fma(hxs, fma(hxs, _Q5, _Q4), _Q3), _Q2), _Q1), 1.0)
+    t = fma(-r1, hfx, 3.0)
+    e = hxs * ((r1 - t) / fma(-r, t, 6.0))
+    p = r + hxs
+    return p, ((r - p) + hxs) + fma(c, 1.0 + p, fma(-r, e, hl))
 
 
 def expm1(x):
@@ -212,25 +218,24 @@ def _log_kernel(f, k, c):
     """``k ln2 + log(1 + f) + c`` for ``sqrt(2)/2 - 1 <= f < sqrt(2) - 1``.
 
     ``log(1 + f) = f - f**2/2 + s (f**2/2 + R(s**2))``, ``s = f/(2 + f)``, ``R`` fdlibm's
-    minimax. ``f**2/2`` is split into an exact head (a 21-bit head of ``f``, squared) and a
-    small tail, ``f - head`` and ``k ln2_hi + (f - head)`` are kept as exact double-doubles,
-    and every rounding error below the last sum is a small fraction of an ulp.
+    minimax. ``f**2/2 = hh + hl`` exactly (``hl`` the product error, one fma), ``f - hh`` and
+    ``k ln2_hi + (f - hh)`` are kept as exact double-doubles, and every rounding error below
+    the last sum is a small fraction of an ulp.
     """
     dk = _to_float(k)
     s = f / (2.0 + f)
     z = s * s
-    R = z * (_LG1 + z * (_LG2 + z * (_LG3 + z * (_LG4 + z * (_LG5 + z * (_LG6 + z * _LG7))))))
-    fh = _high(f)
-    fl = f - fh
-    hh = 0.5 * fh * fh                                          # exact
-    hl = 0.5 * fl * (f + fh)                                    # f**2/2 = hh + hl
+    R = z * fma(z, fma(z, fma(z, fma(z, fma(z, fma(z, _LG7, _LG6), _LG5), _LG4), _LG3), _LG2), _LG1)
+    hf = 0.5 * f
+    hh = hf * f
+    hl = fma(hf, f, -hh)                                        # f**2/2 = hh + hl exactly
     p = f - hh
     pe = (f - p) - hh                                           # exact error of p (|hh| < |f|)
-    corr = s * ((hh + hl) + R) - hl
+    corr = fma(s, (hh + hl) + R, -hl)
     a = dk * _LN2HI                                             # exact
     sm = a + p
     se = (a - sm) + p                                           # exact error of sm (|p| < |a| or a = 0)
-    return sm + (se + ((pe + corr) + (dk * _LN2LO + c)))
+    return sm + (se + ((pe + corr) + fma(dk, _LN2LO, c)))
 
 
 def _split_sqrt2(b):
@@ -311,7 +316,7 @@ def _log2_dd(ax):
     t_l = ax - (t_h - bp)
     s_l = v * ((u - s_h * t_h) - s_h * t_l)
     s2 = ss * ss
-    r = s2 * s2 * (_L1 + s2 * (_L2 + s2 * (_L3 + s2 * (_L4 + s2 * (_L5 + s2 * _L6)))))
+    r = s2 * s2 * fma(s2, fma(s2, fma(s2, fma(s2, fma(s2, _L6, _L5), _L4), _L3), _L2), _L1)
     r = r + s_l * (s_h + ss)
     s2 = s_h * s_h
     t_h = _high(3.0 + s2 + r)
@@ -329,14 +334,15 @@ def _log2_dd(ax):
 
 
 def _exp2_dd(p_h, p_l):
-    """``2**(p_h + p_l)`` for ``|p_h + p_l| <= 1100`` (0 or ``inf`` beyond the float range)."""
+    """``2**(p_h + p_l)`` for ``|p_h + p_l| <= 1100`` (0 or ``inf`` beyond the float range).
+
+    ``n = rint(p_h + p_l)``, the rest ``t + te`` a double-double (TwoSum), times ``ln 2`` (a
+    double-double too) with the exact product error of the head (one fma), then the kernel.
+    """
     nf, n = _rint(p_h + p_l)
-    p_h = p_h - nf                                             # exact: nf is next to p_h
-    t = _high(p_l + p_h)
-    u = t * _LG2F_H
-    v = (p_l - (t - p_h)) * _LG2F + t * _LG2F_L
-    z = u + v
-    w = v - (z - u)                                            # (p_h + p_l) ln 2 = z + w
+    t, te = _two_sum(p_h - nf, p_l)                            # p_h - nf is exact: nf is next to p_h
+    z = t * _LG2F
+    w = fma(t, _LG2F, -z) + fma(t, _LG2F_T, te * _LG2F)        # (p_h + p_l - nf) ln 2 = z + w
     q, small = _expm1_kernel(z, w)
     s = 1.0 + q
     return _ldexp_dd(s, ((1.0 - s) + q) + small, n)
@@ -361,9 +367,8 @@ def power(x, y):
     finite_x = (ax0 > 0.0) & (ax0 < np.inf)
     ys = np.where(ay < _Y_HUGE, y, np.where(y > 0.0, _Y_HUGE, -_Y_HUGE))
     t1, t2 = _log2_dd(np.where(finite_x, ax0, 1.0))
-    y1 = _high(ys)
-    p_l = (ys - y1) * t1 + ys * t2
-    p_h = y1 * t1
+    p_h = ys * t1
+    p_l = fma(ys, t2, fma(ys, t1, -p_h))                       # y log2|x| = p_h + p_l (the product error exact)
     z = p_l + p_h
     huge = z > 1100.0
     tiny = z < -1100.0

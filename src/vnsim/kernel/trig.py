@@ -1,32 +1,38 @@
-"""vnsim's own sin, cos, sincos and arctan2: branch-free, table-free float64.
+"""vnsim's own sin, cos, sincos and arctan2: branch-free, table-free float64 on one correctly rounded fma.
 
-Every function here is plain IEEE arithmetic (``+ - * /``), comparisons, ``np.where``,
-``np.abs``, ``np.floor`` and ``np.copysign``: no branch on a value, no table indexed by
-a computed value, no call of the C library, no fused multiply-add. So
+Every function here is plain IEEE arithmetic (``+ - * /`` and the fused multiply-add
+:data:`~vnsim.kernel.fma.fma`, one rounding of ``a*b + c``), comparisons, ``np.where``,
+``np.abs``, ``np.floor``, ``np.copysign`` and the bit casts of :mod:`vnsim.kernel.bits`:
+no branch on a value, no table indexed by a computed value, no approximation from the C
+library. IEEE 754 defines each of these operations to the bit (``fma`` included: one
+rounding, whether it is a ``vfmadd`` instruction or the C library's correctly rounded
+``fma``). So
 
 * every SIMD lane runs the same instructions (a numba loop over an array vectorises
-  into packed AVX2 code), and
+  into packed AVX2/AVX-512 code), and
 * NumPy on arrays, NumPy or Python on scalars and numba-compiled code (scalar or
   vectorised) do the same operations in the same order on the same values: their
   results agree to the bit, on any machine with IEEE double arithmetic in
-  round-to-nearest, whatever its libm.
+  round-to-nearest, whatever its libm and whether or not it has an FMA unit.
 
 Methods (see ``docs/elementary.md`` for the measured accuracy):
 
-* ``sin``/``cos``/``sincos``: Cody--Waite reduction ``x = k*pi/2 + r`` with ``pi/2``
-  split into three 31-bit parts and a 53-bit tail (``k*part`` is exact for
-  ``|k| <= 2**22``) and the reduced argument carried as a double-double ``(hi, lo)``;
-  then the minimax polynomials of fdlibm's ``__kernel_sin``/``__kernel_cos``
-  (FreeBSD's branch-free versions; the coefficients are the published numbers) on
-  ``|r| <= pi/4``, both evaluated, the quadrant picked with ``np.where``. At most
-  1 ulp for ``|x| <= 2**21 * pi`` (:data:`SIN_COS_EXACT_DOMAIN`); beyond it the value
-  stays finite and in ``[-1, 1]`` (the reduction loses accuracy: see the docs).
+* ``sin``/``cos``/``sincos``: computed on ``|x|`` (``sin`` takes the sign of ``x`` back: odd
+  and even to the bit for every ``x``). Cody--Waite reduction ``|x| = k*pi/2 + r`` with
+  ``k`` from the rounding constant ``1.5*2**52`` (``fma(|x|, 2/pi, 1.5*2**52)``, whose two
+  low bits are ``k mod 4``), ``pi/2`` in three 53-bit parts, ``|x| - k*part1`` exact in one
+  fma and ``k*part2`` an exact product (``fma(k, part2, -p)``), the reduced argument a
+  double-double ``(hi, lo)``; then the minimax polynomials of fdlibm's
+  ``__kernel_sin``/``__kernel_cos`` (the published coefficients) on ``|r| <= pi/4`` by fma
+  Horner steps, with the exact error of ``r**2`` kept, both evaluated, the quadrant picked
+  with ``np.where``. Below 1 ulp for ``|x| <= 2**48`` (:data:`SIN_COS_EXACT_DOMAIN`);
+  beyond it the value stays finite and in ``[-1, 1]`` (the reduction loses accuracy).
 * ``arctan2``: ``|y|, |x|`` ordered into ``n <= d``; ``atan(n/d)`` on ``[0, 1]`` by
   fdlibm's three sub-intervals ``atan(c) + atan((n - c d)/(d + c n))`` with
-  ``c`` in ``{0, 1/2, 1}``, the quotient carried as a double-double (an exact product
-  by Dekker's splitting gives its remainder), fdlibm's ``atan`` polynomial on the
-  reduced argument, then ``pi/2 -``, ``pi -`` and the sign of ``y`` in double-double.
-  At most 1 ulp everywhere, C99 Annex F special values.
+  ``c`` in ``{0, 1/2, 1}``, the quotient carried as a double-double (one fma gives its exact
+  remainder), fdlibm's ``atan`` polynomial by fma Horner steps on the reduced argument, then
+  ``pi/2 -``, ``pi -`` and the sign of ``y`` in double-double. At most 1 ulp everywhere,
+  C99 Annex F special values.
 
 Non-finite inputs are replaced by safe substitutes before any arithmetic, and the
 answer is selected afterwards, so NumPy never warns (overflow, invalid) for any input.
@@ -36,21 +42,26 @@ from __future__ import annotations
 
 import numpy as np
 
-#: |x| up to which sin and cos are within 1 ulp (k = rint(x * 2/pi) <= 2**22: every k*part exact)
-SIN_COS_EXACT_DOMAIN = 2.0**21 * 3.141592653589793
+from vnsim.kernel.bits import float_bits
+from vnsim.kernel.fma import fma
 
-# pi/2 = _PIO2_1 + _PIO2_2 + _PIO2_3 + _PIO2_4 to about 2**-160; the first three have 31
-# significant bits, so k * _PIO2_i is exact for |k| <= 2**22 (computed with mpmath, see the docs)
-_PIO2_1 = 1.5707963267341256  # 0x1.921fb544p+0
-_PIO2_2 = 6.077100509014471e-11  # 0x1.0b4611a8p-34
-_PIO2_3 = -2.5082788063426444e-20  # -0x1.d9cceba4p-66
-_PIO2_4 = 8.4784276603689e-32  # 0x1.b839a252049c1p-104
+#: |x| up to which sin and cos are below 1 ulp: the product error of k*_PIO2_2 (k < 2**47.5) stays
+#: below 2**-60, a small fraction of the smallest reduced argument there (see the docs)
+SIN_COS_EXACT_DOMAIN = 2.0**48
+
+# pi/2 = _PIO2_1 + _PIO2_2 + _PIO2_3 to about 2**-163, each part the double nearest to what is left
+# (computed with mpmath, see the docs): |x| - k*_PIO2_1 is exact in one fma (a multiple of 2**-52 below 2)
+_PIO2_1 = 1.5707963267948966  # 0x1.921fb54442d18p+0
+_PIO2_2 = 6.123233995736766e-17  # 0x1.1a62633145c07p-54
+_PIO2_3 = -1.4973849048591698e-33  # -0x1.f1976b7ed8fbcp-110
 _TWO_OVER_PI = 0.6366197723675814
-# (t + _RINT) - _RINT rounds t to the nearest integer (ties to even) for |t| < 2**51
+# fma(t, s, _RINT) - _RINT is the integer nearest t*s (ties to even) for |t*s| < 2**51, and the low
+# bits of fma(t, s, _RINT) are that integer's (the ulp of 1.5 * 2**52 is 1)
 _RINT = 6755399441055744.0  # 1.5 * 2**52
-# a reduced argument beyond this can only come from |x| far outside the domain (the exact
-# reduction stays below pi/4 + 2**-30): it is clamped so the polynomials stay bounded
-_R_CLAMP = 0.79
+# in the domain |r| <= pi/4 + 2**48 |2/pi - _TWO_OVER_PI| pi/2 < 0.803 (k is the integer nearest |x| times the
+# rounded 2/pi; fdlibm's polynomials stay accurate that far); a larger reduced argument only comes from |x|
+# far outside the domain, and is clamped so that the polynomials stay bounded
+_R_CLAMP = 0.81
 
 # fdlibm __kernel_sin: sin(r) ~ r + S1 r^3 + ... + S6 r^13 on |r| <= pi/4 (published coefficients)
 _S1 = -1.66666666666666324348e-01
@@ -86,9 +97,6 @@ _PIO4_HI, _PIO4_LO = 0.7853981633974483, 3.061616997868383e-17
 _PIO2_HI, _PIO2_LO = 1.5707963267948966, 6.123233995736766e-17
 _PI_HI, _PI_LO = 3.141592653589793, 1.2246467991473532e-16
 
-# Veltkamp's splitting constant 2**27 + 1: a = hi + lo with 26-bit halves, so products of halves are exact
-_SPLIT = 134217729.0
-
 
 def _two_sum(a, b):
     """``(s, e)`` with ``s = fl(a + b)`` and ``s + e = a + b`` exactly (Knuth; any magnitudes)."""
@@ -97,61 +105,53 @@ def _two_sum(a, b):
     return s, (a - (s - bb)) + (b - bb)
 
 
-def _two_prod(a, b):
-    """``(p, e)`` with ``p = fl(a * b)`` and ``p + e = a * b`` exactly (Dekker, no FMA).
+def _reduce_pio2(ax):
+    """``(hi, lo, q)`` with ``ax = k*pi/2 + hi + lo``, ``|hi + lo| < 0.803``, ``q`` an int64 whose two low bits
+    are ``k mod 4``, for finite ``ax >= 0``.
 
-    Needs ``|a|, |b| < 2**996`` (the split must not overflow) and no underflow in the
-    products of the halves.
+    ``ax - k*_PIO2_1`` is exact (one fma; the difference is a multiple of 2**-52 below 2),
+    ``k*_PIO2_2 = p2 + e2`` exactly, the difference with ``p2`` is a two-sum, so only the small
+    terms ``e2`` and ``k*_PIO2_3`` round: about 2**-112 absolute for ``|x| <= 2**48``. Far
+    outside that domain ``hi`` is clamped to ``±_R_CLAMP``.
     """
-    p = a * b
-    ta = _SPLIT * a
-    ah = ta - (ta - a)
-    al = a - ah
-    tb = _SPLIT * b
-    bh = tb - (tb - b)
-    bl = b - bh
-    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
-
-
-def _reduce_pio2(x):
-    """``(hi, lo, k)`` with ``x = k*pi/2 + hi + lo``, ``|hi + lo| <~ pi/4``, for finite ``x``.
-
-    Exact to about 2**-120 absolute for ``|k| <= 2**22``: ``x - k*_PIO2_1`` is exact (the
-    product has at most 53 bits, the difference by Sterbenz's lemma), the next two
-    subtractions keep their rounding errors (two-sum), the tail term only needs a
-    relative 2**-53. Far outside that domain ``hi`` is clamped to ``±_R_CLAMP``.
-    """
-    k = (x * _TWO_OVER_PI + _RINT) - _RINT
-    r1 = x - k * _PIO2_1
-    s1, e1 = _two_sum(r1, -(k * _PIO2_2))
-    s2, e2 = _two_sum(s1, -(k * _PIO2_3))
-    lo = (e1 + e2) - k * _PIO2_4
-    hi = s2 + lo
-    lo = lo - (hi - s2)  # |s2| >= |lo|: the fast two-sum is exact
+    m = fma(ax, _TWO_OVER_PI, _RINT)
+    k = m - _RINT
+    r1 = fma(-k, _PIO2_1, ax)
+    p2 = k * _PIO2_2
+    e2 = fma(k, _PIO2_2, -p2)
+    s, t = _two_sum(r1, -p2)
+    # where r is tiny r1 - p2 is exact (Sterbenz: t = 0), so this is one rounding of e2 + k*_PIO2_3
+    lo = fma(-k, _PIO2_3, t - e2)
+    hi = s + lo
+    lo = lo - (hi - s)  # |s| >= |lo| in the domain: the fast two-sum is exact
     big = np.abs(hi) > _R_CLAMP
     hi = np.where(big, np.where(hi > 0.0, _R_CLAMP, -_R_CLAMP), hi)
     lo = np.where(big, 0.0, lo)
-    return hi, lo, k
+    return hi, lo, float_bits(m)
 
 
-def _kernel_sin(x, y):
-    """``sin(x + y)`` for ``|x| <= pi/4``, ``|y|`` below half an ulp of ``x`` (fdlibm's form)."""
-    z = x * x
-    w = z * z
-    r = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+def _kernel_sin(x, y, z, ze):
+    """``sin(x + y)`` for ``|x| <= pi/4``, ``|y|`` below an ulp of ``x``, ``x*x = z + ze`` exactly (fdlibm's form).
+
+    ``sin(x + y) ~ x + S1 v + v z R(z) + y (1 - z/2)`` with ``v = x**3``; the rounding errors of
+    ``v`` (``ve``, from the exact ``ze`` and the product error of ``z*x``) go into the small terms.
+    """
     v = z * x
-    return x - ((z * (0.5 * y - v * r) - y) - v * _S1)
+    ve = fma(ze, x, fma(z, x, -v))
+    r = fma(z, fma(z, fma(z, fma(z, _S6, _S5), _S4), _S3), _S2)
+    return x - fma(-v, _S1, fma(z, fma(-v, r, 0.5 * y), fma(-ve, _S1, -y)))
 
 
-def _kernel_cos(x, y):
-    """``cos(x + y)`` for ``|x| <= pi/4``, ``|y|`` below half an ulp of ``x`` (FreeBSD's branch-free form)."""
-    z = x * x
-    w = z * z
-    r = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+def _kernel_cos(x, y, z, ze):
+    """``cos(x + y)`` for ``|x| <= pi/4``, ``|y|`` below an ulp of ``x``, ``x*x = z + ze`` exactly (FreeBSD's form).
+
+    ``cos(x + y) ~ 1 - (z + ze)/2 + z**2 P(z) - x y``: ``1 - z/2`` rounds, its rounding error
+    ``(1 - w) - z/2`` and the exact ``ze/2`` are added back with the small terms.
+    """
+    p = fma(z, fma(z, fma(z, fma(z, fma(z, _C6, _C5), _C4), _C3), _C2), _C1)
     hz = 0.5 * z
     w = 1.0 - hz
-    # 1 - hz rounds; ((1 - w) - hz) is that rounding error, added back with the small terms
-    return w + (((1.0 - w) - hz) + (z * r - x * y))
+    return w + (((1.0 - w) - hz) + fma(z * z, p, -fma(x, y, 0.5 * ze)))
 
 
 def sincos(x):
@@ -165,34 +165,35 @@ def sincos(x):
     Returns
     -------
     (s, c) : tuple
-        ``sin(x)`` and ``cos(x)``, each within 1 ulp for ``|x| <= 2**21 * pi``; finite and
-        in ``[-1, 1]`` for every finite ``x``; ``sin(±0) = ±0``, ``cos(±0) = 1``;
-        ``nan`` for ``±inf`` and ``nan``.
+        ``sin(x)`` and ``cos(x)``, each below 1 ulp for ``|x| <= 2**48``; finite and in
+        ``[-1, 1]`` for every finite ``x``; ``sin(-x) = -sin(x)`` and ``cos(-x) = cos(x)`` to
+        the bit for every ``x``; ``sin(±0) = ±0``, ``cos(±0) = 1``; ``nan`` for ``±inf`` and ``nan``.
     """
-    finite = np.abs(x) < np.inf
-    xs = np.where(finite, x, 0.0)  # inf - inf in the reduction would warn: reduce 0 instead
-    hi, lo, k = _reduce_pio2(xs)
-    s = _kernel_sin(hi, lo)
-    c = _kernel_cos(hi, lo)
-    # quadrant k mod 4 in float arithmetic (exact for every integer-valued k)
-    q = k - 4.0 * np.floor(k * 0.25)
-    odd = (q - 2.0 * np.floor(q * 0.5)) == 1.0
+    ax = np.abs(x)
+    finite = ax < np.inf
+    xs = np.where(finite, ax, 0.0)  # inf - inf in the reduction would warn: reduce 0 instead
+    hi, lo, q = _reduce_pio2(xs)
+    z = hi * hi
+    ze = fma(hi, hi, -z)
+    s = _kernel_sin(hi, lo, z, ze)
+    c = _kernel_cos(hi, lo, z, ze)
+    odd = (q & 1) == 1
     sv = np.where(odd, c, s)
-    sv = np.where(q >= 2.0, -sv, sv)  # quadrants 2, 3: -sin r, -cos r
+    sv = np.where((q & 2) == 2, -sv, sv)  # quadrants 2, 3: -sin r, -cos r
     cv = np.where(odd, s, c)
-    cv = np.where(np.abs(q - 1.5) < 1.0, -cv, cv)  # quadrants 1, 2: -sin r, -cos r
-    sv = np.where(x == 0.0, x, sv)  # the reduction turns -0 into +0; sin(-0) = -0
+    cv = np.where(((q + 1) & 2) == 2, -cv, cv)  # quadrants 1, 2: -sin r, -cos r
+    sv = np.where(float_bits(x) < 0, -sv, sv)  # sin(-x) = -sin(x), -0 included (the sign bit)
     return np.where(finite, sv, np.nan), np.where(finite, cv, np.nan)
 
 
 def sin(x):
-    """Sine of ``x`` (radians): within 1 ulp for ``|x| <= 2**21 * pi``; see :func:`sincos`."""
+    """Sine of ``x`` (radians): below 1 ulp for ``|x| <= 2**48``; see :func:`sincos`."""
     s, c = sincos(x)
     return s
 
 
 def cos(x):
-    """Cosine of ``x`` (radians): within 1 ulp for ``|x| <= 2**21 * pi``; see :func:`sincos`."""
+    """Cosine of ``x`` (radians): below 1 ulp for ``|x| <= 2**48``; see :func:`sincos`."""
     s, c = sincos(x)
     return c
 
@@ -228,16 +229,15 @@ def arctan2(y, x):
     q0 = n / d  # in [0, 1], correctly rounded
     # sub-interval: atan(q) = atan(c) + atan((q - c)/(1 + c q)), |reduced| <= 7/16
     c = np.where(q0 < 0.4375, 0.0, np.where(q0 < 0.6875, 0.5, 1.0))
-    # scale by a power of two (exact) so that Dekker's split neither overflows nor underflows
+    # scale by a power of two (exact) so that d + c n cannot overflow nor the remainder underflow
     sc = np.where(d > 2.0**600, 2.0**-700, np.where(d < 2.0**-300, 2.0**600, 1.0))
     ns = n * sc
     ds = d * sc
     num = ns - c * ds  # exact: Sterbenz's lemma holds on each sub-interval
     den, den_lo = _two_sum(ds, c * ns)
     u = num / den
-    p, pe = _two_prod(u, den)
-    # u + u_lo = num / (den + den_lo) to about 2**-104 relative
-    u_lo = (((num - p) - pe) - u * den_lo) / den
+    # u + u_lo = num / (den + den_lo) to about 2**-104 relative; num - u den is exact in one fma
+    u_lo = fma(-u, den_lo, fma(-u, den, num)) / den
     # a quotient below 2**-27 is its own arctangent to 0.08 ulp; there the scaled numerator may
     # have lost bits to underflow, so take the unscaled quotient and no remainder
     tiny = q0 < 2.0**-27
@@ -246,10 +246,10 @@ def arctan2(y, x):
 
     z = u * u
     w = z * z
-    s1 = z * (_T0 + w * (_T2 + w * (_T4 + w * (_T6 + w * (_T8 + w * _T10)))))
-    s2 = w * (_T1 + w * (_T3 + w * (_T5 + w * (_T7 + w * _T9))))
+    s1 = z * fma(w, fma(w, fma(w, fma(w, fma(w, _T10, _T8), _T6), _T4), _T2), _T0)
+    s2 = w * fma(w, fma(w, fma(w, fma(w, _T9, _T7), _T5), _T3), _T1)
     # atan(u + u_lo) - u = u_lo / (1 + z) - u (s1 + s2); the first term to 3 terms of its series
-    tail = u_lo * (1.0 - z * (1.0 - z)) - u * (s1 + s2)
+    tail = fma(-u, s1 + s2, u_lo * fma(-z, 1.0 - z, 1.0))
 
     # angle = A + sigma * (atan(c) + atan(u)); A, sigma from the octant (x < 0 includes -0)
     xneg = np.copysign(1.0, x) < 0.0
