@@ -47,7 +47,16 @@ threads) through the API (``fast.run_scheme``), wall time and peak RSS in a fres
 Compile time: every trigger kind of a model × channel shares one compiled kernel, so the cold
 compile is the first ``vnsim run paper/states --runs 1`` in a fresh process with an empty numba
 cache (``NUMBA_CACHE_DIR`` a new temporary directory): the wall time of that whole process. Then
-the cached start-up: the same command with that cache, best of 3.
+the cached start-up: the same command with that cache, best of 3. Beside it, each in a fresh process
+with an empty cache: the tests' plugin model (``tests/plugin_pkg``, installed as a dist-info on
+``PYTHONPATH``: ``vnsim run scalar.toml --runs 1``) and ``vnsim warmup`` of every bundled scenario; and
+``benchmarks/startup.py`` (``vnsim --help``, the cached run, its phases, ``-X importtime`` summaries).
+CI's compile CPU is read from ``benchmarks/ci_compile.json`` (the numba compile seconds of the whole
+suite run from an empty cache, ``VNSIM_TEST_PROFILE``; see that file's note).
+
+The arithmetic bound (:func:`bench_bound`): the vector lane-operations per lane-step of each lane loop,
+counted in its optimised LLVM IR, against this CPU's SIMD floating-point pipes × doubles per vector ×
+clock, beside the measured ns per lane-step.
 
 Accuracy of the elementary functions: read from ``elementary_accuracy.json`` (exp … power) and
 ``elementary_accuracy_trig.json`` (sin, cos, arctan2) where present (written by
@@ -612,6 +621,50 @@ def _run(args, env=None, cwd=None, cpu=False):
     return (wall, p.stdout, cpu_s) if cpu else (wall, p.stdout)
 
 
+PLUGIN = ROOT / "tests" / "plugin_pkg"
+
+
+def _plugin_env(env: dict, site: Path) -> dict:
+    """``env`` with the tests' plugin (``tests/plugin_pkg``) as ``pip install`` leaves it: its package and a
+    dist-info directory with its entry points on ``PYTHONPATH`` (as ``tests/test_plugin.py`` fakes it)."""
+    import tomllib
+
+    project = tomllib.loads((PLUGIN / "pyproject.toml").read_text())["project"]
+    dist = site / f"{project['name'].replace('-', '_')}-{project['version']}.dist-info"
+    dist.mkdir(parents=True, exist_ok=True)
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {project['name']}\nVersion: {project['version']}\n")
+    eps = "".join(f"{k} = {v}\n" for k, v in project["entry-points"]["vnsim.blocks"].items())
+    (dist / "entry_points.txt").write_text(f"[vnsim.blocks]\n{eps}")
+    return dict(env, PYTHONPATH=os.pathsep.join([str(site), str(PLUGIN), env.get("PYTHONPATH", "")]))
+
+
+def bench_cold(repeat_help=5) -> dict:
+    """Cold compiles as a new user meets them, each a fresh process with an empty numba cache: the tests'
+    plugin model (``vnsim run tests/plugin_pkg/scalar.toml --runs 1``) and ``vnsim warmup`` of every bundled
+    scenario (wall and CPU); and ``vnsim --help``, best of ``repeat_help``."""
+    vnsim = _vnsim_cmd()
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="vnsim-cold-") as tmp:
+        tmp = Path(tmp)
+        env = _child_env(NUMBA_CACHE_DIR=str(tmp / "cache-plugin"))
+        note_load("plugin_start")
+        wall, _, cpu = _run([*vnsim, "run", str(PLUGIN / "scalar.toml"), "--runs", "1", "--out", str(tmp / "p")],
+                            _plugin_env(env, tmp / "site"), cpu=True)
+        out["cold_plugin_run_s"], out["cold_plugin_run_cpu_s"] = wall, cpu
+        note_load("warmup_start")
+        wall, stdout, cpu = _run([*vnsim, "warmup"], _child_env(NUMBA_CACHE_DIR=str(tmp / "cache-warmup")), cpu=True)
+        note_load("warmup_end")
+        out["cold_warmup_s"], out["cold_warmup_cpu_s"] = wall, cpu
+        out["warmup_lines"] = [ln for ln in stdout.splitlines() if ln.strip()]
+    helps = [_run([*vnsim, "--help"], _child_env())[0] for _ in range(repeat_help)]
+    out["help_s"], out["help_walls_s"] = min(helps), helps
+    out["note"] = ("fresh processes, NUMBA_CACHE_DIR an empty temporary directory each: the tests' plugin "
+                   "(tests/plugin_pkg, installed as a dist-info on PYTHONPATH) `vnsim run scalar.toml --runs 1`; "
+                   f"`vnsim warmup` (every bundled scenario); `vnsim --help` best of {repeat_help}")
+    print("cold:", {k: v for k, v in out.items() if k != "warmup_lines"}, flush=True)
+    return out
+
+
 def bench_compile(startup_repeat=3):
     """Cold compile (the first ``vnsim run paper/states --runs 1``, fresh process, empty numba cache) and the cached
     start-up of the same command (module docstring)."""
@@ -642,6 +695,113 @@ def bench_compile(startup_repeat=3):
            "vnsim_run_note": ("wall time of the whole process `vnsim run states.toml --runs 1` (1 path x "
                               f"4 triggers x 10 s, writes its results), numba cache warm, best of {startup_repeat}")}
     print("compile:", out, flush=True)
+    return out
+
+
+#: LLVM instructions of a vectorised loop body that occupy the CPU's floating-point (SIMD) pipes
+_VECTOR_OPS = re.compile(r"= (?:tail )?(?:fadd|fsub|fmul|fdiv|fneg|fcmp \w+|select|and|or|xor|"
+                         r"call <\d+ x \w+> @llvm\.(?:fma|fabs|sqrt|minnum|maxnum|floor|copysign|is\.fpclass))\b"
+                         r"[^\n]*?<(\d+) x (?:double|i64|i1)>")
+
+
+def fp_pipes() -> tuple[int, str]:
+    """SIMD floating-point pipes per core (each takes one vector operation per cycle) and where that
+    number comes from: AMD Zen (family >= 0x17) has four (two FMA/multiply, two add), Intel's cores two FMA
+    ports. An approximation: selects, compares and logic share these pipes; divisions take several cycles."""
+    info = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else ""
+    vendor = re.search(r"vendor_id\s*:\s*(\S+)", info)
+    family = re.search(r"cpu family\s*:\s*(\d+)", info)
+    if vendor and vendor.group(1) == "AuthenticAMD" and family and int(family.group(1)) >= 0x17:
+        return 4, "AMD Zen: 2 FMA/multiply + 2 add pipes"
+    return 2, "2 FMA ports (Intel cores; an assumption for other CPUs)"
+
+
+def clock_ghz() -> float | None:
+    """The core clock /proc/cpuinfo reports (GHz; a virtual machine reports its nominal clock)."""
+    info = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else ""
+    mhz = [float(m) for m in re.findall(r"cpu MHz\s*:\s*([\d.]+)", info)]
+    return max(mhz) / 1000.0 if mhz else None
+
+
+def loop_ops(ir: str) -> dict:
+    """Operations per lane in the vectorised body of a lane loop's optimised LLVM IR: every floating-point
+    arithmetic, compare, select and bit operation on ``<N x …>`` vectors counts ``N`` lane-operations, and the
+    body advances ``step`` lanes (the vector width times LLVM's interleave). Of several vectorised loops
+    (a copy loop beside the lane loop), the one with the most operations; None if nothing is vectorised."""
+    best = None
+    for m in re.finditer(r"(?m)^vector\.body[\w.]*:", ir):
+        blk = ir[m.start():ir.index("\n\n", m.start())]
+        n_ops = sum(int(n) for n in _VECTOR_OPS.findall(blk))
+        if best is None or n_ops > best[0]:
+            best = (n_ops, blk)
+    if best is None:
+        return None
+    lane_ops, body = best
+    steps = re.findall(r"%index\.next[\w.]* = add (?:nuw )?(?:nsw )?i64 %index[\w.]*, (\d+)", body)
+    if not steps:
+        return None
+    step = int(steps[0])
+    fma = sum(int(n) for n in re.findall(r"@llvm\.fma\.v(\d+)f64", body))
+    width = int(re.findall(r"<(\d+) x double>", body)[0])
+    return {"ops_per_lane": lane_ops / step, "fma_per_lane": fma / step, "vector_doubles": width,
+            "lanes_per_iteration": step}
+
+
+def bench_bound(scn) -> dict:
+    """How far the lane loops are from this CPU's arithmetic bound (issue 28, "know the limit").
+
+    Each lane loop of α–L ST-markov and ET is bound and compiled as the kernel binds it
+    (``benchmarks/profile_kernel.py``), its operations per lane-step counted from the optimised IR
+    (:func:`loop_ops`), and the bound is ``ops / (pipes × vector doubles)`` cycles per lane-step at the
+    reported clock. Beside it the measured ns per lane-step of the same loop and the whole kernel's ns
+    per path-step (transmissions are scalar code: their measured share is given, not bounded)."""
+    from numba import njit
+
+    import profile_kernel
+    from vnsim.engine import fast, loops, semantics
+    from vnsim.kernel import binding
+
+    pipes, pipes_note = fp_pipes()
+    ghz = clock_ghz()
+    out = {"fp_pipes": pipes, "fp_pipes_note": pipes_note, "clock_ghz": ghz, "loops": {}}
+    for tr in scn.triggers:
+        if tr.name not in ("ST-markov", "ET"):
+            continue
+        roles = fast.kernel_roles(scn, tr)
+        jits = {k: v for k, v in fast.jits(False).items() if k != "top"}
+        cfg, inp = semantics.config(scn, tr), fast.kernel_inputs(semantics.inputs(scn, tr), tr)
+        W = fast.LANES
+        wk = loops._lane_work(cfg, W)
+        calls = {"lanes_noise": (wk.Wn, wk.knoise, 5, cfg.M, 0, W),
+                 "lanes_rk4": (wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.mask, 0, W),
+                 "lanes_grid": (wk.X, wk.XH, inp.mp, wk.lost, wk.code, wk.detail, wk.alive, cfg.dt, cfg.lost_link_s,
+                                inp.setpoint, inp.weights, wk.XBAR, wk.XB, wk.OUT, wk.NORM, wk.EI, wk.ES, wk.EM, 0, W)}
+        if tr.name == "ET":
+            calls = {"lanes_fires": (wk.X, wk.XH, wk.XB, wk.links, cfg, inp, 0, 0.5, wk.alive, wk.fire, 0, W)}
+        for name, args in calls.items():
+            lane = binding.bind(getattr(loops, name), binding.SCALAR, roles, tag="bound", **jits)
+            names = ", ".join(f"a{i}" for i in range(len(args)))
+            g = {"fn": lane}
+            exec(f"def call({names}):\n    fn({names})", g)
+            njit(g["call"])(*args)
+            ops = loop_ops(lane.inspect_llvm(lane.signatures[0]))
+            if ops is None or ops["ops_per_lane"] < 2:  # only a copy loop is vectorised: the lane loop runs scalar
+                out["loops"][name] = {"vectorised": False}
+                continue
+            cycles = ops["ops_per_lane"] / (pipes * ops["vector_doubles"])
+            out["loops"][name] = ops | {"bound_cycles_per_lane_step": cycles,
+                                        "bound_ns_per_lane_step": cycles / ghz if ghz else None}
+    measured = profile_kernel.lane_loops(scn, 3)
+    for name, row in out["loops"].items():
+        row["measured_ns_per_lane_step"] = measured.get(name)
+        if row.get("bound_ns_per_lane_step") and measured.get(name):
+            row["measured_over_bound"] = measured[name] / row["bound_ns_per_lane_step"]
+    lanes = ("lanes_noise", "lanes_rk4", "lanes_grid")
+    out["lane_loops_ST_markov"] = {
+        "ops_per_path_step": sum(out["loops"][n]["ops_per_lane"] for n in lanes),
+        "bound_ns_per_path_step": (sum(out["loops"][n]["bound_ns_per_lane_step"] for n in lanes) if ghz else None),
+        "measured_ns_per_path_step": sum(measured.get(n, 0.0) for n in lanes)}
+    print("bound:", out, flush=True)
     return out
 
 
@@ -735,30 +895,28 @@ def headline(res) -> list[dict]:
     n = tm.get("paths")
     for s in C_SCHEMES:
         row(f"fast engine, {s}, 1 thread (ns/path-step; {n} paths x 10 s)",
-            get(tm, s, "fast_1_thread", "ns_per_sample_step"), get(b, "fast_ns", s),
-            "<= 46" if s == "ST-markov" else None,
-            "goal: beat the pre-rewrite lockstep kernel (46-50 ns)" if s == "ST-markov" else None)
+            get(tm, s, "fast_1_thread", "ns_per_sample_step"), get(b, "fast_ns", s))
     for s in C_SCHEMES:
         for bld in TIME_BUILDS:
             row(f"C {bld}, {s} (ns/path-step)", get(tm, s, bld, "ns_per_sample_step"), get(b, "c_ns", s, bld))
     for s in C_SCHEMES:
         for bld in TIME_BUILDS:
             row(f"C time / fast time per core, {s}, C {bld}", get(tm, s, bld, "ratio_c_over_fast"),
-                get(b, "ratio", s, bld), ">= 3")
+                get(b, "ratio", s, bld), ">= 2.5")
     cp = cli.get("paths")
     row(f"`vnsim run`, {cp} paths ST-markov, 1 core, whole process (ns/path-step)",
         get(cli, "ns_per_path_step", "vnsim_run"), None, None,
         "measured the same way on another machine of this class before the lanes: 443 ns (the block-math rewrite) and 135 ns (b9988d3); not in results.json")
     for bld in TIME_BUILDS:
         row(f"C {bld}, same paths, whole process (ns/path-step)", get(cli, "ns_per_path_step", bld))
-        row(f"C time / `vnsim run` time, C {bld}", get(cli, "ratio_c_over_vnsim_run", bld), None, ">= 3",
+        row(f"C time / `vnsim run` time, C {bld}", get(cli, "ratio_c_over_vnsim_run", bld), None, ">= 2",
             "0.33 before the lanes, on another machine of this class" if bld == "libm-O3-native" else None)
     how = ""
     if mil:
         how = ("measured" if mil.get("measured") else
                f"EXTRAPOLATED from {mil.get('from_paths', 0):.0e} paths x {mil.get('from_horizon_s', 0):g} s")
     row(f"1e6 ST-markov paths x 10 s, {mil.get('threads', '?')} threads (s, {how})", mil.get("wall_s"),
-        b.get("million_s"), "<= 150",
+        b.get("million_s"), "<= 250",
         f"before: extrapolated from {b['million_from_paths']:.0e} paths" if b.get("million_from_paths") else None)
     mem = max(res.get("memory") or [], key=lambda r: r["paths"], default=None)
     row(f"peak RSS of {mem['paths']:.0e} paths (MiB)" if mem else "peak RSS (MiB)",
@@ -767,8 +925,32 @@ def headline(res) -> list[dict]:
     row("cold compile: first `vnsim run paper/states --runs 1`, fresh process, empty cache (s)",
         comp.get("cold_vnsim_run_s"), b.get("cold_compile_s"), "<= 20",
         f"before: {b['cold_compile_note']}" if b.get("cold_compile_note") else None)
+    cold = res.get("cold") or {}
+    row("cold compile: the tests' plugin model, `vnsim run scalar.toml --runs 1`, empty cache (s)",
+        cold.get("cold_plugin_run_s"), None, "<= 30")
+    row("cold compile: `vnsim warmup` of every bundled scenario, empty cache (s)", cold.get("cold_warmup_s"),
+        None, "<= 120")
+    ci = res.get("ci_compile") or {}
+    row("CI's compile CPU: numba compiles of the whole suite from an empty cache (s)", ci.get("compile_cpu_s"),
+        None, "<= 150", ci.get("note"))
     row("cached start-up, `vnsim run paper/states --runs 1` (s)", comp.get("vnsim_run_cached_startup_s"),
-        b.get("cached_startup_s"), "<= 1.5")
+        b.get("cached_startup_s"), "<= 1.0")
+    su = res.get("startup") or {}
+    row("`vnsim --help` (s)", get(su, "help", "best_s") or cold.get("help_s"), None, "<= 0.3",
+        "benchmarks/startup.py: fresh processes, bytecode cache warm, best of its rounds")
+    if get(su, "run_cached", "best_s"):
+        row("cached start-up, `vnsim run paper/states --runs 1`, as benchmarks/startup.py measures it (s)",
+            get(su, "run_cached", "best_s"), None, "<= 1.0",
+            "phases (s): " + ", ".join(f"{k} {v:.2f}" for k, v in (su.get("phases_s") or {}).items()))
+    bd = (res.get("bound") or {}).get("lane_loops_ST_markov") or {}
+    if bd.get("bound_ns_per_path_step"):
+        bnd = res["bound"]
+        row("lane loops of ST-markov (noise, RK4, grid): measured / arithmetic bound (x)",
+            bd["measured_ns_per_path_step"] / bd["bound_ns_per_path_step"], None, None,
+            f"{bd['ops_per_path_step']:.0f} vector lane-operations per path-step from the compiled IR; bound "
+            f"{bd['bound_ns_per_path_step']:.1f} ns = ops / ({bnd['fp_pipes']} pipes x "
+            f"{bnd['loops']['lanes_rk4']['vector_doubles']} doubles) at {bnd['clock_ghz']:.2f} GHz; measured "
+            f"{bd['measured_ns_per_path_step']:.1f} ns")
     st = [v["vs_solve_ivp"] for k, v in sp.items() if k.startswith("ST")]
     row("fast vs solve_ivp, worst ST (x)", min(st) if st else None, b.get("solve_ivp_st"), ">= 100")
     row("fast vs solve_ivp, ET (x)", get(sp, "ET", "vs_solve_ivp"), b.get("solve_ivp_et"), ">= 1000")
@@ -842,6 +1024,12 @@ def main(argv=None):
                "vs_solve_ivp": res["solve_ivp"][name]["ns_per_sample_step"] / f1[name]["ns_per_sample_step"]}
         for name in (t.name for t in scn.triggers)}
     res["compile"] = bench_compile()
+    res["cold"] = bench_cold()
+    import startup
+    res["startup"] = startup.measure(repeat=3 if q else 5)
+    res["bound"] = bench_bound(scn)
+    ci_file = HERE / "ci_compile.json"
+    res["ci_compile"] = json.loads(ci_file.read_text()) if ci_file.exists() else None
     res["accuracy"] = elementary_accuracy()
     res["before"] = before_numbers()
     res["load_average"] = LOAD

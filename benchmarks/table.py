@@ -65,6 +65,23 @@ def render(res: dict) -> str:
                          f"{r['peak_rss_MiB']:.0f} | {r['ns_per_sample_step_per_thread']:.1f} |")
         if res.get("memory_note"):
             lines.append(f"\n{res['memory_note']}.")
+    bd = res.get("bound")
+    if bd and bd.get("loops"):
+        lines += ["", f"| lane loop (α–L, {bd['clock_ghz'] or 0:.2f} GHz, {bd['fp_pipes']} SIMD FP pipes: "
+                      f"{bd['fp_pipes_note']}) | vector lane-ops per lane-step | of them FMA | bound (ns/lane-step) | "
+                      "measured (ns/lane-step) | measured / bound |", "|---|---:|---:|---:|---:|---:|"]
+        for name, r in bd["loops"].items():
+            if not r.get("ops_per_lane"):
+                lines.append(f"| {name} | not vectorised | — | — | {_f(r.get('measured_ns_per_lane_step'), '.2f')} | — |")
+                continue
+            lines.append(f"| {name} | {r['ops_per_lane']:.0f} | {r['fma_per_lane']:.0f} | "
+                         f"{_f(r.get('bound_ns_per_lane_step'), '.2f')} | {_f(r.get('measured_ns_per_lane_step'), '.2f')} | "
+                         f"{_f(r.get('measured_over_bound'), '.2f')} |")
+        lines.append("
+Operations counted in the optimised LLVM IR of each loop's vector body (`bench.loop_ops`); "
+                     "the bound is one vector operation per pipe per cycle (selects, compares and logic included; "
+                     "divisions take several cycles, so the bound is optimistic where there are any). The "
+                     "transmissions are scalar code and not bounded here: their measured share is in the profile.")
     acc = res.get("accuracy")
     if acc:
         lines += ["", "| elementary function (vnsim.kernel) | arguments | max ulp | mean ulp | domain |",

@@ -61,7 +61,8 @@ def _notice_compile(scn, trigger, k):
     if key in _NOTICED or cached_on_disk(k):
         return
     _NOTICED.add(key)
-    msg = (f"compiling kernels for {variant_name(scn, trigger)} (first run only, about 1-2 min on 2 cores; "
+    # the estimate: cold compiles of one variant measured 15-23 s on 2 cores (AMD EPYC; benchmarks/bench.py)
+    msg = (f"compiling kernels for {variant_name(scn, trigger)} (first run only, about 15-25 s on 2 cores; "
            "`vnsim warmup` does it ahead of time)")
     if COMPILE_NOTICE is not None:
         COMPILE_NOTICE(msg)
