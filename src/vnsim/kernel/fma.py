@@ -27,9 +27,10 @@ from __future__ import annotations
 
 import numpy as np
 
-_FMA_WARNING = ("this CPU has no fused multiply-add unit (or numba compiles for one without: NUMBA_CPU_NAME / "
-                "NUMBA_CPU_FEATURES): vnsim's elementary functions call the C library's fma instead, one "
-                "call per fma, which makes them several times slower; the results are the same bits")
+_FMA_WARNING = ("this CPU has no fused multiply-add instruction (or numba compiles for one without: NUMBA_CPU_NAME / "
+                "NUMBA_CPU_FEATURES): vnsim's elementary functions call the C library's fma instead, one call per "
+                "fma, so they run several times slower (measured on x86-64: 1.3-2.7 times the time of fma-free "
+                "code on the same CPU, 10-20 times that of a CPU with FMA and AVX); the results are the same bits")
 
 
 class FMAWarning(RuntimeWarning):
@@ -69,12 +70,18 @@ def _fma_elementwise(a, b, c):
 
 
 def compiled_has_fma() -> bool:
-    """Whether numba compiles for a CPU with an FMA unit (its target features: the host's, or
-    ``NUMBA_CPU_FEATURES``, which ``NUMBA_CPU_NAME=generic`` empties)."""
+    """Whether numba compiles for a CPU with an FMA instruction: on x86 the target features say so
+    (the host's, or ``NUMBA_CPU_FEATURES``, which ``NUMBA_CPU_NAME=generic`` empties); 64-bit ARM has
+    ``fmadd`` in its base instruction set (no feature flag). Where LLVM cannot tell, true (no warning)."""
     from llvmlite import binding as llvm
     from numba.core import config
 
-    features = config.CPU_FEATURES if config.CPU_FEATURES is not None else llvm.get_host_cpu_features().flatten()
+    if llvm.get_process_triple().startswith(("aarch64", "arm64")):
+        return True
+    try:
+        features = config.CPU_FEATURES if config.CPU_FEATURES is not None else llvm.get_host_cpu_features().flatten()
+    except RuntimeError:  # LLVM knows no features of this host
+        return True
     return "+fma" in features.split(",")
 
 
