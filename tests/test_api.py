@@ -175,6 +175,24 @@ def test_results_writer_round_trip(short, tmp_path):
         res.save(tmp_path / "out")
 
 
+def test_results_are_immutable(short):
+    """A result is built complete and cannot be changed after (frozen types, read-only statistics)."""
+    import dataclasses
+
+    _, _, res = short
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.partial = True
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res["ET"].stats = None
+    with pytest.raises(TypeError):
+        res.stats["ET"] = res.stats["ST-markov"]
+    assert res.partial is False and res.stats["ET"].name == "ET"
+    import pickle
+
+    back = pickle.loads(pickle.dumps(res))
+    assert list(back) == list(res) and back.summary() == res.summary()
+
+
 def test_result_mapping_and_summary(short):
     _, scn, res = short
     assert list(res) == [t.name for t in scn.triggers] and len(res) == 4

@@ -19,7 +19,7 @@ __all__ = ["BlockCheckError", "ConfigError", "EngineError", "Scenario", "SchemeR
 #: Where each public name lives. Imported on first use (PEP 562): ``import vnsim`` stays instant,
 #: so the ``vnsim`` command (:mod:`vnsim.__main__`) catches a Ctrl-C during its heavy imports.
 _LAZY = {"ConfigError": "vnsim.config", "EngineError": "vnsim.api", "Scenario": "vnsim.scenario",
-         "SchemeResult": "vnsim.api", "SimulationResult": "vnsim.api", "load_scenario": "vnsim.api",
+         "SchemeResult": "vnsim.result_types", "SimulationResult": "vnsim.result_types", "load_scenario": "vnsim.api",
          "simulate": "vnsim.api", "load_sweep": "vnsim.sweep", "load_result": "vnsim.results",
          # extending vnsim with blocks from outside the package (docs/architecture.md)
          "register_model": "vnsim.registry", "register_channel": "vnsim.registry",

@@ -17,12 +17,14 @@ summary show angles in degrees (keys ending ``_deg``) as ``vnsim run`` does.
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterator, Mapping
+import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 
 from vnsim.config import (MAX_RUNS, ConfigError, ScenarioConfig, check_limits, did_you_mean, parse_config,
                           read_toml, resolve_scenario)
 from vnsim.metrics import SchemeStats
+from vnsim.result_types import SimulationResult
 from vnsim.scenario import Scenario
 
 #: Values of ``engine``: ``auto`` picks ``fast`` when it runs every trigger of the scenario.
@@ -201,7 +203,7 @@ def choose_engine(scn: Scenario, engine: str = "auto"):
 
 def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, progress: bool = False,
              on_chunk=None, ci_target: Mapping[str, float] | None = None, max_runs: int | None = None,
-             block: int | None = None) -> "SimulationResult":
+             block: int | None = None) -> SimulationResult:
     """Run every trigger of ``scn``; Ctrl-C stops cleanly with the chunks that finished, marked partial.
 
     Parameters
@@ -298,190 +300,8 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
                                                      keep)
         except KeyboardInterrupt:
             partial = True
-            for s in stats.values():
-                s.partial = True
+            # the result is built complete: what finished is marked partial here, never after
+            stats = {n: dataclasses.replace(s, partial=True) for n, s in stats.items()}
     if lines is not None:
         lines.close()
     return SimulationResult(scn, stats, used, partial)
-
-
-# --- results --------------------------------------------------------------------------------------
-def flat_row(doc: dict) -> dict:
-    """One scheme's summary as flat scalar columns (see :meth:`SimulationResult.to_pandas`)."""
-    row: dict = {}
-
-    def walk(prefix, v):
-        if isinstance(v, Mapping):
-            for k, x in v.items():
-                walk(f"{prefix}_{k}" if prefix else str(k), x)
-        elif not isinstance(v, (list, tuple)):
-            row[prefix] = float("nan") if v is None else v
-
-    for key, v in doc.items():
-        if key == "final":
-            for out, (lo, hi) in v.items():
-                row[f"final_{out}_min"] = float("nan") if lo is None else lo
-                row[f"final_{out}_max"] = float("nan") if hi is None else hi
-        elif key == "R_distribution":
-            row.update({f"R_{r}": int(c) for r, c in enumerate(v)})
-        elif key == "interval":
-            walk(key, {k: x for k, x in v.items() if k != "histogram"})
-        elif key not in ("failure_times",):
-            walk(key, v)
-    return row
-
-
-def _frame_units(columns, model) -> dict:
-    """Unit of each column of :meth:`SimulationResult.to_pandas` (``""``: a count, a fraction, none)."""
-    outs = {(f"{n}_deg" if u == "rad" else n): ("deg" if u == "rad" else u)
-            for n, u in zip(model.output_names, model.output_units)}
-    units = {}
-    for c in columns:
-        unit = ""
-        if c in ("interval_min", "interval_mean", "time_outside_omega", "stability_step") or \
-                (c.startswith("stability_") and c.endswith("_t")):
-            unit = "s"
-        else:
-            for prefix in ("tracking_error_ci95_", "tracking_error_", "final_"):
-                if c.startswith(prefix):
-                    key = c[len(prefix):].removesuffix("_min").removesuffix("_max") if prefix == "final_" \
-                        else c[len(prefix):]
-                    unit = outs.get(key, "")
-                    break
-        units[c] = unit
-    return units
-
-
-class SchemeResult:
-    """The results of one scheme (trigger) of a simulation.
-
-    Attributes
-    ----------
-    name : the trigger's name
-    stats : :class:`~vnsim.metrics.SchemeStats`, pooled over runs (SI units, radians)
-    """
-
-    def __init__(self, name: str, stats: SchemeStats, scenario: Scenario):
-        self.name, self.stats, self._scn = name, stats, scenario
-
-    def summary(self) -> dict:
-        """``summary.json["schemes"][name]`` (with the model's own block: a platoon's ``"platoon"``)."""
-        from vnsim.results import with_model_block, scheme_summary
-
-        return with_model_block(self._scn, scheme_summary(self.stats), self.stats)
-
-    @property
-    def samples(self):
-        """The sample paths' trajectories, a :class:`~vnsim.records.SamplePaths` (``.to_xarray()``)."""
-        from vnsim.records import SamplePaths
-
-        return SamplePaths.from_stats(self.stats, model=self._scn.model)
-
-    @property
-    def transmissions(self):
-        """The sample paths' transmissions, a :class:`~vnsim.records.Transmissions` (``.to_pandas()``)."""
-        from vnsim.records import Transmissions
-
-        return Transmissions.from_stats(self.stats)
-
-    @property
-    def stability(self):
-        """E1/E2/P1/P2 (paper Definition 1), a :class:`~vnsim.theory.stability.StabilityEstimate`
-        (``.to_dict()`` is summary.json's ``"stability"``, ``.to_pandas()`` the curve); ``None``
-        where the engine did not measure them."""
-        from vnsim.theory.stability import stability_estimate
-
-        return stability_estimate(self.stats)
-
-    def __repr__(self) -> str:
-        s = self.stats
-        return f"SchemeResult({self.name!r}, runs={s.runs}, failed={s.failed_runs}, partial={s.partial})"
-
-
-class SimulationResult(Mapping):
-    """Every scheme's results, by trigger name (a read-only mapping of :class:`SchemeResult`).
-
-    Attributes
-    ----------
-    scenario : the :class:`~vnsim.scenario.Scenario` simulated
-    engine : ``"fast"`` or ``"reference"``
-    partial : true when interrupted (only whole chunks are kept)
-    """
-
-    def __init__(self, scenario: Scenario, stats: Mapping[str, SchemeStats], engine: str, partial: bool):
-        self.scenario, self.engine, self.partial = scenario, engine, bool(partial)
-        self._schemes = {n: SchemeResult(n, s, scenario) for n, s in stats.items()}
-
-    def __getitem__(self, name: str) -> SchemeResult:
-        return self._schemes[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._schemes)
-
-    def __len__(self) -> int:
-        return len(self._schemes)
-
-    def __repr__(self) -> str:
-        return (f"SimulationResult({self.scenario.name!r}, engine={self.engine!r}, partial={self.partial}, "
-                f"schemes={list(self._schemes)})")
-
-    @property
-    def stats(self) -> dict[str, SchemeStats]:
-        """:class:`~vnsim.metrics.SchemeStats` by scheme name."""
-        return {n: r.stats for n, r in self._schemes.items()}
-
-    def summary(self) -> dict:
-        """The document written as ``summary.json``."""
-        from vnsim.results import summary
-
-        return summary(self.scenario, self.stats, self.engine, self.partial)
-
-    def to_pandas(self):
-        """A :class:`pandas.DataFrame`, one row per scheme (index ``scheme``), flat metric columns.
-
-        The numbers of :meth:`summary` (so angles in degrees, keys ending ``_deg``): nested keys
-        joined by ``_`` (``interval_mean``, ``tracking_error_alpha_deg``), final ranges as
-        ``final_<output>_min`` / ``_max``, the R distribution as ``R_<r>`` counts; the interval
-        histogram and the list of failure times are left to :meth:`summary`.
-        """
-        import pandas as pd
-
-        rows = {name: flat_row(doc) for name, doc in self.summary()["schemes"].items()}
-        df = pd.DataFrame.from_dict(rows, orient="index")
-        df.index.name = "scheme"
-        df.attrs["units"] = _frame_units(df.columns, self.scenario.model)
-        return df
-
-    def plot(self, schemes=None):
-        """A :class:`matplotlib.figure.Figure` drawn as the model needs: the ``summary.png`` of
-        ``vnsim run --plot`` (:mod:`vnsim.plotting.summary`). α–L, unicycles, linear: per output
-        the max/min envelopes over runs with the set-point, the distribution of the intervals T_k
-        and transmissions per second over time; a platoon: spacing errors per vehicle, max |e_i|
-        against i with CIs and the rate per link. Failed runs are shown up to their failure,
-        marked, and do not set the axes.
-        """
-        from vnsim.plotting.summary import fig_summary
-
-        return fig_summary(self.stats, self.scenario.model, schemes)
-
-    def save(self, out, force: bool = False) -> dict:
-        """Write exactly the files ``vnsim run`` writes into ``out`` (created); return the summary.
-
-        The set is written as one transaction (:mod:`vnsim.resultdir`): a directory that already
-        holds results is refused (:class:`~vnsim.resultdir.OutDirError`) unless ``force``; a
-        write error (:class:`~vnsim.resultdir.ResultWriteError`) leaves ``out`` as it was.
-        """
-        from vnsim.resultdir import OutDirError
-        from vnsim.results import write_results
-
-        cfg = self.scenario.config
-        dump = cfg.model_dump() if cfg is not None else None
-        try:
-            return write_results(out, self.scenario, self.stats, dump, self.engine, self.partial, force=force)
-        except OutDirError as exc:  # the message names the command line's options: say it in Python
-            raise type(exc)(api_wording(str(exc))) from None
-
-
-def api_wording(msg: str) -> str:
-    """A result-directory message in the API's words (``force=True``, ``save(out)``), not the CLI's."""
-    return msg.replace("--force", "force=True")

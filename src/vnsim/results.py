@@ -43,7 +43,6 @@ or its earlier contents, never a mix.
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import sys
@@ -54,74 +53,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vnsim.metrics import INTERVAL_EDGES, SchemeStats
+from vnsim.metrics import SchemeStats
+from vnsim.result_types import clean, scheme_summary, summary, with_model_block  # noqa: F401 (re-exported)
 from vnsim.scenario import Scenario
-
-
-def _clean(v):
-    """JSON-safe value: NaN/inf → None, numpy → Python."""
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return [_clean(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
-    if isinstance(v, (np.floating, float)):
-        return None if not math.isfinite(float(v)) else float(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
-
-
-def _display(names, units, values):
-    """Map outputs to user-facing keys: radians become degrees with a ``_deg`` suffix."""
-    out = {}
-    for n, u, v in zip(names, units, values):
-        out[f"{n}_deg" if u == "rad" else n] = float(np.degrees(v)) if u == "rad" else float(v)
-    return out
-
-
-def scheme_summary(s: SchemeStats) -> dict:
-    """The docs/semantics.md#user-contract summary of one scheme."""
-    err, ci = s.tracking_error()
-    n = max(s.survivors, 1)
-    fmin = s.final_min if s.final_min is not None else [np.nan] * len(s.output_names)
-    fmax = s.final_max if s.final_max is not None else [np.nan] * len(s.output_names)
-    lo = _display(s.output_names, s.output_units, fmin)
-    hi = _display(s.output_names, s.output_units, fmax)
-    return _clean({
-        "kind": s.kind,
-        "runs": s.runs,
-        "failed_runs": s.failed_runs,
-        "survivors": s.survivors,
-        "saturations": s.saturations,
-        "transmissions_per_run": s.transmissions / n if s.survivors else float("nan"),
-        "interval": {
-            "min": s.interval_min,
-            "mean": s.interval_mean,
-            "frac_below_10ms": s.frac_below_10ms,
-            "count": s.n_intervals,
-            "histogram": {"edges": INTERVAL_EDGES, "counts": s.interval_hist},
-        },
-        "received_mean": s.received_mean,
-        "R_distribution": s.R_counts if s.R_counts is not None else [],
-        "tracking_error": _display(s.output_names, s.output_units, err),
-        "tracking_error_ci95": _display(s.output_names, s.output_units, ci),
-        "final": {k: [lo[k], hi[k]] for k in lo},
-        "time_outside_omega": s.time_outside_omega / n,
-        "failure_reasons": s.failure_reasons,
-        "failure_times": sorted(s.failure_times),
-        "stability": _stability_block(s),
-        "ci_target": s.ci_target,
-        "partial": s.partial,
-    })
-
-
-def _stability_block(s: SchemeStats):
-    from vnsim.theory.stability import stability_estimate
-
-    est = stability_estimate(s)
-    return None if est is None else est.to_dict()
 
 
 def stability_table(stats: dict[str, SchemeStats]) -> dict:
@@ -139,29 +73,6 @@ def stability_table(stats: dict[str, SchemeStats]) -> dict:
             cols[k] += list(c[k])
     cols["n"] = np.asarray(cols["n"], dtype=np.int64)
     return cols
-
-
-def summary(scn: Scenario, stats: dict[str, SchemeStats], engine: str, partial: bool) -> dict:
-    """The whole ``summary.json`` document."""
-    return {
-        "scenario": scn.name,
-        "engine": engine,
-        "partial": partial,
-        "seed": scn.seed,
-        "horizon": scn.horizon,
-        "dt": scn.dt,
-        "schemes": {name: with_model_block(scn, scheme_summary(s), s) for name, s in stats.items()},
-    }
-
-
-def with_model_block(scn: Scenario, d: dict, s: SchemeStats) -> dict:
-    """A model's own block of a scheme's summary (a platoon's ``"platoon"``:
-    :func:`vnsim.dynamics.platoon.platoon_summary`)."""
-    from vnsim.dynamics.platoon import Platoon, platoon_summary
-
-    if isinstance(scn.model, Platoon):
-        d["platoon"] = _clean(platoon_summary(scn.model, s))
-    return d
 
 
 def versions() -> dict:
@@ -187,11 +98,11 @@ def manifest(scn: Scenario, config_dump: dict, engine: str, argv=None, stats=Non
     done, fewer than ``runs_requested`` after an interrupt); ``runs_done`` has it per scheme.
     """
     blocks = {
-        "model": {"class": type(scn.model).__name__, **_clean(_asdict(scn.model)),
-                  "error_bound": _clean(asdict(scn.model.error_bound()))},
-        "channel": {"class": type(scn.channel).__name__, **_clean(_asdict(scn.channel))},
-        "quantizer": _clean(_asdict(scn.quantizer)),
-        "triggers": [{"class": type(t).__name__, **_clean(_asdict(t))} for t in scn.triggers],
+        "model": {"class": type(scn.model).__name__, **clean(_asdict(scn.model)),
+                  "error_bound": clean(asdict(scn.model.error_bound()))},
+        "channel": {"class": type(scn.channel).__name__, **clean(_asdict(scn.channel))},
+        "quantizer": clean(_asdict(scn.quantizer)),
+        "triggers": [{"class": type(t).__name__, **clean(_asdict(t))} for t in scn.triggers],
     }
     done = runs_done(scn, stats) if stats is not None else {}
     return {
@@ -202,7 +113,7 @@ def manifest(scn: Scenario, config_dump: dict, engine: str, argv=None, stats=Non
         "runs": min(done.values()) if done else scn.runs,
         "runs_requested": scn.runs,
         "runs_done": done if done else None,
-        "config": _clean(config_dump),
+        "config": clean(config_dump),
         "resolved_blocks": blocks,
         "versions": versions(),
     }
@@ -224,7 +135,7 @@ def atomic_write(path: Path, write):
 
 
 def write_json(path: Path, doc: dict):
-    atomic_write(path, lambda p: p.write_text(json.dumps(_clean(doc), indent=2) + "\n"))
+    atomic_write(path, lambda p: p.write_text(json.dumps(clean(doc), indent=2) + "\n"))
 
 
 def arrow_array(values):
@@ -353,7 +264,9 @@ def preload() -> None:
 RESULT_FILES = ("summary.json", "manifest.json", "samples.parquet", "transmissions.parquet", "envelopes.parquet",
                 "stability.parquet", "stats.npz")
 #: The figure ``vnsim run --plot`` and ``vnsim plot DIR`` draw from a set: derived from it, so not
-#: in its completion record (redrawing it leaves the set valid); a new set removes an old one.
+#: in its completion record (redrawing it leaves the set valid). It is drawn holding the
+#: directory's lock, and a commit moves the old one out with the old set (before the commit
+#: point; back on a rollback), so it never sits beside a set it was not drawn from.
 SUMMARY_PNG = "summary.png"
 
 
@@ -446,34 +359,37 @@ def read_stats(path: Path) -> tuple[dict[str, SchemeStats], str]:
 
 
 def load_result(out):
-    """The :class:`~vnsim.api.SimulationResult` that ``vnsim run`` (or ``res.save``) wrote into ``out``.
+    """The :class:`~vnsim.result_types.SimulationResult` that ``vnsim run`` (or ``res.save``) wrote into ``out``.
 
     The set is checked first (its completion record, every file's size and hash; see
     :mod:`vnsim.resultdir`); the scenario is rebuilt from the manifest's validated config and
     the statistics are read from ``stats.npz``, so the result is the one that was saved, bit
     for bit: the same ``summary()``, records and ``plot()``.
 
+    A reader recovers first, as the next writer would (:func:`vnsim.resultdir.read_set`): an
+    interrupted commit is rolled back or forward; during another process's run the old set
+    is read; during its commit (renames, well under a second) the reader waits, at most
+    :data:`vnsim.resultdir.READ_WAIT_S` seconds.
+
     Raises
     ------
-    ValueError
-        ``out`` holds no complete, matching result set (the message says what is wrong).
+    vnsim.resultdir.ResultSetError
+        (a ``ValueError``) ``out`` holds no complete, matching result set, or one of its files
+        does not follow its schema; the message names the file and what is wrong.
     """
-    from vnsim.api import SimulationResult
     from vnsim.config import parse_config
-    from vnsim.resultdir import read_record
+    from vnsim.result_types import SimulationResult
+    from vnsim.resultcheck import load_checked, naming
 
-    p = Path(out)
-    rec = read_record(p)
-    if "stats.npz" not in rec.get("files", {}):
-        raise ValueError(f"{p}: no stats.npz in the result set (written by an older vnsim); rerun it to load it")
-    man = json.loads((p / "manifest.json").read_text())
-    stats, rid = read_stats(p / "stats.npz")
-    if rid != rec["run_id"]:
-        raise ValueError(f"{p}: stats.npz is from run {rid}, the set from {rec['run_id']}")
-    scn = parse_config(man["config"], str(p / "manifest.json")).build()
-    runs = man.get("runs_requested")
-    if runs is not None and runs != scn.runs:
-        scn = parse_config(man["config"], str(p / "manifest.json")).build(runs=runs)
+    # recovers an interrupted commit first, checks the set and both files' schemas (issue 31)
+    p, rec, man, stats_file = load_checked(out, (*RESULT_FILES, SUMMARY_PNG), STATS_FORMAT)
+    with naming(p / "stats.npz"):
+        stats, rid = read_stats(stats_file)
+    with naming(p / "manifest.json"):
+        scn = parse_config(man["config"], str(p / "manifest.json")).build()
+        runs = man["runs_requested"]
+        if runs != scn.runs:
+            scn = parse_config(man["config"], str(p / "manifest.json")).build(runs=runs)
     return SimulationResult(scn, stats, man["engine"], bool(man.get("partial", False)))
 
 
@@ -509,9 +425,26 @@ def write_results(out, scn: Scenario, stats: dict[str, SchemeStats], config_dump
     from vnsim.resultdir import ResultDir
 
     if not isinstance(out, ResultDir):
-        with ResultDir(out, RESULT_FILES, force=force, option="out") as tx:
+        with ResultDir(out, RESULT_FILES, force=force, option="out", derived=(SUMMARY_PNG,)) as tx:
             return write_results(tx, scn, stats, config_dump, engine, partial, argv=argv)
     return _write_set(out, scn, stats, config_dump, engine, partial, argv)
+
+
+def save_result(res, out, force: bool = False) -> dict:
+    """Write the :class:`~vnsim.result_types.SimulationResult` ``res`` into ``out`` (``res.save``)."""
+    from vnsim.resultdir import OutDirError
+
+    cfg = res.scenario.config
+    dump = cfg.model_dump() if cfg is not None else None
+    try:
+        return write_results(out, res.scenario, dict(res.stats), dump, res.engine, res.partial, force=force)
+    except OutDirError as exc:  # the message names the command line's options: say it in Python
+        raise type(exc)(api_wording(str(exc))) from None
+
+
+def api_wording(msg: str) -> str:
+    """A result-directory message in the API's words (``force=True``, ``save(out)``), not the CLI's."""
+    return msg.replace("--force", "force=True")
 
 
 def _write_set(tx, scn, stats, config_dump, engine, partial, argv) -> dict:
@@ -537,7 +470,8 @@ def _write_set(tx, scn, stats, config_dump, engine, partial, argv) -> dict:
         write_stats(d / "stats.npz", stats, rid)
         tx.commit({"status": "partial" if partial else "complete", "partial": bool(partial),
                    "runs_requested": scn.runs, "runs_done": runs_done(scn, stats)})
-        (tx.path / SUMMARY_PNG).unlink(missing_ok=True)  # drawn from the set just replaced
+        # the commit is the last step: an error after it must not say "nothing was changed";
+        # the old summary.png went with the old set (ResultDir's ``derived``)
     except (OSError, pa.ArrowException) as exc:
         tx.abort()
         why = getattr(exc, "strerror", None) or (str(exc).splitlines() or [type(exc).__name__])[0]

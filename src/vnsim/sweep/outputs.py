@@ -54,9 +54,8 @@ def _axis_cell(v):
 
 def point_rows(sweep: Sweep, index: int, stats: dict) -> list[dict]:
     """Rows of ``results.parquet`` for one point: axis values, scheme and every summary metric."""
-    from vnsim.api import flat_row
     from vnsim.metrics import wilson_interval
-    from vnsim.results import scheme_summary
+    from vnsim.result_types import flat_row, scheme_summary
 
     pt = sweep.points[index]
     rows = []
