@@ -193,6 +193,39 @@ def test_results_are_immutable(short):
     assert list(back) == list(res) and back.summary() == res.summary()
 
 
+@pytest.mark.parametrize("change", [{"runs": 1}, {"horizon": 0.5}, {"seed": 7, "name": "renamed", "sample_paths": 1}])
+def test_replaced_scenario_is_what_the_manifest_records(short, tmp_path, change):
+    """Provenance: ``dataclasses.replace`` then save and load gives the replaced scenario back, not the
+    one its config was built from (docs/decisions.md#the-manifest-records-the-scenario-that-ran)."""
+    import dataclasses
+
+    _, scn, _ = short
+    new = dataclasses.replace(scn, **change)
+    assert new.config is scn.config  # replace carries the config along: save must not trust it
+    res = vnsim.simulate(new, engine="fast")
+    res.save(tmp_path / "out")
+    man = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    for k, v in change.items():
+        assert man["config"]["scenario"][k] == v
+    back = vnsim.load_result(tmp_path / "out")
+    assert back.scenario == new and back.scenario != scn
+    assert {k: getattr(back.scenario, k) for k in change} == change
+    assert back.summary() == res.summary()
+
+
+def test_replaced_block_is_refused_before_writing(short, tmp_path):
+    """A block replaced by hand has no config that builds it: save refuses (one line), writes nothing."""
+    import dataclasses
+
+    _, scn, res = short
+    new = dataclasses.replace(scn, model=dataclasses.replace(scn.model, K_L=scn.model.K_L * 2))
+    bad = vnsim.SimulationResult(new, dict(res.stats), res.engine, False)
+    with pytest.raises(ConfigError, match=r"its model is not what its config builds.*overrides") as exc:
+        bad.save(tmp_path / "out")
+    assert "\n" not in str(exc.value)
+    assert not (tmp_path / "out").exists()
+
+
 def test_result_mapping_and_summary(short):
     _, scn, res = short
     assert list(res) == [t.name for t in scn.triggers] and len(res) == 4

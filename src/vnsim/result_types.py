@@ -286,7 +286,10 @@ class SimulationResult(Mapping):
 
         The set is written as one transaction (:mod:`vnsim.resultdir`): a directory that already
         holds results is refused (:class:`~vnsim.resultdir.OutDirError`) unless ``force``; a
-        write error (:class:`~vnsim.resultdir.ResultWriteError`) leaves ``out`` as it was.
+        write error (:class:`~vnsim.resultdir.ResultWriteError`) leaves ``out`` as it was. The
+        manifest records the scenario that ran (:func:`vnsim.config.recorded_config`): a scenario
+        whose blocks were replaced after it was built from its config raises
+        :class:`~vnsim.config.ConfigError` before anything is written.
         """
         from vnsim.results import save_result
 

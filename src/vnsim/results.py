@@ -431,10 +431,15 @@ def write_results(out, scn: Scenario, stats: dict[str, SchemeStats], config_dump
 
 
 def save_result(res, out, force: bool = False) -> dict:
-    """Write the :class:`~vnsim.result_types.SimulationResult` ``res`` into ``out`` (``res.save``)."""
+    """Write the :class:`~vnsim.result_types.SimulationResult` ``res`` into ``out`` (``res.save``).
+
+    The manifest's config is :func:`vnsim.config.recorded_config` of the scenario: the one that
+    ran, also after :func:`dataclasses.replace` (docs/decisions.md).
+    """
+    from vnsim.config import recorded_config
     from vnsim.resultdir import OutDirError
 
-    cfg = res.scenario.config
+    cfg = recorded_config(res.scenario)  # ConfigError before any file is touched
     dump = cfg.model_dump() if cfg is not None else None
     try:
         return write_results(out, res.scenario, dict(res.stats), dump, res.engine, res.partial, force=force)

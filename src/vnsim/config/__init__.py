@@ -24,7 +24,7 @@ from vnsim.config.kinds import (KEY_UNITS, AlphaLVehicle, ChannelKeys, DeepFade,
 from vnsim.config.primitives import (MAX_ARRAY, MAX_DEPTH, MAX_FILE_BYTES, MAX_RUNS, MAX_STAB_POINTS, MAX_STEPS,
                                      Finite, NonNeg, Pos, Strict)
 from vnsim.config.scenario import (QuantizerSection, ScenarioConfig, ScenarioSection, SDEBBSection,
-                                   StabilitySection, parse_config, read_config, scenario_model)
+                                   StabilitySection, parse_config, read_config, recorded_config, scenario_model)
 
 #: The former private name, kept for code not yet moved to :class:`Strict` (``experiments/sweep.py``).
 _Strict = Strict
@@ -36,4 +36,4 @@ __all__ = ["KEY_UNITS", "MAX_ARRAY", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_RUNS", 
            "ScenarioSection", "SelfTrigger", "StabilitySection", "Strict", "UnicyclesVehicle",
            "bundled_dir", "bundled_names", "bundled_scenarios", "check_limits", "did_you_mean",
            "format_validation_error", "key_doc", "parse_config", "parse_toml_text",
-           "read_config", "read_toml", "resolve_scenario", "scenario_model"]
+           "read_config", "read_toml", "recorded_config", "resolve_scenario", "scenario_model"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Annotated, Literal
@@ -221,6 +222,43 @@ class ScenarioConfig(Strict):
                         seed=s.seed, lost_link_s=s.lost_link_s, sample_paths=s.sample_paths,
                         stability=self.stability.build(model, s.horizon, s.dt), config=self)
 
+
+
+#: the ``[scenario]`` keys that are plain fields of :class:`Scenario` (same name, same value)
+_SETTINGS = ("name", "horizon", "dt", "runs", "seed", "lost_link_s", "sample_paths")
+
+
+def recorded_config(scn: Scenario) -> ScenarioConfig | None:
+    """The config of the scenario ``scn`` as it is now: what its manifest records (docs/decisions.md).
+
+    ``scn.config`` is the config ``scn`` was built from; :func:`dataclasses.replace` carries it to a
+    changed copy. So the ``[scenario]`` settings (``name``, ``horizon``, ``dt``, ``runs``, ``seed``,
+    ``lost_link_s``, ``sample_paths``) are taken from ``scn``'s fields, and the config so made is
+    built again: its blocks must be ``scn``'s. A model, channel, quantizer, trigger or stability
+    spec replaced by hand has no config that builds it, and is refused rather than recorded
+    wrongly. ``None`` for a scenario built in code (no config).
+
+    Raises
+    ------
+    ConfigError
+        the settings taken from ``scn`` are not valid, or its blocks are not what its config builds
+        (the message names them and says how to change them instead: ``load_scenario(overrides=)``).
+    """
+    cfg = scn.config
+    if cfg is None:
+        return None
+    data = cfg.model_dump()
+    data["scenario"] = {**data["scenario"], **{k: getattr(scn, k) for k in _SETTINGS}}
+    cfg = parse_config(data, f"scenario {scn.name!r}")
+    built = cfg.build()
+    changed = [f.name for f in dataclasses.fields(Scenario) if f.compare and getattr(built, f.name) != getattr(scn, f.name)]
+    if changed:
+        raise ConfigError(f"scenario {scn.name!r}: its {' and '.join(changed)} {'is' if len(changed) == 1 else 'are'} "
+                          "not what its config builds (a block "
+                          "replaced with dataclasses.replace, or a setting such as dt that the blocks depend on), "
+                          "so no config records it; change it through the config instead: "
+                          "vnsim.load_scenario(..., overrides={'vehicle.KEY': value})")
+    return cfg
 
 
 def _respell(family: str, key: str, table: dict) -> dict:
