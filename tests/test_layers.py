@@ -114,6 +114,14 @@ def test_the_import_graph_is_read():
     assert any(_in(d, ("vnsim.kernel",)) for d in GRAPH["vnsim.dynamics.alpha_l"])  # ``from ..kernel import``
 
 
+def test_the_registry_is_a_container():
+    """The registry imports no configuration (the shipped kinds come through vnsim's own entry point), the
+    command line does not import its entry point back, and api and results do not import each other."""
+    assert not any(_in(d, ("vnsim.config",)) for d in GRAPH["vnsim.registry"]), GRAPH["vnsim.registry"]
+    assert "vnsim.__main__" not in GRAPH["vnsim.cli"]
+    assert "vnsim.api" not in GRAPH["vnsim.results"] and "vnsim.results" not in GRAPH["vnsim.api"]
+
+
 def test_no_new_layer_violation():
     new = {pair: rule for pair, rule in violations().items() if pair not in KNOWN}
     assert not new, "imports that break the layering:\n" + "\n".join(

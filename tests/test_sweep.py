@@ -80,7 +80,7 @@ def sweep_cli(sweep_file, out, *extra):
 
 BAD = {
     # case: (edit of SWEEP, words the one-line message must contain)
-    "unknown key": (("block = 2", "block = 2\nblocks = 3"), "sweep.blocks: unknown key"),
+    "unknown key": (("block = 2", "block = 2\nblocks = 3"), "sweep.blocks: unknown key; did you mean 'block'?"),
     "unknown axis key": (('values = [0, 30]', 'values = [0, 30]\nvalue = 1'), "axis[0].value: unknown key"),
     "missing base": (('base = "base.toml"\n', ""), "sweep.base"),
     "bad mode": (("block = 2", 'block = 2\nmode = "grid"'), "sweep.mode"),
@@ -115,6 +115,24 @@ def test_bad_sweep_file_exit_2_one_line_nothing_written(case, tmp_path):
     assert "Traceback" not in res.output
     assert len([ln for ln in res.output.splitlines() if ln.strip()]) == 1
     assert sorted(os.listdir(tmp_path)) == before
+
+
+@pytest.mark.parametrize("edit, hint", [
+    (("runs = 4", "runz = 4"), "sweep.runz: unknown key; did you mean 'runs'?"),
+    (("block = 2", "block = 2\nmod = 'zip'"), "sweep.mod: unknown key; did you mean 'mode'?"),
+    (("[[axis]]", "[[axes]]"), "axes: unknown key; did you mean 'axis'?"),
+    (("[sweep]", "[scenari]\nruns = 1\n[sweep]"), "scenari: unknown key"),  # no scenario hint in a sweep
+])
+def test_unknown_sweep_key_gets_the_sweep_keys_hint(tmp_path, edit, hint):
+    """The hint for an unknown key of a sweep file comes from the sweep schema (vnsim.sweep.spec.SweepFile),
+    not from the scenario's: before issue 29, 'runz' got no hint and '[scenari]' got "did you mean 'scenario'"."""
+    from vnsim import sweep as sw
+    from vnsim.config import ConfigError
+
+    f = make(tmp_path, SWEEP.replace(*edit, 1))
+    with pytest.raises(ConfigError) as exc:
+        sw.read_sweep(f, engine="reference")
+    assert hint in str(exc.value) and "did you mean 'scenario'" not in str(exc.value), str(exc.value)
 
 
 def test_bad_options_exit_2(tmp_path):

@@ -574,8 +574,3 @@ def _register_live():
 
 
 _register_live()
-
-if __name__ == "__main__":  # pragma: no cover
-    from vnsim.__main__ import main
-
-    sys.exit(main())

@@ -2,10 +2,12 @@
 
 Each kind is its TOML tag (``[vehicle] model = "alpha-L"``, ``[channel] model =
 "gilbert-elliott"``, ``[[trigger]] kind = "self"``), the pydantic schema of its
-table, the block class it builds and a one-line description. :mod:`vnsim.config`
-registers the shipped kinds and builds its discriminated unions and its error
-messages from here *when it validates* (so a kind registered later is accepted by
-every file read after); ``vnsim scenarios --kinds`` lists them.
+table, the block class it builds and a one-line description. The registry is a
+container: it imports no kind. The shipped kinds (:mod:`vnsim.config.kinds`) come
+through vnsim's own entry point, loaded before any plugin's; :mod:`vnsim.config`
+builds its discriminated unions and its error messages from here *when it validates*
+(so a kind registered later is accepted by every file read after); ``vnsim scenarios
+--kinds`` lists them.
 
 Adding a kind from outside the package (docs/architecture.md has a worked example):
 write the block, a schema (a :class:`vnsim.config.Strict` subclass whose tag field is a
@@ -35,6 +37,8 @@ FAMILIES = {"model": ("vehicle", "model"), "channel": ("channel", "model"), "tri
 #: The entry point group of plugins: each entry point is a callable (called with no arguments) or a
 #: module (imported) that registers its kinds.
 ENTRY_POINT_GROUP = "vnsim.blocks"
+#: The distribution whose entry point in :data:`ENTRY_POINT_GROUP` registers the shipped kinds (loaded first).
+OWN_DISTRIBUTION = "vnsim"
 
 #: A tag: letters, digits, ``_``, ``.`` and ``-``, starting with a letter; ``-vN`` at the end is a version.
 _TAG = re.compile(r"[A-Za-z][A-Za-z0-9_.-]*")
@@ -153,11 +157,28 @@ def register(family: str, schema: type, block: type, description: str | None = N
     return kind
 
 
+def _own(ep) -> bool:
+    """Whether the entry point ``ep`` is vnsim's own (the shipped kinds), not a plugin's."""
+    dist = getattr(ep, "dist", None)
+    return dist is not None and re.sub(r"[-_.]+", "-", dist.name).lower() == OWN_DISTRIBUTION
+
+
 def _ensure() -> None:
-    """The shipped kinds first (so no plugin can take their tags), then the plugins, once."""
+    """The shipped kinds first (so no plugin can take their tags), then the plugins, once.
+
+    The shipped kinds come through vnsim's own entry point of :data:`ENTRY_POINT_GROUP` (its
+    ``pyproject.toml``), so this container imports no configuration: ``vnsim.config`` is above it.
+    """
     if not _STATE["shipped"]:
         _STATE["shipped"] = True
-        import vnsim.config.kinds  # noqa: F401 (registers the shipped kinds)
+        from importlib import metadata
+
+        own = [ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if _own(ep)]
+        if not own:
+            _STATE["shipped"] = False
+            raise ImportError(f"vnsim's own kinds are registered through its entry point of {ENTRY_POINT_GROUP!r}, "
+                              "which the installed metadata lacks: reinstall vnsim (pip install -e .)")
+        own[0].load()()  # several copies of the metadata on sys.path name one function
     if not _STATE["plugins"]:
         load_plugins()
 
@@ -180,7 +201,7 @@ def load_plugins(force: bool = False) -> dict[str, str | None]:
 
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         key = (ep.name, ep.value)
-        if key in _PLUGINS:
+        if key in _PLUGINS or _own(ep):  # vnsim's own: loaded first, by _ensure
             continue
         try:
             obj = ep.load()

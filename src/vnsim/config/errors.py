@@ -95,16 +95,17 @@ def _key_line(text: str | None, key: str) -> int | None:
     return first
 
 
-def format_validation_error(exc: ValidationError, text: str | None = None, root=None) -> str:
+def format_validation_error(exc: ValidationError, root: type[BaseModel], text: str | None = None) -> str:
     """One line per problem: ``key: what is wrong (got VALUE)``; with the file's ``text``, its line.
 
-    ``root`` is the schema that was validated (it tells an unknown key's neighbours); by default
-    the scenario file's for the kinds registered now (:func:`vnsim.config.scenario_model`).
+    Parameters
+    ----------
+    exc : what pydantic raised
+    root : the schema that was validated: it tells an unknown key's neighbours, so a sweep file's
+        unknown key is matched against the sweep keys, a scenario file's against the scenario's
+        (:func:`vnsim.config.scenario_model`, with the kinds registered now)
+    text : the file's text, to name an unknown key's line
     """
-    if root is None:
-        from vnsim.config.scenario import scenario_model
-
-        root = scenario_model()
     by_key: dict[str, list[str]] = {}
     for err in exc.errors():
         key = _loc(err["loc"])

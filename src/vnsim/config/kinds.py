@@ -249,9 +249,9 @@ class PeriodicTrigger(Strict):
         return Periodic(name=self.name, period=self.period)
 
 
-# the shipped kinds (vnsim.registry): the tag is each schema's Literal; vnsim.config.scenario builds its unions
-# from the registry when it validates
-for _family, _schema, _block, _what in (
+#: the shipped kinds: (family, schema, block, description); the tag is each schema's Literal, and
+#: vnsim.config.scenario builds its unions from the registry when it validates
+SHIPPED = (
     ("model", AlphaLVehicle, AlphaL, "reduced α–L model of the leader–follower pair, state (L, α)"),
     ("model", UnicyclesVehicle, TwoUnicycles, "two unicycles (leader and follower poses), α–L controller"),
     ("model", LinearVehicle, Linear, "linear plant dx/dt = Ax − BKx̂ + w (every state transmitted)"),
@@ -263,8 +263,17 @@ for _family, _schema, _block, _what in (
     ("trigger", EventTrigger, EventTriggered, "event-triggered, |e| > σ|x̄| checked on the dt grid"),
     ("trigger", PeriodicTrigger, Periodic, "transmit every period seconds from t = 0"),
     ("trigger", PolicyTriggerConfig, Policy, "learned rule (linear or MLP) over what the encoder knows, on the dt grid"),
-):
-    registry.register(_family, _schema, _block, _what)
+)
+
+
+def register() -> None:
+    """Register the shipped kinds in :mod:`vnsim.registry` (vnsim's own entry point of ``vnsim.blocks``).
+
+    The registry calls it before any plugin, at its first read, so that no plugin can take a
+    shipped tag; registering the same kinds again is a no-op.
+    """
+    for family, schema, block, what in SHIPPED:
+        registry.register(family, schema, block, what)
 
 #: Units of the keys of the model, channel and trigger tables (``vnsim scenarios --kinds``); a key not
 #: listed has no unit (a count, a gain without dimension, a choice). Angles are degrees at this edge.

@@ -298,7 +298,7 @@ def parse_config(data: dict, source: str = "<scenario>", text: str | None = None
     try:
         return ScenarioConfig.model_validate(data, context={"source": source})  # relative policy files
     except ValidationError as exc:
-        raise ConfigError(f"{source}: {format_validation_error(exc, text)}") from None
+        raise ConfigError(f"{source}: {format_validation_error(exc, scenario_model(), text)}") from None
 
 
 def read_config(path: str | Path) -> ScenarioConfig:

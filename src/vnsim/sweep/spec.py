@@ -189,7 +189,7 @@ def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
     try:
         sf = SweepFile.model_validate(raw)
     except ValidationError as exc:
-        raise ConfigError(f"{path}: {format_validation_error(exc)}") from None
+        raise ConfigError(f"{path}: {format_validation_error(exc, SweepFile)}") from None
     base_path = _resolve_base(sf.sweep.base, path)
     try:
         base = read_toml(base_path)
