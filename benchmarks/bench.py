@@ -638,6 +638,51 @@ def _plugin_env(env: dict, site: Path) -> dict:
     return dict(env, PYTHONPATH=os.pathsep.join([str(site), str(PLUGIN), env.get("PYTHONPATH", "")]))
 
 
+#: a child process that compiles fig:states' kernel from an empty cache and prints numba's compile time per
+#: function, exclusive of the functions it compiles on the way (numba's "numba:compile" events, nested)
+COMPILE_PROFILE_SNIPPET = r"""
+import collections, json, sys, time
+from numba.core import event as ev
+recs = []
+class L(ev.Listener):
+    def on_start(self, e): recs.append(("s", e, time.perf_counter()))
+    def on_end(self, e): recs.append(("e", e, time.perf_counter()))
+ev.register("numba:compile", L())
+import vnsim
+from vnsim.engine import fast
+scn = vnsim.load_scenario(sys.argv[1], runs=1)
+t0 = time.perf_counter()
+fast.warmup(scn)
+wall = time.perf_counter() - t0
+stack, excl, count = [], collections.Counter(), collections.Counter()
+for kind, e, t in recs:
+    d = e.data if isinstance(e.data, dict) else {}
+    name = d["dispatcher"].py_func.__qualname__.split("__")[0] if "dispatcher" in d else "?"
+    if kind == "s":
+        stack.append([name, t, 0.0])
+    else:
+        n, t1, child = stack.pop()
+        excl[n] += (t - t1) - child
+        count[n] += 1
+        if stack:
+            stack[-1][2] += t - t1
+print(json.dumps({"wall_s": wall, "functions": [{"function": n, "exclusive_s": s, "compiles": count[n]}
+                                                for n, s in excl.most_common()]}))
+"""
+
+
+def bench_compile_profile() -> dict:
+    """Where a cold compile of fig:states' kernel goes: numba's compile time per function (exclusive), in a
+    fresh process with an empty cache (:data:`COMPILE_PROFILE_SNIPPET`). A function's LLVM optimisation of
+    what it inlines counts to it; a lane loop is compiled once."""
+    with tempfile.TemporaryDirectory(prefix="vnsim-cprof-") as tmp:
+        _, stdout = _run([PY, "-c", COMPILE_PROFILE_SNIPPET, str(SCENARIO)], _child_env(NUMBA_CACHE_DIR=tmp))
+    out = json.loads(stdout.strip().splitlines()[-1])
+    out["functions"] = out["functions"][:15]
+    print("compile profile:", out, flush=True)
+    return out
+
+
 def bench_cold(repeat_help=5) -> dict:
     """Cold compiles as a new user meets them, each a fresh process with an empty numba cache: the tests'
     plugin model (``vnsim run tests/plugin_pkg/scalar.toml --runs 1``) and ``vnsim warmup`` of every bundled
@@ -769,7 +814,7 @@ def bench_bound(scn) -> dict:
             continue
         roles = fast.kernel_roles(scn, tr)
         jits = {k: v for k, v in fast.jits(False).items() if k != "top"}
-        cfg, inp = semantics.config(scn, tr), fast.kernel_inputs(semantics.inputs(scn, tr), tr)
+        cfg, inp = semantics.config(scn, tr), fast.kernel_inputs(semantics.inputs(scn, tr), tr, scn.channel)
         W = fast.LANES
         wk = loops._lane_work(cfg, W)
         calls = {"lanes_noise": (wk.Wn, wk.knoise, 5, cfg.M, 0, W),
@@ -1025,6 +1070,7 @@ def main(argv=None):
         for name in (t.name for t in scn.triggers)}
     res["compile"] = bench_compile()
     res["cold"] = bench_cold()
+    res["compile_profile"] = bench_compile_profile()
     import startup
     res["startup"] = startup.measure(repeat=3 if q else 5)
     res["bound"] = bench_bound(scn)

@@ -58,7 +58,7 @@ def lane_loops(scn, rounds):
             continue
         roles = fast.kernel_roles(scn, tr)
         jits = {k: v for k, v in fast.jits(False).items() if k != "top"}
-        cfg, inp = semantics.config(scn, tr), fast.kernel_inputs(semantics.inputs(scn, tr), tr)
+        cfg, inp = semantics.config(scn, tr), fast.kernel_inputs(semantics.inputs(scn, tr), tr, scn.channel)
         wk = loops._lane_work(cfg, W)
         wk.X[:] = inp.x0[:, None]
         wk.alive[:] = True
@@ -94,7 +94,7 @@ def schedule_time(scn, trig, rounds):
     paper's initial channel state: a transmission of ST costs this on top of a periodic one's."""
     roles = fast.kernel_roles(scn, trig)
     jits = {k: v for k, v in fast.jits(False).items() if k != "top"}
-    inp = fast.kernel_inputs(semantics.inputs(scn, trig), trig)
+    inp = fast.kernel_inputs(semantics.inputs(scn, trig), trig, scn.channel)
     sched = binding.bind(roles["trigger_schedule"], binding.SCALAR, roles, tag="profile", **jits)
     L0, a0 = 15.0, 0.1  # near the paper's x(0) (L = 15 m, α small)
 

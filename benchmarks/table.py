@@ -65,6 +65,12 @@ def render(res: dict) -> str:
                          f"{r['peak_rss_MiB']:.0f} | {r['ns_per_sample_step_per_thread']:.1f} |")
         if res.get("memory_note"):
             lines.append(f"\n{res['memory_note']}.")
+    cp = res.get("compile_profile")
+    if cp:
+        top = ", ".join(f"{f['function']} {f['exclusive_s']:.1f}" for f in cp["functions"][:8])
+        lines += ["", f"Where a cold compile of fig:states' kernel goes ({cp['wall_s']:.1f} s of numba's time in "
+                      f"one process, empty cache; seconds per function, exclusive of what it compiles on the "
+                      f"way): {top}."]
     bd = res.get("bound")
     if bd and bd.get("loops"):
         lines += ["", f"| lane loop (α–L, {bd['clock_ghz'] or 0:.2f} GHz, {bd['fp_pipes']} SIMD FP pipes: "

@@ -179,10 +179,10 @@ def kernel_group(scn: Scenario, trigger=None) -> list:
 
 def kernel_group_name(scn: Scenario, trigger=None) -> str | None:
     """The ``xdist_group`` of the fast engine's kernel variant of ``scn`` and ``trigger`` (default: its
-    first; model × channel × sizes, :func:`vnsim.engine.fast.lane_roles`, and a trigger class outside
-    the shipped ones, :func:`vnsim.engine.fast.trigger_classes`); None for the paper's α–L ×
-    Gilbert–Elliott variant of the shipped triggers, which nearly every engine test needs (every
-    worker builds or loads it once anyway).
+    first; model × sizes, :func:`vnsim.engine.fast.lane_roles`, and a channel or trigger class outside
+    the shipped ones, :func:`vnsim.engine.fast.channel_classes`, :func:`vnsim.engine.fast.trigger_classes`);
+    None for the paper's α–L variant of the shipped channels and triggers, which nearly every engine
+    test needs (every worker builds or loads it once anyway).
 
     Under ``pytest -n auto --dist loadgroup`` the tests of one group run on one worker, so a variant
     that few tests need is compiled once (~50 s cold) and then loaded, instead of by two workers at once.
@@ -192,10 +192,12 @@ def kernel_group_name(scn: Scenario, trigger=None) -> str | None:
     trigger = scn.triggers[0] if trigger is None else trigger
     shipped = fast.trigger_classes(Periodic("P", 0.05))  # the kernel's own trigger kinds
     extra = "".join(f"-{c.__name__}" for c in fast.trigger_classes(trigger) if c not in shipped)
-    if type(scn.model) is AlphaL and type(scn.channel) is GilbertElliott and not extra:
+    channels = fast.channel_classes(GilbertElliott())  # the kernel's own channel kinds
+    extra += "".join(f"-{c.__name__}" for c in fast.channel_classes(scn.channel) if c not in channels)
+    if type(scn.model) is AlphaL and not extra:
         return None
     sizes = "-".join(str(v) for v in fast.lane_roles(scn, trigger).values())
-    return f"kernel-{type(scn.model).__name__}-{type(scn.channel).__name__}-{sizes}{extra}"
+    return f"kernel-{type(scn.model).__name__}-{sizes}{extra}"
 
 
 # --- the one scenario factory ------------------------------------------------------------------------

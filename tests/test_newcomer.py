@@ -232,6 +232,30 @@ def test_simulate_progress_off_a_terminal_prints_lines(tmp_path, capsys, monkeyp
     assert re.search(r"^runs: 4/4 \(100%\), .* \(scheme ET\)$", err, flags=re.M), err
 
 
+def test_the_progress_starts_after_the_kernels_are_compiled(tmp_path, monkeypatch):
+    """The ETA counts runs only: with progress on, the fast engine's kernels are compiled (or loaded)
+    before the progress clock starts, not inside its first chunk."""
+    from vnsim import progress
+    from vnsim.engine import fast
+
+    order = []
+    monkeypatch.setattr(fast, "warmup", lambda scn: order.append("warmup") or [])
+    real = progress.PlainProgress
+
+    def plain(*a, **k):
+        order.append("progress")
+        return real(*a, **k)
+
+    monkeypatch.setattr(progress, "PlainProgress", plain)
+    monkeypatch.setattr(progress, "mode", lambda on, stream=None: "lines" if on else None)
+    scn = vnsim.load_scenario(write(tmp_path, SMALL), runs=2)
+    vnsim.simulate(scn, engine="fast", progress=True)
+    assert order[:2] == ["warmup", "progress"], order
+    order.clear()
+    vnsim.simulate(scn, engine="fast", progress=False)  # no progress: nothing compiled ahead
+    assert order == []
+
+
 # --- figures, load_result, links, units ----------------------------------------------------------
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):

@@ -276,6 +276,9 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
 
     how = prog.mode(progress)
     show = how == "bar"
+    if how is not None and used == "fast":
+        # compile (or load) the kernels before the progress starts, so that its rate and ETA count runs only
+        mod.warmup(scn)
     n_total = scn.runs * len(scn.triggers) if targets is None else None
     lines = prog.PlainProgress("runs", n_total) if how == "lines" else None
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),

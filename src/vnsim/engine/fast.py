@@ -21,8 +21,8 @@ import numpy as np
 from vnsim.engine import run_in_chunks, semantics
 from vnsim.engine.loops import VECTOR, AccArrays
 # the variant assembly's public names, also reached as fast.* (vnsim.live, the benchmarks, the tests)
-from vnsim.engine.variants import (_variant_key, cached_on_disk, jits, kernel, kernel_inputs,  # noqa: F401
-                                   kernel_roles, lane_roles, trigger_classes, variant_name)
+from vnsim.engine.variants import (_variant_key, cached_on_disk, channel_classes, jits, kernel,  # noqa: F401
+                                   kernel_inputs, kernel_roles, lane_roles, trigger_classes, variant_name)
 from vnsim.metrics import PathAccumulators, SchemeStats, stability_setup
 from vnsim.scenario import Scenario
 
@@ -155,7 +155,7 @@ def run_chunk(scn: Scenario, trigger, paths, n_blocks: int | None = None, lanes:
         raise ValueError(f"the fast engine cannot run scheme {trigger.name!r} of scenario {scn.name!r}: "
                          "a block has no `math` (see the rules in its base module)")
     paths = np.asarray(paths, dtype=np.int64)
-    cfg, inp = semantics.config(scn, trigger), kernel_inputs(semantics.inputs(scn, trigger), trigger)
+    cfg, inp = semantics.config(scn, trigger), kernel_inputs(semantics.inputs(scn, trigger), trigger, scn.channel)
     if n_blocks is None:
         n_blocks = 4 * numba.get_num_threads()
     cap = 2 * (cfg.n_steps + 1) + 16

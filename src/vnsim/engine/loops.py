@@ -24,11 +24,12 @@ the order of docs/semantics.md#one-path:
 The ``lanes_*`` functions are *lane loops* (:func:`vnsim.kernel.lanes.lane_loop`): a loop
 over lanes whose body copies one lane into stack arrays of compile-time length
 (:func:`~vnsim.kernel.lanes.stack_empty`; the model's sizes are constants of the variant,
-:func:`lane_roles`), calls the block math as written, and writes the lane back through a
+:func:`~vnsim.engine.variants.lane_roles`), calls the block math as written, and writes the lane back through a
 ``select`` where it is masked (failed, finished or padding lanes). :func:`vnsim.kernel.binding.bind`
 compiles them without numba's runtime and inlines everything they call, so LLVM sees one
-straight-line body of ``+ − × ÷``, comparisons and selects (the elementary functions are
-branch-free) and vectorises it across lanes. No fast-math and no FMA contraction anywhere:
+straight-line body of ``+ − × ÷``, explicit fused multiply-adds (:mod:`vnsim.kernel.fma`), comparisons
+and selects (the elementary functions are branch-free) and vectorises it across lanes. No fast-math and
+no FMA *contraction* anywhere (an explicit fma rounds once, on every machine):
 a vector lane does the IEEE operations of the scalar code, in the same order, so neither
 ``W``, the grouping of paths nor the threads change a bit (tests check it).
 
@@ -39,15 +40,15 @@ runtime is off), fixed-size per-lane state, and straight-line block math. A ``nu
 engine would compile the same bound functions with ``cuda.jit(device=True)`` and run one
 path per thread (a lane loop's body with ``ℓ`` the thread index). What it needs besides:
 (1) the scalar transmission sequence per thread, with its work arrays (``u``, ``law``,
-``Xp``) in local memory and ``count_law``'s work arrays passed in instead of allocated;
+``Xp``) in local memory (``count_law`` keeps its work array on the stack already);
 (2) the per-path accumulators in global memory (``acc[j, …]``, already one row per path)
 and the envelope as per-block partial minima/maxima reduced afterwards in path order (a
 reduction in another order may flip the sign of a zero); (3) the stack arrays as
 ``cuda.local.array`` of the same constant sizes; (4) the counter-based draws
 (:mod:`vnsim.engine.rng`, pure uint64 arithmetic) as they are; (5) divergence at
 transmissions kept rare by the same structure (one partial step, then rejoin). IEEE
-``+ − × ÷`` and ``sqrt`` are exact on the GPU too, so with FMA contraction disabled
-(``fastmath=False``, and ``--fmad=false`` for NVVM) it would give the same bits.
+``+ − × ÷``, ``sqrt`` and ``fma`` are correctly rounded on the GPU too, so with FMA contraction
+disabled (``fastmath=False``, and ``--fmad=false`` for NVVM) it would give the same bits.
 """
 
 from __future__ import annotations

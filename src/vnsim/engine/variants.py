@@ -39,17 +39,32 @@ def lane_roles(scn: Scenario, trigger) -> dict:
 
 
 def trigger_classes(trigger) -> tuple:
-    """The trigger classes one kernel runs: the package's, and ``trigger``'s own if it is not one of them."""
+    """The trigger classes one kernel runs: the package's (the learned policy among them: its math compiles
+    in about a second, a variant of its own took a whole compile), and ``trigger``'s own if it is not one
+    of them."""
     from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
+    from vnsim.triggers.policy import Policy
 
-    shipped = (SelfTriggered, EventTriggered, Periodic)
+    shipped = (SelfTriggered, EventTriggered, Periodic, Policy)
     return shipped if type(trigger) in shipped else shipped + (type(trigger),)
 
 
-def kernel_inputs(inp, trigger):
-    """``inp`` with the trigger's kind (its index in :func:`trigger_classes`) in front of its constants ``tp``."""
+def channel_classes(channel) -> tuple:
+    """The channel classes one kernel runs: the package's, and ``channel``'s own if it is not one of them
+    (one kernel per model and sizes: a study of the paper's model over several channels compiles once)."""
+    from vnsim.channel import GilbertElliott, Ideal, IIDOutage
+
+    shipped = (GilbertElliott, IIDOutage, Ideal)
+    return shipped if type(channel) in shipped else shipped + (type(channel),)
+
+
+def kernel_inputs(inp, trigger, channel):
+    """``inp`` with the trigger's kind (its index in :func:`trigger_classes`) in front of its constants ``tp``,
+    and the channel's kind (its index in :func:`channel_classes`) after its constants ``cp`` (after, since
+    the rules every channel shares read ``cp`` by its first indices: :func:`vnsim.channel.base.deliver`)."""
     k = trigger_classes(trigger).index(type(trigger))
-    return inp._replace(tp=np.concatenate([[float(k)], inp.tp]))
+    c = channel_classes(channel).index(type(channel))
+    return inp._replace(tp=np.concatenate([[float(k)], inp.tp]), cp=np.concatenate([inp.cp, [float(c)]]))
 
 
 _DISPATCH: dict = {}
@@ -66,29 +81,46 @@ def _trigger_roles(classes) -> dict:
     return _DISPATCH[classes]
 
 
+def _channel_roles(classes) -> dict:
+    if classes not in _DISPATCH:
+        _DISPATCH[classes] = dict(
+            channel_init=binding.dispatch("channel_init", [c.math.init for c in classes], ("L", "alpha", "u", "cp"),
+                                          selector="cp", last=True),
+            channel_packets=binding.dispatch("channel_packets", [c.math.packets for c in classes],
+                                             ("L", "alpha", "L_prev", "alpha_prev", "gap", "g", "u", "cp", "X"),
+                                             selector="cp", last=True),
+            channel_law=binding.dispatch("channel_law", [c.math.law for c in classes], ("L", "alpha", "cp", "out"),
+                                         selector="cp", last=True))
+    return _DISPATCH[classes]
+
+
 def kernel_roles(scn: Scenario, trigger) -> dict:
     """Every role the kernel binds: the blocks' (:func:`~vnsim.engine.semantics.roles`), the triggers of
-    :func:`trigger_classes` dispatched on their kind at run time, and the lane sizes."""
+    :func:`trigger_classes` and the channels of :func:`channel_classes` dispatched on their kind at run
+    time, and the lane sizes."""
     return {**semantics.roles(scn.model, scn.channel, trigger), **_trigger_roles(trigger_classes(trigger)),
-            **lane_roles(scn, trigger), "stack_empty": lanes.compiled_stack_empty()}
+            **_channel_roles(channel_classes(scn.channel)), **lane_roles(scn, trigger),
+            "stack_empty": lanes.compiled_stack_empty()}
 
 
 def _variant_key(scn, trigger):
-    sizes = tuple(lane_roles(scn, trigger).values())
-    return (type(scn.model), type(scn.channel)) + trigger_classes(trigger) + sizes
+    return ((type(scn.model),) + channel_classes(scn.channel) + trigger_classes(trigger)
+            + tuple(lane_roles(scn, trigger).values()))
 
 
 def kernel(scn: Scenario, trigger):
-    """The compiled kernel for the block classes of ``scn``, the trigger classes of ``trigger`` and the
-    model's sizes (built on first use; one kernel serves every shipped trigger kind)."""
+    """The compiled kernel for the model class of ``scn``, the channel classes of its channel
+    (:func:`channel_classes`), the trigger classes of ``trigger`` (:func:`trigger_classes`) and the model's
+    sizes (built on first use; one kernel serves every shipped channel and trigger kind)."""
     key = _variant_key(scn, trigger)
     if key not in _VARIANTS:
-        n_cls = 2 + len(trigger_classes(trigger))
-        classes = key[:n_cls]
+        channels, triggers = channel_classes(scn.channel), trigger_classes(trigger)
+        classes = (type(scn.model),) + channels + triggers
         # a block from outside the package is cached too: the hash of its sources goes into the names
         src = cache.source_tag(classes)
-        tag = "_".join([c.__name__ for c in classes[:2]] + [str(s) for s in key[n_cls:]]
-                       + ([c.__name__ for c in classes[5:]] if n_cls > 5 else []) + ([src] if src else []))
+        extra = [c.__name__ for c in channels[3:] + triggers[4:]]  # the classes beside the shipped ones
+        tag = "_".join([type(scn.model).__name__] + [str(s) for s in key[len(classes):]] + extra
+                       + ([src] if src else []))
         on_disk = src is not None
         _VARIANTS[key] = binding.bind(loops.KERNEL_LOOP, binding.SCALAR, kernel_roles(scn, trigger), tag=tag,
                                       share=("fast", on_disk), **jits(on_disk))
@@ -120,4 +152,5 @@ def variant_name(scn: Scenario, trigger) -> str:
         return next((k.tag for k in registry.kinds(family) if k.block is cls), cls.__name__)
 
     kinds = ", ".join(getattr(c, "kind", None) or tag("trigger", c) for c in trigger_classes(trigger))
-    return f"{tag('model', type(scn.model))} × {tag('channel', type(scn.channel))} × ({kinds})"
+    chans = ", ".join(tag("channel", c) for c in channel_classes(scn.channel))
+    return f"{tag('model', type(scn.model))} × ({chans}) × ({kinds})"

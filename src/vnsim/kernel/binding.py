@@ -406,18 +406,22 @@ def _runtime_free(fn) -> bool:
     return fn.__module__.startswith("vnsim.") and not getattr(fn, "_needs_runtime", False)
 
 
-def dispatch(name: str, functions, params: tuple, selector: str = "tp"):
+def dispatch(name: str, functions, params: tuple, selector: str = "tp", last: bool = False):
     """One function ``name(*params)`` that calls ``functions[k](*params)`` where ``params[selector][0] == k``,
-    with ``params[selector][1:]`` in place of ``params[selector]``.
+    with ``params[selector][1:]`` in place of ``params[selector]`` (with ``last``: the kind is the last
+    element, and the elements before it are passed).
 
     So one compiled kernel runs blocks of several classes (the trigger kind read at run time
-    from the first constant of its ``tp``) instead of one kernel per class: every class's
-    math is compiled once into it. The function is generated source (a chain of ``if``);
-    its code object is attributed to this file so that numba's cache finds a source for it.
+    from the first constant of its ``tp``, the channel kind from the last of its ``cp``) instead of
+    one kernel per class: every class's math is compiled once into it. The function is generated
+    source (a chain of ``if``); its code object is attributed to this file so that numba's cache
+    finds a source for it.
     """
     q = "_q"
     args = ", ".join(q if p == selector else p for p in params)
-    lines = [f"def {name}({', '.join(params)}):", f"    _k = {selector}[0]", f"    {q} = {selector}[1:]"]
+    kind, rest = ((f"{selector}[{selector}.shape[0] - 1]", f"{selector}[:{selector}.shape[0] - 1]") if last
+                  else (f"{selector}[0]", f"{selector}[1:]"))
+    lines = [f"def {name}({', '.join(params)}):", f"    _k = {kind}", f"    {q} = {rest}"]
     for k in range(len(functions) - 1):
         lines += [f"    if _k == {float(k)!r}:", f"        return _f{k}({args})"]
     lines.append(f"    return _f{len(functions) - 1}({args})")

@@ -144,7 +144,7 @@ def vehicle_kernel(scn, trigger):
              "grid_check": clocked_grid_check, "deliver": protocol.reported}
     variant = "vehicle_" + "_".join(str(v) for v in fast.lane_roles(scn, trigger).values())
     # one kernel for every trigger kind it dispatches over (as the fast engine's)
-    classes = (type(scn.model), type(scn.channel)) + fast.trigger_classes(trigger)
+    classes = (type(scn.model),) + fast.channel_classes(scn.channel) + fast.trigger_classes(trigger)
     return compiled(engine_loop(scn, trigger), scn, trigger, variant, extra, top={}, classes=classes)
 
 
