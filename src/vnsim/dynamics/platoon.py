@@ -95,6 +95,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vnsim.dynamics.base import ErrorBound, ModelMath, VehicleModel
+from vnsim.stats import sample_ci
 
 #: indices into ``Platoon.params()``
 (P_N, P_H, P_KP, P_KD, P_TAU, P_R, P_UMIN, P_UMAX, P_CAR, P_PROFILE, P_V0, P_AMP, P_FREQ, P_AT, P_DECEL,
@@ -446,19 +447,9 @@ def per_run_max_spacing(model: Platoon, samples) -> np.ndarray:
     return np.array(rows, float).reshape(-1, n)
 
 
-def _t95(k: int) -> float:
-    from scipy.special import stdtrit
-
-    return float(stdtrit(k - 1, 0.975)) if k >= 2 else float("nan")
-
-
 def _mean_ci(v) -> tuple[float, list]:
     """Mean of ``v`` and its 95% Student interval over the runs (NaN with fewer than 2)."""
-    v = np.asarray(v, float)
-    if v.size == 0:
-        return float("nan"), [float("nan"), float("nan")]
-    m = float(v.mean())
-    h = _t95(v.size) * float(v.std(ddof=1)) / np.sqrt(v.size) if v.size >= 2 else float("nan")
+    m, h = sample_ci(v, student=True)
     return m, [m - h, m + h]
 
 

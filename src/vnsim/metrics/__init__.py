@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vnsim.stats import half_width, wilson_interval  # noqa: F401 (wilson_interval: re-exported)
+
 from vnsim.metrics.booking import (RATE_BIN, BIN_EPS, book_link, book_norm, book_norm_at, book_transmission,  # noqa: F401
                                    interval_bin, weighted_norm)
 
@@ -336,7 +338,7 @@ class SchemeStats:
             return mean, nan
         with np.errstate(over="ignore", invalid="ignore"):
             var = np.maximum(self.err_sumsq / n - mean**2, 0.0) * (n / (n - 1))
-        return mean, 1.96 * np.sqrt(var / n)
+        return mean, half_width(var, n)
 
     def _mean_ci(self, s_fx, sq_fx):
         n = self.survivors
@@ -348,7 +350,7 @@ class SchemeStats:
             return mean, nan
         with np.errstate(over="ignore", invalid="ignore"):
             var = np.maximum(from_fixed(sq_fx) / n - mean**2, 0.0) * (n / (n - 1))
-        return mean, 1.96 * np.sqrt(var / n)
+        return mean, half_width(var, n)
 
     def error_max(self):
         """Mean over survivors of ``max_t |x̄_i|`` per output and its 95% CI half-width."""
@@ -443,17 +445,6 @@ def _merge_stability(a: SchemeStats, b: SchemeStats) -> dict:
                 stab_sum_fx=tuple(x + y for x, y in zip(a.stab_sum_fx, b.stab_sum_fx)),
                 stab_sumsq_fx=tuple(x + y for x, y in zip(a.stab_sumsq_fx, b.stab_sumsq_fx)),
                 p1_counts=a.p1_counts + b.p1_counts, p2_counts=a.p2_counts + b.p2_counts)
-
-
-def wilson_interval(k, n, z=1.96):
-    """Wilson score interval for a binomial proportion ``k / n`` (docs/semantics.md#theory)."""
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = k / n
-    den = 1 + z**2 / n
-    centre = (p + z**2 / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / den
-    return (float(max(0.0, centre - half)), float(min(1.0, centre + half)))
 
 
 # --- stochastic stability (paper Definition 1, docs/semantics.md#theory) ------------------------

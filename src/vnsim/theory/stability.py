@@ -7,7 +7,7 @@ sums per point of the stability grid and exceedance counts. This module turns
 them into estimates:
 
 * ``E|x̄(t)|`` over surviving runs at every stability point, with a pointwise
-  95% normal interval ``mean ± 1.96 s / √n`` (lower end clipped at 0, the norm
+  95% normal interval ``mean ± 1.96 s / √n`` (:func:`vnsim.stats.half_width`) (lower end clipped at 0, the norm
   being >= 0; undefined for fewer than 2 runs); its supremum over the grid and
   its final value. **E1** (``M = 0``: does it go to 0?) and **E2** (``M > 0``:
   is it bounded and does it end below Δ?) are two readings of this one curve.
@@ -30,16 +30,13 @@ paper's definition is the one they estimate.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from statistics import NormalDist
 
 import numpy as np
 
-from vnsim.metrics import FIXED_BITS, SchemeStats, StabilitySetup, wilson_interval
-
-#: Two-sided 95% normal quantile, as :meth:`SchemeStats.tracking_error` uses.
-Z95 = 1.96
+from vnsim.metrics import FIXED_BITS, SchemeStats, StabilitySetup
+from vnsim.stats import half_width, wilson_interval
 
 
 @dataclass(frozen=True)
@@ -65,7 +62,7 @@ class Proportion:
 def proportion(count: int, runs: int, confidence: float = 0.95) -> Proportion:
     """``count`` successes in ``runs`` trials: estimate, Wilson and Clopper–Pearson (exact) intervals.
 
-    Wilson: :func:`vnsim.metrics.wilson_interval` at ``z`` the normal quantile of
+    Wilson: :func:`vnsim.stats.wilson_interval` at ``z`` the normal quantile of
     ``(1 + confidence) / 2``. Clopper–Pearson: the beta quantiles
     ``B⁻¹(α/2; k, n − k + 1)`` and ``B⁻¹(1 − α/2; k + 1, n − k)`` (0 and 1 at ``k = 0``
     and ``k = n``), what :func:`scipy.stats.binomtest` gives as ``method="exact"``.
@@ -177,7 +174,7 @@ def _mean_and_half(s1: int, s2: int, n: int):
     if n < 2:
         return mean, float("nan")
     var = (n * s2 - s1 * s1) / ((n * (n - 1)) << (2 * FIXED_BITS))  # exactly 0 for identical runs
-    return mean, Z95 * math.sqrt(var / n)
+    return mean, float(half_width(var, n))
 
 
 def stability_estimate(stats: SchemeStats) -> StabilityEstimate | None:

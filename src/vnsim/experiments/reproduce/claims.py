@@ -46,7 +46,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from vnsim.metrics import wilson_interval
+from vnsim.stats import Z95, sample_ci, wilson_interval
 
 HOLDS, PARTLY, FAILS, NOT_RUN = "holds", "partly", "does not hold", "not run"
 #: The measured value is fixed by how the scenario was set up (a calibration, a grid), not by the system.
@@ -166,19 +166,13 @@ def _num(v):
 
 
 # --- small statistics helpers (pure) -----------------------------------------------------------
-def mean_ci(values, z: float = 1.96):
-    """Mean of ``values`` and its normal-approximation 95% CI ``(lo, hi)``; NaN where undefined."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
-    if v.size == 0:
-        return float("nan"), (float("nan"), float("nan"))
-    m = float(v.mean())
-    if v.size < 2:
-        return m, (float("nan"), float("nan"))
-    h = z * float(v.std(ddof=1)) / math.sqrt(v.size)
+def mean_ci(values):
+    """Mean of the finite ``values`` (None and NaN left out) and its normal 95% CI ``(lo, hi)``; NaN where undefined."""
+    m, h = sample_ci([x for x in values if x is not None and np.isfinite(x)])
     return m, (m - h, m + h)
 
 
-def cluster_fraction_ci(k_runs, n_runs, z: float = 1.96):
+def cluster_fraction_ci(k_runs, n_runs, z: float = Z95):
     """Pooled fraction ``Σk/Σn`` with a 95% CI clustered by run (ratio estimator), clipped to [0, 1].
 
     Intervals of one run are not independent, so the run is the sampling unit.
@@ -393,7 +387,7 @@ def _log_ratio_se(a, ha, b, hb) -> float:
     """Standard error of ``log(a/b)`` from the two 95% half-widths (delta method, independent samples)."""
     if a <= 0 or b <= 0:
         return float("inf")
-    return math.sqrt((ha / 1.96 / a) ** 2 + (hb / 1.96 / b) ** 2)
+    return math.sqrt((ha / Z95 / a) ** 2 + (hb / Z95 / b) ** 2)
 
 
 def c4_class(es, hs, ee, he) -> str:
@@ -404,9 +398,9 @@ def c4_class(es, hs, ee, he) -> str:
     d = math.log(C4_MARGIN)
     if lr - 1.6449 * se > -d and lr + 1.6449 * se < d:  # both one-sided tests at 5%
         return "equivalent"
-    if lr + 1.96 * se < 0:
+    if lr + Z95 * se < 0:
         return "ST-better"
-    if lr - 1.96 * se > 0:
+    if lr - Z95 * se > 0:
         return "ST-worse"
     return "undecided"
 
@@ -910,13 +904,8 @@ def _c8_stats(runs: list[dict], key=None):
 
 def _log_mean_ci(values):
     """Geometric mean of positive ``values`` and its 95% Student CI (from the mean and spread of the logs)."""
-    from scipy.special import stdtrit
-
-    v = np.log(np.asarray(values, float))
-    if v.size < 2:
-        return float(np.exp(v.mean())) if v.size else float("nan"), (float("nan"), float("nan"))
-    h = float(stdtrit(v.size - 1, 0.975)) * float(v.std(ddof=1)) / math.sqrt(v.size)
-    return float(np.exp(v.mean())), (float(np.exp(v.mean() - h)), float(np.exp(v.mean() + h)))
+    m, h = sample_ci(np.log(np.asarray(values, float)), student=True)
+    return float(np.exp(m)), (float(np.exp(m - h)), float(np.exp(m + h)))
 
 
 def _c8_verdict(ratio, top):

@@ -14,6 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from vnsim.channel.base import received_packets
+from vnsim.stats import sample_ci
 from vnsim.theory import check_sdebb, exact_G
 
 
@@ -47,8 +48,7 @@ def sampled_G(channel, L, alpha, n: int, seed: int = 0):
     X, _ = channel.packets_received(Ls, As, Ls, As, np.zeros(n), g, u)
     R = received_packets(X, channel.received)
     v = np.exp2(-R.astype(float))
-    m = float(v.mean())
-    h = 1.96 * float(v.std(ddof=1)) / float(np.sqrt(n))
+    m, h = sample_ci(v)
     return m, (m - h, m + h)
 
 
