@@ -1,9 +1,11 @@
 """The compiled engine's variants: which kernel a scenario runs, its roles, and its compilation.
 
-One kernel serves every trigger kind of the package (:func:`trigger_classes`: the trigger's
-``schedule`` and ``fires`` are dispatched on its kind, the first constant of its ``tp``),
-so a scenario compiles one kernel per model × channel × model sizes (cached on disk by numba
-for the package's own blocks). Blocks of paths run on ``numba.get_num_threads()`` Python
+One kernel serves every channel and trigger kind of the package (:func:`channel_classes`,
+:func:`trigger_classes`: the trigger's ``schedule``, ``fires`` and ``decide`` are dispatched on its kind,
+the first constant of its ``tp``, the channel's ``init``, ``packets`` and ``law`` on its kind, the last
+constant of its ``cp``), so a scenario compiles one kernel per model × model sizes (cached on disk by
+numba for the package's own blocks; a plugin's channel or trigger joins the shipped ones in a kernel
+of its own). Blocks of paths run on ``numba.get_num_threads()`` Python
 threads (the compiled loop releases the GIL). Memory grows with the paths of one chunk, grid
 length × blocks (envelopes) and sample paths, never with paths × steps.
 
@@ -38,23 +40,32 @@ def lane_roles(scn: Scenario, trigger) -> dict:
                 N_XBAR=n_xbar, N_OBS=semantics.N_OBS_BASE + int(m.n_tx) + n_xbar)
 
 
-def trigger_classes(trigger) -> tuple:
-    """The trigger classes one kernel runs: the package's (the learned policy among them: its math compiles
-    in about a second, a variant of its own took a whole compile), and ``trigger``'s own if it is not one
-    of them."""
+def shipped_triggers() -> tuple:
+    """The package's trigger classes, in the order of their kinds (the learned policy among them: its math
+    compiles in about a second, a variant of its own took a whole compile)."""
     from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
     from vnsim.triggers.policy import Policy
 
-    shipped = (SelfTriggered, EventTriggered, Periodic, Policy)
+    return (SelfTriggered, EventTriggered, Periodic, Policy)
+
+
+def shipped_channels() -> tuple:
+    """The package's channel classes, in the order of their kinds."""
+    from vnsim.channel import GilbertElliott, Ideal, IIDOutage
+
+    return (GilbertElliott, IIDOutage, Ideal)
+
+
+def trigger_classes(trigger) -> tuple:
+    """The trigger classes one kernel runs: the package's, and ``trigger``'s own if it is not one of them."""
+    shipped = shipped_triggers()
     return shipped if type(trigger) in shipped else shipped + (type(trigger),)
 
 
 def channel_classes(channel) -> tuple:
     """The channel classes one kernel runs: the package's, and ``channel``'s own if it is not one of them
     (one kernel per model and sizes: a study of the paper's model over several channels compiles once)."""
-    from vnsim.channel import GilbertElliott, Ideal, IIDOutage
-
-    shipped = (GilbertElliott, IIDOutage, Ideal)
+    shipped = shipped_channels()
     return shipped if type(channel) in shipped else shipped + (type(channel),)
 
 
@@ -118,7 +129,8 @@ def kernel(scn: Scenario, trigger):
         classes = (type(scn.model),) + channels + triggers
         # a block from outside the package is cached too: the hash of its sources goes into the names
         src = cache.source_tag(classes)
-        extra = [c.__name__ for c in channels[3:] + triggers[4:]]  # the classes beside the shipped ones
+        # the classes beside the shipped ones
+        extra = [c.__name__ for c in channels[len(shipped_channels()):] + triggers[len(shipped_triggers()):]]
         tag = "_".join([type(scn.model).__name__] + [str(s) for s in key[len(classes):]] + extra
                        + ([src] if src else []))
         on_disk = src is not None
@@ -130,8 +142,10 @@ def kernel(scn: Scenario, trigger):
 def jits(cache: bool) -> dict:
     """The numba decorators :func:`kernel` binds with (:func:`vnsim.kernel.binding.bind`'s ``jit``, ``top``,
     ``lane_jit``, ``inline_jit`` and ``runtime_free_jit``): lane loops without numba's runtime and with
-    ``noalias`` arrays (:mod:`vnsim.kernel.lanes`), everything they call inlined, the per-step loop
-    and the transmission without the runtime (no reference counting), the top loop without the GIL."""
+    ``noalias`` arrays (:mod:`vnsim.kernel.lanes`), everything they call inlined, every other function of
+    the package without the runtime too (no reference counting at a call; ``jit``, with the runtime, for
+    the functions marked :func:`~vnsim.kernel.lanes.needs_runtime` and for blocks from outside the
+    package: :func:`vnsim.kernel.binding.bind`), the top loop without the GIL."""
     opts = dict(cache=cache, error_model="numpy")
     inner = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts)
     # _nrt explicit everywhere: numba lets a callee inherit the caller's runtime setting otherwise
