@@ -32,11 +32,12 @@ import ast
 import dataclasses
 import functools
 import os
-import struct
 import types
 from typing import NamedTuple
 
 import numpy as np
+
+from vnsim.bitwise import differences
 
 #: NumPy functions whose bits differ between NumPy and numba (or between C libraries): block math uses
 #: vnsim's own (``vnsim.kernel.binding.ELEMENTARY``) or exact operations instead
@@ -265,32 +266,18 @@ def math_functions(block_class, family: str) -> dict:
 
 
 # --- 2. both engines, bit for bit -----------------------------------------------------------------------
-def _bytes(v):
-    """A canonical byte form of a value: arrays by dtype, shape and bytes; floats by their 8 bytes."""
-    if isinstance(v, np.ndarray):
-        return ("array", v.dtype.str, v.shape, np.ascontiguousarray(v).tobytes())
-    if isinstance(v, (float, np.floating)):
-        return ("float", struct.pack("<d", float(v)))
-    if isinstance(v, (list, tuple)):
-        return (type(v).__name__, tuple(_bytes(x) for x in v))
-    if isinstance(v, dict):
-        return ("dict", tuple((k, _bytes(x)) for k, x in v.items()))
-    if dataclasses.is_dataclass(v) and not isinstance(v, type):
-        return ("dc", tuple((f.name, _bytes(getattr(v, f.name))) for f in dataclasses.fields(v)))
-    return ("value", repr(v))
-
-
 def bitwise_differences(a, b) -> list[str]:
-    """The fields of two :class:`~vnsim.metrics.SchemeStats` whose bytes differ (sample paths by path)."""
+    """The fields of two :class:`~vnsim.metrics.SchemeStats` whose bytes differ (sample paths by path),
+    by :func:`vnsim.bitwise.differences`."""
     out = []
     for f in dataclasses.fields(a):
         x, y = getattr(a, f.name), getattr(b, f.name)
         if f.name == "samples" and len(x) == len(y):
             for sx, sy in zip(x, y):
-                bad = [k for k in sx if _bytes(sx[k]) != _bytes(sy.get(k))]
+                bad = [k for k in sx if differences(sx[k], sy.get(k))]
                 if bad:
                     out.append(f"samples[path {sx.get('path')}]: {', '.join(bad)}")
-        elif _bytes(x) != _bytes(y):
+        elif differences(x, y):
             out.append(f.name)
     return out
 

@@ -43,19 +43,20 @@ or its earlier contents, never a mix.
 from __future__ import annotations
 
 import json
-import os
 import platform
 import sys
-from dataclasses import asdict, fields, is_dataclass
+from dataclasses import asdict, is_dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
+from vnsim.atomic import atomic_write  # noqa: F401 (re-exported: the writers look it up here, tests replace it)
 from vnsim.metrics import SchemeStats
 from vnsim.result_types import clean, scheme_summary, summary, with_model_block  # noqa: F401 (re-exported)
 from vnsim.scenario import Scenario
+from vnsim.stats_codec import UnknownFields, decode_stats, encode_stats, npz_writer, read_npz
 
 
 def stability_table(stats: dict[str, SchemeStats]) -> dict:
@@ -121,17 +122,6 @@ def manifest(scn: Scenario, config_dump: dict, engine: str, argv=None, stats=Non
 
 def _asdict(obj):
     return {k: (_asdict(v) if is_dataclass(v) else v) for k, v in asdict(obj).items()} if is_dataclass(obj) else obj
-
-
-def atomic_write(path: Path, write):
-    """``write(tmp)`` then rename onto ``path``; the temporary file never outlives a failure."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def write_json(path: Path, doc: dict):
@@ -271,90 +261,31 @@ SUMMARY_PNG = "summary.png"
 
 
 # --- stats.npz: the statistics themselves, so that load_result gives back what was saved --------
-#: Format version of stats.npz (bump on an incompatible change of the encoding below).
+#: Format version of stats.npz (bump on an incompatible change of its encoding, :mod:`vnsim.stats_codec`).
 STATS_FORMAT = 1
-
-
-def _encode(v, arrays: list):
-    """``v`` as JSON-able data; numpy arrays go to ``arrays`` (referenced by index), so nothing is rounded.
-
-    Python ints stay exact (the fixed-point sums are big ints); floats keep every bit (JSON
-    writes ``repr``, and NaN/inf as ``NaN``/``Infinity``); tuples and dataclasses are tagged.
-    """
-    from vnsim.metrics import StabilitySetup
-
-    if isinstance(v, np.ndarray):
-        if v.dtype == object:
-            return {"__list_array__": [_encode(x, arrays) for x in v.tolist()], "shape": list(v.shape)}
-        arrays.append(v)
-        return {"__array__": len(arrays) - 1}
-    if isinstance(v, StabilitySetup):
-        return {"__stability__": {k: _encode(x, arrays) for k, x in vars(v).items()}}
-    if isinstance(v, np.generic):
-        return {"__scalar__": str(v.dtype), "value": v.item()}
-    if isinstance(v, tuple):
-        return {"__tuple__": [_encode(x, arrays) for x in v]}
-    if isinstance(v, list):
-        return [_encode(x, arrays) for x in v]
-    if isinstance(v, dict):
-        return {"__dict__": [[_encode(k, arrays), _encode(x, arrays)] for k, x in v.items()]}
-    if v is None or isinstance(v, (bool, int, float, str)):
-        return v
-    raise TypeError(f"stats.npz cannot store a {type(v).__name__}")
-
-
-def _decode(v, arrays):
-    from vnsim.metrics import StabilitySetup
-
-    if isinstance(v, list):
-        return [_decode(x, arrays) for x in v]
-    if not isinstance(v, dict):
-        return v
-    if "__array__" in v:
-        return arrays[v["__array__"]]
-    if "__list_array__" in v:
-        out = np.empty(len(v["__list_array__"]), dtype=object)
-        out[:] = [_decode(x, arrays) for x in v["__list_array__"]]
-        return out.reshape(v["shape"])
-    if "__stability__" in v:
-        return StabilitySetup(**{k: _decode(x, arrays) for k, x in v["__stability__"].items()})
-    if "__scalar__" in v:
-        return np.dtype(v["__scalar__"]).type(v["value"])
-    if "__tuple__" in v:
-        return tuple(_decode(x, arrays) for x in v["__tuple__"])
-    if "__dict__" in v:
-        return {_decode(k, arrays): _decode(x, arrays) for k, x in v["__dict__"]}
-    raise ValueError(f"stats.npz: unknown entry {sorted(v)}")
 
 
 def write_stats(path: Path, stats: dict[str, SchemeStats], run_id: str) -> None:
     """``stats.npz``: every scheme's :class:`SchemeStats`, field by field, arrays bit for bit."""
     arrays: list = []
     doc = {"format": STATS_FORMAT, "run_id": run_id,
-           "schemes": {name: {f.name: _encode(getattr(s, f.name), arrays) for f in fields(s)}
-                       for name, s in stats.items()}}
+           "schemes": {name: encode_stats(s, arrays) for name, s in stats.items()}}
     header = np.frombuffer(json.dumps(doc).encode(), dtype=np.uint8)
-
-    def write(p):
-        with open(p, "wb") as fh:  # a file object: np.savez would add ".npz" to a bare name
-            np.savez(fh, header=header, **{f"a{i}": a for i, a in enumerate(arrays)})
-
-    atomic_write(path, write)
+    atomic_write(path, npz_writer({"header": header, **{f"a{i}": a for i, a in enumerate(arrays)}}))
 
 
 def read_stats(path: Path) -> tuple[dict[str, SchemeStats], str]:
     """The statistics written by :func:`write_stats` and their run id."""
-    with np.load(path, allow_pickle=False) as z:
-        doc = json.loads(bytes(z["header"]).decode())
-        if doc.get("format") != STATS_FORMAT:
-            raise ValueError(f"{path}: stats format {doc.get('format')!r}, this vnsim reads {STATS_FORMAT}")
-        arrays = [z[f"a{i}"] for i in range(len(z.files) - 1)]
-    known = {f.name for f in fields(SchemeStats)}
-    for name, d in doc["schemes"].items():  # a field this version lacks: another vnsim wrote it
-        if set(d) - known:
-            raise ValueError(f"{path}: scheme {name!r} has fields {sorted(set(d) - known)} that this vnsim does not "
-                             "know (written by another version); rerun the scenario to load it")
-    stats = {name: SchemeStats(**{k: _decode(v, arrays) for k, v in d.items()}) for name, d in doc["schemes"].items()}
+    text, arrays, _ = read_npz(path, "header")
+    doc = json.loads(text.decode())
+    if doc.get("format") != STATS_FORMAT:
+        raise ValueError(f"{path}: stats format {doc.get('format')!r}, this vnsim reads {STATS_FORMAT}")
+    stats = {}
+    for name, d in doc["schemes"].items():
+        try:
+            stats[name] = decode_stats(d, arrays)
+        except UnknownFields as exc:  # a field this version lacks: another vnsim wrote it
+            raise ValueError(f"{path}: scheme {name!r} {exc}; rerun the scenario to load it") from None
     return stats, doc["run_id"]
 
 

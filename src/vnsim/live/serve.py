@@ -23,6 +23,7 @@ import signal
 import socket
 from pathlib import Path
 
+from vnsim.atomic import atomic_write
 from vnsim.live.channel_node import ChannelNode
 from vnsim.live.controller import Controller
 from vnsim.live.heartbeat import FIRST_S, Beacon, PeerLost
@@ -50,16 +51,8 @@ def write_stats_json(path, doc) -> None:
     """``doc`` as JSON at ``path``, whole or not at all (a temporary name, then a rename), with SIGTERM
     and SIGINT ignored meanwhile: the launcher's SIGTERM after the node ended its loop by itself
     must not cut the file."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    held = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        tmp.write_text(json.dumps(doc))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-        for sig, h in held.items():
-            signal.signal(sig, h)
+    text = json.dumps(doc)
+    atomic_write(Path(path), lambda p: p.write_text(text), hold_signals=True)
 
 
 def serve(node: Node, sock: socket.socket, stats_path=None, ready_path=None, first_s: float = FIRST_S):

@@ -2,85 +2,21 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 from pathlib import Path
 
+from vnsim.atomic import atomic_write
+from vnsim.stats_codec import decode, decode_stats, digest, encode_stats, npz_writer, read_npz
 from vnsim.sweep.spec import FRAGMENT_FORMAT, Task, TaskResult, package_version
 
 
 # A fragment is an uncompressed ``.npz`` (numpy's zip of ``.npy`` arrays) read with
 # ``allow_pickle=False``, so reading one executes no code: member ``schema`` is the UTF-8 JSON
-# of the header and of the SchemeStats as a tree of plain values (below), member ``a<i>`` the
-# i-th array of the tree, member ``sha256`` the SHA-256 of the schema and of every array (name,
-# dtype, shape, bytes); a fragment whose digest does not match is damaged and recomputed.
-#
-# The tree: JSON null/bool/int (exact at any size)/float/str/list; ``{"$a": i}`` array ``a<i>``;
-# ``{"$s": i}`` the numpy scalar in 0-d array ``a<i>``; ``{"$t": [...]}`` a tuple;
-# ``{"$d": [[k, v], ...]}`` a dict; ``{"$c": NAME, "f": {field: value}}`` a dataclass of
-# :data:`_FRAGMENT_CLASSES`. Nothing else is written or accepted.
-def _fragment_classes():
-    from vnsim.metrics import SchemeStats, StabilitySetup
-
-    return {"SchemeStats": SchemeStats, "StabilitySetup": StabilitySetup}
-
-
-def _encode(v, arrays: list):
-    import dataclasses
-
-    import numpy as np
-
-    if v is None or isinstance(v, (bool, int, float, str)):
-        return v
-    if isinstance(v, np.ndarray) or isinstance(v, np.generic):
-        a = np.asarray(v)
-        if a.dtype.hasobject:
-            raise TypeError(f"fragment: object array of shape {a.shape} cannot be stored")
-        arrays.append(a)
-        return {"$a" if isinstance(v, np.ndarray) else "$s": len(arrays) - 1}
-    if isinstance(v, tuple):
-        return {"$t": [_encode(x, arrays) for x in v]}
-    if isinstance(v, list):
-        return [_encode(x, arrays) for x in v]
-    if isinstance(v, dict):
-        return {"$d": [[_encode(k, arrays), _encode(x, arrays)] for k, x in v.items()]}
-    name = type(v).__name__
-    if dataclasses.is_dataclass(v) and _fragment_classes().get(name) is type(v):
-        return {"$c": name, "f": {f.name: _encode(getattr(v, f.name), arrays) for f in dataclasses.fields(v)
-                                  if f.init}}
-    raise TypeError(f"fragment: a value of type {name} cannot be stored")
-
-
-def _decode(v, arrays):
-    if v is None or isinstance(v, (bool, int, float, str)):
-        return v
-    if isinstance(v, list):
-        return [_decode(x, arrays) for x in v]
-    if isinstance(v, dict) and len(v) == 1:
-        (tag, x), = v.items()
-        if tag == "$a":
-            return arrays[x]
-        if tag == "$s":
-            return arrays[x][()]
-        if tag == "$t":
-            return tuple(_decode(y, arrays) for y in x)
-        if tag == "$d":
-            return {_decode(k, arrays): _decode(y, arrays) for k, y in x}
-    if isinstance(v, dict) and set(v) == {"$c", "f"}:
-        cls = _fragment_classes()[v["$c"]]  # KeyError: not a class a fragment may hold
-        return cls(**{k: _decode(y, arrays) for k, y in v["f"].items()})
-    raise ValueError(f"fragment: unknown node {str(v)[:60]!r}")
-
-
-def _digest(schema: bytes, arrays) -> str:
-    h = hashlib.sha256(schema)
-    for i, a in enumerate(arrays):
-        h.update(f"a{i}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
+# of the header and of the SchemeStats as a tree of plain values, member ``a<i>`` the i-th array
+# of the tree, member ``sha256`` the SHA-256 of the schema and of every array; a fragment whose
+# digest does not match is damaged and recomputed. The tree is the statistics codec's, the same
+# as a result set's stats.npz (vnsim.stats_codec); fragments written before issue 29 used other
+# tags, which the codec reads too.
 def fragment_path(out: Path, key: str) -> Path:
     """Where the fragment named ``key`` lives in the sweep (or cache) directory ``out``."""
     return out / "fragments" / f"{key}.npz"
@@ -94,21 +30,12 @@ def write_fragment(out: Path, task: Task, res: TaskResult) -> None:
     arrays: list = []
     doc = {"format": FRAGMENT_FORMAT, "key": task.key, "trigger": task.trigger, "paths": [task.start, task.stop],
            "engine": task.engine, "vnsim": package_version("vnsim"), "seconds": res.seconds, "worker": res.worker,
-           "stats": _encode(res.stats, arrays)}
+           "stats": encode_stats(res.stats, arrays)}
     schema = json.dumps(doc, separators=(",", ":")).encode()
     members = {"schema": np.frombuffer(schema, np.uint8),
-               "sha256": np.frombuffer(_digest(schema, arrays).encode(), np.uint8),
+               "sha256": np.frombuffer(digest(schema, arrays).encode(), np.uint8),
                **{f"a{i}": a for i, a in enumerate(arrays)}}
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            np.savez(f, **members)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    atomic_write(path, npz_writer(members), fsync=True)
 
 
 def load_fragment(path) -> dict:
@@ -116,20 +43,15 @@ def load_fragment(path) -> dict:
 
     Reads arrays and JSON only (``allow_pickle=False``): a fragment from anywhere executes no code.
     """
-    import numpy as np
-
-    with np.load(path, allow_pickle=False) as z:
-        names = set(z.files)
-        schema = z["schema"].tobytes()
-        want = z["sha256"].tobytes().decode("ascii")
-        n = len(names - {"schema", "sha256"})
-        if names != {"schema", "sha256", *(f"a{i}" for i in range(n))}:
-            raise ValueError("fragment: unexpected members")
-        arrays = [z[f"a{i}"] for i in range(n)]
-    if _digest(schema, arrays) != want:
+    schema, arrays, want = read_npz(path, "schema")
+    if want is None:
+        raise ValueError("fragment: no sha256 member")
+    if digest(schema, arrays) != want:
         raise ValueError("fragment: SHA-256 does not match its content (damaged)")
     doc = json.loads(schema)
-    doc["stats"] = _decode(doc["stats"], arrays)
+    stats = doc["stats"]
+    # the codec's mapping of fields; a fragment from before issue 29 holds a tagged SchemeStats node
+    doc["stats"] = decode(stats, arrays) if "$c" in stats else decode_stats(stats, arrays)
     return doc
 
 
