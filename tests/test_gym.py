@@ -111,3 +111,41 @@ def test_vector_env_steps_independent_paths():
     obs, r, term, trunc, info = venv.step(np.array([1, 0, 1]))
     assert r.shape == (3,) and not term.any()
     venv.close()
+
+
+FRESH = """
+import gymnasium
+env = gymnasium.make({env_id!r})
+obs, info = env.reset(seed=0)
+obs, reward, terminated, truncated, info = env.step(1)
+print(type(env.unwrapped).__name__, env.action_space, obs.shape, info["t"], info["transmissions"])
+env.close()
+"""
+
+
+@pytest.mark.parametrize("env_id, kind", [("vnsim.gym:vnsim/Trigger-v0", "TriggerEnv Discrete(2)"),
+                                          ("vnsim.gym:vnsim/TriggerInterval-v0", "TriggerIntervalEnv Box")])
+def test_make_works_in_a_fresh_interpreter(env_id, kind):
+    """Gymnasium >= 1.0's way for an installed package (docs/learned.md#making-the-environment):
+    ``module:id`` imports the module that registers the id, nothing imported beforehand."""
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", FRESH.format(env_id=env_id)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith(kind) and " (11,) " in p.stdout, p.stdout
+
+
+def test_the_bare_id_needs_the_import_on_gymnasium_1():
+    """Gymnasium 1.0 removed the ``gymnasium.envs`` entry-point plugins: the bare id is found only after
+    ``import vnsim.gym``. If a Gymnasium loads entry points again, this fails: then register vnsim's
+    environments through that group (docs/learned.md#making-the-environment)."""
+    import subprocess
+    import sys
+
+    code = "import gymnasium\ntry:\n    gymnasium.make('vnsim/Trigger-v0')\nexcept gymnasium.error.NamespaceNotFound:\n" \
+           "    print('not found')\nimport vnsim.gym\nprint(gymnasium.spec('vnsim/Trigger-v0').id)\n"
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["not", "found", "vnsim/Trigger-v0"], p.stdout

@@ -5,7 +5,9 @@
 * ``vnsim/TriggerInterval-v0``: :class:`TriggerIntervalEnv`, a ``Box`` action (the next interval).
 
 Both take ``scenario=`` (default ``"paper/states"``) and ``reward=`` (:class:`Reward`). Needs the
-``learn`` extra: ``pip install 'vnsim[learn]'``.
+``learn`` extra: ``pip install 'vnsim[learn]'``. From a fresh interpreter,
+``gymnasium.make("vnsim.gym:vnsim/Trigger-v0")`` imports this module first (Gymnasium >= 1.0 has no
+entry-point plugins: docs/learned.md#making-the-environment).
 """
 
 from __future__ import annotations
