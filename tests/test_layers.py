@@ -10,10 +10,13 @@ dependency), under ``TYPE_CHECKING`` too. The rules:
    ``vnsim.__main__`` and the command lines themselves.
 4. Experiments (``vnsim.experiments``, and ``vnsim.robots`` / ``vnsim.reproduce`` wherever they
    move) use the API: they never import an engine.
+5. No import circle: the graph of modules has no cycle (a package counts as its ``__init__``).
+6. No upward import: every module has a layer (:data:`LAYERS`, the table of docs/architecture.md)
+   and imports only modules of its own layer or below.
 
-:data:`KNOWN` lists the violations that exist today, by name, each with why it is there; the
-test fails on any other, and on an entry of :data:`KNOWN` that no longer occurs (so the list
-only shrinks, and an empty list is the goal).
+:data:`KNOWN`, :data:`KNOWN_UPWARD` and :data:`KNOWN_CIRCLES` list the violations that exist
+today, by name, each with why it is there; the tests fail on any other, and on an entry that no
+longer occurs (so the lists only shrink, and empty lists are the goal).
 """
 
 from __future__ import annotations
@@ -36,6 +39,41 @@ KNOWN = {
     ("vnsim.experiments.robots.link", "vnsim.engine.semantics"): "experiments never import engines",
     ("vnsim.experiments.robots.sim", "vnsim.engine.rng"): "experiments never import engines",
     ("vnsim.experiments.robots.sim", "vnsim.engine.semantics"): "experiments never import engines",
+}
+
+
+#: The layers, lowest first (docs/architecture.md): a module belongs to the layer of its longest prefix
+#: listed here and may import its own layer and the ones below.
+LAYERS = (
+    ("base", ("vnsim", "vnsim.limits", "vnsim.stats", "vnsim.atomic", "vnsim.bitwise", "vnsim.terminal",
+              "vnsim.interrupts", "vnsim.procs", "vnsim.progress", "vnsim.safeio")),
+    ("kernel", ("vnsim.kernel",)),
+    ("metrics", ("vnsim.metrics",)),
+    ("blocks", BLOCKS),
+    ("registry", ("vnsim.registry",)),
+    ("scenario", ("vnsim.scenario", "vnsim.theory", "vnsim.records")),
+    ("engines", ENGINES),
+    ("config", ("vnsim.config",)),
+    ("files", ("vnsim.plotting", "vnsim.stats_codec", "vnsim.resultdir", "vnsim.resultcheck")),
+    ("api", ("vnsim.api", "vnsim.result_types", "vnsim.results", "vnsim.checks", "vnsim.ci_target")),
+    ("experiments", ("vnsim.experiments", "vnsim.sweep", "vnsim.gym", "vnsim.learn", "vnsim.live")),
+    ("cli", ("vnsim.cli", "vnsim.__main__")),
+)
+
+#: (importer, imported module prefix) of the upward imports that exist today, each with why
+KNOWN_UPWARD = {
+    # variant_name reads the tags from the registry; the import of vnsim.config was there to register the
+    # shipped kinds, which the registry now loads itself (issue 29): the engine's owner can drop it
+    ("vnsim.engine.variants", "vnsim.config"): "engines < config",
+}
+
+#: The import circles that exist today (each a set of modules), each with why
+KNOWN_CIRCLES = {
+    # SimulationResult.save writes through results.save_result, and results.load_result builds a
+    # SimulationResult: the reader and the writers share results.py (issue 31's recovery sits in
+    # load_result; tests replace results._write_parquet and results.atomic_write). Way out: load_result
+    # (and the summary functions results imports) in a module of their own above and below the types
+    frozenset({"vnsim.result_types", "vnsim.results"}): "SimulationResult.save <-> load_result",
 }
 
 
@@ -104,6 +142,108 @@ def violations() -> dict[tuple[str, str], str]:
             if rule:
                 out[(src, dst)] = rule
     return out
+
+
+def layer_of(name: str) -> int | None:
+    """The index in :data:`LAYERS` of the module ``name`` (its longest listed prefix), or None."""
+    best = None
+    for i, (_, prefixes) in enumerate(LAYERS):
+        for p in prefixes:
+            if (name == p or name.startswith(p + ".")) and (best is None or len(p) > best[1]):
+                best = (i, len(p))
+    return None if best is None else best[0]
+
+
+def upward_imports() -> dict[tuple[str, str], str]:
+    """Every import of a module of a higher layer: ``(importer, imported) -> "low < high"``."""
+    out = {}
+    for src, targets in GRAPH.items():
+        for dst in targets:
+            a, b = layer_of(src), layer_of(dst)
+            if a is not None and b is not None and b > a:
+                out[(src, dst)] = f"{LAYERS[a][0]} < {LAYERS[b][0]}"
+    return out
+
+
+def circles() -> set[frozenset]:
+    """The import circles: the strongly connected components of more than one module (Tarjan, iterative)."""
+    index, low, on, stack, out, counter = {}, {}, set(), [], set(), [0]
+    for root in GRAPH:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(GRAPH[root])))]
+        index[root] = low[root] = counter[0]
+        counter[0] += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            w = next((x for x in it if x in GRAPH), None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = counter[0]
+                    counter[0] += 1
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(GRAPH[w]))))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = set()
+                while True:
+                    x = stack.pop()
+                    on.discard(x)
+                    comp.add(x)
+                    if x == v:
+                        break
+                if len(comp) > 1 or v in GRAPH[v]:
+                    out.add(frozenset(comp))
+    return out
+
+
+def test_every_module_has_a_layer():
+    """A new module is placed in LAYERS (and in docs/architecture.md's table), so rule 6 covers it."""
+    missing = sorted(m for m in MODULES if layer_of(m) is None)
+    assert not missing, f"give these modules a layer in tests/test_layers.py LAYERS: {missing}"
+
+
+def test_no_new_upward_import():
+    new = {pair: why for pair, why in upward_imports().items() if pair not in KNOWN_UPWARD}
+    assert not new, "imports of a higher layer:\n" + "\n".join(
+        f"  {src} imports {dst}: {why}" for (src, dst), why in sorted(new.items()))
+
+
+def test_known_upward_imports_still_exist():
+    gone = sorted(set(KNOWN_UPWARD) - set(upward_imports()))
+    assert not gone, "fixed, remove from KNOWN_UPWARD: " + ", ".join(f"{s} -> {d}" for s, d in gone)
+
+
+def test_no_new_import_circle():
+    new = circles() - set(KNOWN_CIRCLES)
+    assert not new, "import circles: " + "; ".join(" <-> ".join(sorted(c)) for c in new)
+
+
+def test_known_circles_still_exist():
+    gone = set(KNOWN_CIRCLES) - circles()
+    assert not gone, "fixed, remove from KNOWN_CIRCLES: " + "; ".join(" <-> ".join(sorted(c)) for c in gone)
+
+
+def test_the_circle_and_layer_rules_catch_a_violation(monkeypatch):
+    """A circle of three modules is found, a self-import too, and an import of a higher layer is named."""
+    monkeypatch.setitem(GRAPH, "vnsim.kernel.a", {"vnsim.kernel.b"})
+    monkeypatch.setitem(GRAPH, "vnsim.kernel.b", {"vnsim.kernel.c"})
+    monkeypatch.setitem(GRAPH, "vnsim.kernel.c", {"vnsim.kernel.a"})
+    monkeypatch.setitem(GRAPH, "vnsim.kernel.d", {"vnsim.kernel.d"})
+    found = circles()
+    assert frozenset({"vnsim.kernel.a", "vnsim.kernel.b", "vnsim.kernel.c"}) in found
+    assert frozenset({"vnsim.kernel.d"}) in found
+    monkeypatch.setitem(GRAPH, "vnsim.metrics.new", {"vnsim.api"})
+    assert upward_imports()[("vnsim.metrics.new", "vnsim.api")] == "metrics < api"
+    assert layer_of("vnsim.config.kinds") == layer_of("vnsim.config") and layer_of("os") is None
 
 
 def test_the_import_graph_is_read():

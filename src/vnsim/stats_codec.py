@@ -14,7 +14,7 @@ scalar; ``{"__tuple__": [...]}``; ``{"__dict__": [[k, v], ...]}``; ``{"__stabili
 :class:`~vnsim.metrics.StabilitySetup`. A :class:`SchemeStats` is the mapping of its fields
 (:func:`encode_stats`). This is the encoding of every ``stats.npz`` written so far (format 1).
 
-:func:`decode` also reads the tags the sweep's fragments had before issue 29 (``{"$a": i}``,
+:func:`decode` also reads the tags the sweep's fragments had before they shared this codec (``{"$a": i}``,
 ``{"$s": i}`` a 0-d array's scalar, ``{"$t": [...]}``, ``{"$d": [...]}``, ``{"$c": NAME, "f":
 {...}}`` a ``SchemeStats`` or ``StabilitySetup``), so those fragments are reused, not recomputed.
 Nothing else is accepted.
@@ -82,7 +82,7 @@ def decode(v, arrays):
         return tuple(decode(x, arrays) for x in v["__tuple__"])
     if "__dict__" in v:
         return {decode(k, arrays): decode(x, arrays) for k, x in v["__dict__"]}
-    if len(v) == 1:  # the fragments' tags before issue 29
+    if len(v) == 1:  # the fragments' former tags
         (tag, x), = v.items()
         if tag == "$a":
             return arrays[x]

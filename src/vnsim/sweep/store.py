@@ -15,8 +15,8 @@ from vnsim.sweep.spec import FRAGMENT_FORMAT, Task, TaskResult, package_version
 # of the header and of the SchemeStats as a tree of plain values, member ``a<i>`` the i-th array
 # of the tree, member ``sha256`` the SHA-256 of the schema and of every array; a fragment whose
 # digest does not match is damaged and recomputed. The tree is the statistics codec's, the same
-# as a result set's stats.npz (vnsim.stats_codec); fragments written before issue 29 used other
-# tags, which the codec reads too.
+# as a result set's stats.npz (vnsim.stats_codec); fragments written before the codec was shared
+# used other tags, which the codec reads too.
 def fragment_path(out: Path, key: str) -> Path:
     """Where the fragment named ``key`` lives in the sweep (or cache) directory ``out``."""
     return out / "fragments" / f"{key}.npz"
@@ -50,7 +50,7 @@ def load_fragment(path) -> dict:
         raise ValueError("fragment: SHA-256 does not match its content (damaged)")
     doc = json.loads(schema)
     stats = doc["stats"]
-    # the codec's mapping of fields; a fragment from before issue 29 holds a tagged SchemeStats node
+    # the codec's mapping of fields; an older fragment holds a tagged SchemeStats node
     doc["stats"] = decode(stats, arrays) if "$c" in stats else decode_stats(stats, arrays)
     return doc
 
