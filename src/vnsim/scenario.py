@@ -27,8 +27,11 @@ class Scenario:
     lost_link_s : a path fails after this long with ``|α| >= π/2`` (s)
     sample_paths : how many paths (the first indices) keep full trajectories
     stability : what the stochastic-stability estimates measure (:class:`vnsim.metrics.StabilitySpec`)
-    config : the validated :class:`vnsim.config.ScenarioConfig` it was built from, if any; the
-        manifest records it (its ``resolved_blocks`` record what actually ran)
+    config : the validated :class:`vnsim.config.ScenarioConfig` it was built from, if any.
+        :func:`dataclasses.replace` carries it to the changed copy unchanged, so the manifest
+        records :func:`vnsim.config.recorded_config` of the scenario instead: the settings from
+        its fields, its blocks checked against what the config builds
+        (docs/decisions.md#the-manifest-records-the-scenario-that-ran)
     """
 
     name: str
