@@ -8,8 +8,8 @@ fraction of repetitions whose interval holds the truth (with its Wilson 95% inte
 the first block of ``n0`` whose interval is narrow enough) on the same kind of draws.
 
 Cases (the intervals are the ones vnsim computes: the normal interval ``1.96 s/√n`` of
-:meth:`vnsim.metrics.SchemeStats.tracking_error` for means, :func:`vnsim.metrics.wilson_interval`
-for proportions):
+:meth:`vnsim.metrics.SchemeStats.tracking_error` for means, :func:`vnsim.stats.wilson_interval`
+for proportions; both from :mod:`vnsim.stats`):
 
 * lognormal(0, 1) mean (truth ``e^{1/2}``), pilots of 10 and 100, target ±0.05 (about 7 000
   draws); and a loose target ±0.5 (about 100 draws), where the normal interval itself covers
@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from vnsim.ci_target import stage_two_runs  # noqa: E402
-from vnsim.metrics import wilson_interval  # noqa: E402
+from vnsim.stats import Z95, half_width, sample_ci, wilson_interval  # noqa: E402
 
 POOL = 100_000
 MAX_RUNS = 100_000
@@ -49,9 +49,7 @@ MAX_RUNS = 100_000
 
 def mean_interval(x):
     """``SchemeStats.tracking_error``'s interval: mean ± 1.96 s/√n (s with ddof = 1)."""
-    n = len(x)
-    m = float(np.mean(x))
-    h = 1.96 * float(np.std(x, ddof=1)) / math.sqrt(n)
+    m, h = sample_ci(x)
     return m, m - h, m + h
 
 
@@ -86,7 +84,7 @@ def first_narrow_block(draw, interval, n0, target, rng):
             m = s / n
         else:
             m = s / n
-            h = 1.96 * math.sqrt(max(sq / n - m * m, 0.0) * n / (n - 1) / n)
+            h = float(half_width(max(sq / n - m * m, 0.0) * n / (n - 1), n))
             lo, hi = m - h, m + h
         if 0.5 * (hi - lo) <= target or n >= MAX_RUNS:
             return m, lo, hi, n, 0.5 * (hi - lo) <= target
@@ -175,7 +173,7 @@ def main(argv=None):
         return pool[rng.integers(0, len(pool), n)]
 
     sd = float(pool.std(ddof=1))
-    target = round(1.96 * sd / math.sqrt(2000), 4)  # asks for about 2000 paths
+    target = round(Z95 * sd / math.sqrt(2000), 4)  # asks for about 2000 paths
     for n0 in (10, 100):
         rows.append(study("vnsim ET tracking_error.alpha_deg (alphad-20, 2 s; pool of %d paths)" % len(pool),
                           from_pool, mean_interval, truth, n0, target, a.reps, 4))
