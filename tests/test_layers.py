@@ -61,11 +61,7 @@ LAYERS = (
 )
 
 #: (importer, imported module prefix) of the upward imports that exist today, each with why
-KNOWN_UPWARD = {
-    # variant_name reads the tags from the registry; the import of vnsim.config was there to register the
-    # shipped kinds, which the registry now loads itself (issue 29): the engine's owner can drop it
-    ("vnsim.engine.variants", "vnsim.config"): "engines < config",
-}
+KNOWN_UPWARD: dict = {}
 
 #: The import circles that exist today (each a set of modules), each with why
 KNOWN_CIRCLES = {

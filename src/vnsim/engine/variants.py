@@ -159,8 +159,7 @@ cached_on_disk = cache.cached_on_disk
 
 def variant_name(scn: Scenario, trigger) -> str:
     """The kernel variant of ``scn`` and ``trigger`` in words, e.g. ``alpha-L × gilbert-elliott × (self, event, periodic)``."""
-    import vnsim.config  # noqa: F401 (registers the shipped kinds)
-    from vnsim import registry
+    from vnsim import registry  # it registers the shipped kinds on its first read
 
     def tag(family, cls):
         return next((k.tag for k in registry.kinds(family) if k.block is cls), cls.__name__)
