@@ -272,6 +272,25 @@ def test_the_plugin_scenario_runs_bitwise_equal_on_both_engines_and_passes_the_c
     assert sys.modules["vnsim_scalar"].Scalar is type(scn.model)
 
 
+def test_the_plugin_trigger_reads_its_link_state_without_the_engine(plugin):
+    """The plugin's trigger waits ``dwell`` after the link's last transmission, read from the link state
+    by its slot (``vnsim.triggers.observation.LK_TLAST``): every interval is at least the dwell (without
+    it some are shorter), and both engines agree to the bit. The plugin imports no engine."""
+    import dataclasses
+
+    scn = vnsim.load_scenario(str(SCENARIO))
+    mod = sys.modules["vnsim_scalar"]
+    dwell = 0.02
+    scn = dataclasses.replace(scn, triggers=(mod.Threshold("TH", eta=0.02), mod.Threshold("TH-dwell", 0.02, dwell)))
+    ref, fast = vnsim.simulate(scn, engine="reference"), vnsim.simulate(scn, engine="fast")
+    for name in ("TH", "TH-dwell"):
+        assert checks.bitwise_differences(ref[name].stats, fast[name].stats) == []
+    free, waited = ref["TH"].stats, ref["TH-dwell"].stats
+    assert float(free.interval_min) < dwell <= float(waited.interval_min) + 1e-12
+    src = (PKG / "vnsim_scalar" / "__init__.py").read_text()
+    assert "vnsim.engine" not in src
+
+
 @pytest.mark.slow
 def test_check_model_passes_a_shipped_model_with_the_default_companions():
     """α–L over Gilbert–Elliott with periodic, event- and self-triggered: the paper's kernel (cached on disk;

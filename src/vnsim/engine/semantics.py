@@ -40,7 +40,9 @@ from vnsim.kernel.lanes import inline_in_kernel
 from vnsim.channel.base import HALF_PI, deliver, in_antenna_range
 from vnsim.codec.quantizer import Q_BOUND, box_update, grow, quantizer_params
 from vnsim.engine.rng import uniform_keyed
-from vnsim.triggers.observation import N_OBS_BASE, R_HIST, observation_names  # noqa: F401 (re-exported)
+# the link state's layout and the observation's features are the triggers' (re-exported here)
+from vnsim.triggers.observation import (LK_AP, LK_G, LK_K, LK_LOST, LK_LP, LK_N, LK_R, LK_TLAST,  # noqa: F401
+                                        LK_TNEXT, LK_U, N_OBS_BASE, R_HIST, observation_names)
 from vnsim.metrics import RATE_BIN, book_link, book_transmission, stability_setup
 from vnsim.kernel.roles import (model_rhs, model_predictor, model_measured, model_channel_state,
                                model_trigger_state, model_link_state, model_broken, model_on_reception,
@@ -50,12 +52,6 @@ from vnsim.kernel.roles import (model_rhs, model_predictor, model_measured, mode
 TIME_EPS = 1e-12
 #: failure codes of :func:`grid_check` and their reasons in results
 FAILURE_REASONS = ("", "non-finite", "undefined", "lost link")
-#: slots of the per-path link state ``link`` (a float array)
-LK_U, LK_TLAST, LK_TNEXT, LK_K, LK_LP, LK_AP, LK_G, LK_LOST = range(8)
-#: the ACK history a trigger may read: ``link[LK_R + r]`` is the ``R`` of the ``(r+1)``-th latest
-#: transmission (``r < R_HIST``, :mod:`vnsim.triggers.observation`; 0 before there was one)
-LK_R = 8
-LK_N = LK_R + R_HIST
 
 
 class SimConfig(NamedTuple):

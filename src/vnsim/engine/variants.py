@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from vnsim import channel as channel_pkg, triggers
 from vnsim.engine import loops, semantics
 from vnsim.kernel import binding, cache, lanes
 from vnsim.scenario import Scenario
@@ -40,32 +41,19 @@ def lane_roles(scn: Scenario, trigger) -> dict:
                 N_XBAR=n_xbar, N_OBS=semantics.N_OBS_BASE + int(m.n_tx) + n_xbar)
 
 
-def shipped_triggers() -> tuple:
-    """The package's trigger classes, in the order of their kinds (the learned policy among them: its math
-    compiles in about a second, a variant of its own took a whole compile)."""
-    from vnsim.triggers import EventTriggered, Periodic, SelfTriggered
-    from vnsim.triggers.policy import Policy
-
-    return (SelfTriggered, EventTriggered, Periodic, Policy)
-
-
-def shipped_channels() -> tuple:
-    """The package's channel classes, in the order of their kinds."""
-    from vnsim.channel import GilbertElliott, Ideal, IIDOutage
-
-    return (GilbertElliott, IIDOutage, Ideal)
-
-
 def trigger_classes(trigger) -> tuple:
-    """The trigger classes one kernel runs: the package's, and ``trigger``'s own if it is not one of them."""
-    shipped = shipped_triggers()
+    """The trigger classes one kernel runs: the package's (:data:`vnsim.triggers.SHIPPED`; the learned policy
+    among them: its math compiles in about a second, a variant of its own took a whole compile), and
+    ``trigger``'s own if it is not one of them."""
+    shipped = triggers.SHIPPED
     return shipped if type(trigger) in shipped else shipped + (type(trigger),)
 
 
 def channel_classes(channel) -> tuple:
     """The channel classes one kernel runs: the package's, and ``channel``'s own if it is not one of them
-    (one kernel per model and sizes: a study of the paper's model over several channels compiles once)."""
-    shipped = shipped_channels()
+    (:data:`vnsim.channel.SHIPPED`; one kernel per model and sizes: a study of the paper's model over
+    several channels compiles once)."""
+    shipped = channel_pkg.SHIPPED
     return shipped if type(channel) in shipped else shipped + (type(channel),)
 
 
@@ -125,12 +113,12 @@ def kernel(scn: Scenario, trigger):
     sizes (built on first use; one kernel serves every shipped channel and trigger kind)."""
     key = _variant_key(scn, trigger)
     if key not in _VARIANTS:
-        channels, triggers = channel_classes(scn.channel), trigger_classes(trigger)
-        classes = (type(scn.model),) + channels + triggers
+        channels, kinds = channel_classes(scn.channel), trigger_classes(trigger)
+        classes = (type(scn.model),) + channels + kinds
         # a block from outside the package is cached too: the hash of its sources goes into the names
         src = cache.source_tag(classes)
         # the classes beside the shipped ones
-        extra = [c.__name__ for c in channels[len(shipped_channels()):] + triggers[len(shipped_triggers()):]]
+        extra = [c.__name__ for c in channels[len(channel_pkg.SHIPPED):] + kinds[len(triggers.SHIPPED):]]
         tag = "_".join([type(scn.model).__name__] + [str(s) for s in key[len(classes):]] + extra
                        + ([src] if src else []))
         on_disk = src is not None

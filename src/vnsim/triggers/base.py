@@ -17,15 +17,18 @@ float array ``tp = trigger.params()``, and its math in the class attribute ``mat
   only when the class says ``checks_grid = True``;
 * ``decide(e, x̄, tp, cfg, t, x, mp, l, lk, ob) -> bool`` (optional): the grid test of a trigger
   that reads more than ``e`` and ``x̄``: the time ``t``, the true state ``x`` (``mp`` the model's
-  constants, ``l`` the link), the link state ``lk`` (``lk[LK_*]``, :mod:`vnsim.engine.semantics`:
-  box, last transmission, ACK history) and a work value ``ob`` for
+  constants, ``l`` the link), the link state ``lk`` (``lk[LK_*]``, :mod:`vnsim.triggers.observation`:
+  box, last transmission, ACK history; no import of the engine) and a work value ``ob`` for
   :func:`vnsim.engine.semantics.observe`. The engines call :func:`decide_of` of the class, which is
   ``fires`` with the extra arguments dropped where a class gives no ``decide``.
+
+A shipped trigger subclasses :class:`Trigger`, which carries what every trigger repeats (the
+array forms of ``schedule`` and ``fires``, ``checks_grid``); a plugin's may too (nothing requires it).
 """
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -36,6 +39,33 @@ class TriggerMath(NamedTuple):
     schedule: Callable
     fires: Callable
     decide: Callable | None = None
+
+
+class Trigger:
+    """What every trigger shares (module docstring): a subclass is a frozen dataclass with a ``name``, a
+    ``kind``, its constants :meth:`params` and its class attribute ``math`` (:class:`TriggerMath`).
+
+    ``checks_grid`` (class attribute, default False): whether the engines call the grid test. The array
+    forms :meth:`schedule` and :meth:`fires` run the class's own math as the reference engine binds it.
+    """
+
+    __slots__ = ()
+    math: ClassVar[TriggerMath]
+    checks_grid: ClassVar[bool] = False
+
+    def params(self) -> np.ndarray:
+        """The trigger's constants ``tp``, the float array its math reads."""
+        raise NotImplementedError(f"{type(self).__name__}.params")
+
+    def schedule(self, channel, t, L, alpha):
+        """Next transmission times and whether each ``x(t_k)`` lies outside ``Ω_x``, for arrays ``t, L, α``
+        (:func:`schedule_arrays`: the class's ``math.schedule``); ``channel`` the scenario's channel (its law)."""
+        return schedule_arrays(self, channel, t, L, alpha)
+
+    def fires(self, e, xbar):
+        """The grid test of ``(P, n)`` arrays ``e`` and ``x̄`` (one row per path): flags ``(P,)``
+        (:func:`fires_arrays`: the class's ``math.fires``)."""
+        return fires_arrays(self, e, xbar)
 
 
 def never_fires(e, xbar, tp):

@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from vnsim.metrics import weighted_norm
-from vnsim.triggers.base import TriggerMath, fires_arrays, schedule_arrays
+from vnsim.triggers.base import Trigger, TriggerMath
 
 
 def inf_norm(v):
@@ -45,7 +45,7 @@ def event_fires(e, xbar, tp):
 
 
 @dataclass(frozen=True)
-class EventTriggered:
+class EventTriggered(Trigger):
     """Checked on the ``dt`` grid; at most one transmission per grid point, so ``T_min = dt``.
 
     ``weights`` (optional, off by default = the paper's rule): one weight ``>= 0`` (not all 0) per
@@ -72,10 +72,3 @@ class EventTriggered:
     def params(self) -> np.ndarray:
         return np.array([self.sigma, *(self.weights or ())], dtype=np.float64)
 
-    def schedule(self, channel, t, L, alpha):
-        """Next transmission times and whether each ``x(t_k)`` lies outside ``Ω_x`` (arrays; the math above)."""
-        return schedule_arrays(self, channel, t, L, alpha)
-
-    def fires(self, e, xbar):
-        """``(P, n)`` arrays → flags ``(P,)`` (the math above)."""
-        return fires_arrays(self, e, xbar)

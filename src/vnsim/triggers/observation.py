@@ -1,8 +1,10 @@
-"""The encoder's observation: the features a grid-test trigger may read, by name and position.
+"""What a trigger may read besides ``e`` and ``x̄``: the link state's layout and the encoder's observation.
 
-The engine fills them (:func:`vnsim.engine.semantics.observe`, the role ``encoder_observe``);
-this module says what they are, so that a trigger (the learned policy), a policy file and the
-Gymnasium environment name them the same way without importing the engine.
+The engine keeps one float array per link of a path, the *link state* ``lk`` (box, last and next
+transmission, chain, ACK history), whose slots are the ``LK_*`` indices below, and fills the
+observation ``ob`` (:func:`vnsim.engine.semantics.observe`, the role ``encoder_observe``). This
+module says what they are, so that a trigger (the learned policy, a plugin's ``decide``), a policy
+file and the Gymnasium environment name them the same way without importing the engine.
 """
 
 from __future__ import annotations
@@ -11,6 +13,15 @@ import numpy as np
 
 #: the ACK history in the observation: the ``R`` of the last ``R_HIST`` transmissions
 R_HIST = 4
+#: slots of a link's state ``lk``: the box half-width ``U(t_k^+)``, the last and the next transmission
+#: times, the transmission count, the channel state ``(L, α)`` at the last transmission, the chain's state
+#: (1 good), the time spent outside the antenna range
+LK_U, LK_TLAST, LK_TNEXT, LK_K, LK_LP, LK_AP, LK_G, LK_LOST = range(8)
+#: the ACK history: ``lk[LK_R + r]`` is the ``R`` of the ``(r+1)``-th latest transmission (``r < R_HIST``;
+#: 0 before there was one)
+LK_R = 8
+#: slots of a link's state
+LK_N = LK_R + R_HIST
 #: features besides the link's ``e`` and ``x̄`` components: ``τ``, ``U``, the ACK history, ``(L, α)``
 N_OBS_BASE = 4 + R_HIST
 

@@ -27,7 +27,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
 from vnsim.kernel.roles import encoder_observe
-from vnsim.triggers.base import TriggerMath, never_fires
+from vnsim.triggers.base import Trigger, TriggerMath, never_fires
 from vnsim.triggers.event_triggered import event_schedule
 
 #: the file format's tag (``format`` in the ``.npz``); a published tag keeps its meaning
@@ -184,7 +184,7 @@ def load_policy(path, expected_features=None) -> dict:
 
 
 @dataclass(frozen=True)
-class Policy:
+class Policy(Trigger):
     """A learned grid-test trigger (module docstring); ``tp`` the flat constants of :func:`policy_params`.
 
     Build one with :meth:`from_file` or :meth:`from_weights`. Checked on the ``dt`` grid (at most one
@@ -217,6 +217,7 @@ class Policy:
         return np.array(self.tp, dtype=np.float64)
 
     def schedule(self, channel, t, L, alpha):
+        """Only the grid test transmits: ``inf`` everywhere (no bound math to run)."""
         return np.full(np.shape(t), np.inf), np.zeros(np.shape(t), dtype=bool)
 
     def score(self, ob):

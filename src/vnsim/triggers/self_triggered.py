@@ -9,7 +9,7 @@ import numpy as np
 
 from vnsim.channel.base import Channel, resolution
 from vnsim.channel.sdebb import SDEBB, G_from_h_gamma, sdebb_gamma, sdebb_h
-from vnsim.triggers.base import TriggerMath, fires_arrays, never_fires, schedule_arrays
+from vnsim.triggers.base import Trigger, TriggerMath, never_fires
 from vnsim.kernel.roles import channel_law
 
 #: indices into ``SelfTriggered.params()``
@@ -60,7 +60,7 @@ def self_schedule(t, L, alpha, tp, cp, law):
 
 
 @dataclass(frozen=True)
-class SelfTriggered:
+class SelfTriggered(Trigger):
     """Self-triggered scheduler (TI) with ``G`` from the SD-EBB bound or the exact chain.
 
     Parameters
@@ -101,11 +101,3 @@ class SelfTriggered:
         for i in np.ndindex(L.shape):
             out[i] = fn(float(L[i]), float(alpha[i]), tp, cp, law)
         return out
-
-    def schedule(self, channel: Channel, t, L, alpha):
-        """Next transmission times and whether each ``x(t_k)`` lies outside ``Ω_x`` (arrays; :func:`self_schedule`)."""
-        return schedule_arrays(self, channel, t, L, alpha)
-
-    def fires(self, e, xbar):
-        """Self-triggered schemes never fire on the grid."""
-        return fires_arrays(self, e, xbar)

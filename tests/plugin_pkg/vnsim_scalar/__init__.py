@@ -25,6 +25,7 @@ from vnsim.channel.base import C_COUNT, C_EXTRA, Channel, ChannelMath, prefix_la
 from vnsim.config import ChannelKeys, Finite, NonNeg, Pos, Strict
 from vnsim.dynamics.base import ErrorBound, ModelMath, VehicleModel
 from vnsim.triggers.base import TriggerMath
+from vnsim.triggers.observation import LK_TLAST
 
 
 # --- the model ------------------------------------------------------------------------------------------
@@ -159,18 +160,27 @@ def threshold_fires(e, xbar, tp):
     return m > tp[0]
 
 
+def threshold_decide(e, xbar, tp, cfg, t, x, mp, l, lk, ob):
+    """:func:`threshold_fires` once ``dwell = tp[1]`` seconds have passed since the link's last transmission:
+    read from the link state ``lk`` by its slot (:mod:`vnsim.triggers.observation`; no import of the engine)."""
+    return threshold_fires(e, xbar, tp) & (t - lk[LK_TLAST] >= tp[1])
+
+
 @dataclass(frozen=True)
 class Threshold:
-    """Transmit when the estimation error leaves the box ``|e|_∞ <= eta`` (checked on the grid)."""
+    """Transmit when the estimation error leaves the box ``|e|_∞ <= eta`` (checked on the grid), and at
+    least ``dwell`` seconds after the link's last transmission (0: at any grid point)."""
 
     name: str
     eta: float = 0.01
+    dwell: float = 0.0
     kind: str = "threshold"
-    math: ClassVar[TriggerMath] = TriggerMath(schedule=threshold_schedule, fires=threshold_fires)
+    math: ClassVar[TriggerMath] = TriggerMath(schedule=threshold_schedule, fires=threshold_fires,
+                                              decide=threshold_decide)
     checks_grid: ClassVar[bool] = True
 
     def params(self):
-        return np.array([self.eta], dtype=np.float64)
+        return np.array([self.eta, self.dwell], dtype=np.float64)
 
 
 class ThresholdSchema(Strict):
@@ -179,9 +189,10 @@ class ThresholdSchema(Strict):
     name: str
     kind: Literal["threshold"]
     eta: Pos = 0.01
+    dwell: NonNeg = 0.0
 
     def build(self, model, sdebb, dt):
-        return Threshold(name=self.name, eta=self.eta)
+        return Threshold(name=self.name, eta=self.eta, dwell=self.dwell)
 
 
 def register():
