@@ -1,8 +1,9 @@
-"""Render ``benchmarks/results.json`` (written by ``bench.py``) as markdown tables for the README.
+"""Render ``benchmarks/results.json`` (written by ``bench.py``) as markdown tables for docs/benchmarks.md.
 
 Usage: ``python benchmarks/table.py [results.json] [--readme]``; with ``--readme`` the table
-replaces the block between ``<!-- perf:begin -->`` and ``<!-- perf:end -->`` in README.md, so the
-README's performance section is always generated, never typed.
+replaces the block between ``<!-- perf:begin -->`` and ``<!-- perf:end -->`` in docs/benchmarks.md
+(the documentation site's benchmark page; it was the README's section, hence the flag's name), so
+the performance section is always generated, never typed.
 """
 
 from __future__ import annotations
@@ -190,7 +191,7 @@ def main(argv=None):
     if prof.exists():
         table += "\n" + render_profile(json.loads(prof.read_text()))
     if readme:
-        update_readme(table, Path(__file__).resolve().parents[1] / "README.md")
+        update_readme(table, Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md")
     else:
         print(table)
 

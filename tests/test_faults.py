@@ -140,7 +140,7 @@ def test_case12_what_survives_kill_9_is_what_the_readme_lists_and_the_next_run_r
     import re
     import shutil
 
-    readme = (HERE.parent / "README.md").read_text()
+    readme = (HERE.parent / "docs" / "outputs.md").read_text()  # the README's result-directory section moved there
     section = readme[readme.index("**What survives `kill -9`**"):]
     section = section[:section.index("\n- **")]
     for text in SURVIVORS.values():

@@ -396,9 +396,9 @@ def test_platoon_links_numbered_from_one_everywhere(tmp_path):
 # --- the README's Python snippet runs as written, after the set-up command ----------------------
 def test_readme_snippet_runs_after_the_setup_command(tmp_path, monkeypatch):
     readme = (ROOT / "README.md").read_text()
-    setup = re.search(r"pip install \. && (vnsim run (\S+) --out (\S+))\n", readme)
+    setup = re.search(r"pip install \. && (vnsim run (\S+) --out (\S+)( --plot)?)\n", readme)
     assert setup, "the set-up command of the README"
-    cmd, scenario, out = setup.groups()
+    cmd, scenario, out, _ = setup.groups()
     snippet = re.search(r"### From Python\n+```python\n(.*?)```", readme, flags=re.S).group(1)
     assert "runs=200" in snippet
     monkeypatch.chdir(tmp_path)
@@ -410,6 +410,52 @@ def test_readme_snippet_runs_after_the_setup_command(tmp_path, monkeypatch):
     assert (tmp_path / "out-python" / "summary.json").is_file()
     assert ns["saved"].summary()["schemes"]["ET"]["runs"] == 2
     assert ns["res"]["ET"].summary()["runs"] == 3
+
+
+def quickstart_lines(text: str) -> list[str]:
+    """The commands of a ``## Quickstart`` block, one per line: comment lines (continuations of the
+    comment above, indented) and trailing comments (two or more spaces, then ``#``) left out."""
+    block = re.search(r"## Quickstart\n.*?```bash\n(.*?)```", text, flags=re.S).group(1)
+    lines = []
+    for line in block.splitlines():
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        lines.append(re.split(r"\s{2,}#", line)[0].rstrip())
+    return lines
+
+
+def test_quickstart_lines_are_what_the_test_runs():
+    lines = quickstart_lines((ROOT / "README.md").read_text())
+    assert 6 <= len(lines) <= 12, lines
+    outs = [re.search(r"--out (\S+)", ln).group(1) for ln in lines if "--out" in ln]
+    assert len(outs) == len(set(outs)), "each command its own --out"
+    ref = next(ln for ln in lines if "--engine reference" in ln)
+    assert int(re.search(r"--runs (\d+)", ref).group(1)) <= 5, "the reference engine is slow: few runs"
+
+
+@pytest.mark.slow
+def test_quickstart_every_line_works_as_written_in_a_fresh_directory(tmp_path):
+    """The README's Quickstart, line by line, in order, in an empty directory, with the run counts
+    it states: every line exits 0, the figures it names exist, and the confidence target is met."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    for line in quickstart_lines((ROOT / "README.md").read_text()):
+        r = subprocess.run(["bash", "-c", line], cwd=tmp_path, env=env, capture_output=True, text=True,
+                           timeout=600, stdin=subprocess.DEVNULL)
+        assert r.returncode == 0, f"{line}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+        if "--ci-target" in line:
+            verdicts = re.findall(r"\((met|NOT met), target", r.stdout + r.stderr)
+            assert verdicts and set(verdicts) == {"met"}, r.stdout[-2000:]
+            assert "two-stage (Stein)" in r.stdout + r.stderr
+        if "--engine reference" in line:
+            out = re.search(r"--out (\S+)", line).group(1)
+            assert json.loads((tmp_path / out / "summary.json").read_text())["engine"] == "reference"
+    assert (tmp_path / "my.toml").stat().st_size > 0
+    assert (tmp_path / "qs-run" / "summary.png").is_file()
+    assert (tmp_path / "qs-30" / "summary.png").is_file()
 
 
 def test_robots_wrote_line_names_every_file(tmp_path):
