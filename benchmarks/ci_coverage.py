@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from vnsim.ci_target import stage_two_runs  # noqa: E402
-from vnsim.stats import Z95, half_width, sample_ci, wilson_interval  # noqa: E402
+from vnsim.stats import Z95, sample_ci, variance_half_width, wilson_interval  # noqa: E402
 
 POOL = 100_000
 MAX_RUNS = 100_000
@@ -84,7 +84,7 @@ def first_narrow_block(draw, interval, n0, target, rng):
             m = s / n
         else:
             m = s / n
-            h = float(half_width(max(sq / n - m * m, 0.0) * n / (n - 1), n))
+            h = float(variance_half_width(max(sq / n - m * m, 0.0) * n / (n - 1), n))
             lo, hi = m - h, m + h
         if 0.5 * (hi - lo) <= target or n >= MAX_RUNS:
             return m, lo, hi, n, 0.5 * (hi - lo) <= target

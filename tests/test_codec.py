@@ -43,7 +43,8 @@ def test_a_stats_npz_of_before_loads_and_is_written_the_same(tmp_path):
 def test_a_fragment_of_before_loads_with_the_same_statistics(tmp_path):
     stats, _ = results.read_stats(DATA / "stats_v1.npz")
     doc = store.load_fragment(DATA / "fragments" / "k0.npz")
-    assert json.loads(bytes(_members(DATA / "fragments" / "k0.npz")["schema"]))["stats"]["$c"] == "SchemeStats"
+    schema = json.loads(bytes(_members(DATA / "fragments" / "k0.npz")["schema"]))
+    assert schema["stats"]["$c"] == "SchemeStats"  # the store's former tags
     assert differences(doc["stats"], stats["ST"]) == []
     assert store.read_fragment(DATA, TASK) is not None  # reused by a resumed sweep, not recomputed
 
@@ -68,9 +69,9 @@ def test_a_fragment_is_written_with_the_codec_and_checked(tmp_path):
 
 def test_the_codec_refuses_what_it_cannot_store():
     with pytest.raises(TypeError, match="cannot store a object"):
-        stats_codec.encode(object(), [])
+        stats_codec.encode_tree(object(), [])
     with pytest.raises(ValueError, match="unknown node"):
-        stats_codec.decode({"$x": 1}, [])
+        stats_codec.decode_tree({"$x": 1}, [])
     with pytest.raises(stats_codec.UnknownFields, match=r"\['zzz'\]"):
         stats_codec.decode_stats({"zzz": 1}, [])
 

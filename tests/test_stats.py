@@ -10,10 +10,10 @@ import pytest
 from vnsim import stats
 
 
-def test_half_width_is_z_sqrt_var_over_n():
-    assert stats.half_width(4.0, 16) == pytest.approx(1.96 * 0.5, abs=0)
-    np.testing.assert_array_equal(stats.half_width(np.array([1.0, 9.0]), 4), [0.98, 1.96 * 1.5])
-    assert stats.half_width(4.0, 16, q=3.0) == 1.5
+def test_variance_half_width_is_z_sqrt_var_over_n():
+    assert stats.variance_half_width(4.0, 16) == pytest.approx(1.96 * 0.5, abs=0)
+    np.testing.assert_array_equal(stats.variance_half_width(np.array([1.0, 9.0]), 4), [0.98, 1.96 * 1.5])
+    assert stats.variance_half_width(4.0, 16, q=3.0) == 1.5
 
 
 def test_sample_ci_normal_and_student():

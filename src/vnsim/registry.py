@@ -176,8 +176,9 @@ def _ensure() -> None:
         own = [ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if _own(ep)]
         if not own:
             _STATE["shipped"] = False
-            raise ImportError(f"vnsim's own kinds are registered through its entry point of {ENTRY_POINT_GROUP!r}, "
-                              "which the installed metadata lacks: reinstall vnsim (pip install -e .)")
+            raise ImportError("vnsim's own kinds are registered through its entry point of "
+                              f"{ENTRY_POINT_GROUP!r}, which the installed metadata lacks: reinstall vnsim "
+                              "(pip install -e .)")
         own[0].load()()  # several copies of the metadata on sys.path name one function
     if not _STATE["plugins"]:
         load_plugins()

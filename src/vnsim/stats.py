@@ -2,7 +2,7 @@
 
 Every 95% interval that vnsim reports comes from here (docs/semantics.md#theory):
 
-* :func:`half_width` — ``q √(var / n)`` from a variance, the form of the statistics kept as
+* :func:`variance_half_width` — ``q √(var / n)`` from a variance, the form of the statistics kept as
   exact sums (:meth:`vnsim.metrics.SchemeStats.tracking_error`, the stability curve);
 * :func:`sample_ci` — mean and half-width ``q s / √n`` of a sample (``s`` with ``ddof = 1``), with
   ``q`` the normal quantile :data:`Z95` or Student's ``t_{n−1}`` quantile (:func:`t95`);
@@ -31,7 +31,7 @@ def t95(n: int) -> float:
     return float(stdtrit(n - 1, 0.975))
 
 
-def half_width(var, n, q: float = Z95):
+def variance_half_width(var, n, q: float = Z95):
     """Half-width ``q √(var / n)`` of the interval of a mean whose sample variance is ``var``.
 
     Parameters

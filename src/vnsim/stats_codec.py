@@ -6,7 +6,7 @@ fragments (:mod:`vnsim.sweep.store`). Both are ``.npz`` files read with ``allow_
 it refers to. A fragment also carries the SHA-256 of the tree and the arrays (:func:`digest`);
 a result set's files are hashed by its completion record (:mod:`vnsim.resultdir`).
 
-The tree (what :func:`encode` writes): JSON null, bool, int (exact at any size: the fixed-point
+The tree (what :func:`encode_tree` writes): JSON null, bool, int (exact at any size: the fixed-point
 sums), float (every bit: JSON writes ``repr``, NaN and infinities as ``NaN``/``Infinity``), str
 and list; ``{"__array__": i}`` array ``a<i>``, bit for bit; ``{"__list_array__": [...], "shape":
 [...]}`` an object array, element by element; ``{"__scalar__": dtype, "value": v}`` a NumPy
@@ -14,9 +14,10 @@ scalar; ``{"__tuple__": [...]}``; ``{"__dict__": [[k, v], ...]}``; ``{"__stabili
 :class:`~vnsim.metrics.StabilitySetup`. A :class:`SchemeStats` is the mapping of its fields
 (:func:`encode_stats`). This is the encoding of every ``stats.npz`` written so far (format 1).
 
-:func:`decode` also reads the tags the sweep's fragments had before they shared this codec (``{"$a": i}``,
-``{"$s": i}`` a 0-d array's scalar, ``{"$t": [...]}``, ``{"$d": [...]}``, ``{"$c": NAME, "f":
-{...}}`` a ``SchemeStats`` or ``StabilitySetup``), so those fragments are reused, not recomputed.
+:func:`decode_tree` also reads the tags the sweep's fragments had before they shared this codec
+(``{"$a": i}``, ``{"$s": i}`` a 0-d array's scalar, ``{"$t": [...]}``, ``{"$d": [...]}``, ``{"$c":
+NAME, "f": {...}}`` a ``SchemeStats`` or ``StabilitySetup``), so those fragments are reused, not
+recomputed.
 Nothing else is accepted.
 """
 
@@ -38,50 +39,51 @@ def _classes() -> dict:
     return {"SchemeStats": SchemeStats, "StabilitySetup": StabilitySetup}
 
 
-def encode(v, arrays: list):
+def encode_tree(v, arrays: list):
     """``v`` as a tree of JSON values; its NumPy arrays are appended to ``arrays`` (referenced by index)."""
     from vnsim.metrics import StabilitySetup
 
     if isinstance(v, np.ndarray):
         if v.dtype == object:
-            return {"__list_array__": [encode(x, arrays) for x in v.tolist()], "shape": list(v.shape)}
+            return {"__list_array__": [encode_tree(x, arrays) for x in v.tolist()], "shape": list(v.shape)}
         arrays.append(v)
         return {"__array__": len(arrays) - 1}
     if isinstance(v, StabilitySetup):
-        return {"__stability__": {k: encode(x, arrays) for k, x in vars(v).items()}}
+        return {"__stability__": {k: encode_tree(x, arrays) for k, x in vars(v).items()}}
     if isinstance(v, np.generic):
         return {"__scalar__": str(v.dtype), "value": v.item()}
     if isinstance(v, tuple):
-        return {"__tuple__": [encode(x, arrays) for x in v]}
+        return {"__tuple__": [encode_tree(x, arrays) for x in v]}
     if isinstance(v, list):
-        return [encode(x, arrays) for x in v]
+        return [encode_tree(x, arrays) for x in v]
     if isinstance(v, dict):
-        return {"__dict__": [[encode(k, arrays), encode(x, arrays)] for k, x in v.items()]}
+        return {"__dict__": [[encode_tree(k, arrays), encode_tree(x, arrays)] for k, x in v.items()]}
     if v is None or isinstance(v, (bool, int, float, str)):
         return v
     raise TypeError(f"statistics codec: cannot store a {type(v).__name__}")
 
 
-def decode(v, arrays):
-    """The value of the tree ``v`` (:func:`encode`'s tags, or a fragment's older ``$`` tags)."""
+def decode_tree(v, arrays):
+    """The value of the tree ``v`` (:func:`encode_tree`'s tags, or a fragment's older ``$`` tags)."""
     if isinstance(v, list):
-        return [decode(x, arrays) for x in v]
+        return [decode_tree(x, arrays) for x in v]
     if not isinstance(v, dict):
         return v
     if "__array__" in v:
         return arrays[v["__array__"]]
     if "__list_array__" in v:
         out = np.empty(len(v["__list_array__"]), dtype=object)
-        out[:] = [decode(x, arrays) for x in v["__list_array__"]]
+        out[:] = [decode_tree(x, arrays) for x in v["__list_array__"]]
         return out.reshape(v["shape"])
     if "__stability__" in v:
-        return _classes()["StabilitySetup"](**{k: decode(x, arrays) for k, x in v["__stability__"].items()})
+        setup = _classes()["StabilitySetup"]
+        return setup(**{k: decode_tree(x, arrays) for k, x in v["__stability__"].items()})
     if "__scalar__" in v:
         return np.dtype(v["__scalar__"]).type(v["value"])
     if "__tuple__" in v:
-        return tuple(decode(x, arrays) for x in v["__tuple__"])
+        return tuple(decode_tree(x, arrays) for x in v["__tuple__"])
     if "__dict__" in v:
-        return {decode(k, arrays): decode(x, arrays) for k, x in v["__dict__"]}
+        return {decode_tree(k, arrays): decode_tree(x, arrays) for k, x in v["__dict__"]}
     if len(v) == 1:  # the fragments' former tags
         (tag, x), = v.items()
         if tag == "$a":
@@ -89,20 +91,20 @@ def decode(v, arrays):
         if tag == "$s":
             return arrays[x][()]
         if tag == "$t":
-            return tuple(decode(y, arrays) for y in x)
+            return tuple(decode_tree(y, arrays) for y in x)
         if tag == "$d":
-            return {decode(k, arrays): decode(y, arrays) for k, y in x}
+            return {decode_tree(k, arrays): decode_tree(y, arrays) for k, y in x}
     if set(v) == {"$c", "f"}:
         cls = _classes()[v["$c"]]  # KeyError: not a class the codec may build
         if cls.__name__ == "SchemeStats":
             return decode_stats(v["f"], arrays)
-        return cls(**{k: decode(y, arrays) for k, y in v["f"].items()})
+        return cls(**{k: decode_tree(y, arrays) for k, y in v["f"].items()})
     raise ValueError(f"statistics codec: unknown node {str(v)[:60]!r}")
 
 
 def encode_stats(s, arrays: list) -> dict:
     """A :class:`~vnsim.metrics.SchemeStats` as the mapping of its fields to trees."""
-    return {f.name: encode(getattr(s, f.name), arrays) for f in dataclasses.fields(s)}
+    return {f.name: encode_tree(getattr(s, f.name), arrays) for f in dataclasses.fields(s)}
 
 
 def decode_stats(d: dict, arrays):
@@ -114,7 +116,7 @@ def decode_stats(d: dict, arrays):
     extra = sorted(set(d) - {f.name for f in dataclasses.fields(cls)})
     if extra:
         raise UnknownFields(f"has fields {extra} that this vnsim does not know (written by another version)")
-    return cls(**{k: decode(v, arrays) for k, v in d.items()})
+    return cls(**{k: decode_tree(v, arrays) for k, v in d.items()})
 
 
 def digest(schema: bytes, arrays) -> str:
@@ -138,7 +140,7 @@ def npz_writer(members: dict):
 
 
 def read_npz(source, text_member: str) -> tuple[bytes, list, str | None]:
-    """The JSON text member, the arrays ``a0, a1, …`` and the ``sha256`` member (None if absent) of a ``.npz``.
+    """The JSON text member, the arrays ``a0, a1, …`` and the ``sha256`` member (None: absent) of a ``.npz``.
 
     Reads arrays only (``allow_pickle=False``). Raises ``ValueError`` if the members are not
     ``text_member``, optionally ``sha256``, and ``a0 … a<n−1>``.

@@ -266,7 +266,7 @@ SHIPPED = (
 )
 
 
-def register() -> None:
+def register_shipped() -> None:
     """Register the shipped kinds in :mod:`vnsim.registry` (vnsim's own entry point of ``vnsim.blocks``).
 
     The registry calls it before any plugin, at its first read, so that no plugin can take a

@@ -251,12 +251,14 @@ def recorded_config(scn: Scenario) -> ScenarioConfig | None:
     data["scenario"] = {**data["scenario"], **{k: getattr(scn, k) for k in _SETTINGS}}
     cfg = parse_config(data, f"scenario {scn.name!r}")
     built = cfg.build()
-    changed = [f.name for f in dataclasses.fields(Scenario) if f.compare and getattr(built, f.name) != getattr(scn, f.name)]
+    changed = [f.name for f in dataclasses.fields(Scenario)
+               if f.compare and getattr(built, f.name) != getattr(scn, f.name)]
     if changed:
-        raise ConfigError(f"scenario {scn.name!r}: its {' and '.join(changed)} {'is' if len(changed) == 1 else 'are'} "
-                          "not what its config builds (a block "
-                          "replaced with dataclasses.replace, or a setting such as dt that the blocks depend on), "
-                          "so no config records it; change it through the config instead: "
+        verb = "is" if len(changed) == 1 else "are"
+        raise ConfigError(f"scenario {scn.name!r}: its {' and '.join(changed)} {verb} not what its config "
+                          "builds (a block replaced with dataclasses.replace, or a setting such as dt that "
+                          "the blocks depend on), so no config records it; change it through the config "
+                          "instead: "
                           "vnsim.load_scenario(..., overrides={'vehicle.KEY': value})")
     return cfg
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vnsim.stats import half_width, wilson_interval  # noqa: F401 (wilson_interval: re-exported)
+from vnsim.stats import variance_half_width, wilson_interval  # noqa: F401 (wilson_interval: re-exported)
 
 from vnsim.metrics.booking import (RATE_BIN, BIN_EPS, book_link, book_norm, book_norm_at, book_transmission,  # noqa: F401
                                    interval_bin, weighted_norm)
@@ -338,7 +338,7 @@ class SchemeStats:
             return mean, nan
         with np.errstate(over="ignore", invalid="ignore"):
             var = np.maximum(self.err_sumsq / n - mean**2, 0.0) * (n / (n - 1))
-        return mean, half_width(var, n)
+        return mean, variance_half_width(var, n)
 
     def _mean_ci(self, s_fx, sq_fx):
         n = self.survivors
@@ -350,7 +350,7 @@ class SchemeStats:
             return mean, nan
         with np.errstate(over="ignore", invalid="ignore"):
             var = np.maximum(from_fixed(sq_fx) / n - mean**2, 0.0) * (n / (n - 1))
-        return mean, half_width(var, n)
+        return mean, variance_half_width(var, n)
 
     def error_max(self):
         """Mean over survivors of ``max_t |x̄_i|`` per output and its 95% CI half-width."""

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from vnsim.atomic import atomic_write
-from vnsim.stats_codec import decode, decode_stats, digest, encode_stats, npz_writer, read_npz
+from vnsim.stats_codec import decode_stats, decode_tree, digest, encode_stats, npz_writer, read_npz
 from vnsim.sweep.spec import FRAGMENT_FORMAT, Task, TaskResult, package_version
 
 
@@ -51,7 +51,7 @@ def load_fragment(path) -> dict:
     doc = json.loads(schema)
     stats = doc["stats"]
     # the codec's mapping of fields; an older fragment holds a tagged SchemeStats node
-    doc["stats"] = decode(stats, arrays) if "$c" in stats else decode_stats(stats, arrays)
+    doc["stats"] = decode_tree(stats, arrays) if "$c" in stats else decode_stats(stats, arrays)
     return doc
 
 

@@ -7,7 +7,7 @@ sums per point of the stability grid and exceedance counts. This module turns
 them into estimates:
 
 * ``E|x̄(t)|`` over surviving runs at every stability point, with a pointwise
-  95% normal interval ``mean ± 1.96 s / √n`` (:func:`vnsim.stats.half_width`) (lower end clipped at 0, the norm
+  95% normal interval ``mean ± 1.96 s / √n`` (:func:`vnsim.stats.variance_half_width`) (lower end clipped at 0, the norm
   being >= 0; undefined for fewer than 2 runs); its supremum over the grid and
   its final value. **E1** (``M = 0``: does it go to 0?) and **E2** (``M > 0``:
   is it bounded and does it end below Δ?) are two readings of this one curve.
@@ -36,7 +36,7 @@ from statistics import NormalDist
 import numpy as np
 
 from vnsim.metrics import FIXED_BITS, SchemeStats, StabilitySetup
-from vnsim.stats import half_width, wilson_interval
+from vnsim.stats import variance_half_width, wilson_interval
 
 
 @dataclass(frozen=True)
@@ -174,7 +174,7 @@ def _mean_and_half(s1: int, s2: int, n: int):
     if n < 2:
         return mean, float("nan")
     var = (n * s2 - s1 * s1) / ((n * (n - 1)) << (2 * FIXED_BITS))  # exactly 0 for identical runs
-    return mean, float(half_width(var, n))
+    return mean, float(variance_half_width(var, n))
 
 
 def stability_estimate(stats: SchemeStats) -> StabilityEstimate | None:
