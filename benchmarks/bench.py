@@ -792,7 +792,17 @@ def loop_ops(ir: str) -> dict:
             "lanes_per_iteration": step}
 
 
-def bench_bound(scn) -> dict:
+def bench_bound() -> dict:
+    """:func:`bound_here` of fig:states in a child process with one numba thread (this process has started
+    numba's threads: the profile's one-thread setting cannot be set here)."""
+    code = "import json, bench; print(json.dumps(bench.bound_here(bench.states_scenario()[0])))"
+    _, stdout = _run([PY, "-c", code], _child_env(NUMBA_NUM_THREADS="1"))
+    out = json.loads(stdout.strip().splitlines()[-1])
+    print("bound:", out, flush=True)
+    return out
+
+
+def bound_here(scn) -> dict:
     """How far the lane loops are from this CPU's arithmetic bound (issue 28, "know the limit").
 
     Each lane loop of α–L ST-markov and ET is bound and compiled as the kernel binds it
@@ -846,7 +856,6 @@ def bench_bound(scn) -> dict:
         "ops_per_path_step": sum(out["loops"][n]["ops_per_lane"] for n in lanes),
         "bound_ns_per_path_step": (sum(out["loops"][n]["bound_ns_per_lane_step"] for n in lanes) if ghz else None),
         "measured_ns_per_path_step": sum(measured.get(n, 0.0) for n in lanes)}
-    print("bound:", out, flush=True)
     return out
 
 
@@ -1073,7 +1082,7 @@ def main(argv=None):
     res["compile_profile"] = bench_compile_profile()
     import startup
     res["startup"] = startup.measure(repeat=3 if q else 5)
-    res["bound"] = bench_bound(scn)
+    res["bound"] = bench_bound()
     ci_file = HERE / "ci_compile.json"
     res["ci_compile"] = json.loads(ci_file.read_text()) if ci_file.exists() else None
     res["accuracy"] = elementary_accuracy()

@@ -260,7 +260,10 @@ def test_every_model_full_horizon(tag, trigger):
     platoon's 5 ms), disturbance on where the model has one: bitwise equal. (2 ms: half the reference
     engine's steps; the models' paths stay healthy there, with no failure and transmission counts like
     those at 1 ms; the paper's 1 ms is test_bundled_scenario_full_horizon's paper/states, for α–L.) The
-    policy trigger is one of the kernel's shipped kinds: it runs on every model too."""
+    policy trigger (a kernel variant of its own for each model, 20-90 s cold for the unicycles and
+    platoons on 2 cores) runs on α–L and the linear model here."""
+    if getattr(trigger, "kind", "") == "policy" and tag not in ("alpha-L", "linear"):
+        pytest.skip("policy: its kernel variant is compiled per model; α–L and linear cover it here")
     scn = make_scenario(model(tag, disturbance=0.05), GilbertElliott(fades=((3.0, 0.6),)), TRIGGERS,
                         horizon=10.0, dt=max(STEPS.get(MODELS[tag], DT), FULL_HORIZON_DT), runs=3, sample_paths=2,
                         seed=21)

@@ -154,7 +154,7 @@ def test_compile_notice_names_the_variant_once(monkeypatch):
     fast._notice_compile(scn, ET, fast.kernel(scn, ET))  # the same kernel serves ET: no second line
     assert len(said) == 1
     assert said[0].startswith("compiling kernels for alpha-L × (gilbert-elliott, iid-outage, ideal) × "
-                              "(self, event, periodic, policy)")
+                              "(self, event, periodic)")
     assert "first run only" in said[0] and "vnsim warmup" in said[0]
 
 
@@ -181,7 +181,6 @@ def test_warmup_compiles_each_variant_once_and_then_loads_it():
     """``fast.warmup`` runs every distinct kernel of a scenario once: fig:states has one (three kinds)."""
     scn = scenario()
     out = fast.warmup(scn)
-    assert [v for v, _, _ in out] == ["alpha-L × (gilbert-elliott, iid-outage, ideal) × (self, event, periodic, "
-                                      "policy)"]
+    assert [v for v, _, _ in out] == ["alpha-L × (gilbert-elliott, iid-outage, ideal) × (self, event, periodic)"]
     again = fast.warmup(scn)
     assert again[0][1] is False  # loaded, not compiled

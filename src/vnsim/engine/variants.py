@@ -42,9 +42,8 @@ def lane_roles(scn: Scenario, trigger) -> dict:
 
 
 def trigger_classes(trigger) -> tuple:
-    """The trigger classes one kernel runs: the package's (:data:`vnsim.triggers.SHIPPED`; the learned policy
-    among them: its math compiles in about a second, a variant of its own took a whole compile), and
-    ``trigger``'s own if it is not one of them."""
+    """The trigger classes one kernel runs: :data:`vnsim.triggers.SHIPPED` (the package's but the learned
+    policy), and ``trigger``'s own if it is not one of them."""
     shipped = triggers.SHIPPED
     return shipped if type(trigger) in shipped else shipped + (type(trigger),)
 
