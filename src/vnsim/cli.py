@@ -191,7 +191,7 @@ def run(
     """
     from vnsim import api, interrupts
     from vnsim.resultdir import OutDirError, ResultDir, ResultWriteError
-    from vnsim.results import RESULT_FILES
+    from vnsim.results import RESULT_FILES, SUMMARY_PNG
     from vnsim.results import preload as preload_writer
 
     _check_engine(engine)
@@ -219,7 +219,8 @@ def run(
     # the result directory is a transaction opened before any work: a bad, busy or occupied
     # --out is refused now, not after the simulation (see vnsim.resultdir)
     try:
-        tx = ResultDir(out, RESULT_FILES, force=force)
+        # summary.png is derived: a commit moves the old one out with the old set (none outlives it)
+        tx = ResultDir(out, RESULT_FILES, force=force, derived=(SUMMARY_PNG,))
         tx.open()
     except OutDirError as exc:
         fail(str(exc))
@@ -237,6 +238,8 @@ def run(
                 fail(str(exc), 1)
             except KeyboardInterrupt:  # a second signal while writing: abandon the set
                 fail(f"interrupted while writing; nothing written to {out!r}", interrupts.exit_status())
+        # drawn holding the lock, so that no other commit can come between the set and its figure
+        png = _draw(tx.path, res, f"the result set in {out!r} was written (run {doc['run_id']})") if plot else None
     finally:
         tx.close()
     print_summary(doc)
@@ -248,10 +251,8 @@ def run(
                 for k, v in ct["targets"].items()), highlight=False)
     console.print(f"wrote {tx.path}/{', '.join(RESULT_FILES)}, _complete.json ({'partial' if partial else 'complete'}, "
                   f"run {doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
-    if plot:
-        from vnsim.results import write_summary_png
-
-        console.print(f"wrote {write_summary_png(tx.path, res)}", highlight=False)
+    if png is not None:
+        console.print(f"wrote {png}", highlight=False)
     saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
     # never with an honest bound (docs/semantics.md#quantizer); scripts must notice
     for name, n in saturated.items():
@@ -274,13 +275,31 @@ def plot(
     with 95% CIs and the rate per link; linear: the outputs. Exit status: 0 done; 2 not a
     complete result set.
     """
-    from vnsim.results import load_result, write_summary_png
+    from vnsim.resultdir import OutDirBusy, OutDirError, held
+    from vnsim.results import RESULT_FILES, SUMMARY_PNG, load_result
 
     try:
-        res = load_result(result_dir)
-    except (ValueError, OSError) as exc:
+        # under the directory's lock, after finishing an interrupted commit: no commit can come
+        # between reading the set and writing its figure
+        with held(result_dir, (*RESULT_FILES, SUMMARY_PNG), label=result_dir) as p:
+            png = _draw(p, load_result(p), f"the result set in {result_dir!r} is unchanged")
+    except OutDirBusy as exc:
+        fail(f"{exc}; vnsim plot draws a set no run is writing: run it again when that run has finished")
+    except OutDirError as exc:
+        fail(f"{exc}; summary.png not drawn", 1)
+    except ValueError as exc:
         fail(str(exc))
-    console.print(f"wrote {write_summary_png(result_dir, res)}", highlight=False)
+    console.print(f"wrote {png}", highlight=False)
+
+
+def _draw(out, res, state: str):
+    """Write ``out/summary.png`` (atomically); a failure (read-only, disk full) is one line, exit 1."""
+    from vnsim.results import write_summary_png
+
+    try:
+        return write_summary_png(out, res)
+    except OSError as exc:
+        fail(f"cannot write {Path(out) / 'summary.png'}: {exc.strerror or exc}; {state}", 1)
 
 
 def _kinds_table() -> Table:

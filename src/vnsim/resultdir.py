@@ -26,22 +26,38 @@ directory that is busy or already holds results is refused (exit 2) before any w
    c. the new record is renamed in last: the commit point;
    d. ``DIR/.vnsim-old-RUNID/`` and the staging directory are removed.
 
-   A writer killed anywhere in a–d leaves the journal; the next run into ``DIR`` (holding
-   the lock) finishes it (:func:`recover`): after c, the old set is deleted; before c, the
-   new files are deleted and the old set is renamed back, so ``DIR`` holds the old result
-   again. Every file carries the run id (JSON key ``run_id``, parquet schema metadata
-   ``vnsim_run_id``), so a set is valid exactly when ``_complete.json`` exists and every
-   file's run id and hash match it (:func:`read_record`).
+   A writer killed anywhere in a–d leaves the journal; the next writer *or reader* of ``DIR``
+   (holding the lock) finishes it (:func:`recover`): after c, the old set is deleted; before
+   c, the new files (those matching the staged record's hashes) are deleted and the old set is
+   renamed back, its record last, so ``DIR`` holds the old result again. Every step of that
+   recovery can be redone: a recovery killed half-way is finished by the next one, and an old
+   file is never deleted (it is recognised by its hash, not its name). Derived files
+   (``derived``: the figure ``summary.png``) are part of the old set for the journal: moved
+   out in a, back on a rollback, deleted with the journal on a roll-forward, so a figure never
+   outlives the set it was drawn from. Every file carries the run id (JSON key ``run_id``,
+   parquet schema metadata ``vnsim_run_id``), so a set is valid exactly when
+   ``_complete.json`` exists and every file's run id and hash match it (:func:`read_record`).
 5. Any error while writing (disk full included) removes the staging directory and leaves
    ``DIR`` as it was; leaving the ``with`` block without a commit does the same.
 6. Lock, then check: whether ``DIR`` already holds results is decided in :meth:`ResultDir.open`,
    after the lock is taken and the journal of a killed writer is finished, so two runs
    that both found ``DIR`` empty cannot both write (the second is refused).
 
+7. Readers recover (:func:`read_set`, which ``vnsim.load_result`` and ``vnsim plot`` use),
+   as SQLite's readers roll back a hot journal: a reader that finds a journal takes the lock
+   when no writer holds it, finishes the journal as the next writer would, then reads. A
+   writer that holds the lock is computing into its staging directory, which leaves ``DIR``
+   alone, so a reader reads the old set without waiting; only during that writer's commit
+   (the journal present) does it wait, at most ``wait`` seconds (:data:`READ_WAIT_S`), and
+   then says that a commit is in progress (:class:`CommitInProgress`). The files a reader
+   returns are read once, into memory, and checked against the record's SHA-256, so they
+   are one set even if a commit starts while it reads. A directory where the recovery cannot
+   be written (read-only) is read as the recovery would leave it (the old set from the
+   journal, or the new one past the commit point), with a :class:`RecoveryWarning`.
+
 Every step of a commit is a ``rename(2)`` inside one directory (``DIR``, or its parent for
 the first write), which is atomic on local file systems and on NFS (the server performs
-it); a reader that does not take the lock may see ``DIR`` without a record for the
-instants of a–c, which :func:`read_record` reports as "not a complete result set".
+it).
 """
 
 from __future__ import annotations
@@ -53,7 +69,10 @@ import hashlib
 import json
 import os
 import shutil
+import stat
+import time
 import uuid
+import warnings
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -67,7 +86,15 @@ STAGING_PREFIX = ".vnsim-staging-"
 #: would end it) right after the N-th step of a commit, so that a test can stop a commit at
 #: every step without depending on timing (tests/test_faults.py, benchmarks/crash_consistency.py)
 KILL_ENV = "VNSIM_TEST_KILL_AT_COMMIT_STEP"
+#: the same for the steps of a recovery (:func:`recover`): kill a recovery half-way
+RECOVERY_KILL_ENV = "VNSIM_TEST_KILL_AT_RECOVERY_STEP"
 _steps = 0
+_rsteps = 0
+#: How long a reader waits for a live writer's commit to finish, and a writer or ``vnsim plot``
+#: for a reader's recovery (seconds): a commit is renames, well under a second.
+READ_WAIT_S = 10.0
+#: The completion record may be at most this large (it lists a few files).
+MAX_RECORD_BYTES = 1 << 20
 _VIRTUAL = ("/proc", "/sys", "/dev")
 
 
@@ -81,6 +108,23 @@ class OutDirBusy(OutDirError):
 
 class ResultWriteError(RuntimeError):
     """Writing the result set failed (disk full, I/O error); nothing was changed (exit 1)."""
+
+
+class ResultSetError(ValueError):
+    """A directory holds no complete, valid result set; the message names the file and what is wrong.
+
+    The one error of every reader (``vnsim.load_result``, ``vnsim plot``): no directory, no or
+    a malformed completion record, a file missing, damaged or from another run, a record or a
+    statistics file that does not follow its schema.
+    """
+
+
+class CommitInProgress(ResultSetError):
+    """A live writer's commit into the directory did not finish within the reader's wait."""
+
+
+class RecoveryWarning(UserWarning):
+    """A reader found an interrupted commit it could not finish (read-only directory)."""
 
 
 def new_run_id() -> str:
@@ -164,7 +208,12 @@ class DirLock:
         self._lock_path: Path | None = None
         self._created: list[Path] = []
 
-    def open(self) -> None:
+    def open(self, role: str = "writer", wait_for_readers: float = READ_WAIT_S) -> None:
+        """Take the lock as ``role`` (``"writer"``, ``"reader"``: written into the lock file).
+
+        A lock held by a reader (a short recovery) is waited for, at most ``wait_for_readers``
+        seconds; one held by a writer raises :class:`OutDirBusy` at once.
+        """
         p = self.path
         missing = []
         for a in [p.parent, *p.parent.parents]:
@@ -179,29 +228,34 @@ class DirLock:
                 self._lock_path = p.parent / f".{p.name}{LOCK_SUFFIX}"
             else:
                 self._lock_path = p / LOCK_SUFFIX
-            self._fd = self._acquire(self._lock_path)
+            self._fd = self._acquire(self._lock_path, role, time.monotonic() + wait_for_readers)
         except OSError as exc:
             self.remove_created()
             raise OutDirError(f"{self.label}: cannot write there: {exc.strerror or exc}") from None
 
-    def _acquire(self, path: Path) -> int:
-        for _ in range(10):
+    def _acquire(self, path: Path, role: str, deadline: float) -> int:
+        for _ in range(100000):
             fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+                holder = os.read(fd, 64).decode(errors="replace").split()
                 os.close(fd)
+                if holder[1:2] == ["reader"] and time.monotonic() < deadline:
+                    time.sleep(0.01)  # a reader finishing a killed writer's journal: short
+                    continue
                 self.remove_created()
-                raise OutDirBusy(f"{self.label}: another vnsim process (pid {holder}) is writing there "
-                                 f"(lock {path}); wait for it to finish or choose another directory") from None
+                what = "reading (recovering)" if holder[1:2] == ["reader"] else "writing"
+                raise OutDirBusy(f"{self.label}: another vnsim process (pid {holder[0] if holder else '?'}) is "
+                                 f"{what} there (lock {path}); wait for it to finish or choose another "
+                                 "directory") from None
             try:
                 same = os.fstat(fd).st_ino == os.stat(path).st_ino
             except FileNotFoundError:
                 same = False
             if same:  # not a lock file its previous holder unlinked while we opened it
                 os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())
+                os.write(fd, f"{os.getpid()} {role}\n".encode())
                 return fd
             os.close(fd)
         raise OSError(errno.EAGAIN, "could not take the lock")
@@ -236,18 +290,23 @@ class ResultDir:
     names : the file names of this kind of result set
     force : replace results already there
     option : how the path is named in messages
+    extra_dirs : directory names that also mark results (see :func:`check_out`)
+    derived : files drawn from a set but not listed in its record (``summary.png``): moved
+        out with the old set by a commit, so none outlives its set; a directory of that name
+        is refused like one named after a result file
 
     Use as a context manager: ``with ResultDir(out, names) as tx:`` locks;
     ``tx.stage()`` gives the staging directory to write into; ``tx.commit(record)`` moves the
     set into place; leaving the block without a commit removes what was staged.
     """
 
-    def __init__(self, out, names, force: bool = False, option: str = "--out", extra_dirs=()):
+    def __init__(self, out, names, force: bool = False, option: str = "--out", extra_dirs=(), derived=()):
         self.given = str(os.fspath(out)) if out is not None else ""
         self.option = option
         self.names = tuple(names)
+        self.derived = tuple(derived)
         # the path is checked now; whether it holds results only under the lock (open)
-        self.path = check_out(out, self.names, True, option, extra_dirs)
+        self.path = check_out(out, (*self.names, *self.derived), True, option, extra_dirs)
         self.force, self.extra_dirs = force, tuple(extra_dirs)
         self.run_id = new_run_id()
         self.committed = False
@@ -268,7 +327,7 @@ class ResultDir:
         self._lock.open()
         try:
             recover(self.path)
-            clean_stale(self.path, self.names)
+            clean_stale(self.path, (*self.names, *self.derived))
             if not self.force:
                 refuse_held(self.path, self.names, f"{self.option} {self.given!r}", self.extra_dirs)
         except BaseException:
@@ -322,7 +381,7 @@ class ResultDir:
             try:
                 trash.mkdir()
                 _step()
-                for n in _old_set(p, self.names):  # the record first: DIR is no valid set from here on
+                for n in _old_set(p, (*self.names, *self.derived)):  # the record first: no valid set from here on
                     os.replace(p / n, trash / n)
                     _step()
                 _fsync_dir(trash)
@@ -366,34 +425,87 @@ def _old_set(p: Path, names) -> list[str]:
     return [n for n in out if os.path.isfile(p / n)]
 
 
-def _finish_journal(p: Path, trash: Path) -> None:
-    """Finish a commit into ``p`` that stopped with the old set in ``trash`` (see the module docstring)."""
-    run_id = trash.name[len(OLD_PREFIX):]
+def _rstep() -> None:
+    """One step of a recovery done (the crash-test hook :data:`RECOVERY_KILL_ENV`)."""
+    global _rsteps
+    _rsteps += 1
+    if os.environ.get(RECOVERY_KILL_ENV) == str(_rsteps):
+        os._exit(137)
+
+
+def _record_files(path: Path) -> dict:
+    """``name → {"bytes", "sha256"}`` of the record at ``path`` (``{}`` if it is missing or malformed)."""
     try:
-        committed = json.loads((p / RECORD).read_text()).get("run_id") == run_id
-    except (OSError, ValueError, AttributeError):
-        committed = False
-    if not committed:
-        st = p / f"{STAGING_PREFIX}{run_id}"
-        try:
-            new = list(json.loads((st / RECORD).read_text()).get("files", {}))
-        except (OSError, ValueError, AttributeError):
-            new = []
-        for n in new:  # moved in before the kill: not in staging any more
-            if isinstance(n, str) and "/" not in n and not (st / n).exists():
-                (p / n).unlink(missing_ok=True)
-        for q in trash.iterdir():
-            os.replace(q, p / q.name)
+        doc = json.loads(path.read_text())
+        files = doc.get("files", {}) if isinstance(doc, dict) else {}
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(files, dict):
+        return {}
+    return {n: m for n, m in files.items() if _safe_name(n) and isinstance(m, dict)}
+
+
+def _record_id(path: Path):
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return doc.get("run_id") if isinstance(doc, dict) else None
+
+
+def _is_file_of(q: Path, meta: dict) -> bool:
+    """Whether ``q`` is the file ``meta`` (size and SHA-256 of a record's entry) describes."""
+    try:
+        return q.is_file() and q.stat().st_size == meta.get("bytes") and _sha256(q) == meta.get("sha256")
+    except OSError:
+        return False
+
+
+def _finish_journal(p: Path, trash: Path) -> None:
+    """Finish a commit into ``p`` that stopped with the old set in ``trash`` (see the module docstring).
+
+    Past the commit point (``p``'s record is the new run's) the old set is deleted; before it,
+    the old set is put back. Each step can be redone, so a recovery that is itself killed is
+    finished by the next one without loss: a file is deleted only if it matches the *new*
+    record's hash (never an old file restored under the same name), and the old record goes
+    back last, when every old file is in place again.
+    """
+    run_id = trash.name[len(OLD_PREFIX):]
+    if _record_id(p / RECORD) != run_id:  # before the commit point: roll back
+        new = _record_files(p / f"{STAGING_PREFIX}{run_id}" / RECORD)
+        in_trash = {q.name for q in trash.iterdir()}
+        old = in_trash | set(_record_files(trash / RECORD if RECORD in in_trash else p / RECORD))
+        for n, meta in sorted(new.items()):  # the new files moved in before the kill
+            # one whose old namesake is already back is left alone: it *is* the old file
+            if (n in in_trash or n not in old) and _is_file_of(p / n, meta):
+                (p / n).unlink()
+                _rstep()
+        for q in sorted(trash.iterdir()):  # the old files back (those not back yet)
+            if q.name != RECORD:
+                os.replace(q, p / q.name)
+                _rstep()
         _fsync_dir(p)
-    shutil.rmtree(trash, ignore_errors=True)
+        if (trash / RECORD).exists():
+            os.replace(trash / RECORD, p / RECORD)  # the old set is whole again: its record last
+            _rstep()
+        _fsync_dir(p)
+    shutil.rmtree(trash)
+    _rstep()
+
+
+def journals(p: Path) -> list[Path]:
+    """The commit journals ``DIR/.vnsim-old-RUNID`` in ``p`` (a commit in progress, or a killed one)."""
+    try:
+        return sorted(q for q in p.glob(glob.escape(OLD_PREFIX) + "*") if q.is_dir())
+    except OSError:
+        return []
 
 
 def recover(p: Path) -> None:
     """Finish the commit of a writer of ``p`` that was killed (call holding its lock)."""
     if p.is_dir():
-        for trash in sorted(p.glob(glob.escape(OLD_PREFIX) + "*")):
-            if trash.is_dir():
-                _finish_journal(p, trash)
+        for trash in journals(p):
+            _finish_journal(p, trash)
 
 
 def clean_stale(p: Path, names) -> None:
@@ -404,6 +516,11 @@ def clean_stale(p: Path, names) -> None:
         stale += [q for q in p.glob(".*.tmp*") if q.name.split(".tmp")[0].lstrip(".") in (*names, RECORD)]
     for q in stale:
         shutil.rmtree(q, ignore_errors=True) if q.is_dir() else q.unlink(missing_ok=True)
+
+
+def _safe_name(n) -> bool:
+    """A record may only name plain files of the directory itself."""
+    return isinstance(n, str) and n not in ("", ".", "..") and "/" not in n and "\0" not in n
 
 
 def _sha256(path: Path) -> str:
@@ -435,21 +552,239 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+class _Unsettled(Exception):
+    """The directory changed while it was read (a commit in progress): read again."""
+
+
+def _reader_path(out) -> Path:
+    """``out`` as a directory to read, or :class:`ResultSetError` saying why it is none."""
+    if out is None or isinstance(out, bool) or not isinstance(out, (str, os.PathLike)):
+        raise ResultSetError(f"a result directory must be a path (str or os.PathLike), got "
+                             f"{'None' if out is None else type(out).__name__}")
+    s = os.fspath(out)
+    if not str(s).strip() or "\0" in str(s):
+        raise ResultSetError(f"{str(s)!r}: not a directory name")
+    p = Path(s)
+    if not p.exists():
+        raise ResultSetError(f"{p}: no such directory")
+    if not p.is_dir():
+        raise ResultSetError(f"{p}: not a directory (a result set is a directory written by vnsim run)")
+    return p
+
+
+def validate_record(raw: bytes, where) -> dict:
+    """The completion record in ``raw`` (the bytes of ``where``), checked against its schema.
+
+    Raises :class:`ResultSetError` naming ``where`` and the first field that is wrong: the
+    record must be a JSON object with a string ``run_id``, ``status`` ``"complete"`` or
+    ``"partial"`` and ``files`` an object mapping plain file names to ``{"bytes": int >= 0,
+    "sha256": 64 hex digits}``.
+    """
+    def bad(what):
+        return ResultSetError(f"{where}: {what}; not a valid completion record (damaged, or not written by vnsim)")
+
+    if len(raw) > MAX_RECORD_BYTES:
+        raise bad(f"{len(raw)} bytes, more than a record's {MAX_RECORD_BYTES}")
+    try:
+        doc = json.loads(raw)
+    except (ValueError, RecursionError) as exc:
+        raise bad(f"not valid JSON ({str(exc)[:80]})") from None
+    if not isinstance(doc, dict):
+        raise bad(f"a JSON {type(doc).__name__}, not an object")
+    if not isinstance(doc.get("run_id"), str) or not doc["run_id"]:
+        raise bad("'run_id' missing or not a string")
+    if doc.get("status") not in ("complete", "partial"):
+        raise bad(f"'status' is {doc.get('status')!r}, not 'complete' or 'partial'")
+    files = doc.get("files")
+    if not isinstance(files, dict):
+        raise bad(f"'files' is a {type(files).__name__}, not an object of file name -> size and SHA-256")
+    for n, meta in files.items():
+        if not _safe_name(n) or n == RECORD:
+            raise bad(f"'files' names {n!r}, not a file of the set")
+        if (not isinstance(meta, dict) or type(meta.get("bytes")) is not int or meta["bytes"] < 0
+                or not isinstance(meta.get("sha256"), str) or len(meta["sha256"]) != 64
+                or any(c not in "0123456789abcdef" for c in meta["sha256"])):
+            raise bad(f"'files'.{n!r} is not {{'bytes': size, 'sha256': 64 hex digits}}")
+    return doc
+
+
+def _read_from(p: Path, record: Path, dirs, load) -> tuple[dict, dict]:
+    """Read the record at ``record`` and check its files, each looked up in ``dirs`` in order.
+
+    Returns ``(record, {name: bytes})`` for the names in ``load`` (read once, checked against the
+    record's SHA-256: what is returned is one set). Raises :class:`_Unsettled` when a file is
+    missing or differs while a journal is present (a commit in progress), else
+    :class:`ResultSetError`.
+    """
+    try:
+        with open(record, "rb") as f:
+            raw = f.read(MAX_RECORD_BYTES + 1)
+    except FileNotFoundError:
+        if journals(p):
+            raise _Unsettled() from None
+        raise ResultSetError(f"{p}: no valid completion record {RECORD} (missing); not a complete result set "
+                             "(not written by vnsim, or its first write was interrupted)") from None
+    except OSError as exc:
+        raise ResultSetError(f"{record}: cannot be read: {exc.strerror or exc}") from None
+    doc = validate_record(raw, record)
+    data = {}
+    for n, meta in doc["files"].items():
+        q = next((d / n for d in dirs if os.path.lexists(d / n)), p / n)
+        try:
+            st = q.stat()
+            if not stat.S_ISREG(st.st_mode):
+                raise ResultSetError(f"{q}: listed in {RECORD} but not a regular file")
+            h = hashlib.sha256()
+            buf = bytearray() if n in load else None
+            with open(q, "rb") as f:
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    h.update(block)
+                    if buf is not None:
+                        buf += block
+            ok = h.hexdigest() == meta["sha256"]
+        except FileNotFoundError:
+            if journals(p):
+                raise _Unsettled() from None
+            raise ResultSetError(f"{p}: {n} listed in {RECORD} is missing") from None
+        except OSError as exc:
+            raise ResultSetError(f"{q}: cannot be read: {exc.strerror or exc}") from None
+        if not ok:
+            if journals(p):
+                raise _Unsettled()
+            raise ResultSetError(f"{p}: {n} does not match {RECORD} (another run's file, or damaged)")
+        if buf is not None:
+            data[n] = bytes(buf)
+    return doc, data
+
+
+def _try_recover(p: Path, names) -> str:
+    """Finish a killed writer's journal in ``p`` as a reader: ``"done"``, ``"busy"`` (a live writer
+    holds the lock: the journal is its commit in progress) or ``"readonly"`` (cannot be written)."""
+    lock = DirLock(p, str(p))
+    try:
+        lock.open(role="reader", wait_for_readers=0.0)
+    except OutDirBusy:
+        return "busy"
+    except OutDirError:
+        return "readonly"
+    try:
+        recover(p)
+        clean_stale(p, names)
+    except OSError as exc:
+        if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+            return "readonly"
+        raise ResultSetError(f"{p}: finishing an interrupted commit failed: {exc.strerror or exc}") from None
+    finally:
+        lock.close()
+    return "done"
+
+
+def _read_reconstructed(p: Path, load) -> tuple[dict, dict]:
+    """Read ``p`` as its recovery would leave it, without writing (a read-only directory)."""
+    for trash in journals(p):
+        if _record_id(p / RECORD) == trash.name[len(OLD_PREFIX):]:
+            continue  # past its commit point: the set in p is the new one
+        record = trash / RECORD if (trash / RECORD).exists() else p / RECORD
+        doc, data = _read_from(p, record, (trash, p), load)
+        which = "the set from before it"
+        break
+    else:
+        doc, data = _read_from(p, p / RECORD, (p,), load)
+        which = "the set it committed"
+    warnings.warn(f"{p}: an interrupted commit could not be finished here (not writable); read {which} "
+                  f"(run {doc['run_id']}); the next vnsim run into it with write access finishes it",
+                  RecoveryWarning, stacklevel=3)
+    return doc, data
+
+
+def read_set(out, names=(), load=(), wait: float | None = None) -> tuple[dict, dict]:
+    """Read the result set in ``out`` as the next writer would find it: recover first, then read.
+
+    Parameters
+    ----------
+    out : the result directory
+    names : the file names of this kind of set (its temporary files are removed by a recovery)
+    load : the names whose bytes are returned (read once and checked against the record)
+    wait : seconds to wait for a live writer's commit (default :data:`READ_WAIT_S`)
+
+    Returns
+    -------
+    (dict, dict)
+        the completion record, and ``{name: bytes}`` for the names in ``load``.
+
+    Raises
+    ------
+    ResultSetError
+        no complete set (the message names the file and what is wrong).
+    CommitInProgress
+        a live writer's commit did not finish within ``wait`` seconds.
+
+    A reader that finds a journal and no live writer finishes it under the lock (rolled back
+    before the commit point, forward after it); in a read-only directory it reads what the
+    recovery would leave, with a :class:`RecoveryWarning`. A live writer that is computing
+    leaves the old set in place, so the old set is read without waiting.
+    """
+    p = _reader_path(out)
+    deadline = time.monotonic() + (READ_WAIT_S if wait is None else wait)
+    while True:
+        if journals(p) and _try_recover(p, names) == "readonly":
+            return _read_reconstructed(p, load)
+        try:
+            return _read_from(p, p / RECORD, (p,), load)
+        except _Unsettled:
+            pass
+        if time.monotonic() >= deadline:
+            raise CommitInProgress(f"{p}: a commit into it is in progress ({_holder(p)}) and did not finish "
+                                   f"within {READ_WAIT_S if wait is None else wait:g} s; read it again when it has")
+        time.sleep(0.01)
+
+
+def _holder(p: Path) -> str:
+    for lock in (p.parent / f".{p.name}{LOCK_SUFFIX}", p / LOCK_SUFFIX):
+        try:
+            return f"vnsim process {lock.read_text().split()[0]}"
+        except (OSError, IndexError):
+            pass
+    return "another vnsim process"
+
+
 def read_record(out) -> dict:
     """The completion record of a result directory, after checking that every file matches it.
 
-    Raises ``ValueError`` naming the problem when there is no record, a file is missing or
-    its size or SHA-256 differs (a set mixed from two runs, or damaged).
+    Recovers an interrupted commit first, as :func:`read_set` does. Raises
+    :class:`ResultSetError` (a ``ValueError``) naming the problem when there is no record, a
+    file is missing or its size or SHA-256 differs (a set mixed from two runs, or damaged).
     """
-    p = Path(out)
-    try:
-        doc = json.loads((p / RECORD).read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{p}: no valid completion record {RECORD} ({exc}); not a complete result set") from None
-    for n, meta in doc.get("files", {}).items():
-        q = p / n
-        if not q.is_file():
-            raise ValueError(f"{p}: {n} listed in {RECORD} is missing")
-        if q.stat().st_size != meta["bytes"] or _sha256(q) != meta["sha256"]:
-            raise ValueError(f"{p}: {n} does not match {RECORD} (another run's file, or damaged)")
-    return doc
+    return read_set(out)[0]
+
+
+class held:
+    """The lock of an existing result directory, for a process that writes a derived file into it
+    (``vnsim plot``): waits for a reader's recovery, refuses a writer (:class:`OutDirBusy`), and
+    finishes a killed writer's journal before its body runs.
+
+    Parameters
+    ----------
+    out : the result directory
+    names : the file names of its kind (with the derived ones), for the recovery's clean-up
+    label : how the directory is named in messages
+    """
+
+    def __init__(self, out, names=(), label: str | None = None):
+        self.path = _reader_path(out)
+        self.names = tuple(names)
+        self._lock = DirLock(self.path, label or str(out))
+
+    def __enter__(self) -> Path:
+        self._lock.open(role="writer")
+        try:
+            recover(self.path)
+            clean_stale(self.path, self.names)
+        except BaseException:
+            self._lock.close()
+            raise
+        return self.path
+
+    def __exit__(self, *exc):
+        self._lock.close()
+        return False

@@ -297,27 +297,30 @@ def load_result(out):
     the statistics are read from ``stats.npz``, so the result is the one that was saved, bit
     for bit: the same ``summary()``, records and ``plot()``.
 
+    A reader recovers first, as the next writer would (:func:`vnsim.resultdir.read_set`): an
+    interrupted commit is rolled back or forward; during another process's run the old set
+    is read; during its commit (renames, well under a second) the reader waits, at most
+    :data:`vnsim.resultdir.READ_WAIT_S` seconds.
+
     Raises
     ------
-    ValueError
-        ``out`` holds no complete, matching result set (the message says what is wrong).
+    vnsim.resultdir.ResultSetError
+        (a ``ValueError``) ``out`` holds no complete, matching result set, or one of its files
+        does not follow its schema; the message names the file and what is wrong.
     """
     from vnsim.config import parse_config
     from vnsim.result_types import SimulationResult
-    from vnsim.resultdir import read_record
+    from vnsim.resultcheck import load_checked, naming
 
-    p = Path(out)
-    rec = read_record(p)
-    if "stats.npz" not in rec.get("files", {}):
-        raise ValueError(f"{p}: no stats.npz in the result set (written by an older vnsim); rerun it to load it")
-    man = json.loads((p / "manifest.json").read_text())
-    stats, rid = read_stats(p / "stats.npz")
-    if rid != rec["run_id"]:
-        raise ValueError(f"{p}: stats.npz is from run {rid}, the set from {rec['run_id']}")
-    scn = parse_config(man["config"], str(p / "manifest.json")).build()
-    runs = man.get("runs_requested")
-    if runs is not None and runs != scn.runs:
-        scn = parse_config(man["config"], str(p / "manifest.json")).build(runs=runs)
+    # recovers an interrupted commit first, checks the set and both files' schemas (issue 31)
+    p, rec, man, stats_file = load_checked(out, (*RESULT_FILES, SUMMARY_PNG), STATS_FORMAT)
+    with naming(p / "stats.npz"):
+        stats, rid = read_stats(stats_file)
+    with naming(p / "manifest.json"):
+        scn = parse_config(man["config"], str(p / "manifest.json")).build()
+        runs = man["runs_requested"]
+        if runs != scn.runs:
+            scn = parse_config(man["config"], str(p / "manifest.json")).build(runs=runs)
     return SimulationResult(scn, stats, man["engine"], bool(man.get("partial", False)))
 
 
@@ -353,7 +356,7 @@ def write_results(out, scn: Scenario, stats: dict[str, SchemeStats], config_dump
     from vnsim.resultdir import ResultDir
 
     if not isinstance(out, ResultDir):
-        with ResultDir(out, RESULT_FILES, force=force, option="out") as tx:
+        with ResultDir(out, RESULT_FILES, force=force, option="out", derived=(SUMMARY_PNG,)) as tx:
             return write_results(tx, scn, stats, config_dump, engine, partial, argv=argv)
     return _write_set(out, scn, stats, config_dump, engine, partial, argv)
 
@@ -403,7 +406,8 @@ def _write_set(tx, scn, stats, config_dump, engine, partial, argv) -> dict:
         write_stats(d / "stats.npz", stats, rid)
         tx.commit({"status": "partial" if partial else "complete", "partial": bool(partial),
                    "runs_requested": scn.runs, "runs_done": runs_done(scn, stats)})
-        (tx.path / SUMMARY_PNG).unlink(missing_ok=True)  # drawn from the set just replaced
+        # the commit is the last step: an error after it must not say "nothing was changed";
+        # the old summary.png went with the old set (ResultDir's ``derived``)
     except (OSError, pa.ArrowException) as exc:
         tx.abort()
         why = getattr(exc, "strerror", None) or (str(exc).splitlines() or [type(exc).__name__])[0]

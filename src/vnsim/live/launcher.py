@@ -232,7 +232,7 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
     ``rt_priority`` > 0 runs each node with the real-time policy SCHED_FIFO at that priority.
     """
     from vnsim.resultdir import ResultDir
-    from vnsim.results import RESULT_FILES, write_results
+    from vnsim.results import RESULT_FILES, SUMMARY_PNG, write_results
 
     scn, trigger = load(source, trigger_name, seconds, path)
     if not speed > 0:
@@ -240,7 +240,7 @@ def run_live(source, trigger_name: str, out, seconds=None, speed: float = 1.0, l
     if latency_ms < 0 or jitter_ms < 0:
         raise LiveError("--latency-ms/--jitter-ms: must be >= 0")
     check_rt_priority(rt_priority)
-    tx = ResultDir(out, (*RESULT_FILES, *LIVE_FILES), force=force)
+    tx = ResultDir(out, (*RESULT_FILES, *LIVE_FILES), force=force, derived=(SUMMARY_PNG,))
     tx.open()
     clean_stale_tmp()
     tmp = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{os.getpid()}-"))
