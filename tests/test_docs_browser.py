@@ -4,7 +4,9 @@ broken internal link, and a screenshot of each page checked is kept in the build
 
 Needs the site built first (``python -m sphinx -W -b html docs docs/_build/html``; ``.ci/run``
 builds it before the tests) and Debian's ``chromium``. Locally a missing build or browser skips
-with the reason; under CI (``CI=true``) it fails instead, since ``.ci/run`` provides both.
+with the reason. Under CI (``CI=true``) a missing build fails (``.ci/run`` builds the site first),
+and so does a missing browser where ``.ci/run`` installed one (it then sets
+``VNSIM_DOCS_BROWSER=required``).
 
 The browser is driven over the Chrome DevTools Protocol (tornado's websocket client, which the
 docs extra brings with Jupyter): console messages of level error, uncaught exceptions and failed
@@ -36,11 +38,12 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-ne
          "--disable-component-update", "--disable-sync", "--no-first-run", "--hide-scrollbars"]
 PAGES = ["index.html", "tutorials/states.html"]
 IN_CI = os.environ.get("CI") == "true"
+BROWSER_REQUIRED = os.environ.get("VNSIM_DOCS_BROWSER") == "required"
 
 
-def _need(ok: bool, reason: str):
+def _need(ok: bool, reason: str, required: bool = IN_CI):
     if not ok:
-        (pytest.fail if IN_CI else pytest.skip)(reason)
+        (pytest.fail if required else pytest.skip)(reason)
 
 
 class _Links(HTMLParser):
@@ -163,7 +166,7 @@ def _problems(events: list) -> tuple[list, list]:
 @pytest.mark.parametrize("page", PAGES)
 def test_the_built_site_in_headless_chromium(page, tmp_path):
     _need((SITE / page).is_file(), f"the site is not built: python -m sphinx -W -b html docs {SITE}")
-    _need(CHROMIUM is not None, "no chromium on PATH (Debian: apt-get install chromium)")
+    _need(CHROMIUM is not None, "no chromium on PATH (Debian: apt-get install chromium)", BROWSER_REQUIRED)
     proc = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--remote-debugging-port=0",
                              "about:blank"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
