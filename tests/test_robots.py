@@ -245,3 +245,26 @@ def test_cli_without_mujoco(tmp_path, monkeypatch):
     assert res.exit_code == 2
     assert "MuJoCo is not installed" in res.output
     assert not (tmp_path / "o").exists()
+
+
+def test_alpha_l_keys_come_from_the_one_schema():
+    """The robots' α–L keys are the α–L schema's: its defaults but for the robots' stated overrides, and its
+    ranges (a bad value names the key); the robots' own checks keep their messages."""
+    from vnsim.config.kinds import AlphaLVehicle
+    from vnsim.experiments.robots.scenario import ALPHA_L_KEYS, ROBOT_ALPHA_L
+
+    schema = AlphaLVehicle.model_fields
+    for key, name in ALPHA_L_KEYS.items():
+        assert name in schema, key
+        assert getattr(RobotScenario(), key) == ROBOT_ALPHA_L.get(key, schema[name].default), key
+    assert (RobotScenario().K_L, RobotScenario().K_alpha) == (1.0, 1.0)  # the schema's, unchanged
+    with pytest.raises(ValueError, match=r"L0: Input should be greater than 0 \(got -1.0\)"):
+        RobotScenario(L0=-1.0)
+    with pytest.raises(ValueError, match=r"alphad_deg: Input should be less than 90"):
+        RobotScenario(alphad_deg=95.0)
+    with pytest.raises(ValueError, match=r"M is its disturbance.*disturbance: Input should be greater than or equal"):
+        RobotScenario(M=-0.1)
+    with pytest.raises(ValueError, match=r"^seconds must be > 0, got 0$"):
+        RobotScenario(seconds=0)
+    with pytest.raises(ValueError, match=r"^G must be 'markov' or 'sdebb', got 'x'$"):
+        RobotScenario(G="x")

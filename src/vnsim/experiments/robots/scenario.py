@@ -5,9 +5,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from pydantic import ValidationError
+
 from vnsim.channel.gilbert_elliott import GilbertElliott
 from vnsim.channel.sdebb import SDEBB
 from vnsim.codec.quantizer import BoxQuantizer
+from vnsim.config.errors import format_validation_error
+from vnsim.config.kinds import AlphaLVehicle
 from vnsim.experiments.robots.control import MotionLimits
 from vnsim.experiments.robots.model import Pioneer3DX
 from vnsim.experiments.robots.road import Road
@@ -17,6 +21,23 @@ from vnsim.triggers.self_triggered import SelfTriggered
 
 SCHEMES = ("event", "self")
 LABELS = {"event": "ET (event-triggered)", "self": "ST (self-triggered)"}
+
+#: The keys the robots share with a scenario file's ``[vehicle] model = "alpha-L"`` table: their name here
+#: → in the one α–L schema (:class:`vnsim.config.kinds.AlphaLVehicle`, which holds their ranges and
+#: defaults). ``M`` is the schema's ``disturbance``: the stated bound on |Δ| (rad/s) the box grows with.
+ALPHA_L_KEYS = {"L0": "L0", "alpha0_deg": "alpha0_deg", "Ld": "Ld", "alphad_deg": "alphad_deg",
+                "K_L": "K_L", "K_alpha": "K_alpha", "L_min": "L_min", "M": "disturbance"}
+#: Where the robots need other values than the schema's defaults (a scenario file's: 15 m behind
+#: at −30°, to 4 m at 20°, L_min = 1 m, no disturbance): two Pioneer 3-DX robots on a road start 3 m
+#: apart at −25° and close to 1 m straight behind; ``L_min`` and ``M`` are the constants of the
+#: certified error bound (docs/robots.md, :mod:`vnsim.experiments.robots.sim`). The gains ``K_L`` and
+#: ``K_alpha`` are the schema's.
+ROBOT_ALPHA_L = {"L0": 3.0, "alpha0_deg": -25.0, "Ld": 1.0, "alphad_deg": 0.0, "L_min": 0.5, "M": 0.4}
+
+
+def _alpha_l(key: str) -> float:
+    """The robots' default of the α–L key ``key``: its :data:`ROBOT_ALPHA_L` entry, else the schema's."""
+    return ROBOT_ALPHA_L.get(key, AlphaLVehicle.model_fields[ALPHA_L_KEYS[key]].default)
 
 
 @dataclass(frozen=True)
@@ -31,6 +52,8 @@ class RobotScenario:
     cruise : leader cruise speed (m/s); lookahead : pure-pursuit look-ahead (m)
     L0, alpha0_deg : initial formation (m, deg); the follower heads along the road
     Ld, alphad_deg : set-point (m, deg); K_L, K_alpha : gains of eq:control (1/s)
+        (these, ``L_min`` and ``M``: the α–L keys, :data:`ALPHA_L_KEYS`, checked by the α–L schema;
+        defaults: :data:`ROBOT_ALPHA_L`, else the schema's)
     channel, quantizer : Gilbert–Elliott channel and box quantizer
     sigma : ET threshold; G : ST's ``"markov"`` or ``"sdebb"``
     v1_max, L_min, M : constants of the certified error bound (module docstring)
@@ -52,19 +75,19 @@ class RobotScenario:
     road: Road = field(default_factory=Road)
     cruise: float = 0.5
     lookahead: float = 0.8
-    L0: float = 3.0
-    alpha0_deg: float = -25.0
-    Ld: float = 1.0
-    alphad_deg: float = 0.0
-    K_L: float = 1.0
-    K_alpha: float = 1.0
+    L0: float = _alpha_l("L0")
+    alpha0_deg: float = _alpha_l("alpha0_deg")
+    Ld: float = _alpha_l("Ld")
+    alphad_deg: float = _alpha_l("alphad_deg")
+    K_L: float = _alpha_l("K_L")
+    K_alpha: float = _alpha_l("K_alpha")
     channel: GilbertElliott = field(default_factory=GilbertElliott)
     quantizer: BoxQuantizer = field(default_factory=BoxQuantizer)
     sigma: float = 0.1591
     G: str = "markov"
     v1_max: float = 0.6
-    L_min: float = 0.5
-    M: float = 0.4
+    L_min: float = _alpha_l("L_min")
+    M: float = _alpha_l("M")
     c: float = 0.5
     noise_alpha_deg: float = 0.5
     noise_L: float = 0.01
@@ -85,6 +108,12 @@ class RobotScenario:
         if self.channel.packets != self.quantizer.packets:
             raise ValueError(f"channel packets ({self.channel.packets}) and quantizer packets "
                              f"({self.quantizer.packets}) differ")
+        keys = {ALPHA_L_KEYS[k]: getattr(self, k) for k in ALPHA_L_KEYS}
+        try:  # the α–L keys are held to the ranges a scenario file's are
+            AlphaLVehicle.model_validate({"model": "alpha-L", **keys})
+        except ValidationError as exc:
+            raise ValueError("α–L keys (vnsim.config.kinds.AlphaLVehicle; M is its disturbance): "
+                             + format_validation_error(exc, AlphaLVehicle)) from None
 
     @property
     def alphad(self) -> float:
