@@ -68,11 +68,9 @@ def _by_construction(d_st, d_et, design, st) -> tuple[bool, bool]:
     return bool(st_ok), bool(et_ok)
 
 
-
 def _c6_rows(inputs, st_schemes, et):
     """C6: ET's part first, then one row per self-triggered variant."""
     return [claim_c6_et(inputs, et)] + [claim_c6(inputs, st, et) for st in st_schemes]
-
 
 
 def claim_c1(inputs: dict, st: str) -> Claim:
@@ -455,8 +453,6 @@ def claim_c7(inputs: dict, st: str, et: str = "ET") -> Claim:
     return _mk(RULE_C7, st, f"large-excursion fraction ET {fe:.0%} CI {_ci_str(cie, '{:.0%}')}, {st} {fs:.0%} "
                          f"CI {_ci_str(cis, '{:.0%}')}; mean excursion ET {me:.3g}° CI {_ci_str(mce)}, "
                          f"{st} {ms:.3g}° CI {_ci_str(mcs)}", fe, cie, v, why)
-
-
 
 
 RULE_C7 = Rule(

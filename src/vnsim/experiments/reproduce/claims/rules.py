@@ -49,7 +49,6 @@ class Rule:
         object.__setattr__(self, "history", tuple(self.history))
 
 
-
 def _history_line(history) -> str:
     """One line per version in a rule's ``history`` (``(commit, date, what changed, seen)``), the one in
     force last."""
@@ -59,8 +58,6 @@ def _history_line(history) -> str:
 def _fixed_at(history) -> str:
     """The commit and date at which the rule in force (the last version of ``history``) was fixed."""
     return f"{history[-1][0]}, {history[-1][1]}" if history else "—"
-
-
 
 
 @dataclass(frozen=True)
@@ -80,7 +77,6 @@ class Claim:
     #: the rule's versions (:func:`rule_history`) and when the one in force was fixed (:func:`rule_fixed`)
     history: str = ""
     fixed: str = ""
-
 
     def to_dict(self) -> dict:
         d = asdict(self)
