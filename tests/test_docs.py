@@ -69,7 +69,7 @@ def test_shared_blocks_are_the_same_text():
 def test_the_build_command_is_the_one_everyone_uses():
     assert BUILD in (DOCS / "index.md").read_text(encoding="utf-8")
     assert BUILD in (DOCS / "conf.py").read_text(encoding="utf-8")
-    # .ci/run runs it too (added with the CI step)
+    assert BUILD in (ROOT / ".ci" / "run").read_text()
 
 
 #: Code blocks of the site that this test does not run, and why. Every other block is run
