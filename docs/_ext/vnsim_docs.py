@@ -6,6 +6,9 @@
   only, so a link ``[...](decisions.md#calibrated-c)`` would be a missing cross-reference: this
   extension records each such anchor as a label of its page, and the HTML keeps the ``<a id>``
   itself, so the link lands on it.
+* vnsim's numpydoc sections often write ``name : what it is`` (a description where numpydoc puts
+  a type); napoleon would print that description as the type, in parentheses. Such an entry is
+  rewritten as ``name`` with the text as its description (a short type, ``dt : float``, stays).
 * Docstrings write norms as ``|x|``, which reStructuredText reads as a substitution reference
   (an error under ``-W``): they are escaped before autodoc parses them (the source files are
   not changed).
@@ -42,6 +45,33 @@ def _escape_norms(app, what, name, obj, options, lines):
             lines[i] = NORM.sub(r"\\|\1\\|", line)
 
 
+SECTIONS = {"parameters", "returns", "yields", "raises", "attributes", "other parameters"}
+ENTRY = re.compile(r"^(?P<ind>\s*)(?P<name>[\w*][\w*, ]*?) : (?P<text>\S.*)$")
+
+
+def _is_type(text: str) -> bool:
+    """``float``, ``str, optional``, ``np.ndarray``: short, no sentence, no parenthesis."""
+    return len(text.split()) <= 3 and not re.search(r"[()`'\"=;]|\b(the|a|an|of|per|in|by)\b", text)
+
+
+def _descriptions_out_of_types(app, what, name, obj, options, lines):
+    section, indent = None, None
+    for i, line in enumerate(list(lines)):
+        stripped = line.strip()
+        if i + 1 < len(lines) and re.fullmatch(r"-{3,}", lines[i + 1].strip() or "x"):
+            section = stripped.lower() if stripped.lower() in SECTIONS else None
+            indent = len(line) - len(line.lstrip())
+            continue
+        if section is None:
+            continue
+        m = ENTRY.match(line)
+        if m and len(m["ind"]) == indent and not _is_type(m["text"]):
+            lines[i] = f"{m['ind']}{m['name']}\n{m['ind']}    {m['text']}"
+    # entries split in two: re-split the list in place
+    flat = [part for ln in lines for part in ln.split("\n")]
+    lines[:] = flat
+
+
 def _purge(app, env, docname):
     anon = env.domaindata.get("std", {}).get("anonlabels", {})
     for key in [k for k in anon if k.startswith(f"html-anchor:{docname}:")]:
@@ -52,4 +82,5 @@ def setup(app):
     app.connect("doctree-read", _register_anchors)
     app.connect("env-purge-doc", _purge)
     app.connect("autodoc-process-docstring", _escape_norms)
+    app.connect("autodoc-process-docstring", _descriptions_out_of_types, priority=400)  # before napoleon
     return {"version": "1", "parallel_read_safe": False, "parallel_write_safe": True}
