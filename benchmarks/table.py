@@ -84,8 +84,7 @@ def render(res: dict) -> str:
             lines.append(f"| {name} | {r['ops_per_lane']:.0f} | {r['fma_per_lane']:.0f} | "
                          f"{_f(r.get('bound_ns_per_lane_step'), '.2f')} | {_f(r.get('measured_ns_per_lane_step'), '.2f')} | "
                          f"{_f(r.get('measured_over_bound'), '.2f')} |")
-        lines.append("
-Operations counted in the optimised LLVM IR of each loop's vector body (`bench.loop_ops`); "
+        lines.append("\nOperations counted in the optimised LLVM IR of each loop's vector body (`bench.loop_ops`); "
                      "the bound is one vector operation per pipe per cycle (selects, compares and logic included; "
                      "divisions take several cycles, so the bound is optimistic where there are any). The "
                      "transmissions are scalar code and not bounded here: their measured share is in the profile.")
