@@ -110,3 +110,20 @@ def test_c_reference_own_math_equals_the_engine(scheme, tmp_path):
     b = out["builds"]["own-O2"]
     assert b["paths_compared"] == 1 and b["paths_differing"] == [], b
     assert out["equal_to_the_bit"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scheme", ["ST-markov", "ET"])
+def test_c_reference_own_math_equals_the_fast_engine_on_20_paths(scheme, tmp_path):
+    """The benchmark's own check, in the suite: ``-DVNSIM_OWN_MATH`` at ``-O2`` against the fast engine on 20
+    paths x 10 s of fig:states (a 1-path check missed a change of the prefix law that 2 of 20 paths show)."""
+    from vnsim.engine import fast
+    bspec = importlib.util.spec_from_file_location("bench", ROOT / "benchmarks" / "bench.py")
+    bench = importlib.util.module_from_spec(bspec)
+    bspec.loader.exec_module(bench)
+    exe, _ = bench.build_c(tmp_path, "own-O2")
+    scn, _ = bench.states_scenario()
+    trig = next(t for t in scn.triggers if t.name == scheme)
+    out = bench.check_c({"own-O2": exe}, scn, trig, 20, engine=fast)
+    assert out["builds"]["own-O2"]["paths_differing"] == [], out["builds"]["own-O2"]
+    assert out["equal_to_the_bit"]

@@ -207,11 +207,12 @@ static double G_markov(double L, double a, int P) {
     } else {
         double p12, p21;
         transition_probs(L, a, &p12, &p21);
-        double p_first = stationary_good(p12, p21), p_next = 1.0 - p12, prev = 1.0;
-        for (int j = 1; j <= P; j++) {
-            double ge = p_first * POW(p_next, (double)(j - 1));
+        double p_first = stationary_good(p12, p21), p_next = 1.0 - p12, prev = 1.0, pw = 1.0;
+        for (int j = 1; j <= P; j++) {  /* p_next^(j-1) as a running product, as channel.base.prefix_law */
+            double ge = p_first * pw;
             law[j - 1] = prev - ge;
             prev = ge;
+            pw = pw * p_next;
         }
         law[P] = prev;
     }
