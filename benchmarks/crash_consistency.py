@@ -1,4 +1,4 @@
-"""Crash consistency of result-set commits (issues 18, 31): kill -9 at random instants, then read.
+"""Crash consistency of result-set commits : kill -9 at random instants, then read.
 
 A child process commits result sets into one directory again and again (``--force``) and is
 sent SIGKILL after a random delay. Then, in this order:

@@ -1,4 +1,4 @@
-"""Readers recover (issue 31): a reader of a result directory does what the next writer would.
+"""Readers recover: a reader of a result directory does what the next writer would.
 
 Kills are made deterministic with the commit's and the recovery's test hooks
 (``VNSIM_TEST_KILL_AT_COMMIT_STEP``, ``VNSIM_TEST_KILL_AT_RECOVERY_STEP``) in a forked child,

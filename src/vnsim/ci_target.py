@@ -58,6 +58,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
+from vnsim.config.errors import ConfigError
 from vnsim.metrics import SchemeStats, stability_setup
 
 #: The cap on paths per scheme when ``max_runs`` is not given.
@@ -71,16 +72,16 @@ _NAMES = ("tracking_error.<output>", "interval.frac_below_10ms", "stability.E1.s
 
 
 def parse_cli(items: Iterable[str]) -> dict[str, float]:
-    """``["METRIC=HALFWIDTH", …]`` (the ``--ci-target`` options) as a dict; ``ValueError`` names the bad item."""
+    """``["METRIC=HALFWIDTH", …]`` (the ``--ci-target`` options) as a dict; :class:`~vnsim.config.ConfigError` names the bad item."""
     out: dict[str, float] = {}
     for item in items:
         name, sep, value = item.rpartition("=")
         if not sep or not name.strip():
-            raise ValueError(f"--ci-target: expected METRIC=HALFWIDTH, got {item!r}")
+            raise ConfigError(f"--ci-target: expected METRIC=HALFWIDTH, got {item!r}")
         try:
             out[name.strip()] = float(value)
         except ValueError:
-            raise ValueError(f"--ci-target: {name.strip()}: the half-width must be a number (got {value!r})") from None
+            raise ConfigError(f"--ci-target: {name.strip()}: the half-width must be a number (got {value!r})") from None
     return out
 
 
@@ -93,30 +94,30 @@ def _match(value: str, choices, what: str, name: str) -> float:
     try:
         v = float(value)
     except ValueError:
-        raise ValueError(f"ci_target: {name}: {what} {value!r} is not a number") from None
+        raise ConfigError(f"ci_target: {name}: {what} {value!r} is not a number") from None
     for c in choices:
         if abs(c - v) <= 1e-9 * max(1.0, abs(c)):
             return c
-    raise ValueError(f"ci_target: {name}: {what} = {v:g} is not one of the [stability] values {list(choices)}")
+    raise ConfigError(f"ci_target: {name}: {what} = {v:g} is not one of the [stability] values {list(choices)}")
 
 
 def check_targets(scn, targets: Mapping[str, float]) -> dict[str, float]:
-    """Validate ``targets`` (metric name → half-width > 0) against ``scn``; ``ValueError`` names the metric."""
+    """Validate ``targets`` (metric name → half-width > 0) against ``scn``; :class:`~vnsim.config.ConfigError` (a ``ValueError``) names the metric."""
     if not targets:
-        raise ValueError("ci_target: give at least one METRIC=HALFWIDTH")
+        raise ConfigError("ci_target: give at least one METRIC=HALFWIDTH")
     if scn.runs < 2:
-        raise ValueError(f"ci_target: the pilot is --runs paths and needs at least 2 to estimate a spread "
+        raise ConfigError(f"ci_target: the pilot is --runs paths and needs at least 2 to estimate a spread "
                          f"(got {scn.runs})")
     setup = stability_setup(scn)
     out = {}
     for name, hw in targets.items():
         name = str(name).strip()
         if isinstance(hw, bool) or not isinstance(hw, (int, float)) or not (math.isfinite(hw) and hw > 0):
-            raise ValueError(f"ci_target: {name}: the half-width must be a number > 0 (got {hw!r})")
+            raise ConfigError(f"ci_target: {name}: the half-width must be a number > 0 (got {hw!r})")
         if name.startswith("tracking_error."):
             key = name.removeprefix("tracking_error.")
             if key not in _output_keys(scn):
-                raise ValueError(f"ci_target: {name}: unknown output {key!r}; allowed: "
+                raise ConfigError(f"ci_target: {name}: unknown output {key!r}; allowed: "
                                  f"{', '.join('tracking_error.' + k for k in _output_keys(scn))}")
         elif name in ("interval.frac_below_10ms", "stability.P1", "stability.P2") or _E.match(name):
             pass
@@ -126,7 +127,7 @@ def check_targets(scn, targets: Mapping[str, float]) -> dict[str, float]:
         elif (m := _P2.match(name)):
             _match(m.group(1), setup.eps, "eps", name)
         else:
-            raise ValueError(f"ci_target: unknown metric {name!r}; allowed: {', '.join(_NAMES)}")
+            raise ConfigError(f"ci_target: unknown metric {name!r}; allowed: {', '.join(_NAMES)}")
         out[name] = float(hw)
     return out
 
@@ -163,7 +164,7 @@ def intervals(stats: SchemeStats, name: str) -> list[tuple[float, float, float]]
     elif (m := _P2.match(name)):
         p = est.P2[_match(m.group(1), s.eps, "eps", name)]
     else:
-        raise ValueError(f"ci_target: unknown metric {name!r}")
+        raise ConfigError(f"ci_target: unknown metric {name!r}")
     return [(p.p, *p.wilson)]
 
 
@@ -237,9 +238,9 @@ def run_to_target(run_chunk, scn, trigger, targets: Mapping[str, float], max_run
     max_runs = DEFAULT_MAX_RUNS if max_runs is None else int(max_runs)
     block = scn.runs if block is None else int(block)
     if max_runs < 1:
-        raise ValueError(f"max_runs: must be >= 1 (got {max_runs})")
+        raise ConfigError(f"max_runs: must be >= 1 (got {max_runs})")
     if block < 2:
-        raise ValueError(f"block: the pilot needs at least 2 paths to estimate a spread (got {block})")
+        raise ConfigError(f"block: the pilot needs at least 2 paths to estimate a spread (got {block})")
 
     def run(paths, base):
         def keep(so_far, part):

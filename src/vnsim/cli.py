@@ -19,7 +19,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from vnsim.limits import MAX_RUNS
+from vnsim.limits import MAX_DEPTH, MAX_RUNS
 from vnsim.terminal import console, err_console, fail, warn  # noqa: F401 (err_console: used by commands)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
@@ -55,6 +55,9 @@ def parse_sets(items: Optional[list[str]], seed: Optional[int] = None) -> dict:
         key = key.strip()
         if not sep or not key:
             fail(f"--set {item!r}: expected KEY=VALUE, e.g. --set vehicle.alphad_deg=30")
+        if _nesting(raw) > MAX_DEPTH:  # tomllib recurses per level: RecursionError past a few hundred
+            fail(f"--set {key}: VALUE nested deeper than {MAX_DEPTH} levels (arrays and inline tables); "
+                 f"at most {MAX_DEPTH} allowed")
         try:
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
@@ -63,6 +66,23 @@ def parse_sets(items: Optional[list[str]], seed: Optional[int] = None) -> dict:
     if seed is not None:
         out["scenario.seed"] = seed
     return out
+
+
+def _nesting(text: str) -> int:
+    """The deepest nesting of ``[`` and ``{`` in ``text`` outside quoted strings (linear, no parsing)."""
+    depth = most = 0
+    quote = None
+    for c in text:
+        if quote:
+            quote = None if c == quote else quote
+        elif c in "\"'":
+            quote = c
+        elif c in "[{":
+            depth += 1
+            most = max(most, depth)
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+    return most
 
 
 def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] = None):
@@ -471,6 +491,7 @@ def sweep(
     from vnsim import sweep as sw
     from vnsim.config import ConfigError
     from vnsim.resultdir import OutDirError
+    from vnsim.sweep.executors import SchedulerUnreachable
 
     if executor not in sw.EXECUTORS:
         fail(f"--executor: unknown value {executor!r}; allowed: {', '.join(map(repr, sw.EXECUTORS))}")
@@ -502,7 +523,7 @@ def sweep(
                                on_task=(lambda task, err: lines.advance(1)) if lines is not None else None)
             if lines is not None:
                 lines.close()
-    except OutDirError as exc:
+    except (OutDirError, SchedulerUnreachable) as exc:
         fail(str(exc))
     except OSError as exc:
         fail(f"sweep into {out!r}: writing failed: {exc.strerror or exc}; finished tasks are kept, "

@@ -312,7 +312,7 @@ def load_result(out):
     from vnsim.result_types import SimulationResult
     from vnsim.resultcheck import load_checked, naming
 
-    # recovers an interrupted commit first, checks the set and both files' schemas (issue 31)
+    # recovers an interrupted commit first, then checks the set and both files' schemas
     p, rec, man, stats_file = load_checked(out, (*RESULT_FILES, SUMMARY_PNG), STATS_FORMAT)
     with naming(p / "stats.npz"):
         stats, rid = read_stats(stats_file)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from vnsim.config.errors import ConfigError, did_you_mean
 from vnsim.config.primitives import MAX_ARRAY, MAX_DEPTH, MAX_FILE_BYTES
+from vnsim.safeio import NotRegular, TooLarge, path_kind, read_capped
 
 
 def check_limits(doc, source: str = "<scenario>") -> None:
@@ -39,6 +40,9 @@ def parse_toml_text(path, read) -> dict:
     """
     if "\0" in str(path):  # no file system takes it (os.stat would raise ValueError)
         raise ConfigError(f"{str(path)!r}: a file name may not contain a NUL character")
+    what = path_kind(path)  # a device or FIFO says 0 bytes and never ends (or blocks): refused unread
+    if what is not None:
+        raise ConfigError(f"cannot read {str(path)!r}: {what}, not a regular file (a scenario or sweep file must be one)")
     try:
         size = os.stat(path).st_size
     except OSError:
@@ -74,7 +78,11 @@ def read_toml(path: str | Path, with_text: bool = False):
 
     def read():
         try:
-            box["text"] = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not TOML
+            # at most MAX_FILE_BYTES, whatever stat said; a byte-order mark (Windows editors) is not TOML
+            box["text"] = read_capped(path, MAX_FILE_BYTES).decode("utf-8-sig")
+        except (NotRegular, TooLarge) as exc:
+            raise ConfigError(f"{path}: {exc}; a scenario or sweep file must be a regular file of at most "
+                              f"{MAX_FILE_BYTES} bytes") from None
         except FileNotFoundError:
             hint = did_you_mean(str(path).removesuffix(".toml"), bundled_names())
             raise ConfigError(f"cannot read scenario file {str(path)!r}: no such file, and no bundled scenario of "

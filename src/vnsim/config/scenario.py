@@ -13,6 +13,7 @@ from vnsim import registry
 from vnsim.channel import SDEBB
 from vnsim.codec import BoxQuantizer
 from vnsim.config.errors import ConfigError, format_validation_error
+from vnsim.config.hints import bounded
 from vnsim.config.files import check_limits, read_toml
 from vnsim.config.kinds import PeriodicTrigger, PlatoonVehicle, SelfTrigger
 from vnsim.config.primitives import MAX_RUNS, MAX_STAB_POINTS, MAX_STEPS, NonNeg, Pos, Strict
@@ -300,7 +301,8 @@ def parse_config(data: dict, source: str = "<scenario>", text: str | None = None
     try:
         return ScenarioConfig.model_validate(data, context={"source": source})  # relative policy files
     except ValidationError as exc:
-        raise ConfigError(f"{source}: {format_validation_error(exc, scenario_model(), text)}") from None
+        # bounded: a file of thousands of unknown keys gets a short message at once (hints.py)
+        raise ConfigError(f"{source}: {format_validation_error(bounded(exc), scenario_model(), text)}") from None
 
 
 def read_config(path: str | Path) -> ScenarioConfig:

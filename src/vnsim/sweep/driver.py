@@ -120,9 +120,38 @@ def run_sweep(sweep: Sweep, out, executor: str = "local", workers: int | None = 
         for d in (p, p / "fragments"):  # temporary files of a killed driver (we hold the lock)
             for q in d.glob(".*.tmp*"):
                 q.unlink(missing_ok=True)
+        _refuse_odd_fragments(p, sweep, label)
         return _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts)
     finally:
         lock.close()
+
+
+def _refuse_odd_fragments(p: Path, sweep: Sweep, label: str) -> None:
+    """:class:`OutDirError` (one line) if a task's fragment path holds anything but a regular file.
+
+    Reading a FIFO there would block the sweep for ever, and a directory there makes every
+    rerun fail when the fragment is written; neither is a fragment vnsim wrote, so the user is
+    told what it is and to remove it (nothing is deleted that vnsim did not write).
+    """
+    import stat
+
+    from vnsim.resultdir import OutDirError
+    from vnsim.safeio import kind
+    from vnsim.sweep.store import fragment_path
+
+    for task in sweep.tasks.values():
+        q = fragment_path(p, task.key)
+        try:
+            st = os.stat(q)  # through a symbolic link: what reading it would open
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            raise OutDirError(f"{label}: fragment {q} cannot be examined: {exc.strerror or exc}") from None
+        what = kind(st.st_mode)
+        if what is not None:
+            rm = "rm -r" if stat.S_ISDIR(st.st_mode) else "rm"
+            raise OutDirError(f"{label}: fragments/{q.name} is {what} where a task's fragment belongs, not a file "
+                              f"vnsim wrote; remove it ({rm} {str(q)!r}) and run the same command again")
 
 
 def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts) -> SweepOutcome:

@@ -137,6 +137,24 @@ class SerialExecutor:
         self._queue = []
 
 
+#: How long connecting to a dask scheduler may take (seconds; dask's default is 30).
+SCHEDULER_TIMEOUT_S = 3.0
+
+
+class SchedulerUnreachable(ValueError):
+    """``--scheduler`` names no dask scheduler that answers (bad input: one line, exit 2)."""
+
+
+def _probe(address: str) -> None:
+    """Connect to a TCP or TLS scheduler ``address`` once (``OSError``, ``ValueError`` if it cannot be)."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, loc = parse_address(address)
+    if scheme in ("tcp", "tls"):
+        host, port = parse_host_port(loc)
+        socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT_S).close()
+
+
 class DaskExecutor:
     """``dask.distributed``: a LocalCluster of ``workers`` processes, or an existing scheduler."""
 
@@ -151,7 +169,14 @@ class DaskExecutor:
             raise ImportError(f"the dask executor needs the extra: pip install 'vnsim[dist]' ({exc})") from None
         self._cluster = None
         if scheduler:
-            self.client = Client(scheduler, set_as_default=False)
+            try:  # bounded: a wrong address must not take dask's default 30 s (and a traceback)
+                _probe(scheduler)  # before Client: a half-made Client prints a traceback when collected
+                self.client = Client(scheduler, set_as_default=False, timeout=SCHEDULER_TIMEOUT_S)
+            except (OSError, ValueError, TypeError) as exc:  # TimeoutError is an OSError
+                why = (str(exc).splitlines() or [type(exc).__name__])[0][:200]
+                raise SchedulerUnreachable(f"--scheduler {scheduler!r}: no dask scheduler answered within "
+                                           f"{SCHEDULER_TIMEOUT_S:g} s ({why}); give the address it prints, "
+                                           "e.g. tcp://host:8786") from None
         else:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                          dashboard_address=None, silence_logs=logging.ERROR)
