@@ -3,7 +3,7 @@
 :func:`run_chunk` gives the same results as :func:`vnsim.engine.reference.run_chunk` on
 the same draws, to the bit: the kernel runs the *same* functions — :mod:`vnsim.engine.semantics`
 (:func:`~vnsim.engine.semantics.rk4_step`, :func:`~vnsim.engine.semantics.link_transmission`,
-:func:`~vnsim.engine.semantics.grid_check`, :func:`~vnsim.engine.semantics.track`) and the
+:func:`~vnsim.engine.semantics.grid_point`, :func:`~vnsim.engine.semantics.first_due`) and the
 block math they call, with vnsim's own elementary functions (:mod:`vnsim.kernel`) — bound to
 the scenario's blocks by :mod:`vnsim.kernel.binding` and compiled with :func:`numba.njit`.
 What this module decides is only how paths are looped.

@@ -60,8 +60,8 @@ import numpy as np
 
 from vnsim.codec.quantizer import grow
 from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream, uniform_keyed
-from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, disturbance, first_due, grid_check,
-                                    link_fires, link_transmission, rk4_step, start_link_l, track)
+from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, disturbance, first_due, grid_point,
+                                    link_fires, link_transmission, rk4_step, start_link_l)
 from vnsim.kernel.lanes import lane_loop, needs_runtime, runtime_free, select, stack_empty
 from vnsim.kernel.roles import (model_measured, model_outputs, model_channel_state, N_STATE, N_TX, N_DIST,
                                N_OUT, N_XBAR, N_OBS)
@@ -203,8 +203,8 @@ def lanes_rk4(X, XH, Wn, H, mp, mask, lo, hi):
 @lane_loop
 def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weights, XBAR, XB, OUT, NORM, EI, ES, EM,
                lo, hi):
-    """The grid point of lanes ``lo..hi−1``: failure rules (:func:`~vnsim.engine.semantics.grid_check`), outputs,
-    the tracking error (:func:`~vnsim.engine.semantics.track`) and the stability norm, for lanes ``alive``."""
+    """The grid point of lanes ``lo..hi−1`` (:func:`~vnsim.engine.semantics.grid_point`: failure rules,
+    outputs, the tracking error and the stability norm, for lanes ``alive``)."""
     for i in range(lo, hi):
         ln = np.uint64(i)
         x = stack_empty(N_STATE)
@@ -226,14 +226,12 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
             es[c] = ES[c, ln]
             em[c] = EM[c, ln]
             wt[c] = weights[c]
-        a = alive[ln]
-        k, lost_new, d = grid_check(x, xh, mp, lost[ln], dt, lost_link_s)
-        ok = a & (k == 0)
-        lost[ln] = select(a, lost_new, lost[ln])
-        code[ln] = select(a, k, 0)
+        k, lost_new, d, norm = grid_point(x, xh, mp, alive[ln], lost[ln], dt, lost_link_s, sp, wt, xbar, ei, es, em,
+                                          xb, out)
+        lost[ln] = lost_new
+        code[ln] = k
         detail[ln] = d
-        model_outputs(x, mp, out)
-        track(out, sp, xbar, ei, es, em, xb, dt, ok)
+        NORM[ln] = norm
         for c in range(N_OUT):
             XBAR[c, ln] = xbar[c]
             EI[c, ln] = ei[c]
@@ -241,7 +239,6 @@ def lanes_grid(X, XH, mp, lost, code, detail, alive, dt, lost_link_s, sp, weight
             EM[c, ln] = em[c]
             XB[c, ln] = xb[c]
             OUT[c, ln] = out[c]
-        NORM[ln] = weighted_norm(xb, wt)
 
 
 @lane_loop

@@ -58,8 +58,8 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
 
         _BOUND[classes] = SimpleNamespace(
             rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),
-            grid_check=b(semantics.grid_check), first_due=b(semantics.first_due), start_link=b(semantics.start_link_l),
-            link_fires=b(semantics.link_fires), track=b(semantics.track), disturbance=b(semantics.disturbance),
+            grid_point=b(semantics.grid_point), first_due=b(semantics.first_due), start_link=b(semantics.start_link_l),
+            link_fires=b(semantics.link_fires), disturbance=b(semantics.disturbance),
             grow=b(grow), outputs=b(roles["model_outputs"]), measured=b(roles["model_measured"]),
             channel_state=b(roles["model_channel_state"]), fires=b(roles["trigger_fires"]))
     return _BOUND[classes]
@@ -159,19 +159,19 @@ def _run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
             if fire.size == 0:
                 break
             transmit(fire, t_next, first)
-        # grid point i + 1: failures, tracking error, envelope, stability, grid test
-        code, lost, detail = F.grid_check(X, XH, inp.mp, links[:, 0, LK_LOST], dt, cfg.lost_link_s)
-        links[alive, 0, LK_LOST] = lost[alive]
-        new = alive & (code != 0)
+        # grid point i + 1: failures, tracking error, norm (the fast engine's lanes call the same function),
+        # then the envelope, stability booking and grid test of the paths still alive
+        out_all, xb_all = np.empty((n_out, P)), np.empty((n_out, P))
+        code, lost, detail, norm = F.grid_point(X, XH, inp.mp, alive, links[:, 0, LK_LOST], dt, cfg.lost_link_s,
+                                                sp, inp.weights, xbar, EI, ES, EM, xb_all, out_all)
+        links[:, 0, LK_LOST] = lost
+        new = code != 0  # 0 where the path had failed before
         fail_code[new], fail_time[new] = code[new], t1
         fail_detail[new] = np.broadcast_to(detail, (P,))[new]
         alive &= ~new
         live = np.flatnonzero(alive)
-        out = _outputs(F, X[:, live], inp.mp, n_out)
-        xb, xbar_l, ei, es, em = np.empty_like(out), xbar[:, live], EI[:, live], ES[:, live], EM[:, live]
-        F.track(out, sp, xbar_l, ei, es, em, xb, dt, True)  # the tracking error (the fast engine's lanes too)
-        xbar[:, live], EI[:, live], ES[:, live], EM[:, live] = xbar_l, ei, es, em
-        book_norm(acc.stab_at, acc.stab_sup, live, i + 1, weighted_norm(xb, inp.weights), stab.m)
+        out, xb = out_all[:, live], xb_all[:, live]
+        book_norm(acc.stab_at, acc.stab_sup, live, i + 1, np.broadcast_to(norm, (P,))[live], stab.m)
         acc.record_grid(i + 1, out.T, np.ones(live.size, bool))
         if cfg.checks_grid and i + 1 < N and live.size:
             ym = np.empty((m, live.size))

@@ -43,8 +43,8 @@ from vnsim.engine.rng import uniform_keyed
 # the link state's layout and the observation's features are the triggers' (re-exported here)
 from vnsim.triggers.observation import (LK_AP, LK_G, LK_K, LK_LOST, LK_LP, LK_N, LK_R, LK_TLAST,  # noqa: F401
                                         LK_TNEXT, LK_U, N_OBS_BASE, R_HIST, observation_names)
-from vnsim.metrics import RATE_BIN, book_link, book_transmission, stability_setup
-from vnsim.kernel.roles import (model_rhs, model_predictor, model_measured, model_channel_state,
+from vnsim.metrics import RATE_BIN, book_link, book_transmission, stability_setup, weighted_norm
+from vnsim.kernel.roles import (model_rhs, model_predictor, model_measured, model_outputs, model_channel_state,
                                model_trigger_state, model_link_state, model_broken, model_on_reception,
                                channel_init, trigger_schedule, trigger_decide)
 
@@ -319,6 +319,23 @@ def grid_check(x, xh, mp, lost, dt, lost_link_s):
     return code, lost_new, np.where(broken, broken * 1.0, 0.0)
 
 
+def grid_point(x, xh, mp, alive, lost, dt, lost_link_s, sp, weights, xbar, ei, es, em, xb, out):
+    """The rules at a grid point (docs/semantics.md#one-path), component-major: the failure rules
+    (:func:`grid_check`) for the paths ``alive``, the outputs (into ``out``), the tracking error
+    (:func:`track`: ``xbar``, ``ei``, ``es``, ``em`` in place where the path is alive and stays so; ``xb``
+    becomes ``x̄``) and the stability norm of ``x̄`` (``weights``).
+
+    Returns ``(code, lost', detail, norm)``: ``code`` 0 where the path was not alive; ``lost'`` the time
+    outside the antenna range (unchanged where not alive). Both engines call this at every grid point: the
+    reference on arrays over its paths, the compiled one in a lane loop on one lane's values.
+    """
+    k, lost_new, detail = grid_check(x, xh, mp, lost, dt, lost_link_s)
+    ok = alive & (k == 0)
+    model_outputs(x, mp, out)
+    track(out, sp, xbar, ei, es, em, xb, dt, ok)
+    return np.where(alive, k, 0), np.where(alive, lost_new, lost), detail, weighted_norm(xb, weights)
+
+
 def track(out, sp, xbar, ei, es, em, xb, dt, ok):
     """The tracking error at a grid point (docs/semantics.md#metrics), component-major, in place where ``ok``.
 
@@ -454,6 +471,6 @@ def roles(model, channel, trigger) -> dict:
 
 
 __all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "LK_N", "LK_R", "N_OBS_BASE", "R_HIST", "SimConfig", "TIME_EPS",
-           "box_half_width", "config", "disturbance", "failure_reasons", "finish", "first_due", "grid_check", "inputs", "link_fires",
+           "box_half_width", "config", "disturbance", "failure_reasons", "finish", "first_due", "grid_check", "grid_point", "inputs", "link_fires",
            "link_transmission", "lost_at_horizon", "observation_names", "observe", "rk4_step", "roles",
            "single_link_state", "start_link", "start_link_l", "track", "transmission"]
