@@ -292,3 +292,29 @@ def test_ideal_gives_all_packets(packets, rule):
     assert np.all(R == packets)
     law = ch.distribution(L, a)
     np.testing.assert_array_equal(law[:, -1], 1.0)
+
+
+def test_the_channel_law_loop_in_a_fresh_process_binds_vnsim_s_functions():
+    """``Channel.distribution`` compiles a loop over states with the compiled namespace; in a process where no
+    engine was imported first it must still bind vnsim's own elementary functions (and ``where``), so its
+    law equals, to the bit, the law the reference engine's namespace computes from the same source."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import numpy as np
+        from vnsim.channel import GilbertElliott
+        ch = GilbertElliott()
+        L, a = np.array([4.0, 12.5, 30.0]), np.array([0.3, -1.2, 0.01])
+        got = ch.distribution(L, a)
+        from vnsim.kernel.binding import LIBM, bind
+        law = bind(type(ch).math.law, LIBM, {})
+        want = np.zeros((3, ch.packets + 1))
+        for i in range(3):
+            law(float(L[i]), float(a[i]), ch.params(), want[i])
+        assert got.view(np.int64).tolist() == want.view(np.int64).tolist(), (got, want)
+        print("ok")
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]

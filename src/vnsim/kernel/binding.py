@@ -350,6 +350,8 @@ def bind(fn, np_module, roles: dict, jit=None, tag: str = "", top=None, share=No
         where a function cannot be bound faithfully (:func:`check_bindable`), or ``roles``
         holds a name that is neither a role nor a hook (:func:`check_roles`).
     """
+    if np_module is SCALAR:  # the compiled namespace holds vnsim's functions only once they are installed
+        install_numba_overloads()
     memo = {} if _memo is None else _memo
     mkey = (id(fn), _inline)
     if mkey in memo:
