@@ -148,6 +148,24 @@ def test_odd_entry_in_a_fragments_place_is_one_line_naming_it(what, tmp_path, mo
     assert res.exit_code == 0, res.output  # the advice works: that task is computed again
 
 
+def test_odd_entry_in_reproduces_fragment_cache_is_one_error_not_a_hang(tmp_path):
+    """``vnsim reproduce`` reuses blocks through the same fragment store: a FIFO there is named, not read."""
+    import tomllib
+
+    import vnsim
+    from vnsim.resultdir import OutDirError
+    from vnsim.sweep.cache import scenario_key, simulate_cached
+    from vnsim.sweep.store import fragment_path
+
+    scn = vnsim.load_scenario(tomllib.loads(small_scenario_toml(runs=2, horizon=0.2)))
+    cache = tmp_path / "cache"
+    (cache / "fragments").mkdir(parents=True)
+    key = scenario_key(scn, scn.triggers[0], 0, 2, "reference")
+    os.mkfifo(fragment_path(cache, key))
+    with pytest.raises(OutDirError, match=r"is a FIFO \(named pipe\) where a task's fragment belongs"):
+        simulate_cached(scn, "reference", cache)
+
+
 # --- unknown keys, --set nesting -------------------------------------------------------------------
 
 @pytest.mark.parametrize("n", [2000, 50000])

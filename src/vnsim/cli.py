@@ -452,7 +452,12 @@ def reproduce(
         fail(f"reproduction is not available: {exc}")
     _check_engine(engine)
     _check_out(out)
-    do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
+    from vnsim.resultdir import OutDirError
+
+    try:
+        do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
+    except OutDirError as exc:  # a bad --out, or something odd in its fragment cache: one line
+        fail(str(exc))
 
 
 def sweep_line(res) -> str:

@@ -28,9 +28,18 @@ def simulate_cached(scn, engine: str, cache, block: int = 50):
     SIGTERM, ``kill -9``) and started again continues where it stopped; the merged result is bit
     for bit that of :func:`vnsim.simulate`. Returns ``(stats by trigger name, engine used)``;
     an interrupt raises ``KeyboardInterrupt`` with every finished block kept.
+
+    Raises
+    ------
+    vnsim.resultdir.OutDirError
+        a block's fragment path in ``cache`` holds a FIFO, directory, device or socket (one
+        line naming it; reading a FIFO would block for ever).
     """
     from vnsim.api import choose_engine
     from vnsim.engine import run_in_chunks
+    from vnsim.resultdir import OutDirError
+    from vnsim.sweep.driver import odd_fragment
+    from vnsim.sweep.store import fragment_path
 
     cache = Path(cache)
     (cache / "fragments").mkdir(parents=True, exist_ok=True)
@@ -41,6 +50,9 @@ def simulate_cached(scn, engine: str, cache, block: int = 50):
         for start in range(0, scn.runs, block):
             stop = min(start + block, scn.runs)
             task = Task(scenario_key(scn, trig, start, stop, used), trig.name, start, stop, {}, used)
+            why = odd_fragment(fragment_path(cache, task.key))  # a FIFO there would block the read
+            if why is not None:
+                raise OutDirError(f"cache {str(cache)!r}: {why}")
             doc = read_fragment(cache, task)
             if doc is None:
                 t0 = time.perf_counter()

@@ -126,32 +126,40 @@ def run_sweep(sweep: Sweep, out, executor: str = "local", workers: int | None = 
         lock.close()
 
 
-def _refuse_odd_fragments(p: Path, sweep: Sweep, label: str) -> None:
-    """:class:`OutDirError` (one line) if a task's fragment path holds anything but a regular file.
+def odd_fragment(q: Path) -> str | None:
+    """What is wrong with the fragment path ``q`` (``None``: no file there, or a regular file).
 
-    Reading a FIFO there would block the sweep for ever, and a directory there makes every
-    rerun fail when the fragment is written; neither is a fragment vnsim wrote, so the user is
-    told what it is and to remove it (nothing is deleted that vnsim did not write).
+    Reading a FIFO there would block for ever, and a directory there makes every rerun fail when
+    the fragment is written; neither is a fragment vnsim wrote, so the message says what it is and
+    how to remove it (nothing is deleted that vnsim did not write).
     """
     import stat
 
-    from vnsim.resultdir import OutDirError
     from vnsim.safeio import kind
+
+    try:
+        st = os.stat(q)  # through a symbolic link: what reading it would open
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return f"fragment {q} cannot be examined: {exc.strerror or exc}"
+    what = kind(st.st_mode)
+    if what is None:
+        return None
+    rm = "rm -r" if stat.S_ISDIR(st.st_mode) else "rm"
+    return (f"fragments/{q.name} is {what} where a task's fragment belongs, not a file vnsim wrote; "
+            f"remove it ({rm} {str(q)!r}) and run the same command again")
+
+
+def _refuse_odd_fragments(p: Path, sweep: Sweep, label: str) -> None:
+    """:class:`OutDirError` (one line) if a task's fragment path holds anything but a regular file."""
+    from vnsim.resultdir import OutDirError
     from vnsim.sweep.store import fragment_path
 
     for task in sweep.tasks.values():
-        q = fragment_path(p, task.key)
-        try:
-            st = os.stat(q)  # through a symbolic link: what reading it would open
-        except FileNotFoundError:
-            continue
-        except OSError as exc:
-            raise OutDirError(f"{label}: fragment {q} cannot be examined: {exc.strerror or exc}") from None
-        what = kind(st.st_mode)
-        if what is not None:
-            rm = "rm -r" if stat.S_ISDIR(st.st_mode) else "rm"
-            raise OutDirError(f"{label}: fragments/{q.name} is {what} where a task's fragment belongs, not a file "
-                              f"vnsim wrote; remove it ({rm} {str(q)!r}) and run the same command again")
+        why = odd_fragment(fragment_path(p, task.key))
+        if why is not None:
+            raise OutDirError(f"{label}: {why}")
 
 
 def _drive(sweep, p, executor, workers, scheduler, progress, task_fn, on_task, interrupts) -> SweepOutcome:
