@@ -184,6 +184,24 @@ def test_many_unknown_keys_are_refused_fast_in_a_short_line(n, tmp_path):
     assert took < 20, took  # about 1 s here; the bound is for a busy machine
 
 
+def test_bounded_keeps_a_few_problems_counts_the_rest_and_is_idempotent():
+    from pydantic import BaseModel, ConfigDict, ValidationError
+
+    from vnsim.config.hints import MAX_PROBLEMS, bounded
+
+    class Strict(BaseModel):
+        model_config = ConfigDict(extra="forbid")
+        a: int = 0
+
+    with pytest.raises(ValidationError) as info:
+        Strict.model_validate({"a": "x", **{f"k{i}": i for i in range(1000)}})
+    b = bounded(info.value)
+    errs = b.errors()
+    assert len(errs) == MAX_PROBLEMS + 1
+    assert errs[-1]["msg"].endswith("and 996 more problems (996 unknown keys)")
+    assert bounded(b) is b  # a second call changes nothing
+
+
 def test_set_nested_900_deep_is_one_line(tmp_path):
     """The audit: ``--set`` with 900 nested brackets gave a RecursionError traceback."""
     scn = tmp_path / "s.toml"

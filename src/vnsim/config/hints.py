@@ -26,6 +26,13 @@ def _short(v):
     return s if len(s) <= MAX_SHOWN else s[:MAX_SHOWN] + "…"
 
 
+def _is_count(err) -> bool:
+    """Whether ``err`` is the problem :func:`bounded` adds to count the others."""
+    return (err.get("type") == "value_error" and err.get("loc") == ()
+            and str(err.get("msg", "")).removeprefix("Value error, ").startswith("and ")
+            and "more problems (" in str(err.get("msg", "")))
+
+
 def bounded(exc: ValidationError, most: int = MAX_PROBLEMS) -> ValidationError:
     """``exc`` with at most ``most`` problems, then one that counts the others by kind.
 
@@ -43,8 +50,8 @@ def bounded(exc: ValidationError, most: int = MAX_PROBLEMS) -> ValidationError:
         problems.
     """
     errors = exc.errors()
-    if len(errors) <= most:
-        return exc
+    if len(errors) <= most or (len(errors) == most + 1 and _is_count(errors[-1])):
+        return exc  # short already, or bounded already (so that a second call changes nothing)
     kept = []
     for e in errors[:most]:
         d = {"type": e["type"], "loc": tuple(_short(p) if isinstance(p, str) else p for p in e["loc"]),
