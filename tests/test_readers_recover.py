@@ -513,3 +513,40 @@ def test_200_random_kills_then_read_before_any_writer(tmp_path):
                                                       - doc["read_refused_before_any_writer"])
     assert doc["read_refused_before_any_writer"] == 0 and doc["invalid_after_writer_recovery"] == 0
     assert doc["killed_inside_the_rename_journal"] >= 40 and doc["recovery_killed"] >= 10
+
+
+@pytest.mark.slow  # two vnsim runs in a child process while this one reads in a loop
+def test_load_result_in_a_loop_during_force_runs_is_never_refused(tmp_path):
+    """The audit: of 57 430 ``load_result`` calls during 8 ``--force`` runs, 56 585 said "not a complete
+    result set". Every load during a run must return the old set or the new one. The runs' renames
+    are slowed (50 ms each, as on a slow or remote disk), so the commit takes about a second: the
+    old code refused the loads of that second."""
+    import subprocess
+
+    import vnsim
+    from helpers import small_scenario_toml
+
+    scn = tmp_path / "s.toml"
+    scn.write_text(small_scenario_toml(name="loop", horizon=1.0, runs=60, sample_paths=2))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "vnsim", "run", str(scn), "--out", str(out), "--engine", "reference"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+    slow = ("import os, sys, time\n_r = os.replace\n"
+            "os.replace = lambda a, b: (time.sleep(0.05), _r(a, b))[1]\n"
+            "from vnsim.__main__ import main\nsys.argv = ['vnsim', *sys.argv[1:]]\nsys.exit(main())\n")
+    seen, errors = set(), []
+    for _ in range(2):
+        p = subprocess.Popen([sys.executable, "-c", slow, *cmd[3:], "--force"], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+        while p.poll() is None:
+            try:
+                vnsim.load_result(out)
+            except ResultSetError as exc:
+                errors.append(str(exc)[:120])
+            try:  # which set it was, about then (the record may be mid-rename: then skip)
+                seen.add(json.loads((out / RECORD).read_text())["run_id"])
+            except FileNotFoundError:
+                pass
+        assert p.returncode == 0
+    assert errors == []
+    assert len(seen) >= 2  # the loop saw the old set and a new one
