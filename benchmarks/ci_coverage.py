@@ -22,6 +22,15 @@ for proportions; both from :mod:`vnsim.stats`):
   pool** instead of rerunning the simulator; the truth is the pool's mean, exact for the
   resampled law and within the pool's own standard error of the simulator's mean.
 
+For the means, every row also has ``"fixed-width (Stein)"``: the coverage of Stein's
+fixed-width interval (the mean of all ``n0 + N2`` draws ± the target) on the same draws, and
+how often its width is met (always, where ``N2`` was not cut by the cap). Its coverage is
+≥ 95% for *normal* draws only: with a skewed law a small pilot's spread is low when its mean is
+low, and the interval misses (normal draws: 95.3% with n0 = 10 and with n0 = 100; 2000 repetitions, ``benchmarks/ci_coverage_fixed_width.json``:
+lognormal mean 80.1% with n0 = 10, 90.1% with n0 = 100; vnsim's ET ``tracking_error.alpha_deg``
+91.5% with n0 = 10, 95.5% with n0 = 100), which is why ``--ci-target`` keeps the
+second stage's interval (coverage right, width met only when the pilot's spread was not low).
+
 ``python benchmarks/ci_coverage.py`` (``--reps`` 5000 by default) writes
 ``benchmarks/ci_coverage.json`` and prints the table that the README quotes.
 """
@@ -59,13 +68,20 @@ def prop_interval(x):
 
 
 def two_stage(draw, interval, n0, target, rng):
-    """One run of vnsim's rule; returns (estimate, lo, hi, runs used, met)."""
+    """One run of vnsim's rule; returns (estimate, lo, hi, runs used, met, mean of all draws, fixed).
+
+    ``fixed``: Stein's fixed-width interval (the mean of all ``n0 + N2`` draws ± ``target``)
+    applies, i.e. a mean (not a proportion) whose ``N2`` was not cut by ``MAX_RUNS``.
+    """
     pilot = draw(rng, n0)
     _, lo, hi = interval(pilot)
-    n2 = stage_two_runs(n0, 0.5 * (hi - lo), target, MAX_RUNS - n0)
+    h0 = 0.5 * (hi - lo)
+    n2 = stage_two_runs(n0, h0, target, MAX_RUNS - n0)
     second = draw(rng, n2)
     m, lo, hi = interval(second)
-    return m, lo, hi, n0 + n2, 0.5 * (hi - lo) <= target
+    fixed = interval is mean_interval and np.isfinite(h0) and stage_two_runs(n0, h0, target, 10**18) <= n2
+    m_all = (float(pilot.sum()) + float(second.sum())) / (n0 + n2)
+    return m, lo, hi, n0 + n2, 0.5 * (hi - lo) <= target, m_all, fixed
 
 
 def first_narrow_block(draw, interval, n0, target, rng):
@@ -102,6 +118,17 @@ def study(name, draw, interval, truth, n0, target, reps, seed, old=True):
         lo, hi = wilson_interval(cov, reps)
         out[rule] = {"coverage": cov / reps, "coverage_ci95": [lo, hi], "bias": float(np.mean(res[:, 0]) - truth),
                      "mean_runs": float(np.mean(res[:, 3])), "met": float(np.mean(res[:, 4]))}
+        if rule == "two-stage" and interval is mean_interval:
+            # the alternative the rule was asked for: Stein's fixed-width interval, all draws' mean ±
+            # target, where it applies (N2 not cut by the cap); else the second stage's interval
+            fixed = res[:, 6] > 0
+            hit = np.where(fixed, np.abs(res[:, 5] - truth) <= target, (res[:, 1] <= truth) & (truth <= res[:, 2]))
+            width = np.where(fixed, True, res[:, 4] > 0)
+            fc = int(np.sum(hit))
+            out["fixed-width (Stein)"] = {"coverage": fc / reps, "coverage_ci95": list(wilson_interval(fc, reps)),
+                                          "bias": float(np.mean(res[:, 5]) - truth), "met": float(np.mean(width)),
+                                          "fixed_share": float(np.mean(fixed)),
+                                          "mean_runs": float(np.mean(res[:, 3]))}
     return out
 
 
@@ -154,6 +181,10 @@ def main(argv=None):
         rows.append(study("lognormal(0,1) mean", lognormal, mean_interval, math.exp(0.5), n0, 0.05, a.reps, 1))
         rows.append(study("Bernoulli p = 0.1", bern(0.1), prop_interval, 0.1, n0, 0.01, a.reps, 2))
         rows.append(study("Bernoulli p = 0.01", bern(0.01), prop_interval, 0.01, n0, 0.002, a.reps, 3))
+    # normal draws: where Stein's fixed-width interval has its guarantee (the "fixed-width" entry)
+    for n0 in (10, 100):
+        rows.append(study("normal(0,1) mean", lambda rng, n: rng.normal(0.0, 1.0, n), mean_interval, 0.0, n0, 0.05,
+                          a.reps, 7, old=False))
     # a loose target (about 100 draws): the limit of the normal interval itself on a skewed law
     rows.append(study("lognormal(0,1) mean, loose target", lognormal, mean_interval, math.exp(0.5), 10, 0.5,
                       a.reps, 5))
@@ -190,6 +221,13 @@ def main(argv=None):
               f"{s['bias']:+.2g} | " + (f"{o['coverage']:.1%}" if o else "—") + " |")
     print("fixed-n normal interval, lognormal(0,1) mean: " + ", ".join(
         f"n = {f['n']}: {f['coverage']:.1%}" for f in fixed))
+    print("Stein's fixed-width interval (mean of all N ± target; not what vnsim reports, see the docstring):")
+    for r in rows:
+        f = r.get("fixed-width (Stein)")
+        if f:
+            print(f"| {r['case']} | {r['n0']} | {r['target']:g} | {f['coverage']:.1%} "
+                  f"[{f['coverage_ci95'][0]:.1%}, {f['coverage_ci95'][1]:.1%}] | width met {f['met']:.1%} "
+                  f"(fixed-width in {f['fixed_share']:.1%}) |")
     print(f"({a.reps} repetitions each; pool {len(pool)} paths in {t_pool:.0f} s; total {doc['seconds']:.0f} s)")
 
 
