@@ -175,12 +175,13 @@ def _small_sweep(tmp_path):
 
 
 def _r_counts_member(path: Path) -> str:
-    """The npz member holding ``stats.R_counts`` (from the fragment's schema)."""
+    """The npz member holding ``stats.R_counts`` (from the fragment's schema: the statistics codec's tagged
+    tree, ``vnsim.stats_codec``, where an array is ``{"__array__": i}`` stored as member ``a<i>``)."""
     import numpy as np
 
     with np.load(path, allow_pickle=False) as z:
         schema = json.loads(z["schema"].tobytes())
-    return f"a{schema['stats']['f']['R_counts']['$a']}"
+    return f"a{schema['stats']['R_counts']['__array__']}"
 
 
 def test_case4_flipped_bit_in_a_fragment_is_detected_and_recomputed(tmp_path):

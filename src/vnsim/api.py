@@ -222,7 +222,7 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
         stage (at most ``max_runs`` paths in all, default :data:`vnsim.ci_target.DEFAULT_MAX_RUNS`) whose
         interval alone is reported (:mod:`vnsim.ci_target`). Each scheme's summary gets ``"ci_target"``
         (runs used, the second stage's estimates, CIs and half-widths, which targets were met); the
-        statistics equal a fixed-runs run with the same runs. A bad metric name raises ``ValueError``
+        statistics equal a fixed-runs run with the same runs. A bad metric name raises ``ConfigError``
         before anything runs.
 
     Returns
@@ -235,12 +235,11 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     ------
     ConfigError
         (a ``ValueError``) naming the argument: ``scn`` not a :class:`~vnsim.scenario.Scenario`,
-        ``chunk``, ``max_runs`` or ``block`` not a whole number >= 1, ``ci_target`` not a mapping.
+        ``chunk``, ``max_runs`` or ``block`` not a whole number >= 1, ``ci_target`` not a mapping, a bad
+        ``ci_target`` metric or half-width (:mod:`vnsim.ci_target`), ``max_runs`` or ``block`` without
+        ``ci_target``.
     EngineError
         (a ``ValueError``) an unknown ``engine``, or ``"fast"`` for a scenario it cannot run.
-    ValueError
-        a bad ``ci_target`` metric or half-width (:mod:`vnsim.ci_target`); ``max_runs`` or
-        ``block`` without ``ci_target``.
     vnsim.engine.memory.MemoryBudgetError
         (a ``ValueError``) the run would not fit in the memory available.
     """
@@ -269,7 +268,7 @@ def simulate(scn: Scenario, engine: str = "auto", chunk: int | None = None, prog
     cap = memory.max_chunk(scn, used)
     targets = check_targets(scn, ci_target) if ci_target is not None else None
     if targets is None and (max_runs is not None or block is not None):
-        raise ValueError("max_runs, block: only with ci_target (without it every scheme runs scn.runs paths)")
+        raise ConfigError("max_runs, block: only with ci_target (without it every scheme runs scn.runs paths)")
     stats: dict[str, SchemeStats] = {}
     partial = False
     from vnsim import progress as prog

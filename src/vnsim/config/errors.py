@@ -105,7 +105,12 @@ def format_validation_error(exc: ValidationError, root: type[BaseModel], text: s
         unknown key is matched against the sweep keys, a scenario file's against the scenario's
         (:func:`vnsim.config.scenario_model`, with the kinds registered now)
     text : the file's text, to name an unknown key's line
+
+    At most a few problems are told, then a count of the rest (:func:`vnsim.config.hints.bounded`).
     """
+    from vnsim.config.hints import bounded
+
+    exc = bounded(exc)
     by_key: dict[str, list[str]] = {}
     for err in exc.errors():
         key = _loc(err["loc"])

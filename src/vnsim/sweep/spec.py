@@ -130,9 +130,16 @@ class Sweep:
 def _read_sweep_toml(path: Path) -> dict:
     from vnsim.config import parse_toml_text
 
+    from vnsim.config import MAX_FILE_BYTES
+    from vnsim.safeio import NotRegular, TooLarge, read_capped
+
     def read():
         try:
-            return path.read_text(encoding="utf-8-sig")
+            # at most MAX_FILE_BYTES, whatever stat said (a device or FIFO is refused before any read)
+            return read_capped(path, MAX_FILE_BYTES).decode("utf-8-sig")
+        except (NotRegular, TooLarge) as exc:
+            raise ConfigError(f"{path}: {exc}; a scenario or sweep file must be a regular file of at most "
+                              f"{MAX_FILE_BYTES} bytes") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise ConfigError(f"cannot read sweep file {str(path)!r}: "
                               f"{exc.strerror if isinstance(exc, OSError) else exc}") from None
@@ -189,7 +196,9 @@ def read_sweep(path, engine: str = "auto", overrides=None) -> Sweep:
     try:
         sf = SweepFile.model_validate(raw)
     except ValidationError as exc:
-        raise ConfigError(f"{path}: {format_validation_error(exc, SweepFile)}") from None
+        from vnsim.config.hints import bounded
+
+        raise ConfigError(f"{path}: {format_validation_error(bounded(exc), SweepFile)}") from None
     base_path = _resolve_base(sf.sweep.base, path)
     try:
         base = read_toml(base_path)
