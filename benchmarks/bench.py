@@ -810,42 +810,20 @@ def bound_here(scn) -> dict:
     (:func:`loop_ops`), and the bound is ``ops / (pipes × vector doubles)`` cycles per lane-step at the
     reported clock. Beside it the measured ns per lane-step of the same loop and the whole kernel's ns
     per path-step (transmissions are scalar code: their measured share is given, not bounded)."""
-    from numba import njit
-
     import profile_kernel
-    from vnsim.engine import fast, loops, semantics
-    from vnsim.kernel import binding
 
     pipes, pipes_note = fp_pipes()
     ghz = clock_ghz()
     out = {"fp_pipes": pipes, "fp_pipes_note": pipes_note, "clock_ghz": ghz, "loops": {}}
-    for tr in scn.triggers:
-        if tr.name not in ("ST-markov", "ET"):
+    for name, lane, args, _ in profile_kernel.bound_lane_loops(scn, tag="bound"):
+        profile_kernel._caller(lane, len(args))(1, *args)  # compiles it
+        ops = loop_ops(lane.inspect_llvm(lane.signatures[0]))
+        if ops is None or ops["ops_per_lane"] < 2:  # only a copy loop is vectorised: the lane loop runs scalar
+            out["loops"][name] = {"vectorised": False}
             continue
-        roles = fast.kernel_roles(scn, tr)
-        jits = {k: v for k, v in fast.jits(False).items() if k != "top"}
-        cfg, inp = semantics.config(scn, tr), fast.kernel_inputs(semantics.inputs(scn, tr), tr, scn.channel)
-        W = fast.LANES
-        wk = loops._lane_work(cfg, W)
-        calls = {"lanes_noise": (wk.Wn, wk.knoise, 5, cfg.M, 0, W),
-                 "lanes_rk4": (wk.X, wk.XH, wk.Wn, wk.H, inp.mp, wk.mask, 0, W),
-                 "lanes_grid": (wk.X, wk.XH, inp.mp, wk.lost, wk.code, wk.detail, wk.alive, cfg.dt, cfg.lost_link_s,
-                                inp.setpoint, inp.weights, wk.XBAR, wk.XB, wk.OUT, wk.NORM, wk.EI, wk.ES, wk.EM, 0, W)}
-        if tr.name == "ET":
-            calls = {"lanes_fires": (wk.X, wk.XH, wk.XB, wk.links, cfg, inp, 0, 0.5, wk.alive, wk.fire, 0, W)}
-        for name, args in calls.items():
-            lane = binding.bind(getattr(loops, name), binding.SCALAR, roles, tag="bound", **jits)
-            names = ", ".join(f"a{i}" for i in range(len(args)))
-            g = {"fn": lane}
-            exec(f"def call({names}):\n    fn({names})", g)
-            njit(g["call"])(*args)
-            ops = loop_ops(lane.inspect_llvm(lane.signatures[0]))
-            if ops is None or ops["ops_per_lane"] < 2:  # only a copy loop is vectorised: the lane loop runs scalar
-                out["loops"][name] = {"vectorised": False}
-                continue
-            cycles = ops["ops_per_lane"] / (pipes * ops["vector_doubles"])
-            out["loops"][name] = ops | {"bound_cycles_per_lane_step": cycles,
-                                        "bound_ns_per_lane_step": cycles / ghz if ghz else None}
+        cycles = ops["ops_per_lane"] / (pipes * ops["vector_doubles"])
+        out["loops"][name] = ops | {"bound_cycles_per_lane_step": cycles,
+                                    "bound_ns_per_lane_step": cycles / ghz if ghz else None}
     measured = profile_kernel.lane_loops(scn, 3)
     for name, row in out["loops"].items():
         row["measured_ns_per_lane_step"] = measured.get(name)

@@ -49,10 +49,11 @@ def _caller(fn, n_args):
     return njit(g["call"])
 
 
-def lane_loops(scn, rounds):
-    """ns per lane-step of each lane loop, bound as the kernel binds it."""
+def bound_lane_loops(scn, tag="profile"):
+    """``(name, lane loop, its arguments, lane work)`` of each lane loop of fig:states' ST-markov (noise, RK4,
+    grid) and ET (its grid test), bound and compiled as the kernel binds them (not cached), on a group of
+    ``fast.LANES`` lanes at ``x(0)``. What this profile and ``bench.bound_here`` measure."""
     W = fast.LANES
-    out = {}
     for tr in scn.triggers:
         if tr.name not in ("ST-markov", "ET"):
             continue
@@ -74,18 +75,25 @@ def lane_loops(scn, rounds):
         if tr.name == "ET":
             calls = {"lanes_fires": (wk.X, wk.XH, wk.XB, wk.links, cfg, inp, 0, 0.5, wk.alive, wk.fire, 0, W)}
         for name, args in calls.items():
-            lane = binding.bind(getattr(loops, name), binding.SCALAR, roles, tag="profile", **jits)
-            call = _caller(lane, len(args))
-            x0 = wk.X.copy()
-            call(1, *args)
-            reps = 20000
-            best = np.inf
-            for _ in range(rounds):
-                wk.X[:] = x0  # the same states each round (RK4 steps move them)
-                t0 = time.process_time()
-                call(reps, *args)
-                best = min(best, time.process_time() - t0)
-            out[name] = best / reps / W * 1e9
+            yield name, binding.bind(getattr(loops, name), binding.SCALAR, roles, tag=tag, **jits), args, wk
+
+
+def lane_loops(scn, rounds):
+    """ns per lane-step of each lane loop, bound as the kernel binds it."""
+    W = fast.LANES
+    out = {}
+    for name, lane, args, wk in bound_lane_loops(scn):
+        call = _caller(lane, len(args))
+        x0 = wk.X.copy()
+        call(1, *args)
+        reps = 20000
+        best = np.inf
+        for _ in range(rounds):
+            wk.X[:] = x0  # the same states each round (RK4 steps move them)
+            t0 = time.process_time()
+            call(reps, *args)
+            best = min(best, time.process_time() - t0)
+        out[name] = best / reps / W * 1e9
     return out
 
 
