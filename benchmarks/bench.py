@@ -963,8 +963,8 @@ def headline(res) -> list[dict]:
     row("cold compile: `vnsim warmup` of every bundled scenario, empty cache (s)", cold.get("cold_warmup_s"),
         None, "<= 120")
     ci = res.get("ci_compile") or {}
-    row("CI's compile CPU: numba compiles of the whole suite from an empty cache (s)", ci.get("compile_cpu_s"),
-        None, "<= 150", ci.get("note"))
+    row("CI's compile: the suite's numba compiles from an empty cache, summed over its tests (s)",
+        ci.get("compile_cpu_s"), None, "<= 150", ci.get("note"))
     row("cached start-up, `vnsim run paper/states --runs 1` (s)", comp.get("vnsim_run_cached_startup_s"),
         b.get("cached_startup_s"), "<= 1.0")
     su = res.get("startup") or {}
