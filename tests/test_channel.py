@@ -294,6 +294,7 @@ def test_ideal_gives_all_packets(packets, rule):
     np.testing.assert_array_equal(law[:, -1], 1.0)
 
 
+@pytest.mark.slow  # a fresh process that compiles the channel's loop: ~3 s
 def test_the_channel_law_loop_in_a_fresh_process_binds_vnsim_s_functions():
     """``Channel.distribution`` compiles a loop over states with the compiled namespace; in a process where no
     engine was imported first it must still bind vnsim's own elementary functions (and ``where``), so its

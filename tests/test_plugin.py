@@ -272,6 +272,7 @@ def test_the_plugin_scenario_runs_bitwise_equal_on_both_engines_and_passes_the_c
     assert sys.modules["vnsim_scalar"].Scalar is type(scn.model)
 
 
+@pytest.mark.slow  # the plugin's kernel variant (~15 s cold)
 def test_the_plugin_trigger_reads_its_link_state_without_the_engine(plugin):
     """The plugin's trigger waits ``dwell`` after the link's last transmission, read from the link state
     by its slot (``vnsim.triggers.observation.LK_TLAST``): every interval is at least the dwell (without
