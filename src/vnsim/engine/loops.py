@@ -61,11 +61,11 @@ import numpy as np
 from vnsim.codec.quantizer import grow
 from vnsim.engine.rng import STREAM_INIT, STREAM_NOISE, key_scalar, link_stream, uniform_keyed
 from vnsim.engine.semantics import (LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, disturbance, first_due, grid_point,
-                                    link_fires, link_transmission, rk4_step, start_link_l)
+                                    link_fires, link_transmission, rk4_step, start_link_l, start_point)
 from vnsim.kernel.lanes import lane_loop, needs_runtime, runtime_free, select, stack_empty
 from vnsim.kernel.roles import (model_measured, model_outputs, model_channel_state, N_STATE, N_TX, N_DIST,
                                N_OUT, N_XBAR, N_OBS)
-from vnsim.metrics.booking import book_norm, book_norm_at, weighted_norm
+from vnsim.metrics.booking import book_norm, book_norm_at
 
 
 def simd_doubles() -> int:
@@ -329,14 +329,11 @@ def _start_group(cfg, inp, paths, j0, nl, acc, env_min, env_max, srows, traj, tx
         for l in range(K):  # link l: its own channel stream and initial counter (see vnsim.engine.rng)
             wk.keys[ln, l] = key_scalar(cfg.seed, path, link_stream(l))
             start_link_l(cfg, inp, l, inp.x0, uniform_keyed(key_init, l), wk.links[ln, l])
-        model_outputs(inp.x0, inp.mp, wk.out1)
+        norm = start_point(inp.x0, inp.mp, sp, inp.weights, wk.out1, wk.XBAR[:, ln], wk.EM[:, ln], wk.XB[:, ln])
         for c in range(wk.out1.shape[0]):
-            wk.XBAR[c, ln] = np.abs(wk.out1[c] - sp[c])
-            wk.EM[c, ln] = wk.XBAR[c, ln]
-            wk.XB[c, ln] = wk.out1[c] - sp[c]
             env_min[0, c] = min(env_min[0, c], wk.out1[c])
             env_max[0, c] = max(env_max[0, c], wk.out1[c])
-        book_norm(acc.stab_at, acc.stab_sup, j, 0, weighted_norm(wk.XB[:, ln], inp.weights), cfg.stab_m)
+        book_norm(acc.stab_at, acc.stab_sup, j, 0, norm, cfg.stab_m)
         for l in range(K):  # every link transmits at t = 0, in link order
             _transmit(cfg, inp, wk.X, wk.XH, wk.links, wk.keys, wk.tmin, wk.nlog, wk.x1, wk.xh1, wk.y, wk.u, wk.Xp, wk.law, ln, l, 0.0, acc, j, srows[j], txlog)
         _snapshot(cfg, traj, srows[j], ln - ln, 0.0, wk, ln)  # a run-time 0: one compiled _snapshot (see lane0)

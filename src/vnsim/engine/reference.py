@@ -38,7 +38,7 @@ from vnsim.codec.quantizer import grow
 from vnsim.engine import rng, run_in_chunks, semantics
 from vnsim.engine.semantics import LK_LOST, LK_N, LK_TLAST, LK_TNEXT, LK_U, TIME_EPS, finish
 from vnsim.kernel import binding
-from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup, weighted_norm
+from vnsim.metrics import PathAccumulators, SchemeStats, book_norm, stability_setup
 from vnsim.scenario import Scenario
 
 __all__ = ["TIME_EPS", "run_chunk", "run_scheme"]
@@ -58,7 +58,8 @@ def bound_functions(scn: Scenario, trigger) -> SimpleNamespace:
 
         _BOUND[classes] = SimpleNamespace(
             rk4_step=b(semantics.rk4_step), transmission=b(semantics.link_transmission),
-            grid_point=b(semantics.grid_point), first_due=b(semantics.first_due), start_link=b(semantics.start_link_l),
+            grid_point=b(semantics.grid_point), first_due=b(semantics.first_due),
+            start_point=b(semantics.start_point), start_link=b(semantics.start_link_l),
             link_fires=b(semantics.link_fires), disturbance=b(semantics.disturbance),
             grow=b(grow), outputs=b(roles["model_outputs"]), measured=b(roles["model_measured"]),
             channel_state=b(roles["model_channel_state"]), fires=b(roles["trigger_fires"]))
@@ -128,11 +129,12 @@ def _run_chunk(scn: Scenario, trigger, paths) -> SchemeStats:
             U_t = [F.grow(links[r, l, LK_U], t - links[r, l, LK_TLAST], cfg.L_e, cfg.L_w, cfg.M) for l in range(K)]
             traj[s, i] = np.concatenate([X[:, r], XH[:, r], np.stack(U_t)]).T
 
-    out = _outputs(F, X, inp.mp, n_out)
-    xbar = np.abs(out - sp)  # |x̄| at the last grid point; the tracking error's sums, component-major
-    EI, ES, EM = np.zeros((n_out, P)), np.zeros((n_out, P)), xbar.copy()
+    # |x̄| at the last grid point and the tracking error's sums, component-major; t = 0 as the lanes start it
+    out, xbar, EM, xb = (np.empty((n_out, P)) for _ in range(4))
+    EI, ES = np.zeros((n_out, P)), np.zeros((n_out, P))
+    norm = F.start_point(X, inp.mp, sp, inp.weights, out, xbar, EM, xb)
     acc.record_grid(0, out.T, alive)
-    book_norm(acc.stab_at, acc.stab_sup, np.arange(P), 0, weighted_norm(out - sp, inp.weights), stab.m)
+    book_norm(acc.stab_at, acc.stab_sup, np.arange(P), 0, np.broadcast_to(norm, (P,)), stab.m)
     for l in range(K):  # every link transmits at t = 0, in link order
         transmit(range(P), 0.0, l)
     snapshot(0, 0.0)

@@ -319,6 +319,18 @@ def grid_check(x, xh, mp, lost, dt, lost_link_s):
     return code, lost_new, np.where(broken, broken * 1.0, 0.0)
 
 
+def start_point(x, mp, sp, weights, out, xbar, em, xb):
+    """The grid point ``t = 0`` of a path (docs/semantics.md#one-path), component-major: the outputs (into
+    ``out``), ``x̄ = outputs − set-point`` (``xb``), ``|x̄|`` (``xbar``, and ``em``, its maximum so far); returns
+    the stability norm of ``x̄``. Both engines start every path with this, then every link transmits."""
+    model_outputs(x, mp, out)
+    for c in range(out.shape[0]):
+        xb[c] = out[c] - sp[c]
+        xbar[c] = np.abs(xb[c])
+        em[c] = xbar[c]
+    return weighted_norm(xb, weights)
+
+
 def grid_point(x, xh, mp, alive, lost, dt, lost_link_s, sp, weights, xbar, ei, es, em, xb, out):
     """The rules at a grid point (docs/semantics.md#one-path), component-major: the failure rules
     (:func:`grid_check`) for the paths ``alive``, the outputs (into ``out``), the tracking error
@@ -471,6 +483,6 @@ def roles(model, channel, trigger) -> dict:
 
 
 __all__ = ["FAILURE_REASONS", "HALF_PI", "Inputs", "LK_N", "LK_R", "N_OBS_BASE", "R_HIST", "SimConfig", "TIME_EPS",
-           "box_half_width", "config", "disturbance", "failure_reasons", "finish", "first_due", "grid_check", "grid_point", "inputs", "link_fires",
+           "box_half_width", "config", "disturbance", "failure_reasons", "finish", "first_due", "grid_check", "grid_point", "start_point", "inputs", "link_fires",
            "link_transmission", "lost_at_horizon", "observation_names", "observe", "rk4_step", "roles",
            "single_link_state", "start_link", "start_link_l", "track", "transmission"]
