@@ -315,40 +315,185 @@ def fig_sdebb_check(grid: dict, line: dict, marks=()) -> Figure:
     return fig
 
 
+def plain_log_ticks(axis, lo: float, hi: float) -> None:
+    """Ticks of a log ``axis`` on [lo, hi] labelled as plain numbers ("6", "20", "0.5"), not "6×10⁰".
+
+    Ticks at 1, 2, 5 × 10^k, or at 1..9 × 10^k where the range holds fewer than three of those;
+    the minor ticks keep no labels.
+    """
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        return
+    ks = range(int(np.floor(np.log10(lo))) - 1, int(np.ceil(np.log10(hi))) + 1)
+    for subs in ((1, 2, 5), (1, 2, 3, 4, 5, 6, 8), (1, 2, 3, 4, 5, 6, 7, 8, 9)):
+        ticks = [m * 10.0 ** k for k in ks for m in subs if lo <= m * 10.0 ** k <= hi]
+        if len(ticks) >= 3:
+            break
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.6g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
+#: Offsets (points) tried for a label, nearest first: right, left, above, below, then the diagonals.
+_LABEL_OFFSETS = [(d * ux, d * uy) for d in (4, 9, 15, 22)
+                  for ux, uy in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))]
+
+
+def _freeze(fig: Figure) -> None:
+    """Draw ``fig`` on an Agg canvas and fix its layout (the axes stay where the layout put them)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
+
+
+def place_labels(fig: Figure, ax, labels: list[tuple[str, float, float, dict]], avoid=(), soft=()) -> list:
+    """Annotate ``(text, x, y, text_kw)`` in ``ax`` so that no two labels' boxes overlap.
+
+    Each label takes the first offset of :data:`_LABEL_OFFSETS` whose box lies inside the axes and
+    overlaps nothing: no label placed before it, no box of ``avoid`` (display units: the legend),
+    and none of ``soft`` (markers, lines). Where no offset is free, the one with the least overlap
+    wins, the labels, ``avoid`` and the axes' edge weighing far more than ``soft``. The figure is
+    drawn first and its layout is then fixed (a later layout pass would move the axes under placed
+    labels). A label placed 15 pt or more from its point gets a thin leader line. Returns the annotations.
+    """
+    _freeze(fig)
+    r = fig.canvas.get_renderer()
+    box = ax.get_window_extent(r)
+    hard = [list(b.extents) for b in avoid]
+    light = np.array([list(b.extents) for b in soft], float).reshape(-1, 4)
+    out = []
+
+    def area(bb, boxes):
+        if not len(boxes):
+            return 0.0
+        B = np.asarray(boxes, float)
+        w = np.clip(np.minimum(bb.x1, B[:, 2]) - np.maximum(bb.x0, B[:, 0]), 0, None)
+        h = np.clip(np.minimum(bb.y1, B[:, 3]) - np.maximum(bb.y0, B[:, 1]), 0, None)
+        return float((w * h).sum())
+
+    def cost(bb):
+        inside = area(bb, [list(box.extents)])
+        return 1e3 * (area(bb, hard) + bb.width * bb.height - inside) + area(bb, light)
+
+    for text, x, y, kw in labels:
+        best = None
+        for dx, dy in _LABEL_OFFSETS:
+            a = ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points",
+                            ha="left" if dx > 0 else "right" if dx < 0 else "center",
+                            va="bottom" if dy > 0 else "top" if dy < 0 else "center", **kw)
+            bb = a.get_window_extent(r)
+            c = cost(bb)
+            if best is None or c < best[0]:
+                if best is not None:
+                    best[1].remove()
+                best = (c, a, bb)
+            else:
+                a.remove()
+            if c == 0:
+                break
+        c, a, bb = best
+        dx, dy = a.xyann
+        if np.hypot(dx, dy) >= 15:  # far from its point: a thin leader line says which point it names
+            a.remove()
+            a = ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points", ha=a.get_ha(),
+                            va=a.get_va(), arrowprops=dict(arrowstyle="-", lw=0.3, color=kw.get("color", "0.3"),
+                                                           shrinkA=0.5, shrinkB=2.5), **kw)
+        hard.append(list(bb.extents))
+        out.append(a)
+    return out
+
+
+def _marker_boxes(fig: Figure, ax, xy, size_pt: float) -> list:
+    """Display-unit boxes of markers of ``size_pt`` points at the data points ``xy``."""
+    from matplotlib.transforms import Bbox
+
+    h = size_pt / 2 * fig.dpi / 72
+    pts = ax.transData.transform(np.asarray(xy, float).reshape(-1, 2)) if len(xy) else np.zeros((0, 2))
+    return [Bbox([[px - h, py - h], [px + h, py + h]]) for px, py in pts]
+
+
+def _line_boxes(ax, step_px: float = 2.0) -> list:
+    """Small display-unit boxes along every line and error bar drawn in ``ax`` (what a label should not cross)."""
+    from matplotlib.transforms import Bbox
+
+    segs = []
+    for ln in ax.lines:
+        xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
+        if len(xy) > 1 and ln.get_linestyle() not in ("None", "none", " ", ""):
+            segs.append(ln.get_transform().transform(xy))
+    for col in ax.collections:  # the error bars
+        for path in col.get_paths():
+            segs.append(col.get_transform().transform(path.vertices))
+    out = []
+    for pts in segs:
+        for p, q in zip(pts[:-1], pts[1:]):
+            if not (np.isfinite(p).all() and np.isfinite(q).all()):
+                continue
+            n = int(np.hypot(*(q - p)) // step_px) + 1
+            for u in np.linspace(0.0, 1.0, n + 1):
+                cx, cy = p + u * (q - p)
+                out.append(Bbox([[cx - 1, cy - 1], [cx + 1, cy + 1]]))
+    return out
+
+
 @_styled
 def fig_tradeoff(points: list[dict]) -> Figure:
     """Transmissions per second vs tracking error of α for sweeps of each scheme's parameter.
 
     ``points``: dicts with ``family`` (legend entry), ``label`` (parameter value as text), ``rate``
-    (transmissions per second per run), ``err`` and ``ci`` (α tracking error and its 95% half-width, deg),
-    ``failed`` and ``runs``. Points with failed runs are drawn hollow and annotated.
+    (transmissions per second per run), ``err`` and ``ci`` (α tracking error and its 95% half-width, deg;
+    ``None`` or NaN where there is none), ``failed`` and ``runs``. Points with failed runs are drawn
+    hollow and annotated. The labels are placed so that none overlaps another, a marker or the
+    legend (:func:`place_labels`), and the log axes are labelled with plain numbers (:func:`plain_log_ticks`).
     """
     fig, ax = new_figure(COLUMN_W, 3.0, 1, 1)
     a = ax[0, 0]
     fams = list(dict.fromkeys(p["family"] for p in points))
-    offsets = [(3, 5), (3, -9), (3, 4), (-4, -10)]
-    for f_i, fam in enumerate(fams):
+    labels = []
+
+    def num(v):
+        return float("nan") if v is None else float(v)
+
+    for fam in fams:
         pts = sorted((p for p in points if p["family"] == fam), key=lambda p: p["rate"])
         st = scheme_style(fam, pts[0].get("kind"))
         x = [p["rate"] for p in pts]
         y = [p["err"] for p in pts]
-        # log scale: keep the lower bar above zero
-        e = np.array([[min(p["ci"], 0.95 * p["err"]) for p in pts], [p["ci"] for p in pts]])
+        ci = [num(p.get("ci")) for p in pts]
+        # log scale: keep the lower bar above zero; no bar where there is no interval
+        e = np.nan_to_num(np.array([[min(c, 0.95 * p["err"]) for c, p in zip(ci, pts)], ci]), nan=0.0)
         a.errorbar(x, y, yerr=e, capsize=2, label=fam, ms=4, **st)
         for k, p in enumerate(pts):
             if p["failed"] > 0:
                 a.plot([p["rate"]], [p["err"]], marker=st["marker"], ms=6, mfc="white", mec=st["color"], ls="none")
             if not (p["failed"] or k in (0, len(pts) - 1)):
                 continue  # label the ends of each sweep and every point with failures (the table has the rest)
-            a.annotate(p["label"] + (f" ({p['failed']}/{p['runs']} failed)" if p["failed"] else ""),
-                       (p["rate"], p["err"]), xytext=(offsets[f_i % len(offsets)][0],
-                                                      offsets[f_i % len(offsets)][1] + 6 * (k % 2)),
-                       textcoords="offset points", fontsize=4.5, color=st["color"],
-                       ha="right" if offsets[f_i % len(offsets)][0] < 0 else "left")
+            labels.append((p["label"] + (f" ({p['failed']}/{p['runs']} failed)" if p["failed"] else ""),
+                           p["rate"], p["err"], dict(fontsize=4.5, color=st["color"])))
     a.set(xscale="log", yscale="log", xlabel="transmissions per second (per run)",
           ylabel="tracking error of α (deg, 95% CI)",
           title="trade-off (α_d = 20°); hollow: some runs failed")
-    lo = min(p["err"] for p in points) if points else 1.0
-    a.set_ylim(bottom=0.85 * lo)
-    a.legend(loc="best")
+    if points:
+        lo = min(p["err"] for p in points)
+        a.set_ylim(bottom=0.85 * lo)
+        # room for the labels at the ends of the sweeps
+        xs = [p["rate"] for p in points]
+        a.set_xlim(min(xs) / 1.6, max(xs) * 1.9)
+        a.set_ylim(top=a.get_ylim()[1] * 1.15)
+    plain_log_ticks(a.xaxis, *a.get_xlim())
+    plain_log_ticks(a.yaxis, *a.get_ylim())
+    leg = a.legend(loc="best")
+    if labels:
+        _freeze(fig)
+        r = fig.canvas.get_renderer()
+        # keep the legend where "best" put it (the labels placed below must not move it)
+        bb = leg.get_window_extent(r)
+        leg.set_loc(tuple(a.transAxes.inverted().transform((bb.x0, bb.y0))))
+        fig.canvas.draw()
+        marks = _marker_boxes(fig, a, [(p["rate"], p["err"]) for p in points], 9)
+        place_labels(fig, a, labels, avoid=[leg.get_window_extent(r)], soft=marks + marks + _line_boxes(a))
     return fig

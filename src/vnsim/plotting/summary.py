@@ -2,11 +2,16 @@
 
 * α–L and the two unicycles (outputs ``L``, ``alpha``), and any model whose outputs fit
   on one row: the max/min envelope of every output over the runs with its set-point, the
-  distribution of the intervals T_k, and transmissions per second over time;
+  distribution of the intervals T_k, and transmissions per second over time (counted over a
+  sliding 1 s window, :func:`rate_window`: 0.1 s bins alias a 40 ms schedule into 20 and 30 per second);
 * a platoon: the spacing errors ``e_i(t)`` of every follower (the band between the min
   and max over runs, one colour per vehicle, one panel per scheme), the mean over runs of
   ``max_t |e_i|`` against ``i`` with its 95% CI, and transmissions per second per link;
 * a linear plant: the envelope of each output, and the intervals as above.
+
+Lines. Where schemes' curves coincide none hides another: the scheme drawn first is widest and
+palest, later ones thinner and on top, each with its own markers (:func:`_layer`), and the legend
+names curves equal within 1% of the axis (:func:`overlapping`: "ST-sdebb = periodic-40ms").
 
 Failed runs. An envelope is taken over the paths alive at each time, so a path that
 diverges before it fails (a lost link spins α far outside the antenna range) stretches
@@ -22,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from vnsim.metrics import SchemeStats
+from vnsim.metrics import RATE_BIN, SchemeStats
 from vnsim.plotting.style import FULL_W, rc_context, scheme_style
 
 _RAD = "rad"
@@ -93,21 +98,96 @@ class _Schemes(list):
             self.styles[n] = st
 
 
+def _layer(k: int, n: int) -> dict:
+    """Line width, opacity, z-order and marker spacing of the k-th of n schemes in one panel.
+
+    Schemes drawn first are wide and pale, later ones thinner and on top, and each has its own
+    marker at its own places along the curve: where two schemes' curves coincide, both stay
+    visible (a thin line inside a wide pale one, two kinds of markers in turn).
+    """
+    f = (n - 1 - k) / max(n - 1, 1)  # 1 for the first scheme drawn, 0 for the last
+    return dict(lw=0.8 + 1.8 * f, alpha=1.0 - 0.5 * f, zorder=2.0 + 0.1 * k)
+
+
+def _marks(n_pts: int, k: int, n: int):
+    """``markevery`` for the k-th of n schemes: about 8 markers, staggered between the schemes."""
+    every = max(n_pts // 8, 1)
+    return (min(every * k // max(n, 1) + every // (2 * max(n, 1)), n_pts - 1), every)
+
+
+#: Two curves closer than this fraction of the panel's y-range everywhere are said to overlap.
+OVERLAP_TOL = 0.01
+
+
+def overlapping(curves: dict[str, list[np.ndarray]], span: float, tol: float = OVERLAP_TOL) -> list[list[str]]:
+    """Groups (two or more, in the given order) of names whose curves are equal within ``tol × span``.
+
+    ``curves`` maps a name to its curves (e.g. ``[max, min]``), compared position by position where
+    both are finite; curves of different lengths, or with no finite point in common, do not overlap.
+    """
+    names = list(curves)
+    lim = tol * span if span > 0 and np.isfinite(span) else 0.0
+
+    def same(a, b):
+        if len(curves[a]) != len(curves[b]):
+            return False
+        for u, v in zip(curves[a], curves[b]):
+            u, v = np.asarray(u, float), np.asarray(v, float)
+            if u.shape != v.shape:
+                return False
+            ok = np.isfinite(u) & np.isfinite(v)
+            if not ok.any() or np.any(np.isfinite(u) != np.isfinite(v)) or np.max(np.abs(u[ok] - v[ok])) > lim:
+                return False
+        return True
+
+    groups: list[list[str]] = []
+    for n in names:
+        g = next((g for g in groups if same(g[0], n)), None)
+        if g is None:
+            groups.append([n])
+        else:
+            g.append(n)
+    return [g for g in groups if len(g) > 1]
+
+
+def _legend(ax, groups, **kw):
+    """The axes' legend, with one line per group of overlapping curves (``A = B (overlap)``)."""
+    from matplotlib.lines import Line2D
+
+    handles, labels = ax.get_legend_handles_labels()
+    for g in groups:
+        handles.append(Line2D([], [], ls="none"))
+        labels.append(" = ".join(g) + f"\n(overlap: within {OVERLAP_TOL:.0%} of the axis)")
+    if handles:
+        ax.legend(handles, labels, **kw)
+
+
+def _span(arrays) -> float:
+    v = np.concatenate([np.ravel(np.asarray(a, float)) for a in arrays]) if arrays else np.zeros(0)
+    v = v[np.isfinite(v)]
+    return float(v.max() - v.min()) if v.size else 0.0
+
+
 def _envelope_panel(ax, schemes: _Schemes, j: int, name: str, unit: str, setpoint: float):
     conv, shown = _conv(unit)
     n_runs = max(s.runs for s in schemes)
     failed = 0
-    for (s, sp), label in zip(schemes.pairs, schemes.names):
+    drawn = {}
+    n = len(schemes)
+    for k, ((s, sp), label) in enumerate(zip(schemes.pairs, schemes.names)):
         st = schemes.styles[label]
         if s.env_min is None:
             continue
         lo, hi = _finite(s.env_min[:, j]), _finite(s.env_max[:, j])
         t = np.linspace(0.0, s.horizon, len(lo))
-        ax.plot(t, conv(hi), ls="-", color=st["color"], lw=0.9, label=f"{label} max/min")
-        ax.plot(t, conv(lo), ls="--", color=st["color"], lw=0.9, label=f"_{label} min")  # "_": not in the legend
+        lay = _layer(k, n)
+        mk = dict(marker=st["marker"], ms=3.0, markevery=_marks(len(t), k, n), mfc="none", mew=0.7)
+        ax.plot(t, conv(hi), ls="-", color=st["color"], label=f"{label} max/min", **lay, **mk)
+        ax.plot(t, conv(lo), ls="--", color=st["color"], label=f"_{label} min", **lay, **mk)  # "_": not in the legend
+        drawn[label] = [conv(hi), conv(lo)]
         if sp is not None and name in sp.data and sp.failed.any():
-            for k in np.flatnonzero(sp.failed):
-                ax.plot(sp.t, conv(sp[name][k]), color="0.55", lw=0.6, alpha=0.8,
+            for q in np.flatnonzero(sp.failed):
+                ax.plot(sp.t, conv(sp[name][q]), color="0.55", lw=0.6, alpha=0.8,
                         label="failed sample path (to its failure)" if failed == 0 else None)
                 failed += 1
         if s.failure_times:
@@ -120,11 +200,12 @@ def _envelope_panel(ax, schemes: _Schemes, j: int, name: str, unit: str, setpoin
     lim = _trusted_range(schemes, j, name, conv, setpoint)
     if lim is not None:
         ax.set_ylim(*lim)
+    span = (lim[1] - lim[0]) if lim is not None else _span([c for cs in drawn.values() for c in cs])
     sym = {"alpha": "α"}.get(name, name)
     ax.set(xlabel="t (s)", ylabel=f"{sym} ({shown})" if shown else sym,
            title=f"{sym}: max (solid), min (dashed) over {n_runs} runs"
                  + ("\n(axes set without the failed runs)" if lim else ""))
-    ax.legend(loc="best", fontsize=5)
+    _legend(ax, overlapping(drawn, span), loc="best", fontsize=5)
 
 
 def _interval_panel(ax, schemes: _Schemes):
@@ -141,26 +222,54 @@ def _interval_panel(ax, schemes: _Schemes):
     ax.legend(loc="upper center", fontsize=5, ncols=2)
 
 
-def _rate_panel(ax, schemes: _Schemes, bins: int = 50):
+#: Length of the window the rate panel counts transmissions over (s): 25 periods of 40 ms, 10 of 100 ms.
+RATE_WINDOW = 1.0
+
+
+def rate_window(stats: SchemeStats, window: float = RATE_WINDOW):
+    """Transmissions per second per surviving run, counted over a sliding ``window`` (``(t_mid, rate, width)``).
+
+    The engines count transmissions in bins of :data:`~vnsim.metrics.RATE_BIN` (0.1 s); a bin holds
+    2 or 3 transmissions of a 40 ms schedule, so per-bin rates alternate between 20 and 30 per second
+    and a regular schedule looks like events. The counts are summed over ``window`` (whole bins, at
+    most the horizon) and the window slides by one bin: a schedule of period P then gives
+    ``window / P`` per window when P divides the window (40 ms, 100 ms into 1 s), and otherwise
+    varies by at most one transmission per window (``1 / window`` per second). ``t_mid`` is the
+    middle of each window; ``width`` the window actually used (s).
+    """
+    t, rate = stats.rate_over_time()
+    if not len(t):
+        return np.zeros(0), np.zeros(0), 0.0
+    b = t[1] - t[0] if len(t) > 1 else stats.horizon
+    counts = rate * b  # transmissions per run in each bin
+    nb = int(round(stats.horizon / b)) if stats.horizon > 0 else len(counts)
+    counts = counts[:max(min(nb, len(counts)), 1)]  # the bins inside the horizon
+    k = int(max(1, min(round(window / b), len(counts))))
+    c = np.concatenate([[0.0], np.cumsum(counts)])
+    per_window = c[k:] - c[:-k]
+    starts = t[:len(per_window)]
+    return starts + k * b / 2, per_window / (k * b), k * b
+
+
+def _rate_panel(ax, schemes: _Schemes, window: float = RATE_WINDOW):
     width = None
-    for s, label in zip(schemes, schemes.names):
-        t, rate = s.rate_over_time()
-        if not len(t):
+    drawn = {}
+    n = len(schemes)
+    for k, (s, label) in enumerate(zip(schemes, schemes.names)):
+        tm, r, width = rate_window(s, window)
+        if not len(tm):
             continue
-        dt = t[1] - t[0] if len(t) > 1 else s.horizon
-        k = max(1, len(t) // bins)  # about `bins` bins: 0.1 s bins alias a 40 ms period into 2-or-3 steps
-        n = len(t) // k * k
-        r = rate[:n].reshape(-1, k).mean(axis=1)
-        edges = t[:n:k]
-        width = k * dt
-        ax.step(np.append(edges, edges[-1] + width), np.append(r, r[-1]), where="post",
-                color=schemes.styles[label]["color"], label=label)
-    ax.set(xlabel="t (s)", ylabel="transmissions per second",
+        st = schemes.styles[label]
+        ax.plot(tm, r, ls="-", color=st["color"], label=label, marker=st["marker"], ms=3.0, mfc="none", mew=0.7,
+                markevery=_marks(len(tm), k, n), **_layer(k, n))
+        drawn[label] = [r]
+    bin_w = RATE_BIN
+    ax.set(xlabel="t (s) (middle of the window)", ylabel="transmissions per second",
            title="transmission rate over time (mean over surviving runs"
-                 + (f", {width:.2g} s bins)" if width else ")"))
+                 + (f",\nsliding {width:.3g} s window of {bin_w:g} s counts)" if width else ")"))
     ax.set_ylim(bottom=0)
     if ax.lines:
-        ax.legend(loc="best", fontsize=5)
+        _legend(ax, overlapping(drawn, max(ax.get_ylim()[1] - ax.get_ylim()[0], 0.0)), loc="best", fontsize=5)
 
 
 def _grid(n: int, ncols: int):
