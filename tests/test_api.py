@@ -142,7 +142,8 @@ def test_summary_equals_what_vnsim_run_writes(short, tmp_path):
 
     path, scn, res = short
     out = tmp_path / "cli"
-    r = CliRunner().invoke(app, ["run", str(path), "--out", str(out), "--runs", str(RUNS), "--engine", "fast"])
+    r = CliRunner().invoke(app, ["run", str(path), "--out", str(out), "--runs", str(RUNS), "--engine", "fast",
+                                  "--no-plot"])
     assert r.exit_code == 0, r.output
     written = json.loads((out / "summary.json").read_text())
     written.pop("run_id")  # the id of the written set, not of the simulation

@@ -123,6 +123,52 @@ def test_run_writes_spec9_summary(tmp_path):
     assert min(tx.column("t").to_pylist()) == 0.0
 
 
+def test_run_draws_summary_png_by_default_and_no_plot_skips_it(tmp_path):
+    """Issue 30: ``vnsim run`` writes ``summary.png`` unless ``--no-plot``; ``--plot`` is kept (a no-op)."""
+    p = write(tmp_path, SMALL)
+    res = runner.invoke(app, ["run", str(p), "--out", str(tmp_path / "d"), "--engine", "reference"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "d" / "summary.png").is_file() and "summary.png" in res.output
+    res = runner.invoke(app, ["run", str(p), "--out", str(tmp_path / "n"), "--engine", "reference", "--no-plot"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "n" / "summary.json").is_file() and not (tmp_path / "n" / "summary.png").exists()
+    assert "summary.png" not in res.output
+    res = runner.invoke(app, ["run", str(p), "--out", str(tmp_path / "p"), "--engine", "reference", "--plot"])
+    assert res.exit_code == 0 and (tmp_path / "p" / "summary.png").is_file()
+
+
+def test_run_stopped_by_a_signal_writes_the_set_without_the_figure(tmp_path, monkeypatch):
+    """After Ctrl-C or SIGTERM the set is written and the figure's seconds are not spent: one line says so."""
+    import signal
+
+    from vnsim import cli, interrupts
+
+    real = cli.simulate
+
+    def stopped(*a, **k):
+        res = real(*a, **k)
+        interrupts._state.signum = signal.SIGINT  # as the handler records a Ctrl-C during the run
+        return res
+
+    monkeypatch.setattr(cli, "simulate", stopped)
+    p = write(tmp_path, SMALL)
+    res = runner.invoke(app, ["run", str(p), "--out", str(tmp_path / "o"), "--engine", "reference"])
+    assert res.exit_code == 130, res.output
+    assert (tmp_path / "o" / "summary.json").is_file() and not (tmp_path / "o" / "summary.png").exists()
+    assert f"summary.png not drawn (interrupted); vnsim plot {tmp_path / 'o'} draws it" in res.output
+
+
+@pytest.mark.parametrize("case", ["bad key", "bad --set", "bad --engine"])
+def test_run_bad_input_writes_no_figure_and_no_directory(tmp_path, case):
+    p = write(tmp_path, edit(SMALL, "[scenario]", "[scenari]") if case == "bad key" else SMALL)
+    extra = {"bad key": [], "bad --set": ["--set", "scenario.runs=0"], "bad --engine": ["--engine", "fastest"]}[case]
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["run", str(p), "--out", str(out), *extra])
+    assert res.exit_code == 2, res.output
+    assert len(res.output.strip().splitlines()) == 1 and "Traceback" not in res.output
+    assert not out.exists()
+
+
 def test_runs_override_and_determinism(tmp_path):
     p = write(tmp_path, SMALL)
     docs = []
@@ -190,3 +236,45 @@ def test_parse_config_defaults_resolve():
     assert st.L_e == pytest.approx(0.8 + 2.2) and st.rho == 1.0 and st.T_floor == scn.dt
     with pytest.raises(ConfigError, match="trigger"):
         parse_config({"vehicle": {"model": "alpha-L"}, "channel": {"model": "ideal"}, "trigger": []})
+
+
+# --- nothing silent (issue 30): a line before each long step, off a terminal too -----------------------
+
+def test_warmup_announces_each_variant_before_it_compiles_or_loads(monkeypatch, capsys):
+    from vnsim import cli
+    from vnsim.engine import fast
+
+    calls = []
+
+    def fake_warmup(scn):  # the long step: what was on stderr when it began
+        calls.append((tuple(t.name for t in scn.triggers), capsys.readouterr().err))
+        return [(fast.variant_name(scn, scn.triggers[0]), False, 0.0)]
+
+    monkeypatch.setattr(fast, "warmup", fake_warmup)
+    cli.warmup(["paper/states"])
+    (names, err), = calls  # paper/states' four triggers share one kernel variant
+    assert len(names) == 1
+    lines = err.strip().splitlines()
+    assert lines[0] == "warmup: 1 scenario: compiling or loading the fast engine's kernels"
+    assert lines[-1].startswith("paper/states: alpha-L × ") and lines[-1].endswith(("…", "in this process"))
+    assert "cached in 0.0 s" in capsys.readouterr().out
+
+
+def test_reproduce_says_what_it_starts_before_the_first_simulation(tmp_path, monkeypatch, capsys):
+    from vnsim import cli
+    from vnsim.experiments.reproduce import pipeline
+
+    class Stop(Exception):
+        pass
+
+    seen = []
+
+    def first(*a, **k):
+        seen.append(capsys.readouterr().out)
+        raise Stop
+
+    monkeypatch.setattr(pipeline, "_simulate", first)
+    with pytest.raises(Stop):
+        cli.reproduce(out=tmp_path / "r", runs=None, quick=True, engine="auto")
+    assert seen[0].startswith(f"vnsim reproduce → {tmp_path / 'r'}")
+    assert "[1/7] fig:states — paper/states" in seen[0]

@@ -500,5 +500,6 @@ def test_a_new_set_removes_the_old_figure(tmp_path):
     out = tmp_path / "o"
     assert runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--plot"]).exit_code == 0
     assert (out / "summary.png").is_file()
-    res = runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--force", "--seed", "3"])
+    res = runner.invoke(app, ["run", str(f), "--out", str(out), "--engine", "reference", "--force", "--seed", "3",
+                              "--no-plot"])
     assert res.exit_code == 0 and not (out / "summary.png").exists()  # it showed the set just replaced

@@ -193,6 +193,8 @@ def test_learn_trains_writes_a_valid_policy_and_evaluates_held_out_paths(tmp_pat
     out = json.loads((tmp_path / "L" / "learn.json").read_text())
     assert out["train_paths"] == [10**6, 10**6 + 3] and out["held_out"]["paths"] == [0, 1]
     assert out["evaluations"] >= 16 and out["train"]["cost"] == min(h["best_cost"] for h in out["history"])
+    # the first line said how the budget rounds up: the run made that many evaluations
+    assert f"budget 16 evaluations → 2 generations of 13 = {out['evaluations']} evaluations" in res.output
     pol = Policy.from_file("x", tmp_path / "L" / "policy.npz", AlphaL())
     assert pol.params()[1] == 2
     bad = CliRunner().invoke(app, ["learn", str(_plain(tmp_path)), "--out", str(tmp_path / "M"), "--output", "v"])
@@ -205,3 +207,36 @@ def _plain(tmp_path):
     p = tmp_path / "plain.toml"
     p.write_text(small_scenario_toml(horizon=0.2, runs=2))
     return p
+
+
+def test_learn_says_at_once_how_the_budget_rounds_to_whole_generations(tmp_path, monkeypatch, capsys):
+    """Issue 30: the first line (stderr) comes before the first evaluation and states the rounding."""
+    from vnsim import cli, learn
+
+    class Stop(Exception):
+        pass
+
+    seen = []
+
+    def first(*a, **k):
+        seen.append(capsys.readouterr().err)
+        raise Stop
+
+    monkeypatch.setattr(learn, "evaluate", first)
+    with pytest.raises(Stop):
+        cli.learn(str(_plain(tmp_path)), str(tmp_path / "L"), budget=24, hidden=2, paths=4, lam=0.05, output="alpha",
+                  seed=1)
+    line = seen[0].strip().splitlines()[-1]
+    assert line.startswith("learn: CMA-ES over the ") and "4 training paths per evaluation" in line
+    import re
+
+    m = re.search(r"budget 24 evaluations → (\d+) generations of (\d+) = (\d+) evaluations", line)
+    g, lam, n = map(int, m.groups())
+    assert n == g * lam >= 24 and (g - 1) * lam <= 24
+
+
+@pytest.mark.parametrize("budget, popsize, gens", [(24, 11, 3), (22, 11, 3), (21, 11, 2), (1, 8, 1), (16, 8, 3)])
+def test_generations_is_cmas_rule(budget, popsize, gens):
+    from vnsim.learn import generations
+
+    assert generations(budget, popsize) == gens

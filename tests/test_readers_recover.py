@@ -476,7 +476,7 @@ def test_run_plot_draws_before_releasing_the_lock_and_force_removes_the_old_figu
     res = _cli("run", scn, "--out", out, "--engine", "reference", "--plot")
     assert res.exit_code == 0, res.output
     assert held == [True] and (out / "summary.png").is_file()
-    res = _cli("run", scn, "--out", out, "--engine", "reference", "--force")  # no --plot: no figure of the old set
+    res = _cli("run", scn, "--out", out, "--engine", "reference", "--force", "--no-plot")  # no figure of the old set
     assert res.exit_code == 0, res.output
     assert not (out / "summary.png").exists()
 
@@ -489,7 +489,7 @@ def test_summary_png_a_directory_is_refused_before_any_work_not_a_false_message(
     scn = tmp_path / "s.toml"
     scn.write_text(small_scenario_toml(name="p", horizon=0.2, runs=2, sample_paths=1))
     out = tmp_path / "out"
-    assert _cli("run", scn, "--out", out, "--engine", "reference").exit_code == 0
+    assert _cli("run", scn, "--out", out, "--engine", "reference", "--no-plot").exit_code == 0
     (out / "summary.png").mkdir()
     before = snapshot(out)
     res = _cli("run", scn, "--out", out, "--engine", "reference", "--force")

@@ -268,3 +268,51 @@ def test_alpha_l_keys_come_from_the_one_schema():
         RobotScenario(seconds=0)
     with pytest.raises(ValueError, match=r"^G must be 'markov' or 'sdebb', got 'x'$"):
         RobotScenario(G="x")
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_cli_says_what_it_starts_before_the_first_simulation(tmp_path, monkeypatch):
+    """Issue 30 (nothing silent): the lines on stderr are written before the long steps start,
+    off a terminal too (CliRunner's streams are not terminals)."""
+    import typer
+    from typer.testing import CliRunner
+
+    from vnsim.experiments.robots import sim
+    from vnsim.experiments.robots.cli import robots_command
+
+    def stop(scn, scheme):  # the first simulation: what the command printed before it is in the output
+        raise _Stop
+
+    monkeypatch.setattr(sim, "simulate_robots", stop)
+    app = typer.Typer()
+    app.command()(robots_command)
+    res = CliRunner().invoke(app, ["--out", str(tmp_path / "o"), "--seconds", "1"])
+    assert isinstance(res.exception, _Stop)
+    assert "robots: event, self, 1 s simulated, seed 0: loading the experiment" in res.output
+    assert "robots: event: building the MuJoCo model (compiling its MJCF) and simulating 1 s" in res.output
+
+
+def test_run_robots_announces_each_stage_before_it_runs(tmp_path, monkeypatch, capsys):
+    from vnsim.experiments.robots import experiment, plots, sim
+
+    order = []
+    real_sim = sim.simulate_robots
+
+    def spy_sim(scn, scheme):
+        order.append(("sim", scheme, capsys.readouterr().err))
+        return real_sim(scn, scheme)
+
+    def spy_figs(run, scn, out):
+        order.append(("figs", run.scheme, capsys.readouterr().err))
+        return []
+
+    monkeypatch.setattr(sim, "simulate_robots", spy_sim)
+    monkeypatch.setattr(plots, "snapshot_figures", spy_figs)
+    experiment.run_robots("event", tmp_path, seconds=0.2, seed=0, animate=False, progress=True)
+    (k0, s0, e0), (k1, s1, e1), (k2, s2, e2) = order
+    assert (k0, s0) == ("sim", "event") and "loading the experiment" in e0 and "event: building the MuJoCo" in e0
+    assert (k1, s1) == ("figs", "event") and "event: drawing the snapshot figures\n" in e1
+    assert (k2, s2) == ("sim", "event") and "with perfect sensors" in e2

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 NOT_FOR_HELP = ("vnsim.api", "vnsim.config", "numpy", "pandas", "scipy", "pyarrow", "xarray", "matplotlib", "dask",
                 "distributed", "numba", "mujoco", "gymnasium")
 #: never imported by ``vnsim run`` (simulating, writing the result set): pandas is for
-#: ``to_pandas()`` and reading, matplotlib for ``--plot``; of SciPy only ``scipy.special`` is used
+#: ``to_pandas()`` and reading, matplotlib for summary.png (``--no-plot`` here); of SciPy only ``scipy.special`` is used
 #: (the Clopper–Pearson bounds of summary.json), and numba imports scipy and ``scipy.linalg`` itself
 NOT_FOR_RUN = ("pandas", "xarray", "matplotlib", "dask", "distributed", "mujoco", "gymnasium", "scipy.stats",
                "scipy.optimize", "scipy.integrate", "scipy.interpolate", "rich.traceback")
@@ -80,7 +80,7 @@ def test_help_imports_nothing_heavy(tmp_path, argv):
 
 def _run_modules(tmp_path, engine: str, *extra: str) -> set[str]:
     return modules_after(tmp_path, RUN_COMMAND, "run", "paper/states", "--runs", "1", "--engine", engine,
-                         "--out", str(tmp_path / "out"), *extra)
+                         "--out", str(tmp_path / "out"), "--no-plot", *extra)
 
 
 def test_run_writes_results_without_pandas(tmp_path):

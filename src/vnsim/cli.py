@@ -89,10 +89,8 @@ def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] =
     """The scenario (with its ``.config``); bad input exits 2 with the one-line message."""
     from vnsim import api
     from vnsim.config import ConfigError
-    from vnsim.engine import fast
 
-    # one line on stderr before a kernel compiles, on a terminal or not (logs, CI, a cluster job)
-    fast.COMPILE_NOTICE = lambda msg: err_console.print(escape(msg), highlight=False, soft_wrap=True)
+    _announce_compiles()
     try:
         scn = api.load_scenario(scenario, runs=runs, overrides=overrides)
     except ConfigError as exc:
@@ -103,6 +101,13 @@ def _load(scenario: str, runs: Optional[int] = None, overrides: Optional[dict] =
     for msg in scn.config.likely_mistakes() if scn.config is not None else ():
         warn(msg)
     return scn
+
+
+def _announce_compiles():
+    """One line on stderr before a kernel compiles, on a terminal or not (logs, CI, a cluster job)."""
+    from vnsim.engine import fast
+
+    fast.COMPILE_NOTICE = lambda msg: err_console.print(escape(msg), highlight=False, soft_wrap=True)
 
 
 def _check_engine(engine: str):
@@ -201,9 +206,11 @@ def run(
                                            help="With --ci-target: the most runs per scheme (default 100000)."),
     set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help=SET_HELP, show_default=False),
     seed: Optional[int] = typer.Option(None, "--seed", min=0, metavar="N", help=SEED_HELP),
-    plot: bool = typer.Option(False, "--plot", help="Also draw OUT/summary.png (the same as vnsim plot OUT)."),
+    plot: bool = typer.Option(True, "--plot/--no-plot",
+                              help="Draw OUT/summary.png (the default; the same as vnsim plot OUT). --plot is kept "
+                                   "for older commands and does nothing more; --no-plot skips the figure."),
 ):
-    """Run every trigger of SCENARIO and write summary.json, manifest.json and sample paths to OUT.
+    """Run every trigger of SCENARIO and write summary.json, manifest.json, sample paths and summary.png to OUT.
 
     Exit status: 0 done; 2 bad input; 3 done, but the quantizer saturated (a warning names the
     scheme and the count); 130 interrupted by Ctrl-C, 143 by SIGTERM (what finished is
@@ -258,8 +265,11 @@ def run(
                 fail(str(exc), 1)
             except KeyboardInterrupt:  # a second signal while writing: abandon the set
                 fail(f"interrupted while writing; nothing written to {out!r}", interrupts.exit_status())
-        # drawn holding the lock, so that no other commit can come between the set and its figure
-        png = _draw(tx.path, res, f"the result set in {out!r} was written (run {doc['run_id']})") if plot else None
+        # drawn holding the lock, so that no other commit can come between the set and its figure; not
+        # after Ctrl-C or SIGTERM: the stop is answered with the set, without the figure's seconds
+        stopped = interrupts.requested() is not None
+        png = (_draw(tx.path, res, f"the result set in {out!r} was written (run {doc['run_id']})")
+               if plot and not stopped else None)
     finally:
         tx.close()
     print_summary(doc)
@@ -273,6 +283,9 @@ def run(
                   f"run {doc['run_id']}) in {time.perf_counter() - t0:.1f} s", highlight=False)
     if png is not None:
         console.print(f"wrote {png}", highlight=False)
+    elif plot and stopped:
+        err_console.print(f"summary.png not drawn (interrupted); vnsim plot {out} draws it", highlight=False,
+                          soft_wrap=True)
     saturated = {name: s["saturations"] for name, s in doc["schemes"].items() if s["saturations"]}
     # never with an honest bound (docs/semantics.md#quantizer); scripts must notice
     for name, n in saturated.items():
@@ -288,7 +301,7 @@ def run(
 def plot(
     result_dir: str = typer.Argument(..., help="A result directory written by vnsim run (or res.save)."),
 ):
-    """Draw DIR/summary.png from the results in DIR (the figure of vnsim run --plot and res.plot()).
+    """Draw DIR/summary.png from the results in DIR (the figure vnsim run writes unless --no-plot, and res.plot()).
 
     α–L and unicycles: envelopes of each output with the set-point, the interval histogram and
     transmissions per second over time; platoons: spacing errors per vehicle, max |e_i| against i
@@ -454,6 +467,7 @@ def reproduce(
     _check_out(out)
     from vnsim.resultdir import OutDirError
 
+    _announce_compiles()  # its first step compiles the kernels on a first run: say so, not 20 s of silence
     try:
         do_reproduce(out=out, runs=runs, quick=quick, engine=engine)
     except OutDirError as exc:  # a bad --out, or something odd in its fragment cache: one line
@@ -556,16 +570,38 @@ def warmup(
     """Compile the fast engine's kernels of these scenarios ahead of time (numba caches them on disk).
 
     A container image or a cluster node runs it once; later runs load the kernels in about a second.
+    A line on stderr names each variant before it compiles or loads; one on stdout gives its time.
     """
+    import dataclasses
+
     from vnsim.config import bundled_scenarios
     from vnsim.engine import fast
 
     names = scenarios_ or [str(p) for p in bundled_scenarios()]
+    err_console.print(f"warmup: {len(names)} scenario{'s' if len(names) != 1 else ''}: compiling or loading "
+                      "the fast engine's kernels", highlight=False, soft_wrap=True)
     for name in names:
         scn = _load(name, runs=1)
-        for variant, fresh, secs in fast.warmup(scn):
-            console.print(f"{escape(Path(name).stem if Path(name).exists() else name)}: {escape(variant)}: "
-                          f"{'compiled' if fresh else 'cached'} in {secs:.1f} s")
+        label = escape(Path(name).stem if Path(name).exists() else name)
+        done: set = set()
+        for trig in scn.triggers:  # one variant at a time, each announced before it compiles or loads
+            if not fast.supports(scn, trig) or fast._variant_key(scn, trig) in done:
+                continue
+            done.add(fast._variant_key(scn, trig))
+            k = fast.kernel(scn, trig)
+            fresh = not k.signatures and not fast.cached_on_disk(k)
+            # fast's own compile notice would say it a second time
+            notice, fast.COMPILE_NOTICE = fast.COMPILE_NOTICE, lambda msg: None
+            err_console.print(f"{label}: {escape(fast.variant_name(scn, trig))}: "
+                              + ("compiling (first run only, about 15-25 s on 2 cores) …" if fresh
+                                 else "compiled already in this process" if k.signatures
+                                 else "loading the compiled kernel from numba's cache …"), highlight=False,
+                              soft_wrap=True)
+            try:
+                for variant, fresh, secs in fast.warmup(dataclasses.replace(scn, triggers=(trig,))):
+                    console.print(f"{label}: {escape(variant)}: {'compiled' if fresh else 'cached'} in {secs:.1f} s")
+            finally:
+                fast.COMPILE_NOTICE = notice
 
 
 @app.command()
@@ -593,7 +629,8 @@ def learn(
         fail("vnsim learn needs the extra: pip install 'vnsim[learn]'")
     try:
         learn_command(scenario, out, budget=budget, hidden=hidden, paths=paths, lam=lam, output=output, seed=seed,
-                      log=lambda line: console.print(escape(line), highlight=False))
+                      log=lambda line: console.print(escape(line), highlight=False),
+                      say=lambda line: err_console.print(escape(line), highlight=False, soft_wrap=True))
     except ValueError as exc:
         fail(str(exc))
 

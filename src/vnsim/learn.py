@@ -113,9 +113,18 @@ def initial_weights(kind: str, n_f: int, hidden: int, scale_tau: float, T0: floa
 
 def train(scn, out, budget: int = 300, hidden: int = 4, paths: int = 200, lam: float = 0.05, output: str = "alpha",
           fail_penalty: float = 100.0, sigma0: float = 0.5, seed: int = 1, T0: float = 0.04,
-          path_offset: int = PATH_OFFSET, eval_paths: int | None = None, log=print) -> dict:
+          path_offset: int = PATH_OFFSET, eval_paths: int | None = None, log=print, say=None) -> dict:
     """CMA-ES over the weights of a ``policy`` rule (module docstring); writes ``out/policy.npz`` and
-    ``out/learn.json`` and returns the latter's content."""
+    ``out/learn.json`` and returns the latter's content.
+
+    Parameters
+    ----------
+    log : called with each generation's line and the closing line
+    say : called at once, before the first evaluation, with what the search will do and how the
+        budget rounds up to whole generations (:func:`budget_line`); default ``log``
+
+    The other parameters are those of ``vnsim learn`` (docs/learned.md#training).
+    """
     import cma
 
     out = Path(out)
@@ -132,6 +141,10 @@ def train(scn, out, budget: int = 300, hidden: int = 4, paths: int = 200, lam: f
         return Policy.from_weights(name, kind, names, shift, scale, **unpack(kind, theta, n_f, hidden))
 
     es = cma.CMAEvolutionStrategy(x0, sigma0, {"seed": seed, "maxfevals": budget, "verbose": -9})
+    (log if say is None else say)(
+        f"learn: CMA-ES over the {len(x0)} weights of "
+        f"{f'an MLP rule ({hidden} hidden units)' if kind == 'mlp' else 'a linear rule'} on {scn.name}, "
+        f"{paths} training paths per evaluation; {budget_line(budget, es.popsize)}")
     history, best = [], (math.inf, x0, None)
     t_start = time.perf_counter()
     while not es.stop():
@@ -163,6 +176,21 @@ def train(scn, out, budget: int = 300, hidden: int = 4, paths: int = 200, lam: f
     return result
 
 
+def generations(budget: int, popsize: int) -> int:
+    """The generations CMA-ES runs for ``maxfevals = budget``: it stops before a generation once
+    ``evaluations − 1 >= budget`` (``cma``'s rule), so at the first multiple of ``popsize`` above
+    ``budget`` (fewer if it converges first)."""
+    return budget // popsize + 1
+
+
+def budget_line(budget: int, popsize: int) -> str:
+    """How ``--budget`` rounds up to whole generations, in words (the first line of ``vnsim learn``)."""
+    g = generations(budget, popsize)
+    return (f"budget {budget} evaluation{'s' if budget != 1 else ''} → {g} generation{'s' if g != 1 else ''} "
+            f"of {popsize} = {g * popsize} evaluations (CMA-ES runs whole generations and stops at the first "
+            "past the budget, or earlier if it converges)")
+
+
 def learn_command(
     scenario: str,
     out: str,
@@ -174,8 +202,12 @@ def learn_command(
     seed: int = 1,
     T0: float = 0.04,
     log=print,
+    say=None,
 ):
-    """The body of ``vnsim learn`` (vnsim.cli wraps it with its options and error handling)."""
+    """The body of ``vnsim learn`` (vnsim.cli wraps it with its options and error handling).
+
+    ``log`` and ``say`` are those of :func:`train`; the other parameters are its options.
+    """
     from vnsim import api
 
     scn = api.load_scenario(scenario)
@@ -183,4 +215,5 @@ def learn_command(
         raise ValueError(f"--output: {output!r} is not an output of the model; allowed: {list(scn.model.output_names)}")
     if scn.model.n_links != 1:
         raise ValueError(f"{scenario}: the model has {scn.model.n_links} links; vnsim learn trains one link's rule")
-    return train(scn, out, budget=budget, hidden=hidden, paths=paths, lam=lam, output=output, seed=seed, T0=T0, log=log)
+    return train(scn, out, budget=budget, hidden=hidden, paths=paths, lam=lam, output=output, seed=seed, T0=T0, log=log,
+                 say=say)

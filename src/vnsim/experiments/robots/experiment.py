@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import platform
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -35,7 +36,9 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     animate : also write the GIF animation (and MP4 if ffmpeg exists)
     figures : write the snapshot figures (``False``: the summary and the ``.npz`` only, e.g. for the
         several seeds that claim C8 needs)
-    progress : a plain progress line on stderr every ~5 s (stages done, rate, ETA; :mod:`vnsim.progress`)
+    progress : on stderr, a line before each stage starts (loading the experiment, building the model and
+        simulating a scheme, drawing its figures, the noise-free runs) and a plain progress line every
+        ~5 s (stages done, rate, ETA; :mod:`vnsim.progress`)
 
     Returns
     -------
@@ -50,7 +53,14 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
         raise ValueError(f"trigger must be one of self|event|both, got {trigger!r}")
     if not seconds > 0:
         raise ValueError(f"seconds must be > 0, got {seconds}")
+
+    def say(what: str) -> None:
+        if progress:
+            print(f"robots: {what}", file=sys.stderr, flush=True)
+
     mj_version = check_mujoco()
+    say(f"{', '.join(TRIGGERS[trigger])}, {seconds:g} s simulated, seed {seed}: loading the experiment (MuJoCo "
+        f"{mj_version}, matplotlib)")
     # heavy imports only once MuJoCo is known to be there
     import matplotlib
     import numpy as np
@@ -70,6 +80,7 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     stages = PlainProgress("robots: stages", 3 * len(TRIGGERS[trigger])) if progress else None
     step = stages.advance if stages is not None else (lambda n=1: None)
     for name in TRIGGERS[trigger]:
+        say(f"{name}: building the MuJoCo model (compiling its MJCF) and simulating {seconds:g} s")
         t0 = time.perf_counter()
         run = simulate_robots(scn, name)
         step()
@@ -78,6 +89,7 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
         np.savez_compressed(out / f"robots_{name}.npz", **run.arrays())
         t0 = time.perf_counter()
         if figures:
+            say(f"{name}: drawing the snapshot figures{' and the animation' if animate else ''}")
             files += snapshot_figures(run, scn, out)
         if animate and figures:
             files += animation(run, scn, out)
@@ -87,6 +99,7 @@ def run_robots(trigger: str, out: Path, seconds: float = 20.0, seed: int = 0, an
     clean = replace(scn, noise_alpha_deg=0.0, noise_L=0.0)
     noise_free = {}
     for name in TRIGGERS[trigger]:
+        say(f"{name}: simulating {seconds:g} s again with perfect sensors (the noise-free sensitivity run)")
         s = run_summary(simulate_robots(clean, name), clean)
         step()
         noise_free[name] = {k: s[k] for k in ("transmissions", "formation_time", "rate_before", "rate_after",
