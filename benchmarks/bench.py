@@ -47,7 +47,8 @@ threads) through the API (``fast.run_scheme``), wall time and peak RSS in a fres
 Compile time: every trigger kind of a model × channel shares one compiled kernel, so the cold
 compile is the first ``vnsim run paper/states --runs 1`` in a fresh process with an empty numba
 cache (``NUMBA_CACHE_DIR`` a new temporary directory): the wall time of that whole process. Then
-the cached start-up: the same command with that cache, best of 3. Beside it, each in a fresh process
+the cached start-up: the same command with that cache, best of 3 (both ``--no-plot``: the figure that
+``vnsim run`` draws by default is timed beside them by ``benchmarks/startup.py``). Beside it, each in a fresh process
 with an empty cache: the tests' plugin model (``tests/plugin_pkg``, installed as a dist-info on
 ``PYTHONPATH``: ``vnsim run scalar.toml --runs 1``) and ``vnsim warmup`` of every bundled scenario; and
 ``benchmarks/startup.py`` (``vnsim --help``, the cached run, its phases, ``-X importtime`` summaries).
@@ -408,7 +409,8 @@ def bench_cli(scn, exes, paths, rounds):
     with tempfile.TemporaryDirectory(prefix="vnsim-cli-") as tmp:
         toml = Path(tmp) / "states_st_markov.toml"
         toml.write_text(only_trigger(SCENARIO.read_text(), "ST-markov"))
-        run = [*pin, *_vnsim_cmd(), "run", str(toml), "--runs"]
+        # --no-plot: the simulation and its results against C's (the default figure is timed by startup.py)
+        run = [*pin, *_vnsim_cmd(), "run", str(toml), "--no-plot", "--runs"]
         _run([*run, "1", "--out", str(Path(tmp) / "warm")], env)  # the numba cache is warm from here on
         walls = {"vnsim_run": [], **{b: [] for b in exes}}
         note_load("cli_start")
@@ -693,7 +695,8 @@ def bench_cold(repeat_help=5) -> dict:
         tmp = Path(tmp)
         env = _child_env(NUMBA_CACHE_DIR=str(tmp / "cache-plugin"))
         note_load("plugin_start")
-        wall, _, cpu = _run([*vnsim, "run", str(PLUGIN / "scalar.toml"), "--runs", "1", "--out", str(tmp / "p")],
+        wall, _, cpu = _run([*vnsim, "run", str(PLUGIN / "scalar.toml"), "--no-plot", "--runs", "1", "--out",
+                             str(tmp / "p")],
                             _plugin_env(env, tmp / "site"), cpu=True)
         out["cold_plugin_run_s"], out["cold_plugin_run_cpu_s"] = wall, cpu
         note_load("warmup_start")
@@ -720,7 +723,7 @@ def bench_compile(startup_repeat=3):
         env["NUMBA_CACHE_DIR"] = cache  # an empty cache: a cold compile
         with tempfile.TemporaryDirectory(prefix="vnsim-compile-") as tmp:
             note_load("compile_start")
-            cmd = [*vnsim, "run", str(SCENARIO), "--runs", "1", "--out"]
+            cmd = [*vnsim, "run", str(SCENARIO), "--no-plot", "--runs", "1", "--out"]
             cold_wall, _, cold_cpu = _run([*cmd, str(Path(tmp) / "cold")], env, cpu=True)
             note_load("compile_end")
             kernels = sorted(p.name for p in Path(cache).rglob("*.nbi") if "_run_blocks" in p.name)
@@ -974,6 +977,10 @@ def headline(res) -> list[dict]:
         row("cached start-up, `vnsim run paper/states --runs 1`, as benchmarks/startup.py measures it (s)",
             get(su, "run_cached", "best_s"), None, "<= 1.0",
             "phases (s): " + ", ".join(f"{k} {v:.2f}" for k, v in (su.get("phases_s") or {}).items()))
+    if get(su, "run_cached_with_figure", "best_s"):
+        row("the same with its default figure (summary.png, since issue 30; matplotlib imported and drawn) (s)",
+            get(su, "run_cached_with_figure", "best_s"), None, None,
+            "the start-up target above is the run without its figure (--no-plot)")
     bd = (res.get("bound") or {}).get("lane_loops_ST_markov") or {}
     if bd.get("bound_ns_per_path_step"):
         bnd = res["bound"]

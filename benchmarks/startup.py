@@ -3,10 +3,12 @@
 Each number comes from fresh processes (a start-up is a whole process), best of ``--repeat``:
 
 * ``help``: ``vnsim --help`` (target at most 0.3 s);
-* ``run_cached``: ``vnsim run scenarios/paper/states.toml --runs 1 --out TMP --force`` with a warm
+* ``run_cached``: ``vnsim run scenarios/paper/states.toml --runs 1 --out TMP --force --no-plot`` with a warm
   numba cache (target at most 1.0 s): one run first fills the cache if it is cold (its time is
   ``warmup_s``; about 20 s to 2 min when it compiles), the timed runs load the kernels from it;
 * ``python``: ``python -c pass``, the interpreter's own start, which every number above includes;
+* ``run_cached_with_figure``: the same run as a user types it, which also draws ``summary.png``
+  (matplotlib imported, the figure drawn and written; vnsim run's default since issue 30);
 * ``phases``: one process that does what ``vnsim run`` does, step by step, timed with
   ``perf_counter`` (best of the repeats per phase): importing the command line and the library's
   API (``imports``), loading the scenario, the first simulation (importing the fast engine and loading its kernels from the
@@ -157,7 +159,10 @@ def measure(repeat: int = 5, scenario: Path = SCENARIO) -> dict:
     load_before = _load()
     with tempfile.TemporaryDirectory(prefix="vnsim-startup-") as tmp:
         env = bytecode_env(str(Path(tmp) / "pycache"))
-        run = [*vnsim, "run", str(scenario), "--runs", "1", "--out", str(Path(tmp) / "out"), "--force"]
+        # the run without its figure (what the start-up target measures: imports, kernel, simulation, results);
+        # the default run, which also draws summary.png (matplotlib), is timed beside it
+        run = [*vnsim, "run", str(scenario), "--runs", "1", "--out", str(Path(tmp) / "out"), "--force", "--no-plot"]
+        run_plot = run[:-1]
         t0 = time.perf_counter()
         _run(run, env)  # fills the numba cache if it is cold, and the bytecode cache
         warmup = time.perf_counter() - t0
@@ -167,6 +172,7 @@ def measure(repeat: int = 5, scenario: Path = SCENARIO) -> dict:
             "python": wall_times([PY, "-c", "pass"], repeat, env),
             "help": wall_times([*vnsim, "--help"], repeat, env),
             "run_cached": {**wall_times(run, repeat, env), "warmup_s": warmup},
+            "run_cached_with_figure": wall_times(run_plot, repeat, env),
         }
         phases = [json.loads(_run([PY, "-c", PHASES_CODE, str(scenario)], env).stdout.splitlines()[-1])
                   for _ in range(repeat)]
