@@ -806,7 +806,7 @@ def bench_bound() -> dict:
 
 
 def bound_here(scn) -> dict:
-    """How far the lane loops are from this CPU's arithmetic bound (issue 28, "know the limit").
+    """How far the lane loops are from this CPU's arithmetic bound ("know the limit").
 
     Each lane loop of α–L ST-markov and ET is bound and compiled as the kernel binds it
     (``benchmarks/profile_kernel.py``), its operations per lane-step counted from the optimised IR
@@ -978,7 +978,8 @@ def headline(res) -> list[dict]:
             get(su, "run_cached", "best_s"), None, "<= 1.0",
             "phases (s): " + ", ".join(f"{k} {v:.2f}" for k, v in (su.get("phases_s") or {}).items()))
     if get(su, "run_cached_with_figure", "best_s"):
-        row("the same with its default figure (summary.png, since issue 30; matplotlib imported and drawn) (s)",
+        row("the same with its default figure (summary.png, which vnsim run draws by default: matplotlib "
+            "imported, the figure drawn) (s)",
             get(su, "run_cached_with_figure", "best_s"), None, None,
             "the start-up target above is the run without its figure (--no-plot)")
     bd = (res.get("bound") or {}).get("lane_loops_ST_markov") or {}

@@ -8,7 +8,7 @@ Each number comes from fresh processes (a start-up is a whole process), best of 
   ``warmup_s``; about 20 s to 2 min when it compiles), the timed runs load the kernels from it;
 * ``python``: ``python -c pass``, the interpreter's own start, which every number above includes;
 * ``run_cached_with_figure``: the same run as a user types it, which also draws ``summary.png``
-  (matplotlib imported, the figure drawn and written; vnsim run's default since issue 30);
+  (matplotlib imported, the figure drawn and written; vnsim run's default);
 * ``phases``: one process that does what ``vnsim run`` does, step by step, timed with
   ``perf_counter`` (best of the repeats per phase): importing the command line and the library's
   API (``imports``), loading the scenario, the first simulation (importing the fast engine and loading its kernels from the
